@@ -1,8 +1,12 @@
 // The digital twin against hand-derived solutions (spec §2).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <random>
+#include <vector>
 
+#include "krbms/controllers/lut.hpp"
 #include "krbms/controllers/rc.hpp"
 #include "krbms/error.hpp"
 #include "krbms/plant/builtin_cells.hpp"
@@ -156,6 +160,62 @@ TEST(Ocv, InterpolatesLinearlyAndExtrapolatesTheEndSegments) {
   EXPECT_DOUBLE_EQ(ocv_at(t, 0.75), 4.0);
   EXPECT_DOUBLE_EQ(ocv_at(t, -0.1), 3.0 - 0.1 * 1.6);  // slope of the first segment
   EXPECT_DOUBLE_EQ(ocv_at(t, 1.2), 4.2 + 0.2 * 0.8);   // slope of the last segment
+}
+
+/// Query points that stress a segment search: random values, every grid point
+/// and its two floating-point neighbours, and points outside the table.
+std::vector<double> queries(const std::vector<double>& x) {
+  std::mt19937_64 g(7);
+  std::uniform_real_distribution<double> u(x.front() - 0.2, x.back() + 0.2);
+  std::vector<double> q;
+  for (int k = 0; k < 2000; ++k) q.push_back(u(g));
+  for (double v : x) {
+    q.push_back(v);
+    q.push_back(std::nextafter(v, -1e9));
+    q.push_back(std::nextafter(v, 1e9));
+  }
+  return q;
+}
+
+TEST(Ocv, PlantLookupEqualsTheBisectionBitForBit) {
+  // The plant finds the segment in O(1) on an evenly spaced grid; the value
+  // must be exactly ocv_at's (std::upper_bound), on and off the grid points.
+  CellParams c = cell();
+  ASSERT_GT(even_inv_spacing(c.ocv.soc.data(), static_cast<int>(c.ocv.soc.size())), 0.0);  // 51 even points
+  for (int variant = 0; variant < 2; ++variant) {
+    if (variant == 1) {  // an uneven grid: the bisection path
+      c.ocv.soc = {0.0, 0.02, 0.1, 0.35, 0.5, 0.8, 0.97, 1.0};
+      c.ocv.v_volt = {3.0, 3.3, 3.5, 3.7, 3.8, 4.0, 4.15, 4.2};
+      ASSERT_EQ(even_inv_spacing(c.ocv.soc.data(), 8), 0.0);
+    }
+    const TheveninPlant p(c, PlantConditions{});
+    for (double s : queries(c.ocv.soc)) ASSERT_EQ(p.ocv(s), ocv_at(c.ocv, s)) << "variant " << variant << " soc " << s;
+  }
+}
+
+TEST(Lut, EvenGridSegmentEqualsTheBisection) {
+  // Evenly spaced SOC grid (the controller's believed OCV): the O(1) guess
+  // with its correction must return the segment x[lo] <= xq < x[lo + 1].
+  const CellParams c = cell();
+  Lut<double> even;
+  ASSERT_TRUE(even.assign(c.ocv.soc.data(), c.ocv.v_volt.data(), static_cast<int>(c.ocv.soc.size())));
+  ASSERT_GT(even.inv_spacing, 0.0);
+  Lut<double> bisect = even;
+  bisect.inv_spacing = 0.0;  // forces the bisection
+  for (double q : queries(c.ocv.soc)) {
+    EXPECT_EQ(even(q), bisect(q)) << q;
+    EXPECT_EQ(even.slope(q), bisect.slope(q)) << q;
+    if (q > even.x[0] && q < even.x[even.n - 1]) {
+      const int lo = static_cast<int>(std::upper_bound(even.x, even.x + even.n, q) - even.x) - 1;
+      ASSERT_EQ(even.segment(q), lo) << q;
+    }
+  }
+  // A grid that is not even is detected (and then bisected).
+  const double xs[] = {0.0, 0.1, 0.5, 1.0}, ys[] = {3.0, 3.5, 3.8, 4.2};
+  Lut<double> uneven;
+  ASSERT_TRUE(uneven.assign(xs, ys, 4));
+  EXPECT_EQ(uneven.inv_spacing, 0.0);
+  EXPECT_DOUBLE_EQ(uneven(0.3), 3.5 + 0.5 * 0.3);
 }
 
 }  // namespace

@@ -33,10 +33,11 @@ class OracleController final : public Controller<double> {
     ++counters_.steps;
     const PlantState& x = *x_;
     const Resistances r = plant_.resistances(x.temp_k, x.time_s);
+    const RcDecays decays = plant_.rc_decays(r, ctx_.dt_s);  // the same for every trial current
     const double vt = ctx_.v_target_volt;
     auto v_end = [&](double i) {
       PlantState y = x;
-      plant_.step(y, i, ctx_.dt_s, r, a_th_);
+      plant_.step(y, i, ctx_.dt_s, r, a_th_, decays);
       return plant_.terminal_voltage(y, i);
     };
     double hi = std::clamp((vt - plant_.ocv(x.soc) - x.v1_volt - x.v2_volt) / r.r0_ohm, 0.0, ctx_.i_max_amp);
@@ -143,6 +144,7 @@ SimResult run(const SimRequest& req) {
   if (req.record_trace) res.trace.reserve(steps);
 
   Resistances res_x = plant.resistances(x.temp_k, x.time_s);  // of the current state x
+  double ocv_x = plant.ocv(x.soc);                              // of the current state x
   double i_prev = 0.0, peak_v = -1e300, sq_err = 0.0, sum_abs_r = 0.0;
   rec.peak_temp_c = x.temp_k - phys::kCelsiusToKelvin;
   rec.t80_s = sc.horizon_s;
@@ -152,7 +154,7 @@ SimResult run(const SimRequest& req) {
   }
   for (std::uint32_t n = 0; n < steps; ++n) {
     const double t = x.time_s;
-    const double v_now = plant.terminal_voltage(x, i_prev, res_x);
+    const double v_now = TheveninPlant::terminal_voltage_at(ocv_x, x, i_prev, res_x);
     const TrueReading truth{t, v_now, i_prev, x.temp_k - phys::kCelsiusToKelvin, x.soc};
     Measurement<double> md = measure(truth, noise, rng);
     if (injector.apply(md, dt)) ++safety.fault_active_steps;
@@ -164,11 +166,12 @@ SimResult run(const SimRequest& req) {
       ++rec.invalid_current_steps;  // an interface violation; the charger clamps it
       i = std::isfinite(i) ? std::clamp(i, 0.0, i_max) : 0.0;
     }
-    const double v_start = plant.terminal_voltage(x, i, res_x);
+    const double v_start = TheveninPlant::terminal_voltage_at(ocv_x, x, i, res_x);
     const double soc_before = x.soc;
     plant.step(x, i, dt, res_x, a_th);
     res_x = plant.resistances(x.temp_k, x.time_s);
-    const double v_end = plant.terminal_voltage(x, i, res_x);
+    ocv_x = plant.ocv(x.soc);
+    const double v_end = TheveninPlant::terminal_voltage_at(ocv_x, x, i, res_x);
     peak_v = std::max({peak_v, v_start, v_end});
     sq_err += (v_end - v_target) * (v_end - v_target);
     if (v_end > v_target) rec.time_above_s += dt;

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "krbms/controllers/lut.hpp"
 #include "krbms/controllers/rc.hpp"
 #include "krbms/validate.hpp"
 
@@ -31,6 +32,21 @@ TheveninPlant::TheveninPlant(const CellParams& cell, const PlantConditions& cond
   rrc_age_ = age_factor(cell_.rrc_growth_at_soh80, cond_.soh);
   if (!(r0_age_ > 0.0)) fail_field(where, "soh", cond_.soh, "gives a non-positive R0 ageing factor for this cell");
   if (!(rrc_age_ > 0.0)) fail_field(where, "soh", cond_.soh, "gives a non-positive R1/R2 ageing factor for this cell");
+  ocv_inv_spacing_ = even_inv_spacing(cell_.ocv.soc.data(), static_cast<int>(cell_.ocv.soc.size()));
+}
+
+double TheveninPlant::ocv(double soc) const {
+  // The same segments and arithmetic as ocv_at (cell.cpp), end segments
+  // extrapolated linearly.
+  const auto& x = cell_.ocv.soc;
+  const auto& y = cell_.ocv.v_volt;
+  const int n = static_cast<int>(x.size());
+  int lo;
+  if (!(soc > x.front())) lo = 0;  // also NaN (which then gives NaN)
+  else if (soc >= x.back()) lo = n - 2;
+  else lo = segment_index(x.data(), n, ocv_inv_spacing_, soc);
+  const double w = (soc - x[lo]) / (x[lo + 1] - x[lo]);
+  return y[lo] + w * (y[lo + 1] - y[lo]);
 }
 
 PlantState TheveninPlant::initial_state(double soc) const {
@@ -70,11 +86,17 @@ void TheveninPlant::step(PlantState& x, double i, double dt) const {
 }
 
 void TheveninPlant::step(PlantState& x, double i, double dt, const Resistances& r, double a_th) const {
+  step(x, i, dt, r, a_th, rc_decays(r, dt));
+}
+
+RcDecays TheveninPlant::rc_decays(const Resistances& r, double dt) const {
+  return {rc_decay(r.r1_ohm, cell_.c1_farad, dt), rc_decay(r.r2_ohm, cell_.c2_farad, dt)};
+}
+
+void TheveninPlant::step(PlantState& x, double i, double dt, const Resistances& r, double a_th, const RcDecays& a) const {
   const double q_gen = i * i * r.r0_ohm + i * (x.v1_volt + x.v2_volt);
-  const double a1 = rc_decay(r.r1_ohm, cell_.c1_farad, dt);
-  const double a2 = rc_decay(r.r2_ohm, cell_.c2_farad, dt);
-  x.v1_volt = rc_step(x.v1_volt, a1, r.r1_ohm, i);
-  x.v2_volt = rc_step(x.v2_volt, a2, r.r2_ohm, i);
+  x.v1_volt = rc_step(x.v1_volt, a.a1, r.r1_ohm, i);
+  x.v2_volt = rc_step(x.v2_volt, a.a2, r.r2_ohm, i);
   x.soc += i * dt / (phys::kSecondsPerHour * capacity_ah_);
   // m cp dT/dt = Q - hA (T - Ta): exact for constant Q over dt.
   const double t_inf = cond_.t_amb_c + phys::kCelsiusToKelvin + q_gen / cell_.ha_w_per_k;

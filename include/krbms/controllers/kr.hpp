@@ -123,6 +123,11 @@ class KrController final : public Controller<S> {
   static constexpr double kMaxFeatureAbs = 1e3;
   using Features = Eigen::Matrix<S, kF, 1>;
   using Hidden = Eigen::Matrix<S, kN, 1>;
+  /// The four measured quantities every feature is built from: the scaled
+  /// eK, temperature, SOC and dT/dt. The window stores these (half the bytes
+  /// of f); assemble() rebuilds f from them bit-identically.
+  static constexpr int kBase = 4;
+  using Base = Eigen::Matrix<S, kBase, 1>;
 
   KrController(const EcmModel<S>& model, const ChargeContext<S>& ctx, const KrConfig<S>& cfg) noexcept
       : obs_(model, ctx.dt_s), ctx_(ctx), cfg_(cfg) {
@@ -148,7 +153,7 @@ class KrController final : public Controller<S> {
     w2_.setZero();
     gram_.setZero();
     rhs_.setZero();
-    f_buf_.setZero();
+    base_buf_.setZero();
     y_buf_.setZero();
     head_ = 0;
     filled_ = 0;
@@ -180,7 +185,8 @@ class KrController final : public Controller<S> {
       return out;
     }
     const S ek = m.v_volt - obs_.predict_voltage(m.soc);             // (ii)-(iii)
-    const Features f = features(m, ek);
+    const Base b = base(m, ek);
+    const Features f = assemble(b);
     t_prev_c_ = m.temp_c;
     have_t_prev_ = true;
     // A sample enters the learning only with every scaled feature finite and
@@ -208,7 +214,7 @@ class KrController final : public Controller<S> {
       y = clamp_safe(y, -cfg_.r_max_a, cfg_.r_max_a);
       if (cfg_.on_sample) cfg_.on_sample(cfg_.on_sample_ctx, f.data(), y);
       if (cfg_.learn) {
-        push(f, h, y);
+        push(b, h, y);
         if (++since_refit_ >= cfg_.refit_every) {
           since_refit_ = 0;
           out.flags |= kFlagRefit;
@@ -242,16 +248,28 @@ class KrController final : public Controller<S> {
   /// The buffered window as (Phi, y) with unfilled rows zero, for reference
   /// solvers (tests) and offline fits.
   void window(WindowMatrix<S, kMaxWindow, kN>& phi_out, Eigen::Matrix<S, kMaxWindow, 1>& y_out) const noexcept {
-    for (int r = 0; r < kMaxWindow; ++r) phi_out.row(r) = phi(f_buf_.row(r).transpose()).transpose();
-    y_out = y_buf_;
+    phi_out.setZero();
+    y_out.setZero();
+    for (int r = 0; r < filled_; ++r) {
+      phi_out.row(r) = phi(assemble(base_buf_.row(r).transpose())).transpose();
+      y_out[r] = y_buf_[r];
+    }
   }
 
   /// The feature vector f(t) (scaled, masked) for a measurement and residual.
-  Features features(const Measurement<S>& m, S ek) const noexcept {
-    const S e = ek / cfg_.ek_scale_v;
-    const S t = (m.temp_c - cfg_.temp_center_c) / cfg_.temp_scale_k;
-    const S soc = clamp_safe(m.soc, S(0), S(1));
-    const S dtdt = have_t_prev_ ? (m.temp_c - t_prev_c_) / ctx_.dt_s / cfg_.dtdt_scale_k_per_s : S(0);
+  Features features(const Measurement<S>& m, S ek) const noexcept { return assemble(base(m, ek)); }
+
+  /// The scaled (eK, T, SOC, dT/dt) of a measurement and residual.
+  Base base(const Measurement<S>& m, S ek) const noexcept {
+    Base b;
+    b << ek / cfg_.ek_scale_v, (m.temp_c - cfg_.temp_center_c) / cfg_.temp_scale_k, clamp_safe(m.soc, S(0), S(1)),
+        have_t_prev_ ? (m.temp_c - t_prev_c_) / ctx_.dt_s / cfg_.dtdt_scale_k_per_s : S(0);
+    return b;
+  }
+
+  /// f = [e, e^2, T, SOC, e SOC, SOH, T e, dT/dt] from the base quantities, masked.
+  Features assemble(const Base& b) const noexcept {
+    const S e = b[0], t = b[1], soc = b[2], dtdt = b[3];
     Features f;
     f << e, e * e, t, soc, e * soc, ctx_.soh_est, t * e, dtdt;
     for (int k = 0; k < kF; ++k)
@@ -307,12 +325,12 @@ class KrController final : public Controller<S> {
     return true;
   }
 
-  /// G and b recomputed from the buffered window (unfilled rows are zero).
+  /// G and b recomputed from the filled rows of the window.
   void rebuild_statistics() noexcept {
     gram_.setZero();
     rhs_.setZero();
-    for (int r = 0; r < cfg_.window; ++r) {
-      const Hidden h = phi(f_buf_.row(r).transpose());
+    for (int r = 0; r < filled_; ++r) {
+      const Hidden h = phi(assemble(base_buf_.row(r).transpose()));
       for (int j = 0, k = 0; j < kN; ++j)
         for (int i = j; i < kN; ++i, ++k) gram_[k] += h[i] * h[j];
       rhs_ += h * y_buf_[r];
@@ -335,19 +353,19 @@ class KrController final : public Controller<S> {
   }
   static S logistic(S x) noexcept { return S(1) / (S(1) + std::exp(-x)); }
 
-  void push(const Features& f, const Hidden& h, S y) noexcept {
+  void push(const Base& b, const Hidden& h, S y) noexcept {
     const int win = cfg_.window;
     Hidden h_old = Hidden::Zero();
     S y_old = S(0);
     if (filled_ == win) {  // the oldest sample leaves the window
-      h_old = phi(f_buf_.row(head_).transpose());
+      h_old = phi(assemble(base_buf_.row(head_).transpose()));
       y_old = y_buf_[head_];
     }
     // Lower triangle, packed column by column (the Cholesky reads no other part).
     for (int j = 0, k = 0; j < kN; ++j)
       for (int i = j; i < kN; ++i, ++k) gram_[k] += h[i] * h[j] - h_old[i] * h_old[j];
     rhs_ += h * y - h_old * y_old;
-    f_buf_.row(head_) = f.transpose();
+    base_buf_.row(head_) = b.transpose();
     y_buf_[head_] = y;
     head_ = (head_ + 1) % win;
     if (filled_ < win) ++filled_;
@@ -361,7 +379,7 @@ class KrController final : public Controller<S> {
   static constexpr int kPacked = kN * (kN + 1) / 2;
   Eigen::Matrix<S, kPacked, 1> gram_;      // packed lower triangle of sum phi phi^T over the window
   Hidden rhs_;                             // sum phi y over the window
-  WindowMatrix<S, kMaxWindow, kF> f_buf_;  // unused rows stay zero
+  WindowMatrix<S, kMaxWindow, kBase> base_buf_;  // unused rows stay zero
   Eigen::Matrix<S, kMaxWindow, 1> y_buf_;
   int head_ = 0, filled_ = 0, since_refit_ = 0;
   S ek2_buf_[kMaxGateWindow] = {};

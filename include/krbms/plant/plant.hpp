@@ -33,6 +33,10 @@ struct Resistances {
   double r0_ohm, r1_ohm, r2_ohm;
 };
 
+struct RcDecays {
+  double a1, a2;
+};
+
 class TheveninPlant {
  public:
   /// Validates the cell and the conditions (throws InputError naming the field).
@@ -53,7 +57,12 @@ class TheveninPlant {
   /// The same with the resistances of state x already computed (a simulator
   /// evaluates them once per step: each costs an exp).
   double terminal_voltage(const PlantState& x, double current_a, const Resistances& r) const {
-    return ocv(x.soc) + current_a * r.r0_ohm + x.v1_volt + x.v2_volt;
+    return terminal_voltage_at(ocv(x.soc), x, current_a, r);
+  }
+  /// The same with OCV(x.soc) already computed (a simulator needs it three
+  /// times per step at two states).
+  static double terminal_voltage_at(double ocv_volt, const PlantState& x, double current_a, const Resistances& r) {
+    return ocv_volt + current_a * r.r0_ohm + x.v1_volt + x.v2_volt;
   }
   /// Heat generated at the start of an interval under current I [W].
   double heat_w(const PlantState& x, double current_a) const;
@@ -64,10 +73,17 @@ class TheveninPlant {
   void step(PlantState& x, double current_a, double dt_s) const;
   /// The same with precomputed resistances of x and thermal decay exp(-dt hA / (m cp)).
   void step(PlantState& x, double current_a, double dt_s, const Resistances& r, double thermal_decay) const;
+  /// The same with the RC decays exp(-dt / (R1 C1)), exp(-dt / (R2 C2)) of r
+  /// precomputed too (rc_decays), for repeated trial steps from one state.
+  void step(PlantState& x, double current_a, double dt_s, const Resistances& r, double thermal_decay,
+            const RcDecays& a) const;
+  RcDecays rc_decays(const Resistances& r, double dt_s) const;
   double thermal_decay(double dt_s) const;
 
   double capacity_ah() const { return capacity_ah_; }
-  double ocv(double soc) const { return ocv_at(cell_.ocv, soc); }
+  /// ocv_at(cell().ocv, soc), bit-identical, with an O(1) segment search on
+  /// an evenly spaced SOC grid (segment_index).
+  double ocv(double soc) const;
   const CellParams& cell() const { return cell_; }
   const PlantConditions& conditions() const { return cond_; }
 
@@ -77,6 +93,7 @@ class TheveninPlant {
   double capacity_ah_;
   double r0_age_;
   double rrc_age_;
+  double ocv_inv_spacing_ = 0.0;
 };
 
 }  // namespace krbms
