@@ -2,9 +2,11 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
+#include <vector>
 
 #include "krbms/controllers/cccv.hpp"
 #include "krbms/controllers/konly.hpp"
@@ -103,6 +105,72 @@ TEST(Ridge, FailedFactorizationKeepsThePreviousWeights) {
   Eigen::Matrix<double, 8, 1> w = Eigen::Matrix<double, 8, 1>::Constant(0.25);
   EXPECT_FALSE((ridge_solve<double, 60, 8>(phi, y, 0.1, w)));
   EXPECT_EQ(w, (Eigen::Matrix<double, 8, 1>::Constant(0.25)));
+}
+
+/// G = Phi^T Phi of a random ReLU-like window, stored as PairPacked<N>.
+template <class S, int N>
+std::vector<S> pair_packed(const Eigen::MatrixXd& g) {
+  std::vector<S> p(PairPacked<N>::kSize, S(-999));
+  for (int j = 0; j < N; ++j)
+    for (int i = PairPacked<N>::start(j); i < N; ++i) p[static_cast<size_t>(PairPacked<N>::index(i, j))] = static_cast<S>(g(i, j));
+  return p;
+}
+
+template <class S, int N>
+void expect_packed_solve_equals_qr(double rel_tol) {
+  std::mt19937_64 gen(11);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    Eigen::MatrixXd phi(60, N);
+    for (int r = 0; r < 60; ++r)
+      for (int c = 0; c < N; ++c) phi(r, c) = std::max(0.0, nd(gen)) * (1 + c % 3);
+    Eigen::VectorXd y(60);
+    for (int r = 0; r < 60; ++r) y[r] = nd(gen);
+    const double lambda = trial % 2 ? 0.1 : 1e-4;
+    const Eigen::MatrixXd g = phi.transpose() * phi;
+    const Eigen::VectorXd b = phi.transpose() * y;
+    // Independent reference: column-pivoted QR of the dense system.
+    const Eigen::VectorXd ref =
+        (g + lambda * Eigen::MatrixXd::Identity(N, N)).colPivHouseholderQr().solve(b);
+    const std::vector<S> p = pair_packed<S, N>(g);
+    std::vector<S> bs(N), w(N, S(0));
+    for (int i = 0; i < N; ++i) bs[static_cast<size_t>(i)] = static_cast<S>(b[i]);
+    ASSERT_TRUE((ridge_solve_packed<S, N>(p.data(), static_cast<S>(lambda), bs.data(), w.data())));
+    for (int i = 0; i < N; ++i)
+      EXPECT_NEAR(w[static_cast<size_t>(i)], ref[i], rel_tol * ref.cwiseAbs().maxCoeff()) << "trial " << trial << " i " << i;
+  }
+}
+
+TEST(Ridge, PackedLdltSolveEqualsAnIndependentQrSolve) {
+  EXPECT_EQ(PairPacked<16>::kSize, 144);  // 8 more entries than the plain 136
+  EXPECT_EQ(PairPacked<8>::kSize, 40);
+  expect_packed_solve_equals_qr<double, 16>(1e-10);
+  expect_packed_solve_equals_qr<double, 8>(1e-10);
+  expect_packed_solve_equals_qr<float, 16>(2e-3);
+  expect_packed_solve_equals_qr<float, 8>(2e-3);
+}
+
+TEST(Ridge, PackedLdltSolveRejectsWhatIsNotPositiveDefinite) {
+  Eigen::MatrixXd g = Eigen::MatrixXd::Identity(8, 8);
+  std::vector<double> b(8, 1.0), w(8, 0.25);
+  const std::vector<double> keep = w;
+  g(3, 3) = -2.0;  // indefinite even after lambda
+  EXPECT_FALSE((ridge_solve_packed<double, 8>(pair_packed<double, 8>(g).data(), 0.1, b.data(), w.data())));
+  EXPECT_EQ(w, keep);
+  g = Eigen::MatrixXd::Ones(8, 8);  // rank one; with lambda = 0 singular: a zero pivot
+  EXPECT_FALSE((ridge_solve_packed<double, 8>(pair_packed<double, 8>(g).data(), 0.0, b.data(), w.data())));
+  EXPECT_EQ(w, keep);
+  g = Eigen::MatrixXd::Identity(8, 8);
+  g(5, 2) = g(2, 5) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE((ridge_solve_packed<double, 8>(pair_packed<double, 8>(g).data(), 0.1, b.data(), w.data())));
+  EXPECT_EQ(w, keep);
+  g = Eigen::MatrixXd::Identity(8, 8);
+  b[6] = std::numeric_limits<double>::infinity();
+  EXPECT_FALSE((ridge_solve_packed<double, 8>(pair_packed<double, 8>(g).data(), 0.1, b.data(), w.data())));
+  EXPECT_EQ(w, keep);
+  b[6] = 1.0;  // and a well-posed system solves: (I + 0.1 I) w = 1
+  ASSERT_TRUE((ridge_solve_packed<double, 8>(pair_packed<double, 8>(g).data(), 0.1, b.data(), w.data())));
+  for (double v : w) EXPECT_NEAR(v, 1.0 / 1.1, 1e-15);
 }
 
 TEST(KR, LinearHeadLearnsTheProportionalCorrectionItsTargetDefines) {

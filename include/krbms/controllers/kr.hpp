@@ -15,8 +15,8 @@
 // The ridge normal equations are kept as sliding sufficient statistics,
 // G = sum_window phi phi^T and b = sum_window phi y: each step adds the new
 // sample and removes the one leaving the window (its phi recomputed from the
-// stored features), so a refit is one 16x16 Cholesky and two triangular
-// solves. The result equals ridge_solve() on the window up to rounding
+// stored features), so a refit is one 16x16 LDL^T factorization and two
+// triangular solves (ridge_solve_packed). The result equals ridge_solve() on the window up to rounding
 // (tested); the add/remove rounding drift is bounded by about
 // 2 n_steps eps max|phi|^2, far below lambda for any charge length.
 #pragma once
@@ -131,6 +131,12 @@ class KrController final : public Controller<S> {
 
   KrController(const EcmModel<S>& model, const ChargeContext<S>& ctx, const KrConfig<S>& cfg) noexcept
       : obs_(model, ctx.dt_s), ctx_(ctx), cfg_(cfg) {
+    // Reciprocals of the fixed scales: the step multiplies (a division has
+    // about five times a multiplication's latency, on the step's critical path).
+    inv_ek_scale_ = S(1) / cfg_.ek_scale_v;
+    inv_temp_scale_ = S(1) / cfg_.temp_scale_k;
+    inv_dtdt_scale_ = S(1) / (ctx_.dt_s * cfg_.dtdt_scale_k_per_s);
+    inv_r0_ = S(1) / model.r0_ohm;
     init_reservoir();
     reset();
   }
@@ -210,7 +216,7 @@ class KrController final : public Controller<S> {
     const S i = clamp_safe(ik + r, S(0), ctx_.i_max_amp);             // (vi)
     obs_.propagate(i);                                                // (vii)
     if (usable) {                                                     // (viii)
-      S y = -ek / obs_.model().r0_ohm;
+      S y = -ek * inv_r0_;
       y = clamp_safe(y, -cfg_.r_max_a, cfg_.r_max_a);
       if (cfg_.on_sample) cfg_.on_sample(cfg_.on_sample_ctx, f.data(), y);
       if (cfg_.learn) {
@@ -262,8 +268,8 @@ class KrController final : public Controller<S> {
   /// The scaled (eK, T, SOC, dT/dt) of a measurement and residual.
   Base base(const Measurement<S>& m, S ek) const noexcept {
     Base b;
-    b << ek / cfg_.ek_scale_v, (m.temp_c - cfg_.temp_center_c) / cfg_.temp_scale_k, clamp_safe(m.soc, S(0), S(1)),
-        have_t_prev_ ? (m.temp_c - t_prev_c_) / ctx_.dt_s / cfg_.dtdt_scale_k_per_s : S(0);
+    b << ek * inv_ek_scale_, (m.temp_c - cfg_.temp_center_c) * inv_temp_scale_, clamp_safe(m.soc, S(0), S(1)),
+        have_t_prev_ ? (m.temp_c - t_prev_c_) * inv_dtdt_scale_ : S(0);
     return b;
   }
 
@@ -310,16 +316,10 @@ class KrController final : public Controller<S> {
     }
   }
 
-  /// One Cholesky solve of the packed statistics; w2 changes only on success.
+  /// One LDL^T solve of the packed statistics; w2 changes only on success.
   bool solve_window() noexcept {
-    Eigen::Matrix<S, kN, kN> a;  // lower triangle from the packed statistics
-    for (int j = 0, k = 0; j < kN; ++j)
-      for (int i = j; i < kN; ++i, ++k) a(i, j) = gram_[k];
-    a.diagonal().array() += cfg_.lambda;
-    const Eigen::LLT<Eigen::Matrix<S, kN, kN>, Eigen::Lower> llt(a);
-    if (llt.info() != Eigen::Success) return false;
-    const Hidden sol = llt.solve(rhs_);
-    if (!sol.allFinite()) return false;
+    Hidden sol;
+    if (!ridge_solve_packed<S, kN>(gram_.data(), cfg_.lambda, rhs_.data(), sol.data())) return false;
     if (!(sol.squaredNorm() * cfg_.lambda * cfg_.lambda <= S(4) * rhs_.squaredNorm())) return false;
     w2_ = sol;
     return true;
@@ -331,8 +331,7 @@ class KrController final : public Controller<S> {
     rhs_.setZero();
     for (int r = 0; r < filled_; ++r) {
       const Hidden h = phi(assemble(base_buf_.row(r).transpose()));
-      for (int j = 0, k = 0; j < kN; ++j)
-        for (int i = j; i < kN; ++i, ++k) gram_[k] += h[i] * h[j];
+      add_outer(h, Hidden::Zero());
       rhs_ += h * y_buf_[r];
     }
   }
@@ -353,6 +352,21 @@ class KrController final : public Controller<S> {
   }
   static S logistic(S x) noexcept { return S(1) / (S(1) + std::exp(-x)); }
 
+  /// G += h h^T - o o^T on the stored (lower, pair-packed) part, in aligned
+  /// pairs of rows.
+  void add_outer(const Hidden& h, const Hidden& o) noexcept {
+    S* col = gram_.data();  // column j's first stored entry
+    for (int j = 0; j < kN; col += kN - Packed::start(j), ++j) {
+      const S hj = h[j], oj = o[j];
+      S* cj = col - Packed::start(j);
+      for (int i = Packed::start(j); i < kN; i += 2) {  // both loads before both stores: one SIMD pair
+        const S g0 = cj[i] + (h[i] * hj - o[i] * oj), g1 = cj[i + 1] + (h[i + 1] * hj - o[i + 1] * oj);
+        cj[i] = g0;
+        cj[i + 1] = g1;
+      }
+    }
+  }
+
   void push(const Base& b, const Hidden& h, S y) noexcept {
     const int win = cfg_.window;
     Hidden h_old = Hidden::Zero();
@@ -361,9 +375,7 @@ class KrController final : public Controller<S> {
       h_old = phi(assemble(base_buf_.row(head_).transpose()));
       y_old = y_buf_[head_];
     }
-    // Lower triangle, packed column by column (the Cholesky reads no other part).
-    for (int j = 0, k = 0; j < kN; ++j)
-      for (int i = j; i < kN; ++i, ++k) gram_[k] += h[i] * h[j] - h_old[i] * h_old[j];
+    add_outer(h, h_old);
     rhs_ += h * y - h_old * y_old;
     base_buf_.row(head_) = b.transpose();
     y_buf_[head_] = y;
@@ -376,8 +388,8 @@ class KrController final : public Controller<S> {
   KrConfig<S> cfg_;
   Eigen::Matrix<S, kN, kF> w_res_;
   Hidden w2_;
-  static constexpr int kPacked = kN * (kN + 1) / 2;
-  Eigen::Matrix<S, kPacked, 1> gram_;      // packed lower triangle of sum phi phi^T over the window
+  using Packed = PairPacked<kN>;
+  Eigen::Matrix<S, Packed::kSize, 1> gram_;  // sum phi phi^T over the window, lower part, PairPacked
   Hidden rhs_;                             // sum phi y over the window
   WindowMatrix<S, kMaxWindow, kBase> base_buf_;  // unused rows stay zero
   Eigen::Matrix<S, kMaxWindow, 1> y_buf_;
@@ -387,6 +399,7 @@ class KrController final : public Controller<S> {
   int ek2_head_ = 0, ek2_filled_ = 0;
   S t_prev_c_ = 0;
   bool have_t_prev_ = false;
+  S inv_ek_scale_ = 1, inv_temp_scale_ = 1, inv_dtdt_scale_ = 1, inv_r0_ = 1;
   ControllerCounters counters_{};
 };
 
