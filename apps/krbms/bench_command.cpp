@@ -1,6 +1,7 @@
 // krbms bench: every controller step, ridge refits, the plant, whole charges
 // and the main grid, timed on this machine (docs/firmware.md).
 #include <nlohmann/json.hpp>
+#include <sched.h>
 
 #include "core_commands_internal.hpp"
 
@@ -241,6 +242,34 @@ std::string utc_now() {
 
 }  // namespace
 
+/// Pins the calling thread to one logical CPU for its lifetime; restores the
+/// previous affinity (so the grid's worker threads get every CPU again).
+class CpuPin {
+ public:
+  explicit CpuPin(int cpu) {
+    if (cpu < 0) return;
+    if (sched_getaffinity(0, sizeof(old_), &old_) != 0) throw UsageError("bench --cpu: cannot read the CPU affinity");
+    if (cpu >= CPU_SETSIZE || !CPU_ISSET(cpu, &old_))
+      throw UsageError("bench --cpu " + std::to_string(cpu) + ": not one of this process's CPUs");
+    cpu_set_t one;
+    CPU_ZERO(&one);
+    CPU_SET(cpu, &one);
+    if (sched_setaffinity(0, sizeof(one), &one) != 0) throw UsageError("bench --cpu: cannot set the CPU affinity");
+    pinned_ = true;
+  }
+  ~CpuPin() { release(); }
+  void release() {
+    if (pinned_) sched_setaffinity(0, sizeof(old_), &old_);
+    pinned_ = false;
+  }
+  CpuPin(const CpuPin&) = delete;
+  CpuPin& operator=(const CpuPin&) = delete;
+
+ private:
+  cpu_set_t old_{};
+  bool pinned_ = false;
+};
+
 int run_bench(const BenchOptions& opt) {
   const bool quick = opt.quick;
   const int step_reps = quick ? 2 : 15, lat_reps = quick ? 1 : 10, charge_reps = quick ? 1 : 5;
@@ -256,6 +285,9 @@ int run_bench(const BenchOptions& opt) {
                   {"date", utc_now()},
                   {"loadavg_before", load_average()},
                   {"quick", quick}};
+  CpuPin pin(opt.cpu);
+  j["machine"]["cpu_pinned"] = opt.cpu;
+  j["machine"]["cpu_at_start"] = sched_getcpu();
 
   // The readings of one K-R charge, RW9 S5 trial 0: the same stream for every method.
   SimRequest base;
@@ -330,6 +362,8 @@ int run_bench(const BenchOptions& opt) {
   j["sensor_ns"] = time_sensor_ns(quick ? 20000 : 200000, quick ? 3 : 9);
   j["charge_ms"] = charge;
 
+  j["machine"]["cpu_at_end"] = sched_getcpu();  // of the single-thread measurements
+  pin.release();
   GridConfig g;
   for (const auto& c : builtin_cell_names()) g.cells.push_back(builtin_cell(c));
   g.scenarios = builtin_scenarios();
@@ -363,6 +397,7 @@ int run_bench(const BenchOptions& opt) {
     targets.push_back({{"what", what}, {"value", value}, {"limit", limit}, {"unit", unit}, {"ok", value <= limit}});
   };
   target("K-R step, refits amortized (double)", num("step_ns", "kr"), 200, "ns");
+  target("whole K-R charge, RW9 S5 (double)", num("charge_ms", "kr"), 2, "ms");
   target("KR_full refit 60x16 (double)", num("refit_us", "kr_full_f64"), 3, "us");
   target("KR_linear refit (double)", num("refit_us", "kr_linear_f64"), 1, "us");
   target("worst step p99.9, any method or precision", worst_p999, 10000, "ns");
@@ -379,8 +414,10 @@ int run_bench(const BenchOptions& opt) {
               mc.contains("compiler") ? mc["compiler"].get<std::string>().c_str() : "unknown compiler",
               mc["date"].get<std::string>().c_str(), mc["loadavg_before"].get<std::string>().c_str(),
               j["loadavg_after"].get<std::string>().c_str());
-  std::printf("stream: %s; clock overhead %.0f ns subtracted from single-step samples\n\n",
+  std::printf("stream: %s; clock overhead %.0f ns subtracted from single-step samples\n",
               j["stream"].get<std::string>().c_str(), overhead);
+  std::printf("single-thread measurements on CPU %d -> %d%s\n\n", mc["cpu_at_start"].get<int>(),
+              mc["cpu_at_end"].get<int>(), opt.cpu >= 0 ? " (pinned)" : " (not pinned: --cpu N pins them)");
   std::printf("controller step [ns]    mean    p50    p99  p99.9     max | f32 mean  f32 p99 | C API f64  f32 | state B f64   f32 | charge ms\n");
   for (const auto& [k, v] : step_ns.items()) {
     auto get = [&k = k](const Json& o) { return o.contains(k) ? o[k].get<double>() : NAN; };
@@ -404,7 +441,8 @@ int run_bench(const BenchOptions& opt) {
                 t["what"].get<std::string>().c_str(), t["value"].get<double>(), t["unit"].get<std::string>().c_str(),
                 t["limit"].get<double>());
   for (const auto& s : skipped) std::printf("skipped %s\n", s.c_str());
-  std::printf("(timings on a shared machine are noisy: repeat and compare medians; make callgrind counts instructions)\n");
+  std::printf("(timings on a shared machine are noisy: repeat, pin with --cpu and compare medians; make callgrind "
+              "counts instructions)\n");
   return 0;
 }
 

@@ -54,6 +54,10 @@ void krbms_add_core_commands(CLI::App& app) {
   b.cmd->add_flag("--json", b.json, "print one JSON object");
   b.cmd->add_flag("--quick", b.quick, "fewer repetitions and a 2-trial grid (a few seconds)");
   b.cmd->add_option("--threads", b.threads, "grid threads (0: all cores)");
+  b.cmd->add_option("--cpu", b.cpu,
+                    "pin the single-thread measurements to this logical CPU (on a shared VM the two vCPUs can differ "
+                    "by a third in speed; the grid still uses every CPU)")
+      ->check(CLI::NonNegativeNumber);
 
   krbms::cli_core::TraceOptions& t = g_trace;
   t.cmd = app.add_subcommand("firmware-trace",

@@ -43,6 +43,7 @@ struct BenchOptions {
   bool json = false;
   bool quick = false;
   unsigned threads = 0;
+  int cpu = -1;  ///< pin the single-thread measurements to this logical CPU (-1: the scheduler's choice)
 };
 
 struct TraceOptions {
