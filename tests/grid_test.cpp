@@ -69,6 +69,47 @@ TEST(Grid, ChangingTheMethodListChangesNoRow) {
   EXPECT_EQ(runs_csv(kr_rows), runs_csv(only));
 }
 
+/// run_grid with reuse, and the number of charges it simulated (the total
+/// its progress callback reports).
+std::pair<std::vector<RunRecord>, std::size_t> run_reusing(const GridConfig& cfg, const RunReuse& reuse) {
+  std::size_t total = 0;
+  auto runs = run_grid(cfg, reuse, [&total](std::size_t, std::size_t n) { total = n; });
+  return {runs, total};
+}
+
+TEST(Grid, ReusedChargesAreBitIdenticalAndOnlyExactRepeatsAreReused) {
+  GridConfig main_cfg = mini({"konly", "kr"});
+  main_cfg.cells = {builtin_cell("RW9")};
+  main_cfg.scenarios.resize(1);  // S1
+  main_cfg.trials = 2;
+  const auto main_runs = run_grid(main_cfg);
+  const RunReuse reuse{&main_cfg, &main_runs};
+
+  // Overlaps the main grid in RW9 x S1 x {konly, kr} x trials {0, 1} only.
+  GridConfig cfg = mini({"kr", "mpc", "konly"});  // RW9, RW20 x S1, S5 x 3 trials
+  const std::size_t all = 2 * 2 * 3 * 3, repeats = 1 * 1 * 2 * 2;
+  const auto [reused, simulated] = run_reusing(cfg, reuse);
+  EXPECT_EQ(simulated, all - repeats);
+  EXPECT_EQ(runs_csv(reused), runs_csv(run_grid(cfg)));  // the same bytes as simulating everything
+
+  // Anything that changes the charge disables the reuse for it.
+  GridConfig p = cfg;
+  p.params.kr.lambda = 0.2;  // any parameter, even of a method only the main grid's kr uses
+  EXPECT_EQ(run_reusing(p, reuse).second, all);
+  GridConfig s = cfg;
+  s.base_seed = 8;
+  EXPECT_EQ(run_reusing(s, reuse).second, all);
+  GridConfig c = cfg;
+  c.cells[0].ha_w_per_k *= 1.01;  // same name, another cell
+  EXPECT_EQ(run_reusing(c, reuse).second, all);
+  GridConfig h = cfg;
+  h.scenarios[0].horizon_s = 1200;  // same id, another scenario
+  EXPECT_EQ(run_reusing(h, reuse).second, all);
+  GridConfig sharded = main_cfg;  // an incomplete earlier grid is not used at all
+  sharded.shard_count = 2;
+  EXPECT_EQ(run_reusing(cfg, RunReuse{&sharded, &main_runs}).second, all);
+}
+
 TEST(Grid, EveryRowReplaysAloneFromItsSeed) {
   GridConfig c = mini({"kr"});
   const auto runs = run_grid(c);

@@ -53,7 +53,7 @@ ExperimentPart run_part(const std::string& part, const ExperimentSettings& s, st
   p.grid.base_seed = s.base_seed;
   p.grid.threads = s.threads;
   p.grid.params = params;
-  p.runs = run_grid(p.grid, s.progress ? s.progress(label) : Progress{});
+  p.runs = run_grid(p.grid, s.reuse, s.progress ? s.progress(label) : Progress{});
   return p;
 }
 

@@ -81,12 +81,60 @@ void parallel_for(std::size_t n, unsigned threads, const std::function<void(std:
 }
 
 std::vector<RunRecord> run_grid(const GridConfig& cfg, const Progress& progress, const std::atomic<bool>* cancel) {
+  return run_grid(cfg, RunReuse{}, progress, cancel);
+}
+
+namespace {
+
+/// For each task of `cfg`, the index of the identical charge in reuse.runs, or
+/// -1 when there is none (or the reuse is not usable at all).
+std::vector<long long> reuse_index(const GridConfig& cfg, const std::vector<GridTask>& tasks, const RunReuse& reuse) {
+  std::vector<long long> idx(tasks.size(), -1);
+  if (!reuse.cfg || !reuse.runs) return idx;
+  const GridConfig& r = *reuse.cfg;
+  if (r.shard_count != 1 || r.base_seed != cfg.base_seed || !identical(r.params, cfg.params) ||
+      reuse.runs->size() != r.cells.size() * r.scenarios.size() * r.methods.size() * r.trials)
+    return idx;
+  auto find = [](const auto& list, const auto& item, auto same) -> long long {
+    for (std::size_t k = 0; k < list.size(); ++k)
+      if (same(list[k], item)) return static_cast<long long>(k);
+    return -1;
+  };
+  std::vector<long long> cell(cfg.cells.size()), scen(cfg.scenarios.size()), meth(cfg.methods.size());
+  for (std::size_t k = 0; k < cell.size(); ++k)
+    cell[k] = find(r.cells, cfg.cells[k], [](const CellParams& a, const CellParams& b) { return identical(a, b); });
+  for (std::size_t k = 0; k < scen.size(); ++k)
+    scen[k] = find(r.scenarios, cfg.scenarios[k], [](const Scenario& a, const Scenario& b) { return identical(a, b); });
+  for (std::size_t k = 0; k < meth.size(); ++k)
+    meth[k] = find(r.methods, cfg.methods[k], [](const std::string& a, const std::string& b) { return a == b; });
+  const auto n_s = static_cast<long long>(r.scenarios.size()), n_m = static_cast<long long>(r.methods.size()),
+             n_t = static_cast<long long>(r.trials);
+  for (std::size_t k = 0; k < tasks.size(); ++k) {
+    const GridTask& t = tasks[k];
+    const long long c = cell[t.cell], s = scen[t.scenario], m = meth[t.method];
+    if (c < 0 || s < 0 || m < 0 || t.trial >= r.trials) continue;
+    idx[k] = ((c * n_s + s) * n_m + m) * n_t + static_cast<long long>(t.trial);
+  }
+  return idx;
+}
+
+}  // namespace
+
+std::vector<RunRecord> run_grid(const GridConfig& cfg, const RunReuse& reuse, const Progress& progress,
+                                const std::atomic<bool>* cancel) {
   validate(cfg);
   const std::vector<GridTask> tasks = grid_tasks(cfg);
   std::vector<RunRecord> out(tasks.size());
+  const std::vector<long long> known = reuse_index(cfg, tasks, reuse);
+  std::vector<std::size_t> todo;
+  for (std::size_t k = 0; k < tasks.size(); ++k) {
+    if (known[k] >= 0) out[k] = (*reuse.runs)[static_cast<std::size_t>(known[k])];
+    else todo.push_back(k);
+  }
   parallel_for(
-      tasks.size(), cfg.threads,
-      [&](std::size_t k) {
+      todo.size(), cfg.threads,
+      [&](std::size_t j) {
+        const std::size_t k = todo[j];
         const GridTask& t = tasks[k];
         SimRequest req;
         req.cell = cfg.cells[t.cell];

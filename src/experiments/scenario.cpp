@@ -96,4 +96,14 @@ SensorNoise sensor_noise(const Scenario& s) {
   return n;
 }
 
+bool identical(const Scenario& a, const Scenario& b) {
+#if defined(__x86_64__) && defined(__GLIBCXX__)
+  static_assert(sizeof(Scenario) == 144, "Scenario changed: update identical()");  // the guard for new fields
+#endif
+  return a.id == b.id && a.name == b.name && a.t_amb_c == b.t_amb_c && a.soh == b.soh && a.mismatch == b.mismatch &&
+         a.c_rate == b.c_rate && a.soc0 == b.soc0 && a.horizon_s == b.horizon_s && a.dt_s == b.dt_s &&
+         a.noise_scale == b.noise_scale && a.r0_drift_frac == b.r0_drift_frac && a.belief == b.belief &&
+         a.c_rate_on_fresh_capacity == b.c_rate_on_fresh_capacity;
+}
+
 }  // namespace krbms

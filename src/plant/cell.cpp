@@ -59,4 +59,17 @@ double ocv_at(const OcvTable& t, double soc) {
   return y[lo] + w * (y[hi] - y[lo]);
 }
 
+bool identical(const CellParams& a, const CellParams& b) {
+#if defined(__x86_64__) && defined(__GLIBCXX__)
+  // A new field must be compared here: this size is the guard.
+  static_assert(sizeof(CellParams) == 232, "CellParams changed: update identical()");
+#endif
+  return a.name == b.name && a.q_fresh_ah == b.q_fresh_ah && a.r0_ohm == b.r0_ohm && a.r1_ohm == b.r1_ohm &&
+         a.c1_farad == b.c1_farad && a.r2_ohm == b.r2_ohm && a.c2_farad == b.c2_farad && a.mass_kg == b.mass_kg &&
+         a.cp_j_per_kg_k == b.cp_j_per_kg_k && a.ha_w_per_k == b.ha_w_per_k && a.ea_j_per_mol == b.ea_j_per_mol &&
+         a.t_ref_k == b.t_ref_k && a.r0_growth_at_soh80 == b.r0_growth_at_soh80 &&
+         a.rrc_growth_at_soh80 == b.rrc_growth_at_soh80 && a.soh_min == b.soh_min && a.soh_max == b.soh_max &&
+         a.ocv.soc == b.ocv.soc && a.ocv.v_volt == b.ocv.v_volt && a.source == b.source;
+}
+
 }  // namespace krbms

@@ -585,6 +585,7 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   es.params = grid.params;
   es.progress = opt.progress;
   es.horizon_s = opt.horizon_s;
+  es.reuse = {&grid, &runs};  // about 2 600 experiment charges repeat main-grid charges exactly
   std::vector<ExperimentOutput> exps;
   for (const auto& name : experiment_names()) {
     if (!opt.only.empty() && std::find(opt.only.begin(), opt.only.end(), name) == opt.only.end()) continue;

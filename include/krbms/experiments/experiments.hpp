@@ -24,6 +24,10 @@ struct ExperimentSettings {
   std::vector<std::string> extra_methods;
   /// Makes a progress callback for a label (may return an empty one).
   std::function<Progress(const std::string&)> progress;
+  /// An earlier complete grid (krbms reproduce: the main grid): a charge an
+  /// experiment would repeat exactly is taken from it (run_grid with RunReuse;
+  /// bit-identical results).
+  RunReuse reuse;
 };
 
 /// One grid of an experiment (most have one; crosscell has one per split).

@@ -68,6 +68,23 @@ std::vector<GridTask> grid_tasks(const GridConfig& cfg, bool shard_only = true);
 std::vector<RunRecord> run_grid(const GridConfig& cfg, const Progress& progress = {},
                                 const std::atomic<bool>* cancel = nullptr);
 
+/// The records of an earlier, complete (unsharded) grid, which a later grid
+/// may take instead of simulating the same charge again (krbms reproduce: the
+/// experiments that repeat main-grid charges).
+struct RunReuse {
+  const GridConfig* cfg = nullptr;
+  const std::vector<RunRecord>* runs = nullptr;  ///< run_grid(*cfg), in grid_tasks order
+};
+
+/// run_grid, except that a task whose charge the earlier grid already ran --
+/// the identical cell (every field), scenario (every field), method, trial,
+/// base seed and method parameters (every field) -- takes that record instead
+/// of re-simulating it. The simulation is deterministic, so the result is
+/// bit-identical to run_grid's (tested). Without a usable `reuse` this is
+/// run_grid.
+std::vector<RunRecord> run_grid(const GridConfig& cfg, const RunReuse& reuse, const Progress& progress = {},
+                                const std::atomic<bool>* cancel = nullptr);
+
 /// Runs `n` independent jobs on `threads` threads (0: all cores); job k
 /// writes only its own result slot, so the outcome is order-independent.
 void parallel_for(std::size_t n, unsigned threads, const std::function<void(std::size_t)>& job,

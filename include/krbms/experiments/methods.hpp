@@ -39,6 +39,10 @@ struct MethodParams {
   std::vector<double> frozen_w2;
 };
 
+/// Every parameter equal (exact floating-point equality; NaN is never equal),
+/// and no K-R sample hook on either (a run with a hook has a side effect).
+bool identical(const MethodParams<double>& a, const MethodParams<double>& b);
+
 /// The same parameters in another scalar type (the K-R sample hook is not
 /// carried over: its signature depends on the scalar).
 template <class To>

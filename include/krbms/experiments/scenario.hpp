@@ -37,6 +37,9 @@ const std::vector<Scenario>& builtin_scenarios();
 /// Throws UsageError listing the known ids when unknown.
 Scenario builtin_scenario(const std::string& id);
 
+/// Every field equal (exact floating-point equality; NaN is never equal).
+bool identical(const Scenario& a, const Scenario& b);
+
 /// Throws InputError naming the field and value for an impossible scenario.
 void validate(const Scenario& s, const std::string& where = "scenario");
 

@@ -49,4 +49,7 @@ void validate(const CellParams& cell, const std::string& where = "cell");
 /// OCV(SOC) by linear interpolation; the end segments are extrapolated outside the table.
 double ocv_at(const OcvTable& table, double soc);
 
+/// Every field equal (exact floating-point equality; NaN is never equal).
+bool identical(const CellParams& a, const CellParams& b);
+
 }  // namespace krbms
