@@ -65,17 +65,30 @@ std::string line_commands(const LinePlot& p, const std::string& dat, size_t inde
 }
 
 void run_gnuplot(const std::string& dir, const std::string& stem, const std::string& body, const std::string& size) {
-  for (const std::string ext : {"png", "svg"}) {
-    const std::string term = ext == "png" ? "pngcairo size " + size + " font \"Sans,10\"" : "svg size " + size + " font \"Sans,10\"";
-    const std::string script = "set terminal " + term + "\nset output " + quote(dir + "/" + stem + "." + ext) + "\n" +
-                               body + "unset output\n";
-    const std::string gp = dir + "/" + stem + (ext == "png" ? ".gp" : ".svg.gp");
-    write_file_atomic(gp, script);
-    const std::string cmd = "gnuplot " + quote(gp) + " 2>" + quote(gp + ".log");
-    if (std::system(cmd.c_str()) != 0)
-      throw InputError(gp + ": gnuplot failed (is Debian's gnuplot-nox installed? see " + gp + ".log)");
-    std::remove((gp + ".log").c_str());
+  // One gnuplot process draws both files (PNG, then SVG after a `reset`), each
+  // to a temporary name renamed only after gnuplot succeeded: a figure is
+  // never half-written. stem.gp is the same script with the final names.
+  const std::string base = dir + "/" + stem;
+  auto script = [&](const std::string& png, const std::string& svg) {
+    return "set terminal pngcairo size " + size + " font \"Sans,10\"\nset output " + quote(png) + "\n" + body +
+           "unset output\nreset\nset terminal svg size " + size + " font \"Sans,10\"\nset output " + quote(svg) +
+           "\n" + body + "unset output\n";
+  };
+  const std::string png = base + ".png", svg = base + ".svg", tmp_png = png + ".tmp", tmp_svg = svg + ".tmp";
+  write_file_atomic(base + ".gp", script(png, svg));
+  const std::string run = base + ".gp.run", log = base + ".gp.log";
+  write_file_atomic(run, script(tmp_png, tmp_svg));
+  const std::string cmd = "gnuplot " + quote(run) + " 2>" + quote(log);
+  const int rc = std::system(cmd.c_str());
+  std::remove(run.c_str());
+  if (rc != 0) {
+    std::remove(tmp_png.c_str());
+    std::remove(tmp_svg.c_str());
+    throw InputError(base + ".gp: gnuplot failed (is Debian's gnuplot-nox installed? see " + log + ")");
   }
+  if (std::rename(tmp_png.c_str(), png.c_str()) != 0 || std::rename(tmp_svg.c_str(), svg.c_str()) != 0)
+    throw InputError(base + ": cannot move the rendered figure into place");
+  std::remove(log.c_str());
 }
 
 }  // namespace
