@@ -42,6 +42,7 @@ add_library(krbms STATIC
   src/experiments/experiments.cpp
   src/io/toml_io.cpp
   src/io/atomic_file.cpp
+  src/io/gnuplot.cpp
   src/report/records.cpp
   src/report/grid_report.cpp
   src/report/figures.cpp

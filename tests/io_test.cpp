@@ -2,6 +2,7 @@
 // and the atomic file writer.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -17,6 +18,7 @@
 #include "krbms/error.hpp"
 #include "krbms/experiments/scenario.hpp"
 #include "krbms/io/atomic_file.hpp"
+#include "krbms/io/gnuplot.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/plant/builtin_cells.hpp"
 #include "krbms/plant/cell.hpp"
@@ -761,3 +763,51 @@ TEST(IoAtomicFile, FailedRenameThrowsAndCleansUpTheTemporaryFile) {
 }
 
 }  // namespace
+
+// ===========================================================================
+// run_gnuplot: figures are drawn to temporaries and moved into place only on
+// success.
+
+namespace {
+
+std::string gp_quote(const std::string& s) { return "'" + s + "'"; }
+
+}  // namespace
+
+TEST(IoGnuplot, DrawsEveryOutputAndKeepsTheScriptWithTheFinalNames) {
+  if (std::system("command -v gnuplot >/dev/null 2>&1") != 0) GTEST_SKIP() << "gnuplot not installed";
+  TempDir dir;
+  const std::string png = dir.file("f.png"), svg = dir.file("f.svg");
+  krbms::run_gnuplot(dir.file("f.gp"), {png, svg}, [](const std::vector<std::string>& out) {
+    return "set terminal pngcairo size 200,100\nset output " + gp_quote(out[0]) + "\nplot x\nunset output\n" +
+           "set terminal svg size 200,100\nset output " + gp_quote(out[1]) + "\nplot x\nunset output\n";
+  });
+  EXPECT_EQ(slurp(png).substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
+  EXPECT_CONTAINS(slurp(svg), "<svg");
+  const std::string gp = slurp(dir.file("f.gp"));
+  EXPECT_CONTAINS(gp, gp_quote(png));
+  EXPECT_FALSE(contains(gp, ".tmp"));
+  std::vector<std::string> names = dir.entries();
+  std::sort(names.begin(), names.end());
+  EXPECT_EQ(names, (std::vector<std::string>{"f.gp", "f.png", "f.svg"}));  // no temporaries, script copy or log
+}
+
+TEST(IoGnuplot, AFailedDrawingLeavesThePreviousFigureAndNamesTheScript) {
+  if (std::system("command -v gnuplot >/dev/null 2>&1") != 0) GTEST_SKIP() << "gnuplot not installed";
+  TempDir dir;
+  const std::string png = dir.file("f.png");
+  krbms::write_file_atomic(png, "the previous figure");
+  try {
+    krbms::run_gnuplot(dir.file("f.gp"), {png}, [](const std::vector<std::string>& out) {
+      // Opens the output, then fails in the middle of the drawing.
+      return "set terminal pngcairo size 200,100\nset output " + gp_quote(out[0]) + "\nplot no_such_function(x)\n";
+    });
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_CONTAINS(std::string(e.what()), dir.file("f.gp"));
+    EXPECT_CONTAINS(std::string(e.what()), "gnuplot failed");
+    EXPECT_CONTAINS(std::string(e.what()), "no_such_function");  // gnuplot's own message
+  }
+  EXPECT_EQ(slurp(png), "the previous figure");
+  for (const auto& n : dir.entries()) EXPECT_FALSE(contains(n, ".tmp") || contains(n, ".run")) << n;
+}

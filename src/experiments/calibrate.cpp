@@ -1,12 +1,7 @@
 #include "krbms/experiments/calibrate.hpp"
 
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
-
 #include <algorithm>
 #include <cctype>
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -17,10 +12,9 @@
 #include "krbms/constants.hpp"
 #include "krbms/error.hpp"
 #include "krbms/io/atomic_file.hpp"
+#include "krbms/io/gnuplot.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/plant/builtin_cells.hpp"
-
-extern char** environ;
 
 namespace krbms {
 
@@ -977,48 +971,22 @@ void write_calibration_plots(const CalibrationResult& r, const std::string& dir)
       o << k + 1 << " " << r.references[k].step << " " << r.references[k].capacity_ah << " " << r.references[k].soh << "\n";
     write_file_atomic((d / "soh.dat").string(), o.str());
   }
-  const std::string ocv_gp =
-      "set terminal pngcairo size 900,600 enhanced\n"
-      "set output " + quote(d / "ocv.png") + "\n"
+  const std::string ocv_body =
       "set title 'OCV-SOC of " + r.cell.name + " from data.step(" + std::to_string(r.r_int_step) + ")'\n"
       "set xlabel 'state of charge [-]'\nset ylabel 'open-circuit voltage [V]'\nset grid\nset key bottom right\n"
       "plot " + quote(d / "ocv.dat") + " index 1 using 1:2 with lines lw 1 lc rgb '#999999' title 'paper: V - I R_{int}', \\\n"
       "     '' index 1 using 1:3 with lines lw 1 lc rgb '#3377cc' title 'rc: V - I R_0 - V_1 - V_2', \\\n"
       "     '' index 0 using 1:2 with linespoints pt 7 ps 0.6 lc rgb '#cc3311' title 'table (" + std::string(to_string(r.ocv_method)) +
       ", " + std::to_string(r.cell.ocv.soc.size()) + " points)'\n";
-  const std::string soh_gp =
-      "set terminal pngcairo size 900,600 enhanced\n"
-      "set output " + quote(d / "soh.png") + "\n"
+  const std::string soh_body =
       "set title 'SOH of " + r.cell.name + " (Q_{fresh} = " + fmt("%.4f", r.q_fresh_ah) + " Ah)'\n"
       "set xlabel 'reference discharge [#]'\nset ylabel 'state of health = capacity / Q_{fresh} [-]'\nset grid\n"
       "plot " + quote(d / "soh.dat") + " using 1:4 with linespoints pt 7 lc rgb '#3377cc' title 'SOH'\n";
-  for (const auto& [name, text] : {std::pair<std::string, std::string>{"ocv.gp", ocv_gp}, {"soh.gp", soh_gp}}) {
-    const std::string script = (d / name).string();
-    write_file_atomic(script, text);
-    const std::string log = (d / (name + ".log")).string();
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_adddup2(&fa, 1, 2);
-    char arg0[] = "gnuplot";
-    std::vector<char> arg1(script.begin(), script.end());
-    arg1.push_back('\0');
-    char* argv[] = {arg0, arg1.data(), nullptr};
-    pid_t pid = 0;
-    const int rc = posix_spawnp(&pid, "gnuplot", &fa, nullptr, argv, environ);
-    posix_spawn_file_actions_destroy(&fa);
-    if (rc != 0)
-      throw InputError(script + ": cannot run gnuplot (" + std::string(std::strerror(rc)) +
-                       "); install gnuplot-nox, the data and script are written");
-    int status = 0;
-    while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-    }
-    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-      std::string why = read_text_file(log);
-      if (why.size() > 400) why = why.substr(0, 400);
-      throw InputError(script + ": gnuplot failed: " + why);
-    }
-  }
+  for (const auto& [name, body] : {std::pair<std::string, std::string>{"ocv", ocv_body}, {"soh", soh_body}})
+    run_gnuplot((d / (name + ".gp")).string(), {(d / (name + ".png")).string()},
+                [&body = body, &quote](const std::vector<std::string>& out) {
+                  return "set terminal pngcairo size 900,600 enhanced\nset output " + quote(out[0]) + "\n" + body;
+                });
 }
 
 }  // namespace krbms

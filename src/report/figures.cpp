@@ -7,6 +7,7 @@
 
 #include "krbms/error.hpp"
 #include "krbms/io/atomic_file.hpp"
+#include "krbms/io/gnuplot.hpp"
 #include "krbms/io/toml_io.hpp"
 
 namespace krbms {
@@ -64,31 +65,14 @@ std::string line_commands(const LinePlot& p, const std::string& dat, size_t inde
   return g + plot + "\n";
 }
 
-void run_gnuplot(const std::string& dir, const std::string& stem, const std::string& body, const std::string& size) {
-  // One gnuplot process draws both files (PNG, then SVG after a `reset`), each
-  // to a temporary name renamed only after gnuplot succeeded: a figure is
-  // never half-written. stem.gp is the same script with the final names.
+void draw(const std::string& dir, const std::string& stem, const std::string& body, const std::string& size) {
+  // One gnuplot process draws both files: the PNG, then the SVG after a `reset`.
   const std::string base = dir + "/" + stem;
-  auto script = [&](const std::string& png, const std::string& svg) {
-    return "set terminal pngcairo size " + size + " font \"Sans,10\"\nset output " + quote(png) + "\n" + body +
-           "unset output\nreset\nset terminal svg size " + size + " font \"Sans,10\"\nset output " + quote(svg) +
+  run_gnuplot(base + ".gp", {base + ".png", base + ".svg"}, [&](const std::vector<std::string>& out) {
+    return "set terminal pngcairo size " + size + " font \"Sans,10\"\nset output " + quote(out[0]) + "\n" + body +
+           "unset output\nreset\nset terminal svg size " + size + " font \"Sans,10\"\nset output " + quote(out[1]) +
            "\n" + body + "unset output\n";
-  };
-  const std::string png = base + ".png", svg = base + ".svg", tmp_png = png + ".tmp", tmp_svg = svg + ".tmp";
-  write_file_atomic(base + ".gp", script(png, svg));
-  const std::string run = base + ".gp.run", log = base + ".gp.log";
-  write_file_atomic(run, script(tmp_png, tmp_svg));
-  const std::string cmd = "gnuplot " + quote(run) + " 2>" + quote(log);
-  const int rc = std::system(cmd.c_str());
-  std::remove(run.c_str());
-  if (rc != 0) {
-    std::remove(tmp_png.c_str());
-    std::remove(tmp_svg.c_str());
-    throw InputError(base + ".gp: gnuplot failed (is Debian's gnuplot-nox installed? see " + log + ")");
-  }
-  if (std::rename(tmp_png.c_str(), png.c_str()) != 0 || std::rename(tmp_svg.c_str(), svg.c_str()) != 0)
-    throw InputError(base + ": cannot move the rendered figure into place");
-  std::remove(log.c_str());
+  });
 }
 
 }  // namespace
@@ -97,7 +81,7 @@ void render(const std::string& dir, const std::string& stem, const LinePlot& p) 
   if (p.series.empty()) throw InputError(dir + "/" + stem + ": a plot with no data");
   const std::string dat = dir + "/" + stem + ".dat";
   write_file_atomic(dat, line_data(p));
-  run_gnuplot(dir, stem, line_commands(p, dat, 0), "900,560");
+  draw(dir, stem, line_commands(p, dat, 0), "900,560");
 }
 
 void render(const std::string& dir, const std::string& stem, const BarPlot& p) {
@@ -130,7 +114,7 @@ void render(const std::string& dir, const std::string& stem, const BarPlot& p) {
             " title " + quote(p.series[s]);
   }
   const std::string width = std::to_string(std::max<size_t>(900, 60 * p.categories.size() * std::max<size_t>(1, p.series.size() / 2)));
-  run_gnuplot(dir, stem, g + plot + "\n", width + ",560");
+  draw(dir, stem, g + plot + "\n", width + ",560");
 }
 
 void render(const std::string& dir, const std::string& stem, const PanelPlot& p) {
@@ -145,7 +129,7 @@ void render(const std::string& dir, const std::string& stem, const PanelPlot& p)
   }
   body += "unset multiplot\n";
   write_file_atomic(dat, data);
-  run_gnuplot(dir, stem, body, "1000," + std::to_string(260 * p.panels.size()));
+  draw(dir, stem, body, "1000," + std::to_string(260 * p.panels.size()));
 }
 
 bool is_png_file(const std::string& path) {
