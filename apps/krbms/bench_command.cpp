@@ -298,9 +298,9 @@ int run_bench(const BenchOptions& opt) {
   const std::vector<double> frozen = learned_weights(rp);
   const double overhead = clock_overhead_ns();
   j["clock_overhead_ns"] = overhead;
-  j["stream"] = "sensor readings of RW9 S5 trial 0 under K-R, 10800 steps";
+  j["stream"] = "sensor readings of RW9 S5 trial 0 under K-R, " + std::to_string(rp.readings.size()) + " steps";
 
-  Json step_ns, p50, p99, p999, pmax, f32_ns, f32_p99, f32_p999, capi, capi_f32, state, state_f32, charge;
+  Json step_ns, p50, p99, p999, pmax, f32_ns, f32_p99, f32_p999, capi, capi_f32, state, state_f32, charge, sim_step;
   std::vector<std::string> skipped;
   for (const auto& info : methods()) {
     SimRequest req = base;
@@ -318,13 +318,16 @@ int run_bench(const BenchOptions& opt) {
       f32_p99[info.name] = f.p99_ns;
       f32_p999[info.name] = f.p999_ns;
       std::vector<double> ch;
+      double steps = 1;
       for (int r = 0; r < charge_reps; ++r) {
         const auto a = Clock::now();
         const SimResult res = simulate(req);
         ch.push_back(ns_between(a, Clock::now()) / 1e6);
         g_sink = g_sink + res.record.ov_mv;
+        steps = static_cast<double>(res.record.steps);
       }
       charge[info.name] = median(ch);
+      sim_step[info.name] = median(ch) * 1e6 / steps;  // plant + sensors + controller + metrics
     } catch (const std::exception& e) {
       skipped.push_back(info.name + ": " + e.what());
       continue;
@@ -361,6 +364,7 @@ int run_bench(const BenchOptions& opt) {
   j["plant_step_ns"] = time_plant_ns(quick ? 20000 : 200000, quick ? 3 : 9);
   j["sensor_ns"] = time_sensor_ns(quick ? 20000 : 200000, quick ? 3 : 9);
   j["charge_ms"] = charge;
+  j["sim_step_ns"] = sim_step;
 
   j["machine"]["cpu_at_end"] = sched_getcpu();  // of the single-thread measurements
   pin.release();
@@ -418,12 +422,12 @@ int run_bench(const BenchOptions& opt) {
               j["stream"].get<std::string>().c_str(), overhead);
   std::printf("single-thread measurements on CPU %d -> %d%s\n\n", mc["cpu_at_start"].get<int>(),
               mc["cpu_at_end"].get<int>(), opt.cpu >= 0 ? " (pinned)" : " (not pinned: --cpu N pins them)");
-  std::printf("controller step [ns]    mean    p50    p99  p99.9     max | f32 mean  f32 p99 | C API f64  f32 | state B f64   f32 | charge ms\n");
+  std::printf("controller step [ns]    mean    p50    p99  p99.9     max | f32 mean  f32 p99 | C API f64  f32 | state B f64   f32 | charge ms  sim step ns\n");
   for (const auto& [k, v] : step_ns.items()) {
     auto get = [&k = k](const Json& o) { return o.contains(k) ? o[k].get<double>() : NAN; };
-    std::printf("  %-14s %9.0f %6.0f %6.0f %6.0f %7.0f | %8.0f %8.0f | %9.0f %4.0f | %11.0f %5.0f | %9.2f\n",
+    std::printf("  %-14s %9.0f %6.0f %6.0f %6.0f %7.0f | %8.0f %8.0f | %9.0f %4.0f | %11.0f %5.0f | %9.2f %12.0f\n",
                 k.c_str(), v.get<double>(), get(p50), get(p99), get(p999), get(pmax), get(f32_ns), get(f32_p99),
-                get(capi), get(capi_f32), get(state), get(state_f32), get(charge));
+                get(capi), get(capi_f32), get(state), get(state_f32), get(charge), get(sim_step));
   }
   std::printf("\nridge refit [us]        sliding stats (median, p99)   from-scratch window fit\n");
   for (const char* k : {"kr_full_f64", "kr_full_f32", "kr_linear_f64", "kr_linear_f32"})
