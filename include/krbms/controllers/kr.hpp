@@ -15,10 +15,11 @@
 // The ridge normal equations are kept as sliding sufficient statistics,
 // G = sum_window phi phi^T and b = sum_window phi y: each step adds the new
 // sample and removes the one leaving the window (its phi recomputed from the
-// stored features), so a refit is one 16x16 LDL^T factorization and two
-// triangular solves (ridge_solve_packed). The result equals ridge_solve() on the window up to rounding
-// (tested); the add/remove rounding drift is bounded by about
-// 2 n_steps eps max|phi|^2, far below lambda for any charge length.
+// stored base quantities), so a refit is one 16x16 LDL^T factorization and
+// two triangular solves (ridge_solve_packed). The result equals ridge_solve()
+// on the window up to rounding (tested); the add/remove rounding drift is
+// bounded by about 2 n_steps eps max|phi|^2, far below lambda for any charge
+// length.
 #pragma once
 #include <Eigen/Core>
 #include <cstdint>
@@ -390,7 +391,7 @@ class KrController final : public Controller<S> {
   Hidden w2_;
   using Packed = PairPacked<kN>;
   Eigen::Matrix<S, Packed::kSize, 1> gram_;  // sum phi phi^T over the window, lower part, PairPacked
-  Hidden rhs_;                             // sum phi y over the window
+  Hidden rhs_;                               // sum phi y over the window
   WindowMatrix<S, kMaxWindow, kBase> base_buf_;  // unused rows stay zero
   Eigen::Matrix<S, kMaxWindow, 1> y_buf_;
   int head_ = 0, filled_ = 0, since_refit_ = 0;
