@@ -1,6 +1,7 @@
 #include "krbms/report/reproduce.hpp"
 
 #include <algorithm>
+#include <functional>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -255,6 +256,7 @@ namespace {
 std::vector<std::string> make_figures(const std::string& dir, const std::vector<ExperimentOutput>& exps,
                                       const std::map<std::string, std::vector<TraceRow>>& traces) {
   std::vector<std::string> figs;
+  std::vector<std::function<void()>> jobs;  // gnuplot runs, two at a time at the end
   auto add = [&](const std::string& stem) { figs.push_back("figures/" + stem + ".png"); };
   if (const ExperimentOutput* x = find_exp(exps, "crosscell")) {
     BarPlot b;
@@ -270,7 +272,7 @@ std::vector<std::string> make_figures(const std::string& dir, const std::vector<
         b.values[0].push_back(jnum(row, "ov_b_mV"));
         b.values[1].push_back(jnum(row, "ov_a_mV"));
       }
-    render(dir, "fig1_crosscell", b);
+    jobs.push_back([dir, stem = std::string("fig1_crosscell"), b] { render(dir, stem, b); });
     add("fig1_crosscell");
   }
   if (const ExperimentOutput* m = find_exp(exps, "mismatch")) {
@@ -287,7 +289,7 @@ std::vector<std::string> make_figures(const std::string& dir, const std::vector<
       by[key].y.push_back(-jnum(row, "ov_diff_mV"));
     }
     for (auto& [k, s] : by) p.series.push_back(s);
-    render(dir, "fig2_mismatch", p);
+    jobs.push_back([dir, stem = std::string("fig2_mismatch"), p] { render(dir, stem, p); });
     add("fig2_mismatch");
   }
   auto per_scenario_bars = [&](const ExperimentOutput& e, const std::string& stem, const std::string& title,
@@ -313,7 +315,7 @@ std::vector<std::string> make_figures(const std::string& dir, const std::vector<
       b.values.push_back(v);
       b.errors.push_back(err);
     }
-    render(dir, stem, b);
+    jobs.push_back([dir, stem, b] { render(dir, stem, b); });
     add(stem);
   };
   if (const ExperimentOutput* n = find_exp(exps, "noise"))
@@ -340,7 +342,7 @@ std::vector<std::string> make_figures(const std::string& dir, const std::vector<
       b.values.push_back(v);
       b.errors.push_back(err);
     }
-    render(dir, "fig4_drift", b);
+    jobs.push_back([dir, stem = std::string("fig4_drift"), b] { render(dir, stem, b); });
     add("fig4_drift");
   }
   if (const ExperimentOutput* a = find_exp(exps, "ablation")) {
@@ -362,7 +364,7 @@ std::vector<std::string> make_figures(const std::string& dir, const std::vector<
       b.values.push_back(v);
       b.errors.push_back(err);
     }
-    render(dir, "fig5_ablation", b);
+    jobs.push_back([dir, stem = std::string("fig5_ablation"), b] { render(dir, stem, b); });
     add("fig5_ablation");
   }
   auto sweep_fig = [&](const ExperimentOutput& e, const std::string& stem, const std::string& title,
@@ -389,7 +391,7 @@ std::vector<std::string> make_figures(const std::string& dir, const std::vector<
       so.y.push_back(s2.mean);
     }
     p.series = {sr, so};
-    render(dir, stem, p);
+    jobs.push_back([dir, stem, p] { render(dir, stem, p); });
     add(stem);
   };
   if (const ExperimentOutput* s = find_exp(exps, "sohsweep"))
@@ -420,7 +422,7 @@ std::vector<std::string> make_figures(const std::string& dir, const std::vector<
     p.yref_on = true;
     p.yref = band;
     p.yref_title = "white-noise band +1.96/sqrt(N)";
-    render(dir, "fig8_residual_acf", p);
+    jobs.push_back([dir, stem = std::string("fig8_residual_acf"), p] { render(dir, stem, p); });
     add("fig8_residual_acf");
   }
   if (const ExperimentOutput* n = find_exp(exps, "nearoracle")) {
@@ -447,7 +449,7 @@ std::vector<std::string> make_figures(const std::string& dir, const std::vector<
       b.values.push_back(v);
       b.errors.push_back(err);
     }
-    render(dir, "fig9_nearoracle", b);
+    jobs.push_back([dir, stem = std::string("fig9_nearoracle"), b] { render(dir, stem, b); });
     add("fig9_nearoracle");
   }
   // Trajectories: one charge per scenario, all methods overlaid.
@@ -477,9 +479,11 @@ std::vector<std::string> make_figures(const std::string& dir, const std::vector<
     }
     pp.panels = {v, i, t, s};
     const std::string stem = "trajectory_" + scen;
-    render(dir, stem, pp);
+    jobs.push_back([dir, stem, pp] { render(dir, stem, pp); });
     add(stem);
   }
+  // Each job writes only its own files; figs keeps the order above.
+  parallel_for(jobs.size(), 0, [&jobs](std::size_t k) { jobs[k](); }, Progress{}, nullptr);
   return figs;
 }
 
