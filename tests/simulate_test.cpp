@@ -7,6 +7,7 @@
 #include "krbms/experiments/simulate.hpp"
 #include "krbms/plant/builtin_cells.hpp"
 #include "krbms/sensors/rng.hpp"
+#include "krbms/sensors/sensors.hpp"
 
 namespace krbms {
 namespace {
@@ -121,6 +122,24 @@ TEST(Simulate, RejectsBadRequests) {
   r = request("kr");
   r.cell.r0_ohm = -0.01;
   EXPECT_THROW(simulate(r), InputError);
+}
+
+TEST(Sensors, NormalsDrawnABlockAheadAreTheSameSequence) {
+  // simulate() reads its noise through SensorNormals; the readings must be the
+  // ones measure() draws straight from the Rng, four normals per reading, across
+  // several refills of the block.
+  Rng direct(12345), ahead_rng(12345);
+  SensorNormals ahead(ahead_rng);
+  SensorNoise noise;
+  noise.scale = 3.0;
+  for (int k = 0; k < 1000; ++k) {
+    const TrueReading t{static_cast<double>(k), 3.9 + 1e-4 * k, 1.5, 25.0, 0.3};
+    const Measurement<double> a = measure(t, noise, direct), b = measure(t, noise, ahead.next());
+    ASSERT_EQ(a.v_volt, b.v_volt) << k;
+    ASSERT_EQ(a.i_amp, b.i_amp) << k;
+    ASSERT_EQ(a.temp_c, b.temp_c) << k;
+    ASSERT_EQ(a.soc, b.soc) << k;
+  }
 }
 
 }  // namespace

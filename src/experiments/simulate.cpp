@@ -136,6 +136,7 @@ SimResult run(const SimRequest& req) {
   rec.trial = req.trial;
   rec.seed = req.noise_seed ? *req.noise_seed : trial_seed(req.base_seed, req.cell.name, sc.id, req.trial);
   Rng rng(rec.seed);
+  SensorNormals normals(rng);  // the trial's noise, drawn a block ahead (bit-identical)
 
   const double dt = sc.dt_s;
   const double v_target = ctx_d.v_target_volt;
@@ -156,7 +157,7 @@ SimResult run(const SimRequest& req) {
     const double t = x.time_s;
     const double v_now = TheveninPlant::terminal_voltage_at(ocv_x, x, i_prev, res_x);
     const TrueReading truth{t, v_now, i_prev, x.temp_k - phys::kCelsiusToKelvin, x.soc};
-    Measurement<double> md = measure(truth, noise, rng);
+    Measurement<double> md = measure(truth, noise, normals.next());
     if (injector.apply(md, dt)) ++safety.fault_active_steps;
     const StepResult<S> out = active->step(convert_measurement<S>(md));
     double i = static_cast<double>(out.current_a);

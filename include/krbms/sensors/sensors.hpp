@@ -22,16 +22,47 @@ struct TrueReading {
   double time_s, v_volt, i_amp, temp_c, soc;
 };
 
-/// Draws one noisy measurement; advances `rng` by exactly four normals.
-inline Measurement<double> measure(const TrueReading& t, const SensorNoise& n, Rng& rng) noexcept {
-  const double nv = rng.normal(), ni = rng.normal(), nt = rng.normal(), ns = rng.normal();
+/// One noisy measurement from four standard normals z = (V, I, T, SOC).
+inline Measurement<double> measure(const TrueReading& t, const SensorNoise& n, const double* z) noexcept {
   Measurement<double> m;
   m.time_s = t.time_s;
-  m.v_volt = t.v_volt + n.scale * n.sigma_v_volt * nv;
-  m.i_amp = t.i_amp + n.scale * n.sigma_i_amp * ni;
-  m.temp_c = t.temp_c + n.scale * n.sigma_t_c * nt;
-  m.soc = t.soc + n.scale * n.sigma_soc * ns;
+  m.v_volt = t.v_volt + n.scale * n.sigma_v_volt * z[0];
+  m.i_amp = t.i_amp + n.scale * n.sigma_i_amp * z[1];
+  m.temp_c = t.temp_c + n.scale * n.sigma_t_c * z[2];
+  m.soc = t.soc + n.scale * n.sigma_soc * z[3];
   return m;
 }
+
+/// Draws one noisy measurement; advances `rng` by exactly four normals.
+inline Measurement<double> measure(const TrueReading& t, const SensorNoise& n, Rng& rng) noexcept {
+  const double z[4] = {rng.normal(), rng.normal(), rng.normal(), rng.normal()};  // in this order
+  return measure(t, n, z);
+}
+
+/// The same normals as four rng.normal() calls per reading, drawn a block of
+/// readings ahead: consecutive normals do not depend on each other, so the
+/// logarithm, division and square root of many draws overlap instead of
+/// sitting on the simulation step's critical path. Bit-identical to measure()
+/// with the Rng (the draws beyond the last reading are simply not used).
+class SensorNormals {
+ public:
+  explicit SensorNormals(Rng& rng) noexcept : rng_(rng) {}
+  /// The four normals of the next reading.
+  const double* next() noexcept {
+    if (pos_ == kSize) {
+      for (double& z : z_) z = rng_.normal();
+      pos_ = 0;
+    }
+    const double* z = z_ + pos_;
+    pos_ += 4;
+    return z;
+  }
+
+ private:
+  static constexpr int kSize = 4 * 64;
+  Rng& rng_;
+  double z_[kSize];
+  int pos_ = kSize;
+};
 
 }  // namespace krbms
