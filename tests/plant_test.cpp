@@ -179,7 +179,8 @@ std::vector<double> queries(const std::vector<double>& x) {
 
 TEST(Ocv, PlantLookupEqualsTheBisectionBitForBit) {
   // The plant finds the segment in O(1) on an evenly spaced grid; the value
-  // must be exactly ocv_at's (std::upper_bound), on and off the grid points.
+  // must be exactly ocv_at's bisection, on and off the grid points (the
+  // bisection itself is checked against std::upper_bound in Lut.*).
   CellParams c = cell();
   ASSERT_GT(even_inv_spacing(c.ocv.soc.data(), static_cast<int>(c.ocv.soc.size())), 0.0);  // 51 even points
   for (int variant = 0; variant < 2; ++variant) {

@@ -1,8 +1,8 @@
 #include "krbms/plant/cell.hpp"
 
-#include <algorithm>
 #include <cmath>
 
+#include "krbms/controllers/lut.hpp"
 #include "krbms/error.hpp"
 #include "krbms/validate.hpp"
 
@@ -44,19 +44,19 @@ void validate(const CellParams& c, const std::string& where) {
   }
 }
 
-double ocv_at(const OcvTable& t, double soc) {
+double ocv_at(const OcvTable& t, double soc, double inv_spacing) {
   // Linear inside the table and linear extrapolation of the end segments
   // outside it (docs/assumptions.md A4): an overcharged plant keeps a rising
   // OCV, so no controller can charge past "full" at a flat 4.20 V.
   const auto& x = t.soc;
   const auto& y = t.v_volt;
-  size_t hi;
-  if (soc <= x.front()) hi = 1;
-  else if (soc >= x.back()) hi = x.size() - 1;
-  else hi = static_cast<size_t>(std::upper_bound(x.begin(), x.end(), soc) - x.begin());
-  const size_t lo = hi - 1;
-  const double w = (soc - x[lo]) / (x[hi] - x[lo]);
-  return y[lo] + w * (y[hi] - y[lo]);
+  const int n = static_cast<int>(x.size());
+  int lo;
+  if (!(soc > x.front())) lo = 0;  // also NaN (which then gives NaN)
+  else if (soc >= x.back()) lo = n - 2;
+  else lo = segment_index(x.data(), n, inv_spacing, soc);
+  const double w = (soc - x[lo]) / (x[lo + 1] - x[lo]);
+  return y[lo] + w * (y[lo + 1] - y[lo]);
 }
 
 bool identical(const CellParams& a, const CellParams& b) {

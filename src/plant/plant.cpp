@@ -35,19 +35,7 @@ TheveninPlant::TheveninPlant(const CellParams& cell, const PlantConditions& cond
   ocv_inv_spacing_ = even_inv_spacing(cell_.ocv.soc.data(), static_cast<int>(cell_.ocv.soc.size()));
 }
 
-double TheveninPlant::ocv(double soc) const {
-  // The same segments and arithmetic as ocv_at (cell.cpp), end segments
-  // extrapolated linearly.
-  const auto& x = cell_.ocv.soc;
-  const auto& y = cell_.ocv.v_volt;
-  const int n = static_cast<int>(x.size());
-  int lo;
-  if (!(soc > x.front())) lo = 0;  // also NaN (which then gives NaN)
-  else if (soc >= x.back()) lo = n - 2;
-  else lo = segment_index(x.data(), n, ocv_inv_spacing_, soc);
-  const double w = (soc - x[lo]) / (x[lo + 1] - x[lo]);
-  return y[lo] + w * (y[lo + 1] - y[lo]);
-}
+double TheveninPlant::ocv(double soc) const { return ocv_at(cell_.ocv, soc, ocv_inv_spacing_); }
 
 PlantState TheveninPlant::initial_state(double soc) const {
   require_range("initial state", "soc", soc, 0.0, 1.0);

@@ -1,7 +1,6 @@
 #include "krbms/report/figures.hpp"
 
 #include <cmath>
-#include <cstdlib>
 #include <fmt/format.h>
 #include <fstream>
 

@@ -46,8 +46,11 @@ struct CellParams {
 /// SOC grid, NaN anywhere. `where` prefixes the message (e.g. a file name).
 void validate(const CellParams& cell, const std::string& where = "cell");
 
-/// OCV(SOC) by linear interpolation; the end segments are extrapolated outside the table.
-double ocv_at(const OcvTable& table, double soc);
+/// OCV(SOC) by linear interpolation; the end segments are extrapolated outside
+/// the table. `inv_spacing` = even_inv_spacing(soc grid) (controllers/lut.hpp)
+/// finds the segment in O(1) on an evenly spaced grid; 0 bisects. Either way
+/// the same segment, so the same value bit for bit.
+double ocv_at(const OcvTable& table, double soc, double inv_spacing = 0.0);
 
 /// Every field equal (exact floating-point equality; NaN is never equal).
 bool identical(const CellParams& a, const CellParams& b);

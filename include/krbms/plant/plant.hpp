@@ -81,8 +81,8 @@ class TheveninPlant {
   double thermal_decay(double dt_s) const;
 
   double capacity_ah() const { return capacity_ah_; }
-  /// ocv_at(cell().ocv, soc), bit-identical, with an O(1) segment search on
-  /// an evenly spaced SOC grid (segment_index).
+  /// ocv_at(cell().ocv, soc) with the grid's spacing precomputed (an O(1)
+  /// segment search on an evenly spaced SOC grid).
   double ocv(double soc) const;
   const CellParams& cell() const { return cell_; }
   const PlantConditions& conditions() const { return cond_; }
