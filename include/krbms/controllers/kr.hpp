@@ -356,10 +356,10 @@ class KrController final : public Controller<S> {
   /// G += h h^T - o o^T on the stored (lower, pair-packed) part, in aligned
   /// pairs of rows.
   void add_outer(const Hidden& h, const Hidden& o) noexcept {
-    S* col = gram_.data();  // column j's first stored entry
+    S* col = gram_.data();  // column j's first stored entry, advanced column by column (cheaper than offset(j))
     for (int j = 0; j < kN; col += kN - Packed::start(j), ++j) {
       const S hj = h[j], oj = o[j];
-      S* cj = col - Packed::start(j);
+      S* cj = col - Packed::start(j);  // cj[i] = G(i, j)
       for (int i = Packed::start(j); i < kN; i += 2) {  // both loads before both stores: one SIMD pair
         const S g0 = cj[i] + (h[i] * hj - o[i] * oj), g1 = cj[i + 1] + (h[i + 1] * hj - o[i + 1] * oj);
         cj[i] = g0;

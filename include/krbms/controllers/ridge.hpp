@@ -42,12 +42,13 @@ template <int N>
 struct PairPacked {
   static_assert(N >= 2 && N % 2 == 0, "pairwise columns need an even size");
   static constexpr int start(int j) noexcept { return j & ~1; }
+  /// First stored entry of column j: columns 2m and 2m+1 both hold N - 2m entries.
   static constexpr int offset(int j) noexcept {
-    int o = 0;
-    for (int c = 0; c < j; ++c) o += N - start(c);
-    return o;
+    const int pairs = j / 2;
+    return 2 * pairs * N - 2 * pairs * (pairs - 1) + (j & 1) * (N - 2 * pairs);
   }
   static constexpr int kSize = offset(N);
+  static_assert(kSize == offset(N - 1) + N - start(N - 1), "the columns tile the storage");
   /// Index of G(i, j) for start(j) <= i < N.
   static constexpr int index(int i, int j) noexcept { return offset(j) + i - start(j); }
 };
@@ -76,7 +77,7 @@ bool ridge_solve_packed(const S* g_packed, S lambda, const S* b, S* w) noexcept 
   for (int k = 0; k < P::kSize; ++k) a[k] = g_packed[k];
   for (int j = 0; j < N; ++j) a[P::index(j, j)] += lambda;
   S* col[N];  // col[j][i] = entry (i, j), start(j) <= i < N
-  for (int j = 0, o = 0; j < N; o += N - P::start(j), ++j) col[j] = a + o - P::start(j);
+  for (int j = 0; j < N; ++j) col[j] = a + P::offset(j) - P::start(j);
   S z[N];
   for (int i = 0; i < N; ++i) z[i] = b[i];
   S rd[N];  // 1 / d_k
