@@ -24,19 +24,6 @@ std::string type_name(const toml::node& n) {
   return o.str();
 }
 
-toml::table parse_text(const std::string& text, const std::string& file) {
-  check_toml_ascii(text, file);
-  toml::table t;
-  try {
-    t = toml::parse(text, file);
-  } catch (const toml::parse_error& e) {
-    throw InputError(file + ":" + std::to_string(e.source().begin.line) + ": TOML syntax error: " +
-                     std::string(e.description()));
-  }
-  check_toml_depth(t, file);
-  return t;
-}
-
 double number(const std::string& file, const toml::node& n, const std::string& key) {
   if (n.is_number()) return *n.value<double>();
   throw InputError(line_of(file, n) + ": key '" + key + "' must be a number, got " + type_name(n));
@@ -50,7 +37,7 @@ std::string string(const std::string& file, const toml::node& n, const std::stri
 }  // namespace
 
 FaultPlan parse_fault_plan_toml(const std::string& text, const std::string& file) {
-  const toml::table root = parse_text(text, file);
+  const toml::table root = parse_guarded_toml(text, file);
   FaultPlan plan;
   for (const auto& [k, node] : root) {
     const std::string key(k.str());
@@ -129,7 +116,7 @@ FaultPlan parse_fault_plan_toml(const std::string& text, const std::string& file
 FaultPlan load_fault_plan_toml(const std::string& path) { return parse_fault_plan_toml(read_text_file(path), path); }
 
 SupervisorOverrides parse_supervisor_toml(const std::string& text, const std::string& file) {
-  const toml::table root = parse_text(text, file);
+  const toml::table root = parse_guarded_toml(text, file);
   SupervisorOverrides o;
   o.source = file;
   std::map<std::string, int> lines;

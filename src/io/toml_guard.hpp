@@ -49,4 +49,19 @@ inline void check_toml_depth(const toml::node& node, const std::string& file, co
   }
 }
 
+/// Parses a krbms TOML text behind both guards. Throws InputError
+/// "<file>:<line>: TOML syntax error: ..." (or a guard's message).
+inline toml::table parse_guarded_toml(const std::string& text, const std::string& file) {
+  check_toml_ascii(text, file);
+  toml::table t;
+  try {
+    t = toml::parse(text, file);
+  } catch (const toml::parse_error& e) {
+    throw InputError(file + ":" + std::to_string(e.source().begin.line) + ": TOML syntax error: " +
+                     std::string(e.description()));
+  }
+  check_toml_depth(t, file);
+  return t;
+}
+
 }  // namespace krbms

@@ -47,19 +47,6 @@ std::vector<double> get_array(const std::string& file, const toml::node& n, cons
   return out;
 }
 
-toml::table parse(const std::string& text, const std::string& file) {
-  check_toml_ascii(text, file);
-  toml::table t;
-  try {
-    t = toml::parse(text, file);
-  } catch (const toml::parse_error& e) {
-    throw InputError(file + ":" + std::to_string(e.source().begin.line) + ": TOML syntax error: " +
-                     std::string(e.description()));
-  }
-  check_toml_depth(t, file);
-  return t;
-}
-
 using NumberSetter = std::function<void(double)>;
 
 /// Applies every key of `tbl` through the setters; unknown keys are an error.
@@ -106,7 +93,7 @@ std::string read_text_file(const std::string& path) {
 }
 
 CellParams parse_cell_toml(const std::string& text, const std::string& file) {
-  const toml::table tbl = parse(text, file);
+  const toml::table tbl = parse_guarded_toml(text, file);
   CellParams c;
   bool have_ocv = false;
   std::map<std::string, NumberSetter> numbers = {
@@ -251,7 +238,7 @@ std::string cell_to_toml(const CellParams& c) {
 }
 
 Scenario parse_scenario_toml(const std::string& text, const std::string& file) {
-  const toml::table tbl = parse(text, file);
+  const toml::table tbl = parse_guarded_toml(text, file);
   Scenario s;
   if (const toml::node* b = tbl.get("base")) s = builtin_scenario(get_string(file, *b, "base"));
   if (s.id.empty()) s.id = "custom";
