@@ -110,6 +110,69 @@ TEST(Grid, ReusedChargesAreBitIdenticalAndOnlyExactRepeatsAreReused) {
   EXPECT_EQ(run_reusing(cfg, RunReuse{&sharded, &main_runs}).second, all);
 }
 
+TEST(Grid, ChargesSharingANoiseTapeEqualTheChargesRunAlone) {
+  // Methods of one trial share a seed (one tape); trials, cells and an
+  // explicit noise seed do not; a group may mix horizons (the tape is as long
+  // as its longest charge). Each result must equal simulate() alone, on one
+  // thread or two.
+  std::vector<SimRequest> reqs;
+  for (const char* cell : {"RW9", "RW20"})
+    for (std::uint64_t trial = 0; trial < 2; ++trial)
+      for (const char* m : {"kr", "konly", "oracle", "ekf"}) {
+        SimRequest r;
+        r.cell = builtin_cell(cell);
+        r.scenario = builtin_scenario("S3");
+        r.scenario.horizon_s = std::string(m) == "konly" ? 900 : 1500;
+        r.method = m;
+        r.trial = trial;
+        r.base_seed = 11;
+        reqs.push_back(r);
+      }
+  reqs[5].noise_seed = 77;  // alone in its group
+  std::vector<RunRecord> alone;
+  for (const auto& r : reqs) alone.push_back(simulate(r).record);
+  for (unsigned threads : {1u, 2u}) {
+    std::vector<RunRecord> shared(reqs.size());
+    std::vector<int> calls(reqs.size(), 0);
+    run_charges(reqs, threads, [&](std::size_t k, SimResult&& r) {
+      shared[k] = r.record;
+      ++calls[k];
+    });
+    EXPECT_EQ(runs_csv(shared), runs_csv(alone)) << threads;
+    EXPECT_EQ(calls, std::vector<int>(reqs.size(), 1));
+  }
+  EXPECT_NE(runs_csv({alone[5]}), runs_csv({alone[4]}));  // the explicit seed did change that charge's noise
+}
+
+TEST(Grid, TracedChargesKeepTheirRecordsAndAreNeverReused) {
+  GridConfig cfg = mini({"konly", "kr"});
+  const auto plain = run_grid(cfg);
+  const RunReuse reuse{&cfg, &plain};  // everything could be reused...
+  GridTraces traces;
+  traces.want = [](const GridTask& t) { return t.cell == 1 && t.trial == 2; };
+  std::size_t simulated = 0;
+  const auto runs = run_grid(cfg, reuse, [&](std::size_t, std::size_t n) { simulated = n; }, nullptr, &traces);
+  EXPECT_EQ(runs_csv(runs), runs_csv(plain));
+  EXPECT_EQ(simulated, 2u * 2u);  // ...except the traced charges: 2 scenarios x 2 methods
+  ASSERT_EQ(traces.rows.size(), 4u);
+  for (const auto& t : grid_tasks(cfg)) {
+    if (!traces.want(t)) continue;
+    SimRequest req;
+    req.cell = cfg.cells[t.cell];
+    req.scenario = cfg.scenarios[t.scenario];
+    req.method = cfg.methods[t.method];
+    req.trial = t.trial;
+    req.base_seed = cfg.base_seed;
+    req.record_trace = true;
+    const auto want = simulate(req).trace;
+    const auto& got = traces.rows.at(t.index);
+    ASSERT_EQ(got.size(), want.size());
+    ASSERT_EQ(got.size(), 1800u);
+    for (std::size_t k = 0; k < got.size(); ++k) ASSERT_EQ(got[k].current_a, want[k].current_a) << k;
+    EXPECT_EQ(got.back().v_true_volt, want.back().v_true_volt);
+  }
+}
+
 TEST(Grid, EveryRowReplaysAloneFromItsSeed) {
   GridConfig c = mini({"kr"});
   const auto runs = run_grid(c);

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <vector>
 
 #include "krbms/error.hpp"
 #include "krbms/experiments/simulate.hpp"
@@ -140,6 +141,55 @@ TEST(Sensors, NormalsDrawnABlockAheadAreTheSameSequence) {
     ASSERT_EQ(a.temp_c, b.temp_c) << k;
     ASSERT_EQ(a.soc, b.soc) << k;
   }
+}
+
+TEST(Sensors, FilledNormalsAreTheSequenceOfNormalCalls) {
+  // fill_normals computes the same pairs in two passes; any count, with or
+  // without a spare pending from an earlier normal(), and the stream after it.
+  for (const std::size_t n : {0u, 1u, 2u, 3u, 63u, 64u, 65u, 257u}) {
+    for (const bool spare_first : {false, true}) {
+      Rng one(99 + n), fill(99 + n);
+      if (spare_first) {
+        ASSERT_EQ(one.normal(), fill.normal());  // leaves a spare in both
+      }
+      std::vector<double> z(n + 1, -7.0);
+      fill.fill_normals(z.data(), n);
+      for (std::size_t k = 0; k < n; ++k) ASSERT_EQ(z[k], one.normal()) << n << " " << k;
+      EXPECT_EQ(z[n], -7.0) << "wrote past the end";
+      for (int k = 0; k < 5; ++k) ASSERT_EQ(fill.normal(), one.normal()) << n << " after " << k;
+    }
+  }
+}
+
+TEST(Simulate, ANoiseTapeOfTheChargesSeedGivesTheSameChargeAnyOtherIsIgnored) {
+  for (const char* m : {"kr", "mpc", "oracle"}) {
+    const SimRequest req = request(m, "S3", 1200);
+    const SimResult alone = simulate(req);
+    const NoiseTape tape = draw_noise_tape(charge_noise_seed(req), charge_steps(req.scenario) + 10);
+    SimRequest taped = req;
+    taped.noise_tape = &tape;
+    const SimResult shared = simulate(taped);
+    EXPECT_TRUE(bit_identical(alone.trace, shared.trace)) << m;
+    EXPECT_EQ(alone.record.ov_mv, shared.record.ov_mv) << m;
+    // The tape is really read: the same seed with other values changes the charge.
+    NoiseTape loud = tape;
+    for (double& z : loud.z) z *= 2.0;
+    taped.noise_tape = &loud;
+    EXPECT_FALSE(bit_identical(alone.trace, simulate(taped).trace)) << m;
+    // Another seed's tape, or one too short for the charge, is not used.
+    NoiseTape other = draw_noise_tape(charge_noise_seed(req) + 1, charge_steps(req.scenario));
+    for (double& z : other.z) z *= 2.0;
+    taped.noise_tape = &other;
+    EXPECT_TRUE(bit_identical(alone.trace, simulate(taped).trace)) << m;
+    NoiseTape short_tape = loud;
+    short_tape.z.resize(short_tape.z.size() - kNormalsPerReading * 11);
+    taped.noise_tape = &short_tape;
+    EXPECT_TRUE(bit_identical(alone.trace, simulate(taped).trace)) << m;
+  }
+  SimRequest fixed = request("kr", "S3", 600);
+  fixed.noise_seed = 123;  // an explicit noise seed is the charge's seed
+  EXPECT_EQ(charge_noise_seed(fixed), 123u);
+  EXPECT_EQ(charge_steps(fixed.scenario), 600u);
 }
 
 }  // namespace

@@ -335,15 +335,16 @@ FaultsResult run_faults(const FaultsConfig& cfg, const std::function<Progress(co
           for (int sup = 0; sup < 2; ++sup)
             for (std::uint64_t t = 0; t < cfg.trials; ++t) tasks.push_back({c, s, m, f, sup == 1, t});
   res.runs.resize(tasks.size());
-  parallel_for(
-      tasks.size(), cfg.threads,
-      [&](std::size_t k) {
-        const Task& t = tasks[k];
-        const SimRequest req =
-            fault_run_request(cfg.cells[t.cell], cfg.scenarios[t.scen], cfg.methods[t.method], cfg.faults[t.fault],
-                              t.supervised, t.trial, cfg.base_seed, cfg.params, cfg.supervisor);
-        res.runs[k] = fault_run_record(req, simulate(req), cfg.faults[t.fault]);
-      },
+  std::vector<SimRequest> reqs;
+  reqs.reserve(tasks.size());
+  for (const Task& t : tasks)
+    reqs.push_back(fault_run_request(cfg.cells[t.cell], cfg.scenarios[t.scen], cfg.methods[t.method],
+                                     cfg.faults[t.fault], t.supervised, t.trial, cfg.base_seed, cfg.params,
+                                     cfg.supervisor));
+  // Every fault class and method of a (cell, scenario, trial) reads the same sensor noise: one tape each.
+  run_charges(
+      reqs, cfg.threads,
+      [&](std::size_t k, SimResult&& r) { res.runs[k] = fault_run_record(reqs[k], r, cfg.faults[tasks[k].fault]); },
       progress ? progress("faults") : Progress{}, cancel);
 
   // Open-loop fuzz: chunks of at most 500 sequences, each with its own seed.

@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <chrono>
+#include <deque>
 #include <exception>
 #include <map>
 #include <mutex>
 #include <thread>
+#include <unordered_map>
 
 #include "krbms/error.hpp"
 #include "krbms/sensors/rng.hpp"
@@ -84,6 +86,51 @@ std::vector<RunRecord> run_grid(const GridConfig& cfg, const Progress& progress,
   return run_grid(cfg, RunReuse{}, progress, cancel);
 }
 
+void run_charges(std::vector<SimRequest> reqs, unsigned threads,
+                 const std::function<void(std::size_t, SimResult&&)>& done, const Progress& progress,
+                 const std::atomic<bool>* cancel) {
+  struct Group {
+    std::uint64_t seed = 0;
+    std::uint32_t steps = 0;  // the longest charge of the group
+    std::vector<std::size_t> members;
+    std::once_flag drawn;
+    NoiseTape tape;
+    std::atomic<std::size_t> left{0};
+  };
+  std::deque<Group> groups;  // in order of first appearance; Group is not movable
+  std::unordered_map<std::uint64_t, std::size_t> by_seed;
+  std::vector<std::size_t> group_of(reqs.size());
+  for (std::size_t k = 0; k < reqs.size(); ++k) {
+    const std::uint64_t seed = charge_noise_seed(reqs[k]);
+    const auto [it, fresh] = by_seed.emplace(seed, groups.size());
+    if (fresh) groups.emplace_back().seed = seed;
+    Group& g = groups[it->second];
+    g.steps = std::max(g.steps, charge_steps(reqs[k].scenario));
+    g.members.push_back(k);
+    group_of[k] = it->second;
+  }
+  std::vector<std::size_t> order;
+  order.reserve(reqs.size());
+  for (Group& g : groups) {
+    order.insert(order.end(), g.members.begin(), g.members.end());
+    g.left.store(g.members.size());
+  }
+  parallel_for(
+      order.size(), threads,
+      [&](std::size_t j) {
+        const std::size_t k = order[j];
+        Group& g = groups[group_of[k]];
+        if (g.members.size() > 1) {  // a lone charge draws its own normals
+          std::call_once(g.drawn, [&g] { g.tape = draw_noise_tape(g.seed, g.steps); });
+          reqs[k].noise_tape = &g.tape;
+        }
+        SimResult r = simulate(reqs[k]);
+        if (g.left.fetch_sub(1) == 1) g.tape = NoiseTape{};  // the group's last charge has ended
+        done(k, std::move(r));
+      },
+      progress, cancel);
+}
+
 namespace {
 
 /// For each task of `cfg`, the index of the identical charge in reuse.runs, or
@@ -122,28 +169,44 @@ std::vector<long long> reuse_index(const GridConfig& cfg, const std::vector<Grid
 
 std::vector<RunRecord> run_grid(const GridConfig& cfg, const RunReuse& reuse, const Progress& progress,
                                 const std::atomic<bool>* cancel) {
+  return run_grid(cfg, reuse, progress, cancel, nullptr);
+}
+
+std::vector<RunRecord> run_grid(const GridConfig& cfg, const RunReuse& reuse, const Progress& progress,
+                                const std::atomic<bool>* cancel, GridTraces* traces) {
   validate(cfg);
   const std::vector<GridTask> tasks = grid_tasks(cfg);
   std::vector<RunRecord> out(tasks.size());
   const std::vector<long long> known = reuse_index(cfg, tasks, reuse);
   std::vector<std::size_t> todo;
+  std::vector<std::vector<TraceRow>*> trace_of;  // per todo entry; null: not traced
   for (std::size_t k = 0; k < tasks.size(); ++k) {
-    if (known[k] >= 0) out[k] = (*reuse.runs)[static_cast<std::size_t>(known[k])];
-    else todo.push_back(k);
+    // The map's nodes exist before the workers start, so each writes only its own.
+    std::vector<TraceRow>* tr = traces && traces->want && traces->want(tasks[k]) ? &traces->rows[tasks[k].index] : nullptr;
+    if (known[k] >= 0 && !tr) {
+      out[k] = (*reuse.runs)[static_cast<std::size_t>(known[k])];
+    } else {
+      todo.push_back(k);
+      trace_of.push_back(tr);
+    }
   }
-  parallel_for(
-      todo.size(), cfg.threads,
-      [&](std::size_t j) {
-        const std::size_t k = todo[j];
-        const GridTask& t = tasks[k];
-        SimRequest req;
-        req.cell = cfg.cells[t.cell];
-        req.scenario = cfg.scenarios[t.scenario];
-        req.method = cfg.methods[t.method];
-        req.trial = t.trial;
-        req.base_seed = cfg.base_seed;
-        req.params = cfg.params;
-        out[k] = simulate(req).record;
+  std::vector<SimRequest> reqs(todo.size());
+  for (std::size_t j = 0; j < todo.size(); ++j) {
+    const GridTask& t = tasks[todo[j]];
+    SimRequest& req = reqs[j];
+    req.cell = cfg.cells[t.cell];
+    req.scenario = cfg.scenarios[t.scenario];
+    req.method = cfg.methods[t.method];
+    req.trial = t.trial;
+    req.base_seed = cfg.base_seed;
+    req.params = cfg.params;
+    req.record_trace = trace_of[j] != nullptr;
+  }
+  run_charges(
+      std::move(reqs), cfg.threads,
+      [&](std::size_t j, SimResult&& r) {
+        out[todo[j]] = std::move(r.record);
+        if (trace_of[j]) *trace_of[j] = std::move(r.trace);
       },
       progress, cancel);
   return out;
@@ -163,22 +226,20 @@ CandidateRuns run_candidates(const std::vector<CellParams>& cells, const std::ve
   const std::size_t per_row = static_cast<std::size_t>(n) + 1;  // the reference, then the candidates
   const std::size_t rows = cells.size() * scenarios.size() * trials;
   std::vector<RunRecord> res(rows * per_row);
-  parallel_for(
-      res.size(), threads,
-      [&](std::size_t k) {
-        const std::size_t row = k / per_row;
-        const int q = static_cast<int>(k % per_row) - 1;
-        SimRequest req;
-        req.cell = cells[row / (scenarios.size() * trials)];
-        req.scenario = scenarios[(row / trials) % scenarios.size()];
-        req.trial = row % trials;
-        req.base_seed = heldout_base_seed;
-        req.params = base;
-        req.method = q < 0 ? reference : method;
-        if (q >= 0) set(q, req.params);
-        res[k] = simulate(req).record;
-      },
-      progress);
+  std::vector<SimRequest> reqs(res.size());
+  for (std::size_t k = 0; k < res.size(); ++k) {
+    const std::size_t row = k / per_row;
+    const int q = static_cast<int>(k % per_row) - 1;
+    SimRequest& req = reqs[k];
+    req.cell = cells[row / (scenarios.size() * trials)];
+    req.scenario = scenarios[(row / trials) % scenarios.size()];
+    req.trial = row % trials;
+    req.base_seed = heldout_base_seed;
+    req.params = base;
+    req.method = q < 0 ? reference : method;
+    if (q >= 0) set(q, req.params);
+  }
+  run_charges(std::move(reqs), threads, [&](std::size_t k, SimResult&& r) { res[k] = std::move(r.record); }, progress);
   CandidateRuns out;
   out.candidates.assign(static_cast<std::size_t>(n), {});
   for (std::size_t k = 0; k < res.size(); ++k) {

@@ -134,14 +134,18 @@ SimResult run(const SimRequest& req) {
   rec.scenario = sc.id;
   rec.method = req.method;
   rec.trial = req.trial;
-  rec.seed = req.noise_seed ? *req.noise_seed : trial_seed(req.base_seed, req.cell.name, sc.id, req.trial);
-  Rng rng(rec.seed);
-  SensorNormals normals(rng);  // the trial's noise, drawn a block ahead (bit-identical)
-
+  rec.seed = charge_noise_seed(req);
   const double dt = sc.dt_s;
   const double v_target = ctx_d.v_target_volt;
   const double i_max = ctx_d.i_max_amp;
-  const auto steps = static_cast<std::uint32_t>(std::floor(sc.horizon_s / dt + 1e-9));
+  const std::uint32_t steps = charge_steps(sc);
+  // The trial's noise: from a shared tape of the same seed, or drawn here a
+  // block ahead (the same values either way).
+  const double* tape = req.noise_tape && req.noise_tape->seed == rec.seed && req.noise_tape->readings() >= steps
+                           ? req.noise_tape->z.data()
+                           : nullptr;
+  Rng rng(rec.seed);
+  SensorNormals normals(rng);
   if (req.record_trace) res.trace.reserve(steps);
 
   Resistances res_x = plant.resistances(x.temp_k, x.time_s);  // of the current state x
@@ -157,7 +161,7 @@ SimResult run(const SimRequest& req) {
     const double t = x.time_s;
     const double v_now = TheveninPlant::terminal_voltage_at(ocv_x, x, i_prev, res_x);
     const TrueReading truth{t, v_now, i_prev, x.temp_k - phys::kCelsiusToKelvin, x.soc};
-    Measurement<double> md = measure(truth, noise, normals.next());
+    Measurement<double> md = measure(truth, noise, tape ? tape + kNormalsPerReading * n : normals.next());
     if (injector.apply(md, dt)) ++safety.fault_active_steps;
     const StepResult<S> out = active->step(convert_measurement<S>(md));
     double i = static_cast<double>(out.current_a);
@@ -219,6 +223,14 @@ SimResult run(const SimRequest& req) {
 }
 
 }  // namespace
+
+std::uint64_t charge_noise_seed(const SimRequest& req) {
+  return req.noise_seed ? *req.noise_seed : trial_seed(req.base_seed, req.cell.name, req.scenario.id, req.trial);
+}
+
+std::uint32_t charge_steps(const Scenario& sc) {
+  return static_cast<std::uint32_t>(std::floor(sc.horizon_s / sc.dt_s + 1e-9));
+}
 
 SimResult simulate(const SimRequest& req) {
   validate(req.scenario, "scenario " + req.scenario.id);

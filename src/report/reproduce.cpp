@@ -577,8 +577,20 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
                                 opt.progress ? opt.progress("MPC tuning") : Progress{});
   grid.params.mpc.gain = tu.gain;
   grid.params.mpc.rate_limit_a_per_s = tu.rate_limit_a_per_s;
-  const auto runs = run_grid(grid, opt.progress ? opt.progress("main grid") : Progress{});
+  // The trajectories (one charge per scenario and method: RW9, trial 0) are main-grid charges, traced.
+  GridTraces traced;
+  traced.want = [](const GridTask& t) { return t.cell == 0 && t.trial == 0; };
+  const auto runs = run_grid(grid, RunReuse{}, opt.progress ? opt.progress("main grid") : Progress{}, nullptr, &traced);
   write_grid_outputs(out + "/grid", grid_config_json(grid, tu), grid, runs, tu);
+  std::map<std::string, std::vector<TraceRow>> traces;
+  for (const GridTask& t : grid_tasks(grid))
+    if (traced.want(t)) {
+      const std::string& sc = grid.scenarios[t.scenario].id;
+      const std::string& m = grid.methods[t.method];
+      write_file_atomic(out + "/figures/trace_" + grid.cells[0].name + "_" + sc + "_" + m + ".csv",
+                        trace_csv(traced.rows.at(t.index)));
+      traces[sc + "/" + m] = std::move(traced.rows.at(t.index));
+    }
 
   // Experiments.
   ExperimentSettings es;
@@ -596,22 +608,6 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
     exps.push_back(run_experiment(name, es));
     write_experiment(out + "/" + name, exps.back(), tu);
   }
-
-  // Trajectories of one charge per scenario (RW9, trial 0).
-  std::map<std::string, std::vector<TraceRow>> traces;
-  for (const auto& sc : grid.scenarios)
-    for (const auto& m : grid.methods) {
-      SimRequest req;
-      req.cell = grid.cells[0];
-      req.scenario = sc;
-      req.method = m;
-      req.base_seed = opt.base_seed;
-      req.params = grid.params;
-      req.record_trace = true;
-      traces[sc.id + "/" + m] = simulate(req).trace;
-      write_file_atomic(out + "/figures/trace_" + grid.cells[0].name + "_" + sc.id + "_" + m + ".csv",
-                        trace_csv(traces[sc.id + "/" + m]));
-    }
 
   // Sensor faults and the safety supervisor (issue 8), reduced: one trial per
   // cell and scenario, 500 fuzz sequences per group; `krbms faults` runs it all.

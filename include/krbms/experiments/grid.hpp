@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <string>
 #include <utility>
 #include <vector>
@@ -85,10 +86,31 @@ struct RunReuse {
 std::vector<RunRecord> run_grid(const GridConfig& cfg, const RunReuse& reuse, const Progress& progress = {},
                                 const std::atomic<bool>* cancel = nullptr);
 
+/// Trajectories recorded while a grid runs: the charges `want` selects keep
+/// their trace in rows[task index] (recording a trace does not change the
+/// record). A selected charge is always simulated, never reused.
+struct GridTraces {
+  std::function<bool(const GridTask&)> want;
+  std::map<std::size_t, std::vector<TraceRow>> rows;
+};
+std::vector<RunRecord> run_grid(const GridConfig& cfg, const RunReuse& reuse, const Progress& progress,
+                                const std::atomic<bool>* cancel, GridTraces* traces);
+
 /// Runs `n` independent jobs on `threads` threads (0: all cores); job k
 /// writes only its own result slot, so the outcome is order-independent.
 void parallel_for(std::size_t n, unsigned threads, const std::function<void(std::size_t)>& job,
                   const Progress& progress = {}, const std::atomic<bool>* cancel = nullptr);
+
+/// Runs the charges reqs[k] in parallel and hands each result to done(k, r)
+/// (called from a worker thread; it must write only its own slot). Charges
+/// with the same noise seed -- the methods of one trial -- are dispatched
+/// together and share one NoiseTape, drawn by the first of them to start and
+/// freed when the last one ends, so the normals of a trial are drawn once.
+/// Every result is bit-identical to simulate(reqs[k]) alone, whatever the
+/// thread count. Throws the first charge's exception; `cancel` as run_grid.
+void run_charges(std::vector<SimRequest> reqs, unsigned threads,
+                 const std::function<void(std::size_t, SimResult&&)>& done, const Progress& progress = {},
+                 const std::atomic<bool>* cancel = nullptr);
 
 /// The runs of a tuning search on held-out seeds: for every (cell, scenario,
 /// trial) on `heldout_base_seed`, the `reference` method and each of `n`

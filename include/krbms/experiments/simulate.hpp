@@ -17,6 +17,7 @@
 #include "krbms/experiments/methods.hpp"
 #include "krbms/experiments/scenario.hpp"
 #include "krbms/sensors/faults.hpp"
+#include "krbms/sensors/sensors.hpp"
 
 namespace krbms {
 
@@ -65,6 +66,12 @@ struct SimRequest {
   /// When set, the sensor-noise seed itself (a `seed` column of runs.csv),
   /// replacing the schedule trial_seed(base_seed, cell, scenario, trial).
   std::optional<std::uint64_t> noise_seed;
+  /// When set, and drawn from this charge's noise seed (charge_noise_seed)
+  /// for at least charge_steps() readings, the sensor normals are read from
+  /// here instead of being drawn again: the same values, so the result is
+  /// bit-identical. Otherwise it is ignored. Not owned; read-only, so one
+  /// tape may serve charges running in parallel.
+  const NoiseTape* noise_tape = nullptr;
   MethodParams<double> params{};
   Scalar scalar = Scalar::kDouble;  ///< controller arithmetic (the plant is always double)
   bool record_trace = false;
@@ -108,6 +115,12 @@ struct SimResult {
   std::vector<TraceRow> trace;  ///< empty unless requested
   SafetyRecord safety;          ///< filled for every run
 };
+
+/// The sensor-noise seed of a charge: req.noise_seed, or the schedule
+/// trial_seed(base_seed, cell, scenario, trial) (the `seed` of its record).
+std::uint64_t charge_noise_seed(const SimRequest& req);
+/// Number of 1-step readings in a charge of this scenario.
+std::uint32_t charge_steps(const Scenario& sc);
 
 /// Validates the request (throws InputError / UsageError) and runs it. The
 /// result depends only on the request: same request, bit-identical result.

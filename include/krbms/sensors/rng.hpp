@@ -4,7 +4,9 @@
 // <random> because std::normal_distribution differs between standard
 // libraries, and a trial must replay bit-identically everywhere.
 #pragma once
+#include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <string>
 
@@ -59,6 +61,39 @@ class Rng {
     spare_ = v * f;
     has_spare_ = true;
     return u * f;
+  }
+  /// n normals, bit-identical to n calls of normal(), in two passes over
+  /// chunks of pairs: first the accepted points (the branchy, cheap part),
+  /// then their scale factors, whose logarithms, divisions and square roots
+  /// do not depend on each other and so overlap in the pipeline.
+  void fill_normals(double* out, std::size_t n) noexcept {
+    std::size_t k = 0;
+    if (n > 0 && has_spare_) {
+      out[k++] = spare_;
+      has_spare_ = false;
+    }
+    constexpr std::size_t kChunk = 32;  // pairs per pass (768 B of scratch)
+    double us[kChunk], vs[kChunk], ss[kChunk];
+    while (n - k >= 2) {
+      const std::size_t pairs = std::min(kChunk, (n - k) / 2);
+      for (std::size_t p = 0; p < pairs; ++p) {
+        double u, v, s;
+        do {
+          u = 2.0 * uniform() - 1.0;
+          v = 2.0 * uniform() - 1.0;
+          s = u * u + v * v;
+        } while (s >= 1.0 || s == 0.0);
+        us[p] = u;
+        vs[p] = v;
+        ss[p] = s;
+      }
+      for (std::size_t p = 0; p < pairs; ++p) {
+        const double f = std::sqrt(-2.0 * std::log(ss[p]) / ss[p]);
+        out[k++] = us[p] * f;
+        out[k++] = vs[p] * f;
+      }
+    }
+    if (k < n) out[k] = normal();  // an odd count: the pair's second value stays the spare
   }
 
  private:

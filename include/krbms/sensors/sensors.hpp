@@ -3,6 +3,10 @@
 // (V, I, T, SOC), whatever the controller does, so the noise sequence of a
 // trial is independent of the method.
 #pragma once
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
 #include "krbms/constants.hpp"
 #include "krbms/controllers/controller.hpp"
 #include "krbms/sensors/rng.hpp"
@@ -50,7 +54,7 @@ class SensorNormals {
   /// The four normals of the next reading.
   const double* next() noexcept {
     if (pos_ == kSize) {
-      for (double& z : z_) z = rng_.normal();
+      rng_.fill_normals(z_, kSize);
       pos_ = 0;
     }
     const double* z = z_ + pos_;
@@ -64,5 +68,27 @@ class SensorNormals {
   double z_[kSize];
   int pos_ = kSize;
 };
+
+/// Normals per sensor reading (V, I, T, SOC).
+inline constexpr std::size_t kNormalsPerReading = 4;
+
+/// The sensor normals of one noise seed, drawn once: every method of a trial
+/// reads the same noise realization (spec §3), so the charges of a trial can
+/// share one tape instead of each drawing it again. z holds the first
+/// z.size() values of Rng(seed).normal(), in order.
+struct NoiseTape {
+  std::uint64_t seed = 0;
+  std::vector<double> z;
+  std::size_t readings() const noexcept { return z.size() / kNormalsPerReading; }
+};
+
+inline NoiseTape draw_noise_tape(std::uint64_t seed, std::size_t readings) {
+  NoiseTape t;
+  t.seed = seed;
+  t.z.resize(readings * kNormalsPerReading);
+  Rng rng(seed);
+  rng.fill_normals(t.z.data(), t.z.size());
+  return t;
+}
 
 }  // namespace krbms
