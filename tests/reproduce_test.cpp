@@ -1,7 +1,11 @@
 // Experiments, figures and the reproduction report on a tiny configuration.
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <chrono>
 #include <filesystem>
+#include <stdexcept>
+#include <thread>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <unistd.h>
@@ -10,6 +14,7 @@
 #include "krbms/experiments/experiments.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/plant/builtin_cells.hpp"
+#include "krbms/report/background_jobs.hpp"
 #include "krbms/report/figures.hpp"
 #include "krbms/report/reproduce.hpp"
 #include "krbms/sensors/rng.hpp"
@@ -34,6 +39,47 @@ ExperimentSettings tiny() {
 }
 
 std::string first_line(const std::string& t) { return t.substr(0, t.find('\n')); }
+
+TEST(BackgroundJobs, RunsEveryJobOnceAndFinishWaitsForThem) {
+  std::atomic<int> ran{0};
+  std::atomic<bool> slow_done{false};
+  BackgroundJobs bg;
+  bg.push({[&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    slow_done = true;
+    ++ran;
+  }});
+  std::vector<std::function<void()>> more(20, [&] { ++ran; });
+  bg.push(more);
+  bg.finish();
+  EXPECT_TRUE(slow_done.load());
+  EXPECT_EQ(ran.load(), 21);
+}
+
+TEST(BackgroundJobs, FinishRethrowsTheFirstError) {
+  BackgroundJobs bg;
+  bg.push({[] { throw InputError("gnuplot failed on fig1"); }});
+  try {
+    bg.finish();
+    FAIL() << "no exception";
+  } catch (const InputError& e) {
+    EXPECT_STREQ(e.what(), "gnuplot failed on fig1");
+  }
+}
+
+TEST(BackgroundJobs, DestroyedUnfinishedItDropsTheQueuedJobs) {
+  std::atomic<int> ran{0};
+  {
+    BackgroundJobs bg;
+    bg.push({[&] {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      ++ran;
+    }});
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));  // the worker is inside the slow job
+    bg.push(std::vector<std::function<void()>>(50, [&] { ++ran; }));
+  }  // an exception between push and finish ends here
+  EXPECT_LE(ran.load(), 1);
+}
 
 TEST(Experiments, EachWritesWellFormedOutputs) {
   const ExperimentSettings s = tiny();

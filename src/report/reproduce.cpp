@@ -15,6 +15,7 @@
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/plant/builtin_cells.hpp"
+#include "krbms/report/background_jobs.hpp"
 #include "krbms/report/figures.hpp"
 #include "krbms/report/records.hpp"
 #include "krbms/report/grid_report.hpp"
@@ -253,10 +254,18 @@ namespace {
 
 // ---------------------------------------------------------------- figures --
 
-std::vector<std::string> make_figures(const std::string& dir, const std::vector<ExperimentOutput>& exps,
-                                      const std::map<std::string, std::vector<TraceRow>>& traces) {
-  std::vector<std::string> figs;
-  std::vector<std::function<void()>> jobs;  // gnuplot runs, two at a time at the end
+/// The figures of some experiments and trajectories, and the gnuplot runs
+/// that draw them (each run writes only its own files).
+struct FigureJobs {
+  std::vector<std::string> figures;  ///< report paths, figures/<stem>.png
+  std::vector<std::function<void()>> jobs;
+};
+
+FigureJobs figure_jobs(const std::string& dir, const std::vector<ExperimentOutput>& exps,
+                       const std::map<std::string, std::vector<TraceRow>>& traces) {
+  FigureJobs out;
+  std::vector<std::string>& figs = out.figures;
+  std::vector<std::function<void()>>& jobs = out.jobs;
   auto add = [&](const std::string& stem) { figs.push_back("figures/" + stem + ".png"); };
   if (const ExperimentOutput* x = find_exp(exps, "crosscell")) {
     BarPlot b;
@@ -482,10 +491,9 @@ std::vector<std::string> make_figures(const std::string& dir, const std::vector<
     jobs.push_back([dir, stem, pp] { render(dir, stem, pp); });
     add(stem);
   }
-  // Each job writes only its own files; figs keeps the order above.
-  parallel_for(jobs.size(), 0, [&jobs](std::size_t k) { jobs[k](); }, Progress{}, nullptr);
-  return figs;
+  return out;
 }
+
 
 std::string claims_md(const std::vector<Claim>& claims) {
   std::string s = "| id | claim of the paper | verdict in our twin | evidence |\n|---|---|---|---|\n";
@@ -591,6 +599,18 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
                         trace_csv(traced.rows.at(t.index)));
       traces[sc + "/" + m] = std::move(traced.rows.at(t.index));
     }
+  // Figures are drawn in the background as their data is ready, while the charges go on.
+  const std::string fig_dir = out + "/figures";
+  ReproduceResult res;
+  std::optional<BackgroundJobs> drawing;
+  auto draw = [&](FigureJobs fj) {
+    res.figures.insert(res.figures.end(), fj.figures.begin(), fj.figures.end());
+    drawing->push(std::move(fj.jobs));
+  };
+  if (opt.figures) {
+    drawing.emplace();
+    draw(figure_jobs(fig_dir, {}, traces));
+  }
 
   // Experiments.
   ExperimentSettings es;
@@ -607,6 +627,7 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
     if (!opt.only.empty() && std::find(opt.only.begin(), opt.only.end(), name) == opt.only.end()) continue;
     exps.push_back(run_experiment(name, es));
     write_experiment(out + "/" + name, exps.back(), tu);
+    if (drawing) draw(figure_jobs(fig_dir, {exps.back()}, {}));
   }
 
   // Sensor faults and the safety supervisor (issue 8), reduced: one trial per
@@ -624,10 +645,8 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
     write_faults(out + "/faults", *faults);
   }
 
-  ReproduceResult res;
   res.claims = evaluate_claims(grid, runs, exps);
-  if (opt.figures) res.figures = make_figures(out + "/figures", exps, traces);
-  if (opt.figures && faults) {
+  if (drawing && faults) {
     const auto summary = summarize_faults(*faults);
     BarPlot b;
     b.title = "Sensor faults: worst true overshoot over every controller and trial, without and with the supervisor";
@@ -641,9 +660,12 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
       for (const auto& row : summary)
         if (row.fault == f && row.method == "all") b.values[row.supervised ? 1 : 0].push_back(row.ov_max_mv);
     }
-    render(out + "/figures", "fig10_faults", b);
-    res.figures.push_back("figures/fig10_faults.png");
+    FigureJobs fj;
+    fj.figures = {"figures/fig10_faults.png"};
+    fj.jobs = {[fig_dir, b] { render(fig_dir, "fig10_faults", b); }};
+    draw(std::move(fj));
   }
+  if (drawing) drawing->finish();
 
   // claims.json
   nlohmann::json cj = nlohmann::json::array();
