@@ -83,7 +83,7 @@ TEST(Grid, ReusedChargesAreBitIdenticalAndOnlyExactRepeatsAreReused) {
   main_cfg.scenarios.resize(1);  // S1
   main_cfg.trials = 2;
   const auto main_runs = run_grid(main_cfg);
-  const RunReuse reuse{&main_cfg, &main_runs};
+  const RunReuse reuse{&main_cfg, &main_runs, {}};
 
   // Overlaps the main grid in RW9 x S1 x {konly, kr} x trials {0, 1} only.
   GridConfig cfg = mini({"kr", "mpc", "konly"});  // RW9, RW20 x S1, S5 x 3 trials
@@ -107,7 +107,31 @@ TEST(Grid, ReusedChargesAreBitIdenticalAndOnlyExactRepeatsAreReused) {
   EXPECT_EQ(run_reusing(h, reuse).second, all);
   GridConfig sharded = main_cfg;  // an incomplete earlier grid is not used at all
   sharded.shard_count = 2;
-  EXPECT_EQ(run_reusing(cfg, RunReuse{&sharded, &main_runs}).second, all);
+  EXPECT_EQ(run_reusing(cfg, RunReuse{&sharded, &main_runs, {}}).second, all);
+}
+
+TEST(Grid, ChargesAreReusedFromEveryEarlierGridInOrder) {
+  // Two earlier grids: the main one (RW9 x S1) and an experiment's (RW20 x
+  // S5, with a 'kr' of other parameters that must not be taken).
+  GridConfig a = mini({"konly", "kr"});
+  a.cells = {builtin_cell("RW9")};
+  a.scenarios.resize(1);
+  a.trials = 2;
+  const auto a_runs = run_grid(a);
+  GridConfig b = mini({"konly"});
+  b.cells = {builtin_cell("RW20")};
+  b.scenarios = {b.scenarios[1]};
+  const auto b_runs = run_grid(b);
+  GridConfig other = b;
+  other.methods = {"kr"};
+  other.params.kr.lambda = 0.3;
+  const auto other_runs = run_grid(other);
+  RunReuse reuse{&a, &a_runs, {{&other, &other_runs}, {&b, &b_runs}}};
+  const GridConfig cfg = mini({"kr", "konly"});  // RW9, RW20 x S1, S5 x 3 trials
+  const std::size_t all = 2 * 2 * 2 * 3, from_a = 2 * 2, from_b = 3;
+  const auto [runs, simulated] = run_reusing(cfg, reuse);
+  EXPECT_EQ(simulated, all - from_a - from_b);
+  EXPECT_EQ(runs_csv(runs), runs_csv(run_grid(cfg)));
 }
 
 TEST(Grid, ChargesSharingANoiseTapeEqualTheChargesRunAlone) {
@@ -147,7 +171,7 @@ TEST(Grid, ChargesSharingANoiseTapeEqualTheChargesRunAlone) {
 TEST(Grid, TracedChargesKeepTheirRecordsAndAreNeverReused) {
   GridConfig cfg = mini({"konly", "kr"});
   const auto plain = run_grid(cfg);
-  const RunReuse reuse{&cfg, &plain};  // everything could be reused...
+  const RunReuse reuse{&cfg, &plain, {}};  // everything could be reused...
   GridTraces traces;
   traces.want = [](const GridTask& t) { return t.cell == 1 && t.trial == 2; };
   std::size_t simulated = 0;

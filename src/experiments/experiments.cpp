@@ -225,6 +225,7 @@ ExperimentOutput residual(const ExperimentSettings& s) {
   part.grid.methods = {"kr"};
   part.grid.trials = traced;
   part.grid.base_seed = s.base_seed;
+  part.grid.params = s.params;  // what the charges below run with
   part.runs.resize(jobs.size());
   parallel_for(jobs.size(), s.threads, [&](std::size_t j) {
     SimRequest req;

@@ -133,14 +133,15 @@ void run_charges(std::vector<SimRequest> reqs, unsigned threads,
 
 namespace {
 
-/// For each task of `cfg`, the index of the identical charge in reuse.runs, or
-/// -1 when there is none (or the reuse is not usable at all).
-std::vector<long long> reuse_index(const GridConfig& cfg, const std::vector<GridTask>& tasks, const RunReuse& reuse) {
+/// For each task of `cfg`, the index of the identical charge in `runs` of
+/// the earlier grid `r`, or -1 when there is none (or `r` is not usable at all).
+std::vector<long long> reuse_index(const GridConfig& cfg, const std::vector<GridTask>& tasks, const GridConfig* rp,
+                                   const std::vector<RunRecord>* runs) {
   std::vector<long long> idx(tasks.size(), -1);
-  if (!reuse.cfg || !reuse.runs) return idx;
-  const GridConfig& r = *reuse.cfg;
+  if (!rp || !runs) return idx;
+  const GridConfig& r = *rp;
   if (r.shard_count != 1 || r.base_seed != cfg.base_seed || !identical(r.params, cfg.params) ||
-      reuse.runs->size() != r.cells.size() * r.scenarios.size() * r.methods.size() * r.trials)
+      runs->size() != r.cells.size() * r.scenarios.size() * r.methods.size() * r.trials)
     return idx;
   auto find = [](const auto& list, const auto& item, auto same) -> long long {
     for (std::size_t k = 0; k < list.size(); ++k)
@@ -165,6 +166,21 @@ std::vector<long long> reuse_index(const GridConfig& cfg, const std::vector<Grid
   return idx;
 }
 
+/// For each task, the identical earlier record of any grid in `reuse`
+/// (the first one that has it), or null.
+std::vector<const RunRecord*> reused_records(const GridConfig& cfg, const std::vector<GridTask>& tasks,
+                                             const RunReuse& reuse) {
+  std::vector<const RunRecord*> rec(tasks.size(), nullptr);
+  std::vector<std::pair<const GridConfig*, const std::vector<RunRecord>*>> sources = {{reuse.cfg, reuse.runs}};
+  sources.insert(sources.end(), reuse.more.begin(), reuse.more.end());
+  for (const auto& [g, runs] : sources) {
+    const std::vector<long long> idx = reuse_index(cfg, tasks, g, runs);
+    for (std::size_t k = 0; k < tasks.size(); ++k)
+      if (!rec[k] && idx[k] >= 0) rec[k] = &(*runs)[static_cast<std::size_t>(idx[k])];
+  }
+  return rec;
+}
+
 }  // namespace
 
 std::vector<RunRecord> run_grid(const GridConfig& cfg, const RunReuse& reuse, const Progress& progress,
@@ -177,14 +193,14 @@ std::vector<RunRecord> run_grid(const GridConfig& cfg, const RunReuse& reuse, co
   validate(cfg);
   const std::vector<GridTask> tasks = grid_tasks(cfg);
   std::vector<RunRecord> out(tasks.size());
-  const std::vector<long long> known = reuse_index(cfg, tasks, reuse);
+  const std::vector<const RunRecord*> known = reused_records(cfg, tasks, reuse);
   std::vector<std::size_t> todo;
   std::vector<std::vector<TraceRow>*> trace_of;  // per todo entry; null: not traced
   for (std::size_t k = 0; k < tasks.size(); ++k) {
     // The map's nodes exist before the workers start, so each writes only its own.
     std::vector<TraceRow>* tr = traces && traces->want && traces->want(tasks[k]) ? &traces->rows[tasks[k].index] : nullptr;
-    if (known[k] >= 0 && !tr) {
-      out[k] = (*reuse.runs)[static_cast<std::size_t>(known[k])];
+    if (known[k] && !tr) {
+      out[k] = *known[k];
     } else {
       todo.push_back(k);
       trace_of.push_back(tr);

@@ -621,11 +621,15 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   es.params = grid.params;
   es.progress = opt.progress;
   es.horizon_s = opt.horizon_s;
-  es.reuse = {&grid, &runs};  // about 2 600 experiment charges repeat main-grid charges exactly
+  // About 2 600 experiment charges repeat main-grid charges exactly, and 480
+  // of nearoracle's repeat charges of noise and drift (the same variants).
+  es.reuse = {&grid, &runs, {}};
   std::vector<ExperimentOutput> exps;
+  exps.reserve(experiment_names().size());  // es.reuse points into the parts
   for (const auto& name : experiment_names()) {
     if (!opt.only.empty() && std::find(opt.only.begin(), opt.only.end(), name) == opt.only.end()) continue;
     exps.push_back(run_experiment(name, es));
+    for (const ExperimentPart& p : exps.back().parts) es.reuse.more.emplace_back(&p.grid, &p.runs);
     write_experiment(out + "/" + name, exps.back(), tu);
     if (drawing) draw(figure_jobs(fig_dir, {exps.back()}, {}));
   }

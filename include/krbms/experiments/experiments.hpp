@@ -24,9 +24,9 @@ struct ExperimentSettings {
   std::vector<std::string> extra_methods;
   /// Makes a progress callback for a label (may return an empty one).
   std::function<Progress(const std::string&)> progress;
-  /// An earlier complete grid (krbms reproduce: the main grid): a charge an
-  /// experiment would repeat exactly is taken from it (run_grid with RunReuse;
-  /// bit-identical results).
+  /// Earlier complete grids (krbms reproduce: the main grid, then the parts
+  /// of the experiments already run): a charge an experiment would repeat
+  /// exactly is taken from them (run_grid with RunReuse; bit-identical results).
   RunReuse reuse;
 };
 

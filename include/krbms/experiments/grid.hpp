@@ -69,15 +69,18 @@ std::vector<GridTask> grid_tasks(const GridConfig& cfg, bool shard_only = true);
 std::vector<RunRecord> run_grid(const GridConfig& cfg, const Progress& progress = {},
                                 const std::atomic<bool>* cancel = nullptr);
 
-/// The records of an earlier, complete (unsharded) grid, which a later grid
+/// The records of earlier, complete (unsharded) grids, which a later grid
 /// may take instead of simulating the same charge again (krbms reproduce: the
-/// experiments that repeat main-grid charges).
+/// experiments that repeat charges of the main grid or of an earlier
+/// experiment).
 struct RunReuse {
   const GridConfig* cfg = nullptr;
   const std::vector<RunRecord>* runs = nullptr;  ///< run_grid(*cfg), in grid_tasks order
+  /// Further earlier grids and their runs, searched in order after the first.
+  std::vector<std::pair<const GridConfig*, const std::vector<RunRecord>*>> more;
 };
 
-/// run_grid, except that a task whose charge the earlier grid already ran --
+/// run_grid, except that a task whose charge an earlier grid already ran --
 /// the identical cell (every field), scenario (every field), method, trial,
 /// base seed and method parameters (every field) -- takes that record instead
 /// of re-simulating it. The simulation is deterministic, so the result is
