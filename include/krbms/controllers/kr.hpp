@@ -23,6 +23,7 @@
 #pragma once
 #include <Eigen/Core>
 #include <cstdint>
+#include <cstring>
 
 #include "krbms/constants.hpp"
 #include "krbms/controllers/observer.hpp"
@@ -354,18 +355,34 @@ class KrController final : public Controller<S> {
   static S logistic(S x) noexcept { return S(1) / (S(1) + std::exp(-x)); }
 
   /// G += h h^T - o o^T on the stored (lower, pair-packed) part, in aligned
-  /// pairs of rows.
+  /// pairs of rows: each pair is one two-lane vector (GCC/Clang vector
+  /// extension; plain scalar code on a target without SIMD), with the same
+  /// arithmetic per entry as G(i, j) += h_i h_j - o_i o_j. Fully unrolled:
+  /// every offset is a constant.
   void add_outer(const Hidden& h, const Hidden& o) noexcept {
-    S* col = gram_.data();  // column j's first stored entry, advanced column by column (cheaper than offset(j))
-    for (int j = 0; j < kN; col += kN - Packed::start(j), ++j) {
-      const S hj = h[j], oj = o[j];
-      S* cj = col - Packed::start(j);  // cj[i] = G(i, j)
-      for (int i = Packed::start(j); i < kN; i += 2) {  // both loads before both stores: one SIMD pair
-        const S g0 = cj[i] + (h[i] * hj - o[i] * oj), g1 = cj[i + 1] + (h[i + 1] * hj - o[i + 1] * oj);
-        cj[i] = g0;
-        cj[i + 1] = g1;
+#if defined(EIGEN_DONT_VECTORIZE)  // a scalar build (the Cortex-M4F proxy of docs/firmware.md): no SIMD pairs
+    S* col = gram_.data();
+    for (int j = 0; j < kN; col += kN - Packed::start(j), ++j)
+      for (int i = Packed::start(j); i < kN; ++i) col[i - Packed::start(j)] += h[i] * h[j] - o[i] * o[j];
+#else
+    using V = typename Lanes2<S>::type;
+    V hv[kN / 2], ov[kN / 2];
+    std::memcpy(hv, h.data(), sizeof hv);
+    std::memcpy(ov, o.data(), sizeof ov);
+    S* const g = gram_.data();
+#pragma GCC unroll 16
+    for (int j = 0; j < kN; ++j) {
+      const V hj = {h[j], h[j]}, oj = {o[j], o[j]};
+      S* const cj = g + Packed::offset(j) - Packed::start(j);  // cj[i] = G(i, j)
+#pragma GCC unroll 8
+      for (int p = Packed::start(j) / 2; p < kN / 2; ++p) {
+        V c;
+        std::memcpy(&c, cj + 2 * p, sizeof c);
+        c = c + (hv[p] * hj - ov[p] * oj);
+        std::memcpy(cj + 2 * p, &c, sizeof c);
       }
     }
+#endif
   }
 
   void push(const Base& b, const Hidden& h, S y) noexcept {

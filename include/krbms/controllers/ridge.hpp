@@ -53,6 +53,19 @@ struct PairPacked {
   static constexpr int index(int i, int j) noexcept { return offset(j) + i - start(j); }
 };
 
+/// Two lanes of S as one vector (GCC/Clang vector extension): one SIMD
+/// register on x86-64 and NEON targets, plain scalar pairs elsewhere.
+template <class S>
+struct Lanes2;
+template <>
+struct Lanes2<double> {
+  typedef double type __attribute__((vector_size(2 * sizeof(double))));
+};
+template <>
+struct Lanes2<float> {
+  typedef float type __attribute__((vector_size(2 * sizeof(float))));
+};
+
 /// Solves (G + lambda I) w = b, G symmetric positive semi-definite stored as
 /// PairPacked<N>, by the square-root-free Cholesky factorization
 /// G + lambda I = L D L^T without pivoting (Golub & Van Loan, "Matrix
