@@ -44,21 +44,6 @@ void validate(const CellParams& c, const std::string& where) {
   }
 }
 
-double ocv_at(const OcvTable& t, double soc, double inv_spacing) {
-  // Linear inside the table and linear extrapolation of the end segments
-  // outside it (docs/assumptions.md A4): an overcharged plant keeps a rising
-  // OCV, so no controller can charge past "full" at a flat 4.20 V.
-  const auto& x = t.soc;
-  const auto& y = t.v_volt;
-  const int n = static_cast<int>(x.size());
-  int lo;
-  if (!(soc > x.front())) lo = 0;  // also NaN (which then gives NaN)
-  else if (soc >= x.back()) lo = n - 2;
-  else lo = segment_index(x.data(), n, inv_spacing, soc);
-  const double w = (soc - x[lo]) / (x[lo + 1] - x[lo]);
-  return y[lo] + w * (y[lo + 1] - y[lo]);
-}
-
 bool identical(const CellParams& a, const CellParams& b) {
 #if defined(__x86_64__) && defined(__GLIBCXX__)
   // A new field must be compared here: this size is the guard.

@@ -35,25 +35,12 @@ TheveninPlant::TheveninPlant(const CellParams& cell, const PlantConditions& cond
   ocv_inv_spacing_ = even_inv_spacing(cell_.ocv.soc.data(), static_cast<int>(cell_.ocv.soc.size()));
 }
 
-double TheveninPlant::ocv(double soc) const { return ocv_at(cell_.ocv, soc, ocv_inv_spacing_); }
-
 PlantState TheveninPlant::initial_state(double soc) const {
   require_range("initial state", "soc", soc, 0.0, 1.0);
   PlantState x;
   x.soc = soc;
   x.temp_k = cond_.t_amb_c + phys::kCelsiusToKelvin;
   return x;
-}
-
-double TheveninPlant::arrhenius(double temp_k) const {
-  return std::exp(cell_.ea_j_per_mol / phys::kGasConstant_j_per_mol_k * (1.0 / temp_k - 1.0 / cell_.t_ref_k));
-}
-
-Resistances TheveninPlant::resistances(double temp_k, double time_s) const {
-  const double f_t = arrhenius(temp_k);
-  const double ramp = std::fmin(1.0, std::fmax(0.0, time_s / cond_.r0_drift_ramp_s));
-  const double drift = 1.0 + cond_.r0_drift_frac * ramp;
-  return {cell_.r0_ohm * r0_age_ * f_t * drift, cell_.r1_ohm * rrc_age_ * f_t, cell_.r2_ohm * rrc_age_ * f_t};
 }
 
 double TheveninPlant::terminal_voltage(const PlantState& x, double i) const {
@@ -75,21 +62,6 @@ void TheveninPlant::step(PlantState& x, double i, double dt) const {
 
 void TheveninPlant::step(PlantState& x, double i, double dt, const Resistances& r, double a_th) const {
   step(x, i, dt, r, a_th, rc_decays(r, dt));
-}
-
-RcDecays TheveninPlant::rc_decays(const Resistances& r, double dt) const {
-  return {rc_decay(r.r1_ohm, cell_.c1_farad, dt), rc_decay(r.r2_ohm, cell_.c2_farad, dt)};
-}
-
-void TheveninPlant::step(PlantState& x, double i, double dt, const Resistances& r, double a_th, const RcDecays& a) const {
-  const double q_gen = i * i * r.r0_ohm + i * (x.v1_volt + x.v2_volt);
-  x.v1_volt = rc_step(x.v1_volt, a.a1, r.r1_ohm, i);
-  x.v2_volt = rc_step(x.v2_volt, a.a2, r.r2_ohm, i);
-  x.soc += i * dt / (phys::kSecondsPerHour * capacity_ah_);
-  // m cp dT/dt = Q - hA (T - Ta): exact for constant Q over dt.
-  const double t_inf = cond_.t_amb_c + phys::kCelsiusToKelvin + q_gen / cell_.ha_w_per_k;
-  x.temp_k = t_inf + (x.temp_k - t_inf) * a_th;
-  x.time_s += dt;
 }
 
 }  // namespace krbms

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "krbms/constants.hpp"
+#include "krbms/controllers/lut.hpp"
 
 namespace krbms {
 
@@ -50,7 +51,21 @@ void validate(const CellParams& cell, const std::string& where = "cell");
 /// the table. `inv_spacing` = even_inv_spacing(soc grid) (controllers/lut.hpp)
 /// finds the segment in O(1) on an evenly spaced grid; 0 bisects. Either way
 /// the same segment, so the same value bit for bit.
-double ocv_at(const OcvTable& table, double soc, double inv_spacing = 0.0);
+/// Inline: the plant calls it on every simulated step.
+inline double ocv_at(const OcvTable& t, double soc, double inv_spacing = 0.0) {
+  // Linear inside the table and linear extrapolation of the end segments
+  // outside it (docs/assumptions.md A4): an overcharged plant keeps a rising
+  // OCV, so no controller can charge past "full" at a flat 4.20 V.
+  const auto& x = t.soc;
+  const auto& y = t.v_volt;
+  const int n = static_cast<int>(x.size());
+  int lo;
+  if (!(soc > x.front())) lo = 0;  // also NaN (which then gives NaN)
+  else if (soc >= x.back()) lo = n - 2;
+  else lo = segment_index(x.data(), n, inv_spacing, soc);
+  const double w = (soc - x[lo]) / (x[lo + 1] - x[lo]);
+  return y[lo] + w * (y[lo + 1] - y[lo]);
+}
 
 /// Every field equal (exact floating-point equality; NaN is never equal).
 bool identical(const CellParams& a, const CellParams& b);

@@ -9,6 +9,9 @@
 // Following Drake's System/Context split, a TheveninPlant is immutable after
 // construction; the state that changes lives in PlantState, owned by the caller.
 #pragma once
+#include <cmath>
+
+#include "krbms/controllers/rc.hpp"
 #include "krbms/plant/cell.hpp"
 
 namespace krbms {
@@ -46,12 +49,20 @@ class TheveninPlant {
   PlantState initial_state(double soc) const;
 
   /// Arrhenius factor exp(Ea/R (1/T - 1/T_ref)), T in kelvin.
-  double arrhenius(double temp_k) const;
+  double arrhenius(double temp_k) const {
+    return std::exp(cell_.ea_j_per_mol / phys::kGasConstant_j_per_mol_k * (1.0 / temp_k - 1.0 / cell_.t_ref_k));
+  }
   /// Resistance growth factors from ageing (linear in 1 - SOH, OPEN choice).
   double r0_age_factor() const { return r0_age_; }
   double rrc_age_factor() const { return rrc_age_; }
   /// True resistances at a temperature and time (drift applies to R0 only).
-  Resistances resistances(double temp_k, double time_s) const;
+  /// This and the step below are inline: a simulator calls them every step.
+  Resistances resistances(double temp_k, double time_s) const {
+    const double f_t = arrhenius(temp_k);
+    const double ramp = std::fmin(1.0, std::fmax(0.0, time_s / cond_.r0_drift_ramp_s));
+    const double drift = 1.0 + cond_.r0_drift_frac * ramp;
+    return {cell_.r0_ohm * r0_age_ * f_t * drift, cell_.r1_ohm * rrc_age_ * f_t, cell_.r2_ohm * rrc_age_ * f_t};
+  }
 
   double terminal_voltage(const PlantState& x, double current_a) const;
   /// The same with the resistances of state x already computed (a simulator
@@ -76,14 +87,26 @@ class TheveninPlant {
   /// The same with the RC decays exp(-dt / (R1 C1)), exp(-dt / (R2 C2)) of r
   /// precomputed too (rc_decays), for repeated trial steps from one state.
   void step(PlantState& x, double current_a, double dt_s, const Resistances& r, double thermal_decay,
-            const RcDecays& a) const;
-  RcDecays rc_decays(const Resistances& r, double dt_s) const;
+            const RcDecays& a) const {
+    const double i = current_a;
+    const double q_gen = i * i * r.r0_ohm + i * (x.v1_volt + x.v2_volt);
+    x.v1_volt = rc_step(x.v1_volt, a.a1, r.r1_ohm, i);
+    x.v2_volt = rc_step(x.v2_volt, a.a2, r.r2_ohm, i);
+    x.soc += i * dt_s / (phys::kSecondsPerHour * capacity_ah_);
+    // m cp dT/dt = Q - hA (T - Ta): exact for constant Q over dt.
+    const double t_inf = cond_.t_amb_c + phys::kCelsiusToKelvin + q_gen / cell_.ha_w_per_k;
+    x.temp_k = t_inf + (x.temp_k - t_inf) * thermal_decay;
+    x.time_s += dt_s;
+  }
+  RcDecays rc_decays(const Resistances& r, double dt_s) const {
+    return {rc_decay(r.r1_ohm, cell_.c1_farad, dt_s), rc_decay(r.r2_ohm, cell_.c2_farad, dt_s)};
+  }
   double thermal_decay(double dt_s) const;
 
   double capacity_ah() const { return capacity_ah_; }
   /// ocv_at(cell().ocv, soc) with the grid's spacing precomputed (an O(1)
   /// segment search on an evenly spaced SOC grid).
-  double ocv(double soc) const;
+  double ocv(double soc) const { return ocv_at(cell_.ocv, soc, ocv_inv_spacing_); }
   const CellParams& cell() const { return cell_; }
   const PlantConditions& conditions() const { return cond_; }
 
