@@ -33,6 +33,8 @@ TheveninPlant::TheveninPlant(const CellParams& cell, const PlantConditions& cond
   if (!(r0_age_ > 0.0)) fail_field(where, "soh", cond_.soh, "gives a non-positive R0 ageing factor for this cell");
   if (!(rrc_age_ > 0.0)) fail_field(where, "soh", cond_.soh, "gives a non-positive R1/R2 ageing factor for this cell");
   ocv_inv_spacing_ = even_inv_spacing(cell_.ocv.soc.data(), static_cast<int>(cell_.ocv.soc.size()));
+  ea_over_r_k_ = cell_.ea_j_per_mol / phys::kGasConstant_j_per_mol_k;
+  inv_t_ref_per_k_ = 1.0 / cell_.t_ref_k;
 }
 
 PlantState TheveninPlant::initial_state(double soc) const {

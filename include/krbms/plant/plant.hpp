@@ -9,6 +9,7 @@
 // Following Drake's System/Context split, a TheveninPlant is immutable after
 // construction; the state that changes lives in PlantState, owned by the caller.
 #pragma once
+#include <algorithm>
 #include <cmath>
 
 #include "krbms/controllers/rc.hpp"
@@ -49,9 +50,7 @@ class TheveninPlant {
   PlantState initial_state(double soc) const;
 
   /// Arrhenius factor exp(Ea/R (1/T - 1/T_ref)), T in kelvin.
-  double arrhenius(double temp_k) const {
-    return std::exp(cell_.ea_j_per_mol / phys::kGasConstant_j_per_mol_k * (1.0 / temp_k - 1.0 / cell_.t_ref_k));
-  }
+  double arrhenius(double temp_k) const { return std::exp(ea_over_r_k_ * (1.0 / temp_k - inv_t_ref_per_k_)); }
   /// Resistance growth factors from ageing (linear in 1 - SOH, OPEN choice).
   double r0_age_factor() const { return r0_age_; }
   double rrc_age_factor() const { return rrc_age_; }
@@ -59,7 +58,7 @@ class TheveninPlant {
   /// This and the step below are inline: a simulator calls them every step.
   Resistances resistances(double temp_k, double time_s) const {
     const double f_t = arrhenius(temp_k);
-    const double ramp = std::fmin(1.0, std::fmax(0.0, time_s / cond_.r0_drift_ramp_s));
+    const double ramp = std::min(1.0, std::max(0.0, time_s / cond_.r0_drift_ramp_s));  // time_s, ramp > 0: not NaN
     const double drift = 1.0 + cond_.r0_drift_frac * ramp;
     return {cell_.r0_ohm * r0_age_ * f_t * drift, cell_.r1_ohm * rrc_age_ * f_t, cell_.r2_ohm * rrc_age_ * f_t};
   }
@@ -117,6 +116,8 @@ class TheveninPlant {
   double r0_age_;
   double rrc_age_;
   double ocv_inv_spacing_ = 0.0;
+  double ea_over_r_k_ = 0.0;      // Ea / R_gas
+  double inv_t_ref_per_k_ = 0.0;  // 1 / T_ref
 };
 
 }  // namespace krbms

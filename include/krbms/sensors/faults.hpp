@@ -84,6 +84,7 @@ class FaultInjector {
   /// Corrupts `m` (sampled at m.time_s, control period dt_s) in place. Call
   /// once per step, in time order. Returns true when any fault was active.
   bool apply(Measurement<double>& m, double dt_s) noexcept {
+    if (plan_.faults.empty()) return false;  // clean sensors: nothing to corrupt or to remember
     bool any = false;
     for (std::size_t k = 0; k < plan_.faults.size(); ++k) {
       const SensorFault& f = plan_.faults[k];

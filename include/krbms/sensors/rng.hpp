@@ -43,7 +43,11 @@ class Rng {
     return result;
   }
   /// Uniform in (0, 1): 53 random bits, never exactly 0.
-  double uniform() noexcept { return (static_cast<double>(next_u64() >> 11) + 0.5) * 0x1.0p-53; }
+  double uniform() noexcept {
+    // 53 bits fit a signed 64-bit integer: its conversion is one instruction
+    // (an unsigned one is not, before AVX-512), and exact either way.
+    return (static_cast<double>(static_cast<std::int64_t>(next_u64() >> 11)) + 0.5) * 0x1.0p-53;
+  }
   /// Standard normal by Marsaglia's polar method (Marsaglia & Bray 1964):
   /// no trigonometric calls; the second value of each pair is kept.
   double normal() noexcept {
