@@ -589,28 +589,36 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   GridTraces traced;
   traced.want = [](const GridTask& t) { return t.cell == 0 && t.trial == 0; };
   const auto runs = run_grid(grid, RunReuse{}, opt.progress ? opt.progress("main grid") : Progress{}, nullptr, &traced);
-  write_grid_outputs(out + "/grid", grid_config_json(grid, tu), grid, runs, tu);
   std::map<std::string, std::vector<TraceRow>> traces;
+  std::vector<std::string> trace_files;  // in the order of `traces`' insertion
   for (const GridTask& t : grid_tasks(grid))
     if (traced.want(t)) {
-      const std::string& sc = grid.scenarios[t.scenario].id;
-      const std::string& m = grid.methods[t.method];
-      write_file_atomic(out + "/figures/trace_" + grid.cells[0].name + "_" + sc + "_" + m + ".csv",
-                        trace_csv(traced.rows.at(t.index)));
-      traces[sc + "/" + m] = std::move(traced.rows.at(t.index));
+      const std::string key = grid.scenarios[t.scenario].id + "/" + grid.methods[t.method];
+      trace_files.push_back(key);
+      traces[key] = std::move(traced.rows.at(t.index));
     }
-  // Figures are drawn in the background as their data is ready, while the charges go on.
-  const std::string fig_dir = out + "/figures";
+  std::vector<ExperimentOutput> exps;
+  exps.reserve(experiment_names().size());  // es.reuse and the side jobs point into it
+  std::optional<FaultsResult> faults;
   ReproduceResult res;
-  std::optional<BackgroundJobs> drawing;
+  // Files and figures are written on a side thread as their data is ready,
+  // while the charges go on. Declared after everything its jobs read, so an
+  // exception unwinding this function stops it first.
+  BackgroundJobs side;
+  const std::string fig_dir = out + "/figures";
+  side.push({[&] { write_grid_outputs(out + "/grid", grid_config_json(grid, tu), grid, runs, tu); }});
+  for (const std::string& key : trace_files)
+    side.push({[&, key] {
+      const auto slash = key.find('/');
+      write_file_atomic(fig_dir + "/trace_" + grid.cells[0].name + "_" + key.substr(0, slash) + "_" +
+                            key.substr(slash + 1) + ".csv",
+                        trace_csv(traces.at(key)));
+    }});
   auto draw = [&](FigureJobs fj) {
     res.figures.insert(res.figures.end(), fj.figures.begin(), fj.figures.end());
-    drawing->push(std::move(fj.jobs));
+    side.push(std::move(fj.jobs));
   };
-  if (opt.figures) {
-    drawing.emplace();
-    draw(figure_jobs(fig_dir, {}, traces));
-  }
+  if (opt.figures) draw(figure_jobs(fig_dir, {}, traces));
 
   // Experiments.
   ExperimentSettings es;
@@ -624,19 +632,17 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   // About 2 600 experiment charges repeat main-grid charges exactly, and 480
   // of nearoracle's repeat charges of noise and drift (the same variants).
   es.reuse = {&grid, &runs, {}};
-  std::vector<ExperimentOutput> exps;
-  exps.reserve(experiment_names().size());  // es.reuse points into the parts
   for (const auto& name : experiment_names()) {
     if (!opt.only.empty() && std::find(opt.only.begin(), opt.only.end(), name) == opt.only.end()) continue;
     exps.push_back(run_experiment(name, es));
-    for (const ExperimentPart& p : exps.back().parts) es.reuse.more.emplace_back(&p.grid, &p.runs);
-    write_experiment(out + "/" + name, exps.back(), tu);
-    if (drawing) draw(figure_jobs(fig_dir, {exps.back()}, {}));
+    const ExperimentOutput& e = exps.back();
+    for (const ExperimentPart& p : e.parts) es.reuse.more.emplace_back(&p.grid, &p.runs);
+    side.push({[&out, &e, &tu] { write_experiment(out + "/" + e.name, e, tu); }});
+    if (opt.figures) draw(figure_jobs(fig_dir, {e}, {}));
   }
 
   // Sensor faults and the safety supervisor (issue 8), reduced: one trial per
   // cell and scenario, 500 fuzz sequences per group; `krbms faults` runs it all.
-  std::optional<FaultsResult> faults;
   if (opt.only.empty() || std::find(opt.only.begin(), opt.only.end(), "faults") != opt.only.end()) {
     FaultsConfig fc = default_faults_config(true);
     fc.cells = grid.cells;
@@ -646,11 +652,11 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
     fc.params = grid.params;
     fc.fuzz_sequences = 500;
     faults = run_faults(fc, opt.progress);
-    write_faults(out + "/faults", *faults);
+    side.push({[&] { write_faults(out + "/faults", *faults); }});
   }
 
   res.claims = evaluate_claims(grid, runs, exps);
-  if (drawing && faults) {
+  if (opt.figures && faults) {
     const auto summary = summarize_faults(*faults);
     BarPlot b;
     b.title = "Sensor faults: worst true overshoot over every controller and trial, without and with the supervisor";
@@ -669,7 +675,7 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
     fj.jobs = {[fig_dir, b] { render(fig_dir, "fig10_faults", b); }};
     draw(std::move(fj));
   }
-  if (drawing) drawing->finish();
+  side.finish();  // the report below reads grid/table.md
 
   // claims.json
   nlohmann::json cj = nlohmann::json::array();
