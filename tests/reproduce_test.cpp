@@ -12,10 +12,12 @@
 
 #include "krbms/error.hpp"
 #include "krbms/experiments/experiments.hpp"
+#include "krbms/experiments/grid.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/plant/builtin_cells.hpp"
 #include "krbms/report/background_jobs.hpp"
 #include "krbms/report/figures.hpp"
+#include "krbms/report/records.hpp"
 #include "krbms/report/reproduce.hpp"
 #include "krbms/sensors/rng.hpp"
 
@@ -143,6 +145,43 @@ TEST(Experiments, ExtraMethodsRunBesideThePapersOnTheSameSeeds) {
         EXPECT_EQ(a.seed, b.seed);
         EXPECT_EQ(a.ov_mv, b.ov_mv);
       }
+}
+
+TEST(Crosscell, EachSplitHoldsEveryMethodInGridOrderAndTheOnlineRowsAreThePlainGrids) {
+  // Online K-R and extra methods run apart from kr_frozen (they do not read
+  // the frozen weights); the part must still be one grid in grid_tasks order,
+  // with the methods kr, kr_frozen, extras, and its online rows must be the
+  // rows of a plain grid with the experiment's parameters.
+  ExperimentSettings s = tiny();
+  s.trials = 2;
+  s.extra_methods = {"konly"};
+  const ExperimentOutput x = run_experiment("crosscell", s);
+  for (const ExperimentPart& p : x.parts) {
+    ASSERT_EQ(p.grid.methods, (std::vector<std::string>{"kr", "kr_frozen", "konly"}));
+    EXPECT_EQ(p.grid.params.frozen_w2.size(), 16u);
+    const auto tasks = grid_tasks(p.grid);
+    ASSERT_EQ(p.runs.size(), tasks.size());
+    for (std::size_t k = 0; k < tasks.size(); ++k) {
+      EXPECT_EQ(p.runs[k].cell, p.grid.cells[tasks[k].cell].name) << k;
+      EXPECT_EQ(p.runs[k].scenario, p.grid.scenarios[tasks[k].scenario].id) << k;
+      EXPECT_EQ(p.runs[k].method, p.grid.methods[tasks[k].method]) << k;
+      EXPECT_EQ(p.runs[k].trial, tasks[k].trial) << k;
+    }
+    GridConfig plain = p.grid;
+    plain.methods = {"kr", "konly"};
+    plain.params = s.params;
+    const auto want = run_grid(plain);
+    std::vector<RunRecord> got;
+    for (const auto& r : p.runs)
+      if (r.method != "kr_frozen") got.push_back(r);
+    std::vector<RunRecord> want_sorted;  // the same rows in the part's order (cell, scenario, method, trial)
+    for (const auto& r : p.runs)
+      if (r.method != "kr_frozen")
+        for (const auto& w : want)
+          if (w.cell == r.cell && w.scenario == r.scenario && w.method == r.method && w.trial == r.trial)
+            want_sorted.push_back(w);
+    EXPECT_EQ(runs_csv(got), runs_csv(want_sorted));
+  }
 }
 
 TEST(Crosscell, FrozenControllerNeverTrainsAndUsesTheOfflineWeights) {

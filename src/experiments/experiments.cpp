@@ -144,6 +144,31 @@ ExperimentOutput sweep(const std::string& name, const std::string& title, const 
 
 // ------------------------------------------------------------- crosscell --
 
+/// One part from two runs over the same cells, scenarios and trials: a's
+/// methods with b's inserted at position `at`, rows in grid_tasks order.
+/// `params` labels the merged grid (each side ran with its own).
+ExperimentPart merge_methods(const std::string& name, const ExperimentPart& a, const ExperimentPart& b, std::size_t at,
+                             const MethodParams<double>& params) {
+  ExperimentPart m;
+  m.name = name;
+  m.grid = a.grid;
+  m.grid.params = params;
+  m.grid.methods.insert(m.grid.methods.begin() + static_cast<std::ptrdiff_t>(at), b.grid.methods.begin(),
+                        b.grid.methods.end());
+  const std::size_t na = a.grid.methods.size(), nb = b.grid.methods.size(), nt = a.grid.trials;
+  for (std::size_t c = 0; c < a.grid.cells.size(); ++c)
+    for (std::size_t sc = 0; sc < a.grid.scenarios.size(); ++sc)
+      for (std::size_t q = 0; q < na + nb; ++q) {
+        const bool from_b = q >= at && q < at + nb;
+        const ExperimentPart& src = from_b ? b : a;
+        const std::size_t n_src = from_b ? nb : na, q_src = from_b ? q - at : (q < at ? q : q - nb);
+        const std::size_t first = ((c * a.grid.scenarios.size() + sc) * n_src + q_src) * nt;
+        m.runs.insert(m.runs.end(), src.runs.begin() + static_cast<std::ptrdiff_t>(first),
+                      src.runs.begin() + static_cast<std::ptrdiff_t>(first + nt));
+      }
+  return m;
+}
+
 ExperimentOutput crosscell(const ExperimentSettings& s) {
   ExperimentOutput out;
   out.name = "crosscell";
@@ -180,8 +205,15 @@ ExperimentOutput crosscell(const ExperimentSettings& s) {
     const std::vector<double> w = fit_offline_weights(pooled, s.params.kr);
     MethodParams<double> p = s.params;
     p.frozen_w2 = w;
-    ExperimentPart part = run_part("split" + std::to_string(k), s, test_cells, scen, {"kr", "kr_frozen"}, p,
-                                   "crosscell " + std::to_string(k) + "/3");
+    // Only kr_frozen reads the frozen weights: online K-R (and any extra
+    // method) runs with the experiment's own parameters, so in krbms
+    // reproduce its charges are the main grid's, taken from there.
+    const std::string label = "crosscell " + std::to_string(k) + "/3";
+    const ExperimentPart online = run_part("", s, test_cells, scen, {"kr"}, s.params, label + " online");
+    ExperimentSettings alone = s;
+    alone.extra_methods.clear();
+    const ExperimentPart frozen = run_part("", alone, test_cells, scen, {"kr_frozen"}, p, label);
+    ExperimentPart part = merge_methods("split" + std::to_string(k), online, frozen, 1, p);
     part.grid.compare = {{"kr_frozen", "kr"}};  // frozen - online
     const auto rows = contrasts(part, "kr_frozen", "kr");
     nlohmann::json sj = {{"split", k}, {"train", train}, {"test", test}, {"pairs", pooled.size()}, {"weights", w}};
