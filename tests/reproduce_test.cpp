@@ -147,6 +147,30 @@ TEST(Experiments, ExtraMethodsRunBesideThePapersOnTheSameSeeds) {
       }
 }
 
+TEST(Experiments, ASweepsBaseLevelIsTheScenarioItselfWithTheMainGridsSeeds) {
+  const Scenario s1 = builtin_scenario("S1");
+  const Scenario same = scenario_variant(s1, "n1", [](Scenario& x) { x.noise_scale = 1.0; });
+  EXPECT_EQ(same.id, "S1");
+  EXPECT_TRUE(identical(same, s1));
+  EXPECT_EQ(scenario_variant(s1, "n2", [](Scenario& x) { x.noise_scale = 2.0; }).id, "S1-n2");
+  // The noise experiment's x1 rows are then exactly the plain grid's S1 rows.
+  ExperimentSettings s = tiny();
+  s.cells = {builtin_cell("RW9")};
+  const ExperimentOutput x = run_experiment("noise", s);
+  GridConfig plain;
+  plain.cells = s.cells;
+  plain.scenarios = {s1};
+  plain.scenarios[0].horizon_s = s.horizon_s;
+  plain.methods = {"konly", "kr"};
+  plain.trials = s.trials;
+  plain.base_seed = s.base_seed;
+  plain.params = s.params;
+  std::vector<RunRecord> x1;
+  for (const auto& r : x.parts[0].runs)
+    if (r.scenario == "S1") x1.push_back(r);
+  EXPECT_EQ(runs_csv(x1), runs_csv(run_grid(plain)));
+}
+
 TEST(Crosscell, EachSplitHoldsEveryMethodInGridOrderAndTheOnlineRowsAreThePlainGrids) {
   // Online K-R and extra methods run apart from kr_frozen (they do not read
   // the frozen weights); the part must still be one grid in grid_tasks order,

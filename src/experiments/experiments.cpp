@@ -537,6 +537,7 @@ ExperimentOutput gating(const ExperimentSettings& s) {
 Scenario scenario_variant(const Scenario& base, const std::string& suffix, const std::function<void(Scenario&)>& mutate) {
   Scenario v = base;
   mutate(v);
+  if (identical(v, base)) return base;  // the base level of a sweep is the scenario itself, seeds and all
   v.id = base.id + "-" + suffix;
   validate(v, "scenario " + v.id);
   return v;
@@ -599,7 +600,7 @@ ExperimentOutput run_experiment(const std::string& name, const ExperimentSetting
   if (name == "sohsweep") {
     std::vector<Level> lv;
     for (int k = 0; k <= 6; ++k) {
-      const double soh = 1.0 - 0.05 * k;
+      const double soh = (100 - 5 * k) / 100.0;  // the decimal levels exactly as written (0.80 is S5's SOH)
       lv.push_back({fmt::format("soh{:.2f}", soh), soh});
     }
     Scenario base = builtin_scenario("S5");

@@ -302,20 +302,19 @@ FigureJobs figure_jobs(const std::string& dir, const std::vector<ExperimentOutpu
     add("fig2_mismatch");
   }
   auto per_scenario_bars = [&](const ExperimentOutput& e, const std::string& stem, const std::string& title,
-                               const std::vector<std::pair<std::string, std::string>>& series /*suffix,label*/,
+                               const std::vector<std::pair<double, std::string>>& series /*level,label*/,
                                bool reduction) {
     BarPlot b;
     b.title = title;
     b.ylabel = reduction ? "OV(K-only) − OV(K-R) [mV], mean over cells ± sd" : "peak voltage above 4.20 V [mV]";
     for (const char* sc : {"S1", "S3", "S5"}) b.categories.push_back(sc);
-    for (const auto& [suffix, label] : series) {
+    for (const auto& [level, label] : series) {
       b.series.push_back(label);
       std::vector<double> v, err;
       for (const auto& cat : b.categories) {
         std::vector<double> xs;
         for (const auto& row : e.extra.at("levels"))
-          if (row.at("base_scenario").get<std::string>() == cat &&
-              row.at("scenario").get<std::string>() == cat + "-" + suffix)
+          if (row.at("base_scenario").get<std::string>() == cat && row.at("level").get<double>() == level)
             xs.push_back(-jnum(row, "ov_diff_mV"));
         const Summary s = summarize(xs);
         v.push_back(s.mean);
@@ -329,21 +328,22 @@ FigureJobs figure_jobs(const std::string& dir, const std::vector<ExperimentOutpu
   };
   if (const ExperimentOutput* n = find_exp(exps, "noise"))
     per_scenario_bars(*n, "fig3_noise", "Overshoot reduction of K-R vs K-only under sensor noise x1, x2, x4",
-                      {{"n1", "noise x1"}, {"n2", "noise x2"}, {"n4", "noise x4"}}, true);
+                      {{1.0, "noise x1"}, {2.0, "noise x2"}, {4.0, "noise x4"}}, true);
   if (const ExperimentOutput* d = find_exp(exps, "drift")) {
     BarPlot b;
     b.title = "Mid-charge drift: plant R_int ramps to +30 % (controller fixed); mean over cells ± sd";
     b.ylabel = "peak voltage above 4.20 V [mV]";
     for (const char* sc : {"S1", "S3", "S5"}) b.categories.push_back(sc);
-    const std::vector<std::tuple<std::string, std::string, bool>> ser = {
-        {"d0", "K-only, no drift", false}, {"d0", "K-R, no drift", true}, {"d30", "K-only, +30 %", false}, {"d30", "K-R, +30 %", true}};
-    for (const auto& [suffix, label, kr] : ser) {
+    const std::vector<std::tuple<double, std::string, bool>> ser = {
+        {0.0, "K-only, no drift", false}, {0.0, "K-R, no drift", true}, {0.30, "K-only, +30 %", false}, {0.30, "K-R, +30 %", true}};
+    for (const auto& [level, label, kr] : ser) {
       b.series.push_back(label);
       std::vector<double> v, err;
       for (const auto& cat : b.categories) {
         std::vector<double> xs;
         for (const auto& row : d->extra.at("levels"))
-          if (row.at("scenario").get<std::string>() == cat + "-" + suffix) xs.push_back(jnum(row, kr ? "ov_a_mV" : "ov_b_mV"));
+          if (row.at("base_scenario").get<std::string>() == cat && row.at("level").get<double>() == level)
+            xs.push_back(jnum(row, kr ? "ov_a_mV" : "ov_b_mV"));
         const Summary s = summarize(xs);
         v.push_back(s.mean);
         err.push_back(std::isfinite(s.std) ? s.std : 0.0);
@@ -629,8 +629,9 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   es.params = grid.params;
   es.progress = opt.progress;
   es.horizon_s = opt.horizon_s;
-  // About 2 600 experiment charges repeat main-grid charges exactly, and 480
-  // of nearoracle's repeat charges of noise and drift (the same variants).
+  // About 3 800 experiment charges repeat main-grid charges exactly (a
+  // sweep's base level is the scenario itself), and 480 of nearoracle's
+  // repeat charges of noise and drift (the same variants).
   es.reuse = {&grid, &runs, {}};
   for (const auto& name : experiment_names()) {
     if (!opt.only.empty() && std::find(opt.only.begin(), opt.only.end(), name) == opt.only.end()) continue;

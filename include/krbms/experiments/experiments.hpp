@@ -50,8 +50,11 @@ const std::vector<std::string>& experiment_names();
 /// Throws UsageError for an unknown name.
 ExperimentOutput run_experiment(const std::string& name, const ExperimentSettings& s);
 
-/// Variant of a scenario: the id gets a suffix ("S5-m50") so its noise seeds
-/// are its own, and `mutate` changes the fields.
+/// Variant of a scenario: `mutate` changes the fields and the id gets a
+/// suffix ("S5-m50"), so its noise seeds are its own. A mutation that leaves
+/// every field as it was (a sweep's level at the base scenario's own value:
+/// noise x1, no drift, S5's SOH, S1's ambient) gives the base scenario
+/// itself, id included: the same charges and seeds as the main grid's.
 Scenario scenario_variant(const Scenario& base, const std::string& suffix, const std::function<void(Scenario&)>& mutate);
 
 /// Offline ridge fit of the reservoir read-out on pooled samples (the frozen
