@@ -56,12 +56,8 @@ class Rng {
       return spare_;
     }
     double u, v, s;
-    do {
-      u = 2.0 * uniform() - 1.0;
-      v = 2.0 * uniform() - 1.0;
-      s = u * u + v * v;
-    } while (s >= 1.0 || s == 0.0);
-    const double f = std::sqrt(-2.0 * std::log(s) / s);
+    polar_point(u, v, s);
+    const double f = polar_scale(s);
     spare_ = v * f;
     has_spare_ = true;
     return u * f;
@@ -80,19 +76,9 @@ class Rng {
     double us[kChunk], vs[kChunk], ss[kChunk];
     while (n - k >= 2) {
       const std::size_t pairs = std::min(kChunk, (n - k) / 2);
+      for (std::size_t p = 0; p < pairs; ++p) polar_point(us[p], vs[p], ss[p]);
       for (std::size_t p = 0; p < pairs; ++p) {
-        double u, v, s;
-        do {
-          u = 2.0 * uniform() - 1.0;
-          v = 2.0 * uniform() - 1.0;
-          s = u * u + v * v;
-        } while (s >= 1.0 || s == 0.0);
-        us[p] = u;
-        vs[p] = v;
-        ss[p] = s;
-      }
-      for (std::size_t p = 0; p < pairs; ++p) {
-        const double f = std::sqrt(-2.0 * std::log(ss[p]) / ss[p]);
+        const double f = polar_scale(ss[p]);
         out[k++] = us[p] * f;
         out[k++] = vs[p] * f;
       }
@@ -101,6 +87,17 @@ class Rng {
   }
 
  private:
+  /// The polar method's point (u, v), uniform in the unit disc without its
+  /// centre, and s = u^2 + v^2 (rejection sampling from the square).
+  void polar_point(double& u, double& v, double& s) noexcept {
+    do {
+      u = 2.0 * uniform() - 1.0;
+      v = 2.0 * uniform() - 1.0;
+      s = u * u + v * v;
+    } while (s >= 1.0 || s == 0.0);
+  }
+  /// The factor that maps a point of the disc to two independent normals.
+  static double polar_scale(double s) noexcept { return std::sqrt(-2.0 * std::log(s) / s); }
   static std::uint64_t rotl(std::uint64_t x, int k) noexcept { return (x << k) | (x >> (64 - k)); }
   std::uint64_t s_[4];
   double spare_ = 0.0;

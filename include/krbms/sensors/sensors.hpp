@@ -26,6 +26,9 @@ struct TrueReading {
   double time_s, v_volt, i_amp, temp_c, soc;
 };
 
+/// Normals per sensor reading (V, I, T, SOC).
+inline constexpr std::size_t kNormalsPerReading = 4;
+
 /// One noisy measurement from four standard normals z = (V, I, T, SOC).
 inline Measurement<double> measure(const TrueReading& t, const SensorNoise& n, const double* z) noexcept {
   Measurement<double> m;
@@ -58,19 +61,16 @@ class SensorNormals {
       pos_ = 0;
     }
     const double* z = z_ + pos_;
-    pos_ += 4;
+    pos_ += kNormalsPerReading;
     return z;
   }
 
  private:
-  static constexpr int kSize = 4 * 64;
+  static constexpr std::size_t kSize = kNormalsPerReading * 64;
   Rng& rng_;
   double z_[kSize];
-  int pos_ = kSize;
+  std::size_t pos_ = kSize;
 };
-
-/// Normals per sensor reading (V, I, T, SOC).
-inline constexpr std::size_t kNormalsPerReading = 4;
 
 /// The sensor normals of one noise seed, drawn once: every method of a trial
 /// reads the same noise realization (spec §3), so the charges of a trial can
