@@ -28,32 +28,85 @@ if(KRBMS_SANITIZE)
   target_link_options(krbms_warnings INTERFACE -fsanitize=address,undefined)
 endif()
 
-add_library(krbms STATIC
-  src/plant/validate.cpp
-  src/plant/cell.cpp
-  src/plant/plant.cpp
-  src/plant/builtin_cells.cpp
-  src/experiments/scenario.cpp
-  src/experiments/methods.cpp
-  src/experiments/methods_double.cpp
-  src/experiments/methods_float.cpp
-  src/experiments/simulate.cpp
-  src/experiments/grid.cpp
-  src/experiments/experiments.cpp
+# The library, one target per layer (README "Map of the code"); each layer
+# links only the layers below it, and tests/layers/check_layers.py (ctest
+# layers.includes_point_down) fails on any include that points up a layer.
+#   base < control < sim < study < io < report < jobs < front ends (apps/, bindings/)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)       # writes RW files (tests, benchmark)
+pkg_check_modules(NASA_HDF5 REQUIRED IMPORTED_TARGET hdf5)    # reads MAT 7.3 (libmatio's own dependency)
+find_package(ZLIB REQUIRED)                                   # inflates compressed MAT v5 variables
+
+# base: units, constants, the OCV table, RC decay, SplitMix64, the RNG. Header-only; no heap, no strings.
+add_library(krbms_base INTERFACE)
+target_include_directories(krbms_base INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+# control: the controller core (interface, observer, controllers, ridge, supervisor). Header-only,
+# firmware rules: no heap in step, no exceptions, no I/O (bindings/c compiles it -fno-exceptions -fno-rtti).
+add_library(krbms_control INTERFACE)
+target_link_libraries(krbms_control INTERFACE krbms_base Eigen3::Eigen)
+# sim: cells, the plant, sensors and sensor faults, scenarios, the method registry, one closed-loop charge.
+add_library(krbms_sim STATIC
+  src/sim/validate.cpp
+  src/sim/text.cpp
+  src/sim/cell.cpp
+  src/sim/plant.cpp
+  src/sim/builtin_cells.cpp
+  src/sim/sensor_faults.cpp
+  src/sim/scenario.cpp
+  src/sim/supervisor_config.cpp
+  src/sim/methods.cpp
+  src/sim/methods_double.cpp
+  src/sim/methods_float.cpp
+  src/sim/simulate.cpp)
+target_link_libraries(krbms_sim PUBLIC krbms_control fmt::fmt Threads::Threads)
+# study: statistics, grids and tunings, the paper's experiments, the fault campaign, the NASA calibration.
+add_library(krbms_study STATIC
+  src/study/stats.cpp
+  src/study/grid.cpp
+  src/study/experiments.cpp
+  src/study/fault_campaign.cpp
+  src/study/rw_data.cpp
+  src/study/calibrate.cpp
+  src/study/calibrate_twin.cpp)
+target_link_libraries(krbms_study PUBLIC krbms_sim nlohmann_json::nlohmann_json Boost::headers)
+# io: files in and out (TOML, the NASA .mat reader and writer, atomic files, the gnuplot runner).
+add_library(krbms_io STATIC
   src/io/toml_io.cpp
+  src/io/fault_toml.cpp
   src/io/atomic_file.cpp
   src/io/gnuplot.cpp
+  src/io/nasa_mat.cpp
+  src/io/nasa_mat_v73.cpp
+  src/io/nasa_mat_writer.cpp)
+target_link_libraries(krbms_io PUBLIC krbms_study PkgConfig::MATIO PkgConfig::NASA_HDF5 ZLIB::ZLIB
+                      PRIVATE tomlplusplus::tomlplusplus)
+# report: reporters over records (CSV, JSON, Markdown tables, figures), written through io.
+add_library(krbms_report STATIC
   src/report/records.cpp
   src/report/grid_report.cpp
-  src/report/figures.cpp
-  src/report/reproduce.cpp
-  src/stats/stats.cpp
-)
-target_include_directories(krbms PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(krbms PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json Boost::headers Threads::Threads
-                      PRIVATE tomlplusplus::tomlplusplus krbms_warnings)
+  src/report/experiment_report.cpp
+  src/report/fault_report.cpp
+  src/report/calibration_report.cpp
+  src/report/figures.cpp)
+target_link_libraries(krbms_report PUBLIC krbms_io)
+# jobs: what a front end asks for as one request (krbms reproduce).
+add_library(krbms_jobs STATIC
+  src/jobs/reproduce.cpp)
+target_link_libraries(krbms_jobs PUBLIC krbms_report)
 
-add_executable(krbms_cli apps/krbms/main.cpp)
+set(KRBMS_LAYER_LIBRARIES krbms_sim krbms_study krbms_io krbms_report krbms_jobs)
+foreach(lib IN LISTS KRBMS_LAYER_LIBRARIES)
+  target_link_libraries(${lib} PRIVATE krbms_warnings)
+endforeach()
+# The whole host library, for the front ends.
+add_library(krbms INTERFACE)
+target_link_libraries(krbms INTERFACE krbms_jobs)
+foreach(layer base control sim study io report jobs)
+  add_library(krbms::${layer} ALIAS krbms_${layer})
+endforeach()
+add_library(krbms::krbms ALIAS krbms)
+
+add_executable(krbms_cli apps/cli/main.cpp)
 set_target_properties(krbms_cli PROPERTIES OUTPUT_NAME krbms RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 target_link_libraries(krbms_cli PRIVATE krbms CLI11::CLI11 krbms_warnings)
 

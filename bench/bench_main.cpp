@@ -11,13 +11,13 @@
 #include <type_traits>
 #include <vector>
 
-#include "krbms/controllers/kr.hpp"
-#include "krbms/experiments/grid.hpp"
-#include "krbms/experiments/methods.hpp"
-#include "krbms/experiments/simulate.hpp"
-#include "krbms/plant/builtin_cells.hpp"
-#include "krbms/plant/plant.hpp"
-#include "krbms/sensors/sensors.hpp"
+#include "krbms/control/kr.hpp"
+#include "krbms/study/grid.hpp"
+#include "krbms/sim/methods.hpp"
+#include "krbms/sim/simulate.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+#include "krbms/sim/plant.hpp"
+#include "krbms/sim/sensors.hpp"
 #ifdef KRBMS_HAVE_CORE
 #include "krbms_core.h"
 #endif

@@ -1,13 +1,13 @@
 # Firmware-ready controller core (issue 7): libkrbms_core.a with its C API
-# (include/krbms_core.h), the C example under examples/firmware, and the checks
+# (bindings/c/include/krbms_core.h), the C example under examples/firmware, and the checks
 # that the core builds without exceptions or RTTI and links no heap, I/O or
 # exception machinery. Included at the end of the top-level CMakeLists.txt.
 
 # The core: one C++ translation unit over the header-only controllers,
 # compiled -fno-exceptions -fno-rtti, depending on Eigen (headers) and libm only.
 function(krbms_add_core_library name)
-  add_library(${name} STATIC ${PROJECT_SOURCE_DIR}/src/core/krbms_core.cpp)
-  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR}/include)
+  add_library(${name} STATIC ${PROJECT_SOURCE_DIR}/bindings/c/krbms_core.cpp)
+  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR}/bindings/c/include ${PROJECT_SOURCE_DIR}/include)
   target_link_libraries(${name} PRIVATE Eigen3::Eigen krbms_warnings m)
   target_compile_options(${name} PRIVATE -fno-exceptions -fno-rtti ${ARGN})
 endfunction()
@@ -41,9 +41,9 @@ target_compile_options(krbms_core_cpp_consumer PRIVATE -fno-exceptions -fno-rtti
 target_link_libraries(krbms_core_cpp_consumer PRIVATE krbms_core Eigen3::Eigen krbms_warnings)
 
 # The CLI: `krbms bench` and `krbms firmware-trace`.
-target_sources(krbms_cli PRIVATE ${PROJECT_SOURCE_DIR}/apps/krbms/core_commands.cpp
-                                 ${PROJECT_SOURCE_DIR}/apps/krbms/bench_command.cpp
-                                 ${PROJECT_SOURCE_DIR}/apps/krbms/firmware_trace.cpp)
+target_sources(krbms_cli PRIVATE ${PROJECT_SOURCE_DIR}/apps/cli/core_commands.cpp
+                                 ${PROJECT_SOURCE_DIR}/apps/cli/bench_command.cpp
+                                 ${PROJECT_SOURCE_DIR}/apps/cli/firmware_trace.cpp)
 target_link_libraries(krbms_cli PRIVATE krbms_core)
 
 if(TARGET krbms_bench)

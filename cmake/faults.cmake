@@ -2,12 +2,7 @@
 # docs/safety.md): library sources, `krbms faults` / `krbms fault-run`, the
 # no-exceptions/no-RTTI build of the supervisor and (with clang) the
 # libFuzzer target for the TOML loaders. Included by the top-level CMakeLists.txt.
-target_sources(krbms PRIVATE
-  ${CMAKE_CURRENT_LIST_DIR}/../src/sensors/faults.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/../src/experiments/faults.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/../src/experiments/supervisor_config.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/../src/io/fault_toml.cpp)
-target_sources(krbms_cli PRIVATE ${CMAKE_CURRENT_LIST_DIR}/../apps/krbms/fault_commands.cpp)
+target_sources(krbms_cli PRIVATE ${CMAKE_CURRENT_LIST_DIR}/../apps/cli/fault_commands.cpp)
 
 if(KRBMS_BUILD_TESTS AND TARGET krbms_tests)
   # tests/faults_test.cpp reads the example files under examples/faults.
@@ -33,13 +28,14 @@ if(KRBMS_CLANGXX)
     ${CMAKE_CURRENT_LIST_DIR}/../src/io/toml_fuzz.cpp
     ${CMAKE_CURRENT_LIST_DIR}/../src/io/toml_io.cpp
     ${CMAKE_CURRENT_LIST_DIR}/../src/io/fault_toml.cpp
-    ${CMAKE_CURRENT_LIST_DIR}/../src/sensors/faults.cpp
-    ${CMAKE_CURRENT_LIST_DIR}/../src/experiments/supervisor_config.cpp
-    ${CMAKE_CURRENT_LIST_DIR}/../src/experiments/scenario.cpp
-    ${CMAKE_CURRENT_LIST_DIR}/../src/plant/validate.cpp
-    ${CMAKE_CURRENT_LIST_DIR}/../src/plant/cell.cpp
-    ${CMAKE_CURRENT_LIST_DIR}/../src/plant/plant.cpp
-    ${CMAKE_CURRENT_LIST_DIR}/../src/plant/builtin_cells.cpp)
+    ${CMAKE_CURRENT_LIST_DIR}/../src/sim/sensor_faults.cpp
+    ${CMAKE_CURRENT_LIST_DIR}/../src/sim/supervisor_config.cpp
+    ${CMAKE_CURRENT_LIST_DIR}/../src/sim/scenario.cpp
+    ${CMAKE_CURRENT_LIST_DIR}/../src/sim/validate.cpp
+    ${CMAKE_CURRENT_LIST_DIR}/../src/sim/cell.cpp
+    ${CMAKE_CURRENT_LIST_DIR}/../src/sim/plant.cpp
+    ${CMAKE_CURRENT_LIST_DIR}/../src/sim/builtin_cells.cpp
+    ${CMAKE_CURRENT_LIST_DIR}/../src/sim/text.cpp)
   get_target_property(_krbms_eigen_inc Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
   add_custom_command(
     OUTPUT ${_krbms_toml_fuzz}

@@ -1,26 +1,16 @@
 # NASA Randomized Battery Usage (RW) .mat ingestion and per-cell calibration
 # (issue 5): the reader, the calibration, `krbms calibrate` / `krbms inspect`,
 # the benchmark and (with clang) the libFuzzer target. See docs/nasa.md.
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)       # writes RW files (tests, benchmark)
-pkg_check_modules(NASA_HDF5 REQUIRED IMPORTED_TARGET hdf5)    # reads MAT 7.3 (libmatio's own dependency)
-find_package(ZLIB REQUIRED)                                   # inflates compressed MAT v5 variables
-
 set(KRBMS_NASA_READER_SOURCES
   ${CMAKE_CURRENT_LIST_DIR}/../src/io/nasa_mat.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/../src/io/nasa_mat_v73.cpp)
-target_sources(krbms PRIVATE
-  ${KRBMS_NASA_READER_SOURCES}
-  ${CMAKE_CURRENT_LIST_DIR}/../src/io/nasa_mat_writer.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/../src/experiments/calibrate.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/../src/experiments/calibrate_twin.cpp)
-target_link_libraries(krbms PUBLIC PkgConfig::MATIO PkgConfig::NASA_HDF5 ZLIB::ZLIB)
+  ${CMAKE_CURRENT_LIST_DIR}/../src/io/nasa_mat_v73.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/../src/study/rw_data.cpp)
 
-target_sources(krbms_cli PRIVATE ${CMAKE_CURRENT_LIST_DIR}/../apps/krbms/nasa_commands.cpp)
+target_sources(krbms_cli PRIVATE ${CMAKE_CURRENT_LIST_DIR}/../apps/cli/nasa_commands.cpp)
 
 # Read + calibrate throughput and peak memory on a generated realistic file;
 # `krbms_nasa_bench corpus DIR` writes the fuzzer's seed files.
-add_executable(krbms_nasa_bench EXCLUDE_FROM_ALL ${CMAKE_CURRENT_LIST_DIR}/../src/experiments/calibrate_bench_main.cpp)  # make nasa-bench
+add_executable(krbms_nasa_bench EXCLUDE_FROM_ALL ${CMAKE_CURRENT_LIST_DIR}/../bench/nasa_bench_main.cpp)  # make nasa-bench
 target_link_libraries(krbms_nasa_bench PRIVATE krbms krbms_warnings)
 set_target_properties(krbms_nasa_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 

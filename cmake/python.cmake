@@ -1,5 +1,5 @@
 # Python bindings (issue 9): the module `krbms` (pybind11, one translation
-# unit, python/krbms_module.cpp) in build/python, and its pytest suite
+# unit, bindings/python/krbms_module.cpp) in build/python, and its pytest suite
 # (tests/python) as the ctest test python.pytest. Included at the end of the
 # top-level CMakeLists.txt; on by default when Debian's python3 and pybind11
 # are found. Use: PYTHONPATH=build/python python3 -c 'import krbms' (docs/python.md).
@@ -27,10 +27,12 @@ endif()
 # The module links the static library, so that is compiled position-independent;
 # -fno-semantic-interposition keeps the code the PIE executables had (calls
 # within the library may still be inlined).
-set_target_properties(krbms PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_compile_options(krbms PRIVATE -fno-semantic-interposition)
+foreach(lib IN LISTS KRBMS_LAYER_LIBRARIES)
+  set_target_properties(${lib} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  target_compile_options(${lib} PRIVATE -fno-semantic-interposition)
+endforeach()
 
-pybind11_add_module(krbms_python MODULE NO_EXTRAS ${PROJECT_SOURCE_DIR}/python/krbms_module.cpp)
+pybind11_add_module(krbms_python MODULE NO_EXTRAS ${PROJECT_SOURCE_DIR}/bindings/python/krbms_module.cpp)
 set_target_properties(krbms_python PROPERTIES OUTPUT_NAME krbms LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
 target_compile_definitions(krbms_python PRIVATE KRBMS_VERSION="${PROJECT_VERSION}")
 target_link_libraries(krbms_python PRIVATE krbms krbms_warnings)

@@ -3,12 +3,12 @@
 
 #include <cmath>
 
-#include "krbms/controllers/ekf.hpp"
-#include "krbms/controllers/kof.hpp"
-#include "krbms/controllers/kr.hpp"
-#include "krbms/error.hpp"
-#include "krbms/experiments/simulate.hpp"
-#include "krbms/plant/builtin_cells.hpp"
+#include "krbms/control/ekf.hpp"
+#include "krbms/control/kof.hpp"
+#include "krbms/control/kr.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/simulate.hpp"
+#include "krbms/sim/builtin_cells.hpp"
 #include "test_support.hpp"
 
 namespace krbms {

@@ -15,9 +15,9 @@
 #include <string>
 #include <vector>
 
-#include "krbms/experiments/methods.hpp"
-#include "krbms/experiments/scenario.hpp"
-#include "krbms/plant/builtin_cells.hpp"
+#include "krbms/sim/methods.hpp"
+#include "krbms/sim/scenario.hpp"
+#include "krbms/sim/builtin_cells.hpp"
 
 #ifndef KRBMS_CLI
 #error "KRBMS_CLI must be defined as the path of the built krbms binary"

@@ -8,12 +8,12 @@
 #include <random>
 #include <vector>
 
-#include "krbms/controllers/cccv.hpp"
-#include "krbms/controllers/konly.hpp"
-#include "krbms/controllers/kr.hpp"
-#include "krbms/controllers/mpc.hpp"
-#include "krbms/error.hpp"
-#include "krbms/experiments/methods.hpp"
+#include "krbms/control/cccv.hpp"
+#include "krbms/control/konly.hpp"
+#include "krbms/control/kr.hpp"
+#include "krbms/control/mpc.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/methods.hpp"
 #include "test_support.hpp"
 
 namespace krbms {

@@ -1,4 +1,4 @@
-// The C API of the firmware core (include/krbms_core.h, libkrbms_core.a):
+// The C API of the firmware core (bindings/c/include/krbms_core.h, libkrbms_core.a):
 // validation, the same currents as the C++ controllers for every method in
 // both precisions, reset, diagnostics, hostile inputs, sizes.
 #include <gtest/gtest.h>
@@ -14,15 +14,15 @@
 #include <type_traits>
 #include <vector>
 
-#include "krbms/controllers/cccv.hpp"
-#include "krbms/controllers/kof.hpp"
-#include "krbms/controllers/konly.hpp"
-#include "krbms/controllers/kr.hpp"
-#include "krbms/controllers/mpc.hpp"
-#include "krbms/experiments/methods.hpp"
-#include "krbms/experiments/simulate.hpp"
-#include "krbms/plant/builtin_cells.hpp"
-#include "krbms/sensors/sensors.hpp"
+#include "krbms/control/cccv.hpp"
+#include "krbms/control/kof.hpp"
+#include "krbms/control/konly.hpp"
+#include "krbms/control/kr.hpp"
+#include "krbms/control/mpc.hpp"
+#include "krbms/sim/methods.hpp"
+#include "krbms/sim/simulate.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+#include "krbms/sim/sensors.hpp"
 #include "krbms_core.h"
 #include "test_support.hpp"
 

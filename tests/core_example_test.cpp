@@ -17,8 +17,8 @@
 #include <string>
 #include <vector>
 
-#include "krbms/experiments/simulate.hpp"
-#include "krbms/plant/builtin_cells.hpp"
+#include "krbms/sim/simulate.hpp"
+#include "krbms/sim/builtin_cells.hpp"
 
 #ifndef KRBMS_CLI
 #error "KRBMS_CLI must be defined as the path of the built krbms binary"

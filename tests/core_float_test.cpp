@@ -8,9 +8,9 @@
 #include <string>
 #include <vector>
 
-#include "krbms/experiments/grid.hpp"
-#include "krbms/experiments/simulate.hpp"
-#include "krbms/plant/builtin_cells.hpp"
+#include "krbms/study/grid.hpp"
+#include "krbms/sim/simulate.hpp"
+#include "krbms/sim/builtin_cells.hpp"
 
 namespace krbms {
 namespace {

@@ -5,10 +5,10 @@
 
 #include <cstring>
 
-#include "krbms/controllers/konly.hpp"
-#include "krbms/error.hpp"
-#include "krbms/experiments/simulate.hpp"
-#include "krbms/plant/builtin_cells.hpp"
+#include "krbms/control/konly.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/simulate.hpp"
+#include "krbms/sim/builtin_cells.hpp"
 
 namespace krbms {
 namespace {

@@ -17,14 +17,15 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "krbms/controllers/kr.hpp"
-#include "krbms/controllers/supervisor.hpp"
-#include "krbms/error.hpp"
-#include "krbms/experiments/faults.hpp"
+#include "krbms/report/fault_report.hpp"
+#include "krbms/control/kr.hpp"
+#include "krbms/control/supervisor.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/study/fault_campaign.hpp"
 #include "krbms/io/fault_toml.hpp"
 #include "krbms/io/toml_io.hpp"
-#include "krbms/plant/builtin_cells.hpp"
-#include "krbms/sensors/faults.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+#include "krbms/sim/sensor_faults.hpp"
 #include "test_support.hpp"
 
 #ifndef KRBMS_CLI

@@ -5,12 +5,12 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
-#include "krbms/error.hpp"
-#include "krbms/experiments/grid.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/study/grid.hpp"
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/toml_io.hpp"
 #include <unistd.h>
-#include "krbms/plant/builtin_cells.hpp"
+#include "krbms/sim/builtin_cells.hpp"
 #include "krbms/report/grid_report.hpp"
 #include "krbms/report/records.hpp"
 

@@ -15,13 +15,13 @@
 #include <utility>
 #include <vector>
 
-#include "krbms/error.hpp"
-#include "krbms/experiments/scenario.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/scenario.hpp"
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/gnuplot.hpp"
 #include "krbms/io/toml_io.hpp"
-#include "krbms/plant/builtin_cells.hpp"
-#include "krbms/plant/cell.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+#include "krbms/sim/cell.hpp"
 
 namespace {
 

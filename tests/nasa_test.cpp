@@ -24,16 +24,17 @@
 #include <string>
 #include <vector>
 
-#include "krbms/error.hpp"
-#include "krbms/experiments/calibrate.hpp"
-#include "krbms/experiments/calibrate_twin.hpp"
-#include "krbms/experiments/simulate.hpp"
+#include "krbms/report/calibration_report.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/study/calibrate.hpp"
+#include "krbms/study/calibrate_twin.hpp"
+#include "krbms/sim/simulate.hpp"
 #include "krbms/io/nasa_mat.hpp"
 #include "krbms/io/nasa_mat_writer.hpp"
 #include "krbms/io/toml_io.hpp"
-#include "krbms/plant/builtin_cells.hpp"
-#include "krbms/plant/plant.hpp"
-#include "krbms/sensors/rng.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+#include "krbms/sim/plant.hpp"
+#include "krbms/base/rng.hpp"
 
 #ifndef KRBMS_CLI
 #error "KRBMS_CLI must be defined as the path of the built krbms binary"

@@ -6,11 +6,11 @@
 #include <random>
 #include <vector>
 
-#include "krbms/controllers/lut.hpp"
-#include "krbms/controllers/rc.hpp"
-#include "krbms/error.hpp"
-#include "krbms/plant/builtin_cells.hpp"
-#include "krbms/plant/plant.hpp"
+#include "krbms/base/lut.hpp"
+#include "krbms/base/rc.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+#include "krbms/sim/plant.hpp"
 
 namespace krbms {
 namespace {

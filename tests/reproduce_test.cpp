@@ -10,16 +10,18 @@
 #include <set>
 #include <unistd.h>
 
-#include "krbms/error.hpp"
-#include "krbms/experiments/experiments.hpp"
-#include "krbms/experiments/grid.hpp"
+#include "krbms/report/experiment_report.hpp"
+#include "krbms/report/fault_report.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/study/experiments.hpp"
+#include "krbms/study/grid.hpp"
 #include "krbms/io/toml_io.hpp"
-#include "krbms/plant/builtin_cells.hpp"
-#include "krbms/report/background_jobs.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+#include "krbms/jobs/background_jobs.hpp"
 #include "krbms/report/figures.hpp"
 #include "krbms/report/records.hpp"
-#include "krbms/report/reproduce.hpp"
-#include "krbms/sensors/rng.hpp"
+#include "krbms/jobs/reproduce.hpp"
+#include "krbms/base/rng.hpp"
 
 namespace krbms {
 namespace {

@@ -4,11 +4,11 @@
 #include <cstring>
 #include <vector>
 
-#include "krbms/error.hpp"
-#include "krbms/experiments/simulate.hpp"
-#include "krbms/plant/builtin_cells.hpp"
-#include "krbms/sensors/rng.hpp"
-#include "krbms/sensors/sensors.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/simulate.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+#include "krbms/base/rng.hpp"
+#include "krbms/sim/sensors.hpp"
 
 namespace krbms {
 namespace {

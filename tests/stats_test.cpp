@@ -4,7 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "krbms/stats/stats.hpp"
+#include "krbms/study/stats.hpp"
 
 namespace krbms {
 namespace {

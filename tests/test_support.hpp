@@ -2,9 +2,9 @@
 #pragma once
 #include <string>
 
-#include "krbms/experiments/methods.hpp"
-#include "krbms/experiments/scenario.hpp"
-#include "krbms/plant/builtin_cells.hpp"
+#include "krbms/sim/methods.hpp"
+#include "krbms/sim/scenario.hpp"
+#include "krbms/sim/builtin_cells.hpp"
 
 namespace krbms::test {
 

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <cstdio>
 
-#include "krbms/controllers/kr.hpp"
+#include "krbms/control/kr.hpp"
 #include "krbms_core.h"
 
 #if defined(__cpp_exceptions) || defined(__GXX_RTTI)

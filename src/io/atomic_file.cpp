@@ -6,7 +6,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
-#include "krbms/error.hpp"
+#include "krbms/sim/error.hpp"
 
 namespace krbms {
 

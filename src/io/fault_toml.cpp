@@ -5,9 +5,9 @@
 #include <sstream>
 #include <toml++/toml.h>
 
-#include "krbms/error.hpp"
+#include "krbms/sim/error.hpp"
 #include "krbms/io/toml_io.hpp"
-#include "krbms/validate.hpp"
+#include "krbms/sim/validate.hpp"
 #include "toml_guard.hpp"
 
 namespace krbms {

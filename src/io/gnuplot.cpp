@@ -8,7 +8,7 @@
 #include <cstdio>
 #include <cstring>
 
-#include "krbms/error.hpp"
+#include "krbms/sim/error.hpp"
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/toml_io.hpp"
 

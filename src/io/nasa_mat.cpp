@@ -15,7 +15,7 @@
 #include <cstring>
 #include <limits>
 
-#include "krbms/error.hpp"
+#include "krbms/sim/error.hpp"
 #include "nasa_mat_internal.hpp"
 
 #if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
@@ -23,13 +23,6 @@
 #endif
 
 namespace krbms::nasa {
-
-const char* to_string(MatVersion v) { return v == MatVersion::kV73 ? "MAT 7.3 (HDF5)" : "MAT level 5"; }
-
-double Step::duration_s() const {
-  if (relative_time_s.size() < 2) return 0.0;
-  return relative_time_s.back() - relative_time_s.front();
-}
 
 namespace detail {
 

@@ -7,7 +7,7 @@
 #include <cstddef>
 #include <cstdint>
 
-#include "krbms/error.hpp"
+#include "krbms/sim/error.hpp"
 #include "krbms/io/nasa_mat.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {

@@ -13,7 +13,7 @@
 #include <cstring>
 #include <limits>
 
-#include "krbms/error.hpp"
+#include "krbms/sim/error.hpp"
 #include "nasa_mat_internal.hpp"
 
 namespace krbms::nasa::detail {

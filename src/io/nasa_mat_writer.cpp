@@ -6,7 +6,7 @@
 #include <cstdlib>
 #include <cstring>
 
-#include "krbms/error.hpp"
+#include "krbms/sim/error.hpp"
 #include "nasa_mat_internal.hpp"
 
 namespace krbms::nasa {

@@ -8,7 +8,7 @@
 #include <cstdint>
 #include <string>
 
-#include "krbms/error.hpp"
+#include "krbms/sim/error.hpp"
 #include "krbms/io/fault_toml.hpp"
 #include "krbms/io/toml_io.hpp"
 

@@ -7,7 +7,7 @@
 #include <string>
 #include <toml++/toml.h>
 
-#include "krbms/error.hpp"
+#include "krbms/sim/error.hpp"
 
 namespace krbms {
 

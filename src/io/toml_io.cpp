@@ -9,8 +9,8 @@
 #include <sstream>
 #include <toml++/toml.h>
 
-#include "krbms/error.hpp"
-#include "krbms/validate.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/validate.hpp"
 #include "toml_guard.hpp"
 
 namespace krbms {

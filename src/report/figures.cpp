@@ -4,7 +4,7 @@
 #include <fmt/format.h>
 #include <fstream>
 
-#include "krbms/error.hpp"
+#include "krbms/sim/error.hpp"
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/gnuplot.hpp"
 #include "krbms/io/toml_io.hpp"

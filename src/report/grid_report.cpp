@@ -5,7 +5,7 @@
 #include <map>
 #include <set>
 
-#include "krbms/error.hpp"
+#include "krbms/sim/error.hpp"
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/report/records.hpp"
@@ -327,12 +327,6 @@ void merge_grids(const std::vector<std::string>& shard_dirs, const std::string& 
   tu.cccv_t80_s = t.at("cccv_t80_s").get<double>();
   tu.heldout_trials = t.at("heldout_trials").get<std::uint64_t>();
   write_grid_outputs(out_dir, config0, cfg, ordered, tu);
-}
-
-std::string format_p(double p) {
-  if (!std::isfinite(p)) return "n/a";
-  if (p < 1e-300) return "<1e-300";
-  return p < 1e-3 ? fmt::format("{:.1e}", p) : fmt::format("{:.3f}", p);
 }
 
 }  // namespace krbms

@@ -3,7 +3,7 @@
 #include <cstdio>
 #include <fmt/format.h>
 
-#include "krbms/experiments/methods.hpp"
+#include "krbms/sim/methods.hpp"
 
 namespace krbms {
 

@@ -8,8 +8,8 @@
 #include <memory>
 #include <new>
 
-#include "krbms/controllers/supervisor.hpp"
-#include "krbms/experiments/methods.hpp"
+#include "krbms/control/supervisor.hpp"
+#include "krbms/sim/methods.hpp"
 #include "../test_support.hpp"
 
 // The replaced operators pair new -> malloc with delete -> free, which GCC's

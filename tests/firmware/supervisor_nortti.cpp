@@ -6,8 +6,8 @@
 #include <limits>
 #include <new>
 
-#include "krbms/controllers/konly.hpp"
-#include "krbms/controllers/supervisor.hpp"
+#include "krbms/control/konly.hpp"
+#include "krbms/control/supervisor.hpp"
 
 int main() {
   using namespace krbms;

@@ -4,8 +4,8 @@
 #pragma once
 #include <string>
 
-#include "krbms/experiments/faults.hpp"
-#include "krbms/sensors/faults.hpp"
+#include "krbms/study/fault_campaign.hpp"
+#include "krbms/sim/sensor_faults.hpp"
 
 namespace krbms {
 

@@ -2,8 +2,8 @@
 #pragma once
 #include <string>
 
-#include "krbms/experiments/scenario.hpp"
-#include "krbms/plant/cell.hpp"
+#include "krbms/sim/scenario.hpp"
+#include "krbms/sim/cell.hpp"
 
 namespace krbms {
 

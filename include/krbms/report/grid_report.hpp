@@ -6,7 +6,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "krbms/experiments/grid.hpp"
+#include "krbms/sim/text.hpp"
+#include "krbms/study/grid.hpp"
 
 namespace krbms {
 
@@ -36,8 +37,5 @@ void write_grid_outputs(const std::string& dir, const nlohmann::json& config, co
 /// one grid (same configuration but for the shard, disjoint, complete), and
 /// writes the files a single run would have written into `out_dir`.
 void merge_grids(const std::vector<std::string>& shard_dirs, const std::string& out_dir);
-
-/// A p-value for a table: "n/a", "<1e-300", 1.2e-05 or 0.034.
-std::string format_p(double p);
 
 }  // namespace krbms

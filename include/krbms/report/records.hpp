@@ -5,7 +5,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "krbms/experiments/simulate.hpp"
+#include "krbms/sim/simulate.hpp"
 
 namespace krbms {
 

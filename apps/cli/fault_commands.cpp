@@ -1,0 +1,209 @@
+#include "fault_commands.hpp"
+
+#include <CLI/CLI.hpp>
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+#include <optional>
+#include <string>
+#include <unistd.h>
+#include <vector>
+
+#include "krbms/report/fault_report.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/study/fault_campaign.hpp"
+#include "krbms/io/atomic_file.hpp"
+#include "krbms/io/fault_toml.hpp"
+#include "krbms/io/toml_io.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+#include "krbms/report/records.hpp"
+
+namespace {
+
+using namespace krbms;
+
+std::atomic<bool> g_stop{false};
+extern "C" void on_fault_sigint(int) { g_stop.store(true); }
+
+struct FaultCli {
+  CLI::App* faults = nullptr;
+  CLI::App* run = nullptr;
+  // krbms faults
+  std::string out, cells, scenarios, methods, classes, supervisor_file;
+  std::vector<std::string> cell_files;
+  bool quick = false;
+  std::optional<std::uint64_t> trials, fuzz_sequences;
+  std::optional<int> fuzz_steps;
+  std::optional<double> horizon_s, mpc_gain, mpc_rate;
+  std::uint64_t seed = 0;
+  unsigned threads = 0;
+  // krbms fault-run
+  std::string r_cell = "RW9", r_cell_file, r_scenario = "S5", r_scenario_file, r_method = "kr", r_fault = "none",
+              r_fault_file, r_supervisor_file, r_trace;
+  std::uint64_t r_trial = 0, r_seed = 0;
+  std::optional<double> r_horizon_s;
+  bool r_supervised = false, r_json = false;
+};
+
+FaultCli& state() {
+  static FaultCli s;
+  return s;
+}
+
+std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (char c : s) {
+    if (c == ',') {
+      if (!cur.empty()) out.push_back(cur);
+      cur.clear();
+    } else {
+      cur += c;
+    }
+  }
+  if (!cur.empty()) out.push_back(cur);
+  return out;
+}
+
+/// A progress bar on stderr when it is a terminal; nothing otherwise.
+Progress bar(const std::string& label) {
+  if (!::isatty(STDERR_FILENO)) return {};
+  const auto start = std::chrono::steady_clock::now();
+  return [label, start](std::size_t done, std::size_t total) {
+    const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double eta = done > 0 ? el * static_cast<double>(total - done) / static_cast<double>(done) : 0.0;
+    std::fprintf(stderr, "\r%-8s %zu/%zu  ETA %.0fs   ", label.c_str(), done, total, eta);
+    if (done == total) std::fprintf(stderr, "\n");
+    std::fflush(stderr);
+  };
+}
+
+MethodParams<double> params(const FaultCli& c) {
+  MethodParams<double> p;
+  if (c.mpc_gain) p.mpc.gain = *c.mpc_gain;
+  if (c.mpc_rate) p.mpc.rate_limit_a_per_s = *c.mpc_rate;
+  return p;
+}
+
+int run_campaign(FaultCli& c) {
+  FaultsConfig cfg = default_faults_config(c.quick);
+  if (!c.cells.empty() || !c.cell_files.empty()) {
+    cfg.cells.clear();
+    for (const auto& n : split(c.cells)) cfg.cells.push_back(builtin_cell(n));
+    for (const auto& f : c.cell_files) cfg.cells.push_back(load_cell_toml(f));
+  }
+  if (!c.scenarios.empty()) {
+    cfg.scenarios.clear();
+    for (const auto& n : split(c.scenarios)) cfg.scenarios.push_back(builtin_scenario(n));
+  }
+  if (c.horizon_s)
+    for (auto& s : cfg.scenarios) s.horizon_s = *c.horizon_s;
+  if (!c.methods.empty()) cfg.methods = split(c.methods);
+  if (!c.classes.empty()) cfg.faults = split(c.classes);
+  if (c.trials) cfg.trials = *c.trials;
+  if (c.fuzz_sequences) cfg.fuzz_sequences = *c.fuzz_sequences;
+  if (c.fuzz_steps) cfg.fuzz_steps = *c.fuzz_steps;
+  cfg.base_seed = c.seed;
+  cfg.threads = c.threads;
+  cfg.params = params(c);
+  if (!c.supervisor_file.empty()) cfg.supervisor = load_supervisor_toml(c.supervisor_file);
+  validate(cfg);  // every input checked before the first charge
+  std::signal(SIGINT, on_fault_sigint);
+  const FaultsResult r = run_faults(cfg, [](const std::string& l) { return bar(l); }, &g_stop);
+  write_faults(c.out, r);
+  std::cout << read_text_file(c.out + "/table.md");
+  std::cout << "\nwrote " << c.out << "/faults.json, runs.csv, summary.csv, fuzz.csv, table.md (" << r.runs.size()
+            << " charges, " << r.fuzz.size() << " fuzz groups) in " << static_cast<int>(r.seconds + 0.5) << " s\n";
+  return 0;
+}
+
+int run_one(FaultCli& c) {
+  const CellParams cell = c.r_cell_file.empty() ? builtin_cell(c.r_cell) : load_cell_toml(c.r_cell_file);
+  Scenario sc = c.r_scenario_file.empty() ? builtin_scenario(c.r_scenario) : load_scenario_toml(c.r_scenario_file);
+  if (c.r_horizon_s) sc.horizon_s = *c.r_horizon_s;
+  validate(sc, "command line");
+  std::optional<SupervisorOverrides> ov;
+  if (!c.r_supervisor_file.empty()) ov = load_supervisor_toml(c.r_supervisor_file);
+  const bool supervised = c.r_supervised || ov.has_value();
+  const std::string cls = c.r_fault_file.empty() ? c.r_fault : "file";
+  SimRequest req = fault_run_request(cell, sc, c.r_method, c.r_fault_file.empty() ? c.r_fault : "none", supervised,
+                                     c.r_trial, c.r_seed, params(c), ov);
+  if (!c.r_fault_file.empty()) {
+    req.faults = load_fault_plan_toml(c.r_fault_file);
+    req.fault_seed = fault_seed_of(trial_seed(c.r_seed, cell.name, sc.id, c.r_trial), "file");
+  }
+  req.record_trace = !c.r_trace.empty();
+  const SimResult res = simulate(req);
+  if (!c.r_trace.empty()) write_file_atomic(c.r_trace, trace_csv(res.trace));
+  const FaultRunRecord rec = fault_run_record(req, res, cls);
+  nlohmann::json j = fault_run_json(rec);
+  if (c.r_json) {
+    std::cout << j.dump() << "\n";
+  } else {
+    for (const char* k : {"cell", "scenario", "method", "fault", "supervised", "trial", "seed", "fault_kind",
+                          "fault_channel", "fault_onset_s", "fault_duration_s", "fault_magnitude", "ov_mV",
+                          "peak_v_volt", "peak_temp_c", "time_above_limit_s", "t80_s", "fault_detected", "false_trip",
+                          "detect_time_s", "detect_delay_s", "tripped", "nonfinite_current_steps",
+                          "out_of_range_current_steps"})
+      if (j.contains(k)) std::printf("%-28s %s\n", k, j[k].dump().c_str());
+  }
+  return 0;
+}
+
+}  // namespace
+
+void krbms_add_fault_commands(CLI::App& app) {
+  FaultCli& c = state();
+  c.faults = app.add_subcommand(
+      "faults", "robustness campaign: every controller x fault class x trials, with and without the safety "
+                "supervisor, plus open-loop fuzzing (docs/safety.md)");
+  auto* f = c.faults;
+  f->add_option("--out", c.out, "output folder (faults.json, runs.csv, summary.csv, fuzz.csv, table.md)")->required();
+  f->add_flag("--quick", c.quick, "1 trial per cell and scenario, 2000 fuzz sequences per group: a fast look");
+  f->add_option("--trials", c.trials, "trials per (cell, scenario): x 12 = charges per controller, class and mode (default 20)")
+      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{100000}));
+  f->add_option("--seed", c.seed, "base seed (the main grid's schedule)");
+  f->add_option("--threads", c.threads, "worker threads (0: all cores)")->check(CLI::Range(0u, 1024u));
+  f->add_option("--cells", c.cells, "built-in cells, comma-separated (default: all four)");
+  f->add_option("--cell-file", c.cell_files, "cell TOML files (with --cells: added to them)");
+  f->add_option("--scenarios", c.scenarios, "built-in scenarios, comma-separated (default S1,S3,S5)");
+  f->add_option("--horizon-s", c.horizon_s, "override every scenario's window [s], (0, 2592000]")
+      ->check(CLI::Range(1e-9, 2592000.0));
+  f->add_option("--methods", c.methods, "controllers, comma-separated (default cccv,mpc,konly,kr,kof,oracle)");
+  f->add_option("--faults", c.classes, "fault classes, comma-separated (default: all; see docs/safety.md)");
+  f->add_option("--fuzz-sequences", c.fuzz_sequences, "open-loop fuzz sequences per (method, scalar, mode); 0 skips (default 100000)")
+      ->check(CLI::Range(std::uint64_t{0}, std::uint64_t{100000000}));
+  f->add_option("--fuzz-steps", c.fuzz_steps, "steps per fuzz sequence (default 64)")->check(CLI::Range(1, 100000));
+  f->add_option("--supervisor-file", c.supervisor_file, "TOML overrides of the supervisor settings");
+  f->add_option("--mpc-gain", c.mpc_gain, "MPC gain, (0, 2] (default 0.5; krbms reproduce uses the tuned value)")
+      ->check(CLI::Range(1e-9, 2.0));
+  f->add_option("--mpc-rate", c.mpc_rate, "MPC rate limit [A/s], > 0 (default 0.2)")->check(CLI::Range(1e-9, 1e3));
+
+  c.run = app.add_subcommand("fault-run", "one charge of the fault campaign, replayed exactly (or with a fault file)");
+  auto* r = c.run;
+  r->add_option("--cell", c.r_cell, "built-in cell (default RW9)");
+  r->add_option("--cell-file", c.r_cell_file, "cell TOML file (overrides --cell)");
+  r->add_option("--scenario", c.r_scenario, "built-in scenario (default S5)");
+  r->add_option("--scenario-file", c.r_scenario_file, "scenario TOML file (overrides --scenario)");
+  r->add_option("--horizon-s", c.r_horizon_s, "override the window [s]");
+  r->add_option("--method", c.r_method, "controller (default kr)");
+  r->add_option("--fault", c.r_fault, "fault class of the campaign (default none)");
+  r->add_option("--fault-file", c.r_fault_file, "TOML fault file instead of a class");
+  r->add_option("--trial", c.r_trial, "trial index (the main grid's schedule)");
+  r->add_option("--base-seed", c.r_seed, "base seed");
+  r->add_flag("--supervised", c.r_supervised, "run inside the safety supervisor");
+  r->add_option("--supervisor-file", c.r_supervisor_file, "TOML overrides of the supervisor settings (implies --supervised)");
+  r->add_option("--trace", c.r_trace, "write the per-step trace to this CSV file");
+  r->add_option("--mpc-gain", c.mpc_gain, "MPC gain, (0, 2]")->check(CLI::Range(1e-9, 2.0));
+  r->add_option("--mpc-rate", c.mpc_rate, "MPC rate limit [A/s]")->check(CLI::Range(1e-9, 1e3));
+  r->add_flag("--json", c.r_json, "print one JSON object");
+}
+
+int krbms_run_fault_commands(const CLI::App&) {
+  FaultCli& c = state();
+  if (c.faults && c.faults->parsed()) return run_campaign(c);
+  if (c.run && c.run->parsed()) return run_one(c);
+  return -1;
+}

@@ -1,0 +1,453 @@
+// The C API of the controller core (bindings/c/include/krbms_core.h) over the
+// header-only controllers of include/krbms/controllers.
+//
+// Built into libkrbms_core.a with -fno-exceptions -fno-rtti. Nothing here
+// allocates, throws, prints or uses RTTI: a controller is constructed by
+// placement new inside the caller's krbms_controller object and dispatched
+// by a switch on the method to the concrete (final) class, so every call is
+// direct and inlinable. tests/core_*_test.cpp and the `krbms_core_symbols`
+// test check the library's undefined symbols for heap, exception and I/O use.
+#include "krbms_core.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <new>
+#include <type_traits>
+
+// The controllers are compiled here into their own namespace. A program may
+// link this library next to the host library (krbms, built with exceptions
+// and RTTI), which instantiates the same templates: under one name the linker
+// would keep one copy of each vtable and inline function, possibly the one
+// compiled without RTTI, behind the host code's back. Renaming the namespace
+// for this translation unit keeps the two sets of instantiations apart.
+#define krbms krbms_core_fw
+#include "krbms/control/cccv.hpp"
+#include "krbms/control/kof.hpp"
+#include "krbms/control/konly.hpp"
+#include "krbms/control/kr.hpp"
+#include "krbms/control/mpc.hpp"
+
+namespace {
+
+using namespace krbms;  // krbms_core_fw, see above
+
+template <class S>
+using KrFull = KrController<S, KrHead::kReservoir>;
+template <class S>
+using KrLin = KrController<S, KrHead::kLinear>;
+
+constexpr std::size_t cmax(std::size_t a, std::size_t b) { return a > b ? a : b; }
+
+template <class S>
+constexpr std::size_t kCtrlBytes =
+    cmax(cmax(cmax(sizeof(CccvController<S>), sizeof(MpcController<S>)), sizeof(KOnlyController<S>)),
+         cmax(cmax(sizeof(KrFull<S>), sizeof(KrLin<S>)), sizeof(KofController<S>)));
+template <class S>
+constexpr std::size_t kCtrlAlign =
+    cmax(cmax(cmax(alignof(CccvController<S>), alignof(MpcController<S>)), alignof(KOnlyController<S>)),
+         cmax(cmax(alignof(KrFull<S>), alignof(KrLin<S>)), alignof(KofController<S>)));
+
+/// What lives inside the caller's opaque storage.
+template <class S>
+struct Impl {
+  std::uint32_t magic;
+  std::uint32_t method;
+  S last_ek, last_r, last_current;
+  std::uint32_t last_flags;
+  alignas(kCtrlAlign<S>) unsigned char storage[kCtrlBytes<S>];
+};
+
+/// The C types of each scalar.
+template <class S>
+struct Api;
+template <>
+struct Api<double> {
+  using Handle = krbms_controller;
+  using Params = krbms_params;
+  using Meas = krbms_measurement;
+  using Out = krbms_output;
+  using Diag = krbms_diagnostics;
+  static constexpr std::uint32_t kMagic = 0x4B524D64u;  // "KRMd"
+};
+template <>
+struct Api<float> {
+  using Handle = krbms_controllerf;
+  using Params = krbms_paramsf;
+  using Meas = krbms_measurementf;
+  using Out = krbms_outputf;
+  using Diag = krbms_diagnosticsf;
+  static constexpr std::uint32_t kMagic = 0x4B524D66u;  // "KRMf"
+};
+
+static_assert(sizeof(Impl<double>) <= KRBMS_CONTROLLER_BYTES,
+              "a double controller outgrew krbms_controller: raise KRBMS_CONTROLLER_BYTES in bindings/c/include/krbms_core.h");
+static_assert(sizeof(Impl<float>) <= KRBMS_CONTROLLERF_BYTES,
+              "a float controller outgrew krbms_controllerf: raise KRBMS_CONTROLLERF_BYTES in bindings/c/include/krbms_core.h");
+static_assert(alignof(Impl<double>) <= alignof(krbms_controller), "krbms_controller is under-aligned");
+static_assert(alignof(Impl<float>) <= alignof(krbms_controllerf), "krbms_controllerf is under-aligned");
+static_assert(KRBMS_OCV_MAX_POINTS == 64 && sizeof(Lut<double>::x) == 64 * sizeof(double), "OCV capacity");
+static_assert(KRBMS_MAX_WEIGHTS == KrFull<double>::kN && KrLin<double>::kN <= KRBMS_MAX_WEIGHTS, "weights");
+static_assert(KRBMS_MAX_WINDOW == KrFull<double>::kMaxWindow, "window");
+static_assert(KRBMS_FLAG_BAD_INPUT == kFlagBadInput && KRBMS_FLAG_IK_SAT_HIGH == kFlagIkSatHigh &&
+                  KRBMS_FLAG_IK_SAT_LOW == kFlagIkSatLow && KRBMS_FLAG_R_CLAMPED == kFlagRClamped &&
+                  KRBMS_FLAG_REFIT == kFlagRefit && KRBMS_FLAG_REFIT_FAILED == kFlagRefitFailed &&
+                  KRBMS_FLAG_CV == kFlagCv && KRBMS_FLAG_RATE_LIMITED == kFlagRateLimited,
+              "flag bits of the C API and of the C++ core differ");
+
+template <class S>
+Impl<S>* impl(typename Api<S>::Handle* c) noexcept {
+  return std::launder(reinterpret_cast<Impl<S>*>(c->opaque));
+}
+template <class S>
+const Impl<S>* impl(const typename Api<S>::Handle* c) noexcept {
+  return std::launder(reinterpret_cast<const Impl<S>*>(c->opaque));
+}
+
+template <class T, class S>
+T& as(Impl<S>& im) noexcept {
+  return *std::launder(reinterpret_cast<T*>(im.storage));
+}
+template <class T, class S>
+const T& as(const Impl<S>& im) noexcept {
+  return *std::launder(reinterpret_cast<const T*>(im.storage));
+}
+
+bool is_kr_full(std::uint32_t m) noexcept {
+  return m == KRBMS_METHOD_KR || m == KRBMS_METHOD_KR_NO_CROSS || m == KRBMS_METHOD_KR_NO_SOH ||
+         m == KRBMS_METHOD_KR_GATED || m == KRBMS_METHOD_KR_FROZEN;
+}
+
+/// Calls f with the concrete controller (a direct, devirtualized call).
+template <class S, class I, class F>
+decltype(auto) visit(I& im, F&& f) noexcept {
+  switch (im.method) {
+    case KRBMS_METHOD_CCCV: return f(as<CccvController<S>>(im));
+    case KRBMS_METHOD_MPC: return f(as<MpcController<S>>(im));
+    case KRBMS_METHOD_KONLY: return f(as<KOnlyController<S>>(im));
+    case KRBMS_METHOD_KR_LINEAR: return f(as<KrLin<S>>(im));
+    case KRBMS_METHOD_KOF: return f(as<KofController<S>>(im));
+    default: return f(as<KrFull<S>>(im));  // the KR_full family (is_kr_full)
+  }
+}
+
+krbms_status from_config(ConfigStatus s) noexcept {
+  switch (s) {
+    case ConfigStatus::kOk: return KRBMS_OK;
+    case ConfigStatus::kBadModel: return KRBMS_ERR_MODEL;
+    case ConfigStatus::kBadContext: return KRBMS_ERR_CONTEXT;
+    case ConfigStatus::kBadParameter: return KRBMS_ERR_PARAMETER;
+  }
+  return KRBMS_ERR_PARAMETER;
+}
+
+template <class S>
+void params_default(typename Api<S>::Params* p, krbms_method method) noexcept {
+  if (!p) return;
+  std::memset(static_cast<void*>(p), 0, sizeof(*p));
+  p->method = method;
+  const ChargeContext<S> ctx{};
+  p->v_target_volt = ctx.v_target_volt;
+  p->i_max_amp = S(0);
+  p->dt_s = ctx.dt_s;
+  p->soh_est = ctx.soh_est;
+  p->cccv_gain_a_per_v = CccvConfig<S>{}.k_cv_a_per_v;
+  const MpcConfig<S> mpc{};
+  p->mpc_gain = mpc.gain;
+  p->mpc_rate_limit_a_per_s = mpc.rate_limit_a_per_s;
+  const KrConfig<S> kr{};
+  p->kr_lambda = kr.lambda;
+  p->kr_r_max_a = kr.r_max_a;
+  p->kr_ek_scale_v = kr.ek_scale_v;
+  p->kr_temp_center_c = kr.temp_center_c;
+  p->kr_temp_scale_k = kr.temp_scale_k;
+  p->kr_dtdt_scale_k_per_s = kr.dtdt_scale_k_per_s;
+  p->kr_window = kr.window;
+  p->kr_refit_every = kr.refit_every;
+  p->kr_saturate_ik_first = kr.saturate_ik_first ? 1 : 0;
+  p->kr_feature_mask = kr.feature_mask;
+  p->kr_reservoir_seed = kr.reservoir_seed;
+  p->gate_theta_v = kr.gate_theta_v;
+  p->gate_tau_v = kr.gate_tau_v;
+  p->gate_soh_th = kr.gate_soh_th;
+  p->gate_tau_soh = kr.gate_tau_soh;
+  p->gate_window = kr.gate_window;
+  const KofConfig<S> kof{};
+  p->kof_ema_gain = kof.ema_gain;
+  p->kof_min_current_frac = kof.min_current_frac;
+  p->kof_margin_v = kof.margin_v;
+  p->kof_r_extra_max_factor = kof.r_extra_max_factor;
+  p->kof_soc_gain = kof.soc_gain;
+}
+
+template <class S>
+krbms_status init(typename Api<S>::Handle* c, const typename Api<S>::Params* p) noexcept {
+  if (!c || !p) return KRBMS_ERR_NULL;
+  if (reinterpret_cast<std::uintptr_t>(c) % alignof(Impl<S>) != 0) return KRBMS_ERR_ALIGNMENT;
+  Impl<S>* im = new (c->opaque) Impl<S>;
+  im->magic = 0;  // unusable until everything below succeeds
+  im->method = 0;
+  im->last_ek = im->last_r = im->last_current = S(0);
+  im->last_flags = 0;
+  const std::uint32_t method = static_cast<std::uint32_t>(p->method);
+  if (method >= KRBMS_METHOD_COUNT) return KRBMS_ERR_METHOD;
+
+  ChargeContext<S> ctx;
+  ctx.v_target_volt = p->v_target_volt;
+  ctx.i_max_amp = p->i_max_amp;
+  ctx.dt_s = p->dt_s;
+  ctx.soh_est = p->soh_est;
+
+  if (method == KRBMS_METHOD_CCCV) {  // needs no model
+    CccvConfig<S> cfg;
+    cfg.k_cv_a_per_v = p->cccv_gain_a_per_v;
+    const ConfigStatus s = CccvController<S>::check(ctx, cfg);
+    if (s != ConfigStatus::kOk) return from_config(s);
+    new (im->storage) CccvController<S>(ctx, cfg);
+  } else {
+    EcmModel<S> model;
+    model.r0_ohm = p->r0_ohm;
+    model.r1_ohm = p->r1_ohm;
+    model.c1_farad = p->c1_farad;
+    model.r2_ohm = p->r2_ohm;
+    model.c2_farad = p->c2_farad;
+    model.q_ah = p->q_ah;
+    if (!model.ocv.assign(p->ocv_soc, p->ocv_volt, p->ocv_points)) return KRBMS_ERR_OCV;
+    if (method == KRBMS_METHOD_MPC) {
+      MpcConfig<S> cfg;
+      cfg.gain = p->mpc_gain;
+      cfg.rate_limit_a_per_s = p->mpc_rate_limit_a_per_s;
+      const ConfigStatus s = MpcController<S>::check(model, ctx, cfg);
+      if (s != ConfigStatus::kOk) return from_config(s);
+      new (im->storage) MpcController<S>(model, ctx, cfg);
+    } else if (method == KRBMS_METHOD_KOF) {
+      KofConfig<S> cfg;
+      cfg.ema_gain = p->kof_ema_gain;
+      cfg.min_current_frac = p->kof_min_current_frac;
+      cfg.margin_v = p->kof_margin_v;
+      cfg.r_extra_max_factor = p->kof_r_extra_max_factor;
+      cfg.soc_gain = p->kof_soc_gain;
+      const ConfigStatus s = KofController<S>::check(model, ctx, cfg);
+      if (s != ConfigStatus::kOk) return from_config(s);
+      new (im->storage) KofController<S>(model, ctx, cfg);
+    } else if (method == KRBMS_METHOD_KONLY) {
+      const ConfigStatus s = KOnlyController<S>::check(model, ctx);
+      if (s != ConfigStatus::kOk) return from_config(s);
+      new (im->storage) KOnlyController<S>(model, ctx);
+    } else {
+      KrConfig<S> cfg;
+      cfg.lambda = p->kr_lambda;
+      cfg.r_max_a = p->kr_r_max_a;
+      cfg.ek_scale_v = p->kr_ek_scale_v;
+      cfg.temp_center_c = p->kr_temp_center_c;
+      cfg.temp_scale_k = p->kr_temp_scale_k;
+      cfg.dtdt_scale_k_per_s = p->kr_dtdt_scale_k_per_s;
+      cfg.window = p->kr_window;
+      cfg.refit_every = p->kr_refit_every;
+      cfg.saturate_ik_first = p->kr_saturate_ik_first != 0;
+      cfg.reservoir_seed = p->kr_reservoir_seed;
+      cfg.gate_theta_v = p->gate_theta_v;
+      cfg.gate_tau_v = p->gate_tau_v;
+      cfg.gate_soh_th = p->gate_soh_th;
+      cfg.gate_tau_soh = p->gate_tau_soh;
+      cfg.gate_window = p->gate_window;
+      if (p->kr_feature_mask > 0xFFu) return KRBMS_ERR_PARAMETER;
+      cfg.feature_mask = static_cast<std::uint8_t>(p->kr_feature_mask);
+      if (method == KRBMS_METHOD_KR_NO_CROSS) cfg.feature_mask &= kMaskNoCross;
+      if (method == KRBMS_METHOD_KR_NO_SOH) cfg.feature_mask &= kMaskNoSoh;
+      if (method == KRBMS_METHOD_KR_GATED) cfg.gate = true;
+      if (method == KRBMS_METHOD_KR_FROZEN) cfg.learn = false;
+      if (method == KRBMS_METHOD_KR_LINEAR) {
+        const ConfigStatus s = KrLin<S>::check(model, ctx, cfg);
+        if (s != ConfigStatus::kOk) return from_config(s);
+        new (im->storage) KrLin<S>(model, ctx, cfg);
+      } else {
+        typename KrFull<S>::Hidden w;
+        if (method == KRBMS_METHOD_KR_FROZEN) {
+          for (int k = 0; k < KrFull<S>::kN; ++k) w[k] = p->kr_frozen_w2[k];
+          if (!w.allFinite()) return KRBMS_ERR_PARAMETER;
+        }
+        const ConfigStatus s = KrFull<S>::check(model, ctx, cfg);
+        if (s != ConfigStatus::kOk) return from_config(s);
+        KrFull<S>* k = new (im->storage) KrFull<S>(model, ctx, cfg);
+        if (method == KRBMS_METHOD_KR_FROZEN) k->set_weights(w);
+      }
+    }
+  }
+  im->method = method;
+  im->magic = Api<S>::kMagic;
+  return KRBMS_OK;
+}
+
+template <class S>
+krbms_status step(typename Api<S>::Handle* c, const typename Api<S>::Meas* m, typename Api<S>::Out* out) noexcept {
+  if (!out) return KRBMS_ERR_NULL;
+  std::memset(static_cast<void*>(out), 0, sizeof(*out));
+  if (!c || !m) return KRBMS_ERR_NULL;
+  Impl<S>* im = impl<S>(c);
+  if (im->magic != Api<S>::kMagic) return KRBMS_ERR_NOT_INITIALIZED;
+  Measurement<S> x;
+  x.time_s = m->time_s;
+  x.v_volt = m->v_volt;
+  x.i_amp = m->i_amp;
+  x.temp_c = m->temp_c;
+  x.soc = m->soc;
+  const StepResult<S> r = visit<S>(*im, [&x](auto& ctl) noexcept { return ctl.step(x); });
+  out->current_a = r.current_a;
+  out->i_k_a = r.i_k_a;
+  out->r_a = r.r_a;
+  out->ek_v = r.ek_v;
+  out->soc_obs = r.soc_obs;
+  out->flags = r.flags;
+  im->last_ek = r.ek_v;
+  im->last_r = r.r_a;
+  im->last_current = r.current_a;
+  im->last_flags = r.flags;
+  return KRBMS_OK;
+}
+
+template <class S>
+krbms_status reset(typename Api<S>::Handle* c) noexcept {
+  if (!c) return KRBMS_ERR_NULL;
+  Impl<S>* im = impl<S>(c);
+  if (im->magic != Api<S>::kMagic) return KRBMS_ERR_NOT_INITIALIZED;
+  if (im->method == KRBMS_METHOD_KR_FROZEN) {
+    // KrController::reset() zeroes w2; the frozen weights are the configuration here.
+    KrFull<S>& k = as<KrFull<S>>(*im);
+    const typename KrFull<S>::Hidden w = k.weights();
+    k.reset();
+    k.set_weights(w);
+  } else {
+    visit<S>(*im, [](auto& ctl) noexcept { ctl.reset(); });
+  }
+  im->last_ek = im->last_r = im->last_current = S(0);
+  im->last_flags = 0;
+  return KRBMS_OK;
+}
+
+template <class S, class D>
+void weights_into(const CccvController<S>&, D*) noexcept {}
+template <class S, class D>
+void weights_into(const MpcController<S>&, D*) noexcept {}
+template <class S, class D>
+void weights_into(const KOnlyController<S>&, D*) noexcept {}
+template <class S, class D>
+void weights_into(const KofController<S>& k, D* d) noexcept {
+  d->kof_r_extra_ohm = k.extra_resistance();
+}
+template <class S, KrHead H, class D>
+void weights_into(const KrController<S, H>& k, D* d) noexcept {
+  d->n_weights = KrController<S, H>::kN;
+  for (int j = 0; j < KrController<S, H>::kN; ++j) d->weights[j] = k.weights()[j];
+  d->gate = k.last_gate();
+}
+
+template <class S>
+std::size_t state_bytes(std::uint32_t m) noexcept {
+  switch (m) {
+    case KRBMS_METHOD_CCCV: return sizeof(CccvController<S>);
+    case KRBMS_METHOD_MPC: return sizeof(MpcController<S>);
+    case KRBMS_METHOD_KONLY: return sizeof(KOnlyController<S>);
+    case KRBMS_METHOD_KR_LINEAR: return sizeof(KrLin<S>);
+    case KRBMS_METHOD_KOF: return sizeof(KofController<S>);
+    default: return is_kr_full(m) ? sizeof(KrFull<S>) : 0;
+  }
+}
+
+template <class S>
+krbms_status diagnostics(const typename Api<S>::Handle* c, typename Api<S>::Diag* d) noexcept {
+  if (!c || !d) return KRBMS_ERR_NULL;
+  std::memset(static_cast<void*>(d), 0, sizeof(*d));
+  const Impl<S>* im = impl<S>(c);
+  if (im->magic != Api<S>::kMagic) return KRBMS_ERR_NOT_INITIALIZED;
+  d->method = static_cast<krbms_method>(im->method);
+  d->gate = S(1);
+  visit<S>(*im, [d](const auto& ctl) noexcept {
+    const ControllerCounters k = ctl.counters();
+    d->steps = k.steps;
+    d->refits = k.refits;
+    d->refit_failures = k.refit_failures;
+    d->bad_inputs = k.bad_inputs;
+    weights_into(ctl, d);
+  });
+  d->last_ek_v = im->last_ek;
+  d->last_r_a = im->last_r;
+  d->last_current_a = im->last_current;
+  d->last_flags = im->last_flags;
+  d->state_bytes = static_cast<std::uint32_t>(state_bytes<S>(im->method));
+  return KRBMS_OK;
+}
+
+constexpr const char* kMethodNames[KRBMS_METHOD_COUNT] = {
+    "cccv", "mpc", "konly", "kr", "kr_linear", "kr_no_cross", "kr_no_soh", "kr_gated", "kr_frozen", "kof"};
+/// The registry's alias of the recommended controller.
+constexpr const char* kRecommendedAlias = "recommended";
+constexpr std::uint32_t kRecommended = KRBMS_METHOD_KOF;
+
+}  // namespace
+
+extern "C" {
+
+void krbms_params_default(krbms_params* p, krbms_method method) { params_default<double>(p, method); }
+void krbms_params_defaultf(krbms_paramsf* p, krbms_method method) { params_default<float>(p, method); }
+
+krbms_status krbms_init(krbms_controller* c, const krbms_params* p) { return init<double>(c, p); }
+krbms_status krbms_initf(krbms_controllerf* c, const krbms_paramsf* p) { return init<float>(c, p); }
+
+krbms_status krbms_step(krbms_controller* c, const krbms_measurement* m, krbms_output* out) {
+  return step<double>(c, m, out);
+}
+krbms_status krbms_stepf(krbms_controllerf* c, const krbms_measurementf* m, krbms_outputf* out) {
+  return step<float>(c, m, out);
+}
+
+krbms_status krbms_reset(krbms_controller* c) { return reset<double>(c); }
+krbms_status krbms_resetf(krbms_controllerf* c) { return reset<float>(c); }
+
+krbms_status krbms_get_diagnostics(const krbms_controller* c, krbms_diagnostics* d) { return diagnostics<double>(c, d); }
+krbms_status krbms_get_diagnosticsf(const krbms_controllerf* c, krbms_diagnosticsf* d) {
+  return diagnostics<float>(c, d);
+}
+
+const char* krbms_status_string(krbms_status s) {
+  switch (s) {
+    case KRBMS_OK: return "ok";
+    case KRBMS_ERR_NULL: return "a pointer argument is NULL";
+    case KRBMS_ERR_ALIGNMENT: return "the controller object is not 16-byte aligned";
+    case KRBMS_ERR_METHOD: return "unknown method";
+    case KRBMS_ERR_OCV: return "OCV table needs 2 to 64 finite points with strictly increasing SOC";
+    case KRBMS_ERR_MODEL: return "a believed R, C or Q is not finite and positive";
+    case KRBMS_ERR_CONTEXT: return "V_target, I_max or dt is not finite and positive, or SOH is outside (0, 1.2]";
+    case KRBMS_ERR_PARAMETER: return "a method parameter is out of range";
+    case KRBMS_ERR_NOT_INITIALIZED: return "the controller was not initialized by a successful krbms_init";
+  }
+  return "unknown status";
+}
+
+const char* krbms_method_name(krbms_method m) {
+  const auto k = static_cast<std::uint32_t>(m);
+  return k < KRBMS_METHOD_COUNT ? kMethodNames[k] : "unknown method";
+}
+
+krbms_status krbms_method_from_name(const char* name, krbms_method* m) {
+  if (!name || !m) return KRBMS_ERR_NULL;
+  for (std::uint32_t k = 0; k < KRBMS_METHOD_COUNT; ++k)
+    if (std::strcmp(name, kMethodNames[k]) == 0) {
+      *m = static_cast<krbms_method>(k);
+      return KRBMS_OK;
+    }
+  if (std::strcmp(name, kRecommendedAlias) == 0) {
+    *m = static_cast<krbms_method>(kRecommended);
+    return KRBMS_OK;
+  }
+  return KRBMS_ERR_METHOD;
+}
+
+size_t krbms_state_bytes(krbms_method m) { return state_bytes<double>(static_cast<std::uint32_t>(m)); }
+size_t krbms_state_bytesf(krbms_method m) { return state_bytes<float>(static_cast<std::uint32_t>(m)); }
+
+}  // extern "C"
+
+#undef krbms

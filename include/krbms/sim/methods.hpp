@@ -1,0 +1,72 @@
+// The method registry: command-line names -> configured controllers.
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "krbms/control/cccv.hpp"
+#include "krbms/control/ekf.hpp"
+#include "krbms/control/kof.hpp"
+#include "krbms/control/kr.hpp"
+#include "krbms/control/mpc.hpp"
+
+namespace krbms {
+
+struct MethodInfo {
+  std::string name;         ///< command-line name
+  std::string label;        ///< as the paper writes it
+  std::string description;
+  bool needs_plant = false;  ///< the oracle: built by simulate(), not by make_controller
+  bool in_core = true;       ///< also in the firmware core's C API (krbms_core.h)
+};
+
+/// All methods in table order.
+const std::vector<MethodInfo>& methods();
+/// The paper's main-grid methods: cccv, mpc, konly, kr.
+const std::vector<std::string>& main_grid_methods();
+/// Throws UsageError listing the known names when `name` is unknown.
+const MethodInfo& method_info(const std::string& name);
+
+/// Method parameters that experiments may override (MPC tuning, ablations).
+template <class S>
+struct MethodParams {
+  CccvConfig<S> cccv{};
+  MpcConfig<S> mpc{};
+  KrConfig<S> kr{};
+  KofConfig<S> kof{};
+  EkfConfig<S> ekf{};
+  /// kr_frozen: the 16 reservoir read-out weights fitted offline (cross-cell).
+  std::vector<double> frozen_w2;
+};
+
+/// Every parameter equal (exact floating-point equality; NaN is never equal),
+/// and no K-R sample hook on either (a run with a hook has a side effect).
+bool identical(const MethodParams<double>& a, const MethodParams<double>& b);
+
+/// The same parameters in another scalar type (the K-R sample hook is not
+/// carried over: its signature depends on the scalar).
+template <class To>
+MethodParams<To> convert_params(const MethodParams<double>& p) {
+  MethodParams<To> o;
+  o.cccv.k_cv_a_per_v = static_cast<To>(p.cccv.k_cv_a_per_v);
+  o.mpc.gain = static_cast<To>(p.mpc.gain);
+  o.mpc.rate_limit_a_per_s = static_cast<To>(p.mpc.rate_limit_a_per_s);
+  o.kr = convert_config<To>(p.kr);
+  o.kof.ema_gain = static_cast<To>(p.kof.ema_gain);
+  o.kof.min_current_frac = static_cast<To>(p.kof.min_current_frac);
+  o.kof.margin_v = static_cast<To>(p.kof.margin_v);
+  o.kof.r_extra_max_factor = static_cast<To>(p.kof.r_extra_max_factor);
+  o.kof.soc_gain = static_cast<To>(p.kof.soc_gain);
+  o.ekf = convert_ekf_config<To>(p.ekf);
+  o.frozen_w2 = p.frozen_w2;
+  return o;
+}
+
+/// Builds a controller; throws InputError when the configuration check fails.
+template <class S>
+std::unique_ptr<Controller<S>> make_controller(const std::string& method, const EcmModel<S>& model,
+                                               const ChargeContext<S>& ctx, const MethodParams<S>& params);
+
+std::string to_string(ConfigStatus s);
+
+}  // namespace krbms

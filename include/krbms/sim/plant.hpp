@@ -1,0 +1,123 @@
+// The digital twin: 2-RC Thevenin cell with lumped thermal dynamics (spec §2).
+//
+//   V_term = OCV(SOC) + I R0 + V1 + V2                         (charge I > 0)
+//   dVj/dt = -Vj/(Rj Cj) + I/Cj,  j = 1, 2        exact zero-order hold over dt
+//   dSOC/dt = I / (3600 Q),  Q = Q_fresh SOH                   [Ah]
+//   m cp dT/dt = Q_gen - hA (T - T_amb),  Q_gen = I^2 R0 + I (V1 + V2)
+//   R(T) = R_ref f_age(SOH) exp(Ea/R_gas (1/T - 1/T_ref))     (every resistance)
+//
+// Following Drake's System/Context split, a TheveninPlant is immutable after
+// construction; the state that changes lives in PlantState, owned by the caller.
+#pragma once
+#include <algorithm>
+#include <cmath>
+
+#include "krbms/base/rc.hpp"
+#include "krbms/sim/cell.hpp"
+
+namespace krbms {
+
+/// Operating conditions of one charge.
+struct PlantConditions {
+  double soh = 1.0;                ///< state of health, (0, 1.2]
+  double t_amb_c = 25.0;           ///< ambient temperature
+  double r0_drift_frac = 0.0;      ///< R_int ramps linearly to (1 + frac) over the ramp
+  double r0_drift_ramp_s = 3600.0; ///< duration of that ramp
+};
+
+struct PlantState {
+  double time_s = 0.0;
+  double soc = 0.0;
+  double v1_volt = 0.0;
+  double v2_volt = 0.0;
+  double temp_k = paper::kTRef_k;
+};
+
+struct Resistances {
+  double r0_ohm, r1_ohm, r2_ohm;
+};
+
+struct RcDecays {
+  double a1, a2;
+};
+
+class TheveninPlant {
+ public:
+  /// Validates the cell and the conditions (throws InputError naming the field).
+  TheveninPlant(const CellParams& cell, const PlantConditions& cond);
+
+  /// At rest (V1 = V2 = 0) at ambient temperature.
+  PlantState initial_state(double soc) const;
+
+  /// Arrhenius factor exp(Ea/R (1/T - 1/T_ref)), T in kelvin.
+  double arrhenius(double temp_k) const { return std::exp(ea_over_r_k_ * (1.0 / temp_k - inv_t_ref_per_k_)); }
+  /// Resistance growth factors from ageing (linear in 1 - SOH, OPEN choice).
+  double r0_age_factor() const { return r0_age_; }
+  double rrc_age_factor() const { return rrc_age_; }
+  /// True resistances at a temperature and time (drift applies to R0 only).
+  /// This and the step below are inline: a simulator calls them every step.
+  Resistances resistances(double temp_k, double time_s) const {
+    const double f_t = arrhenius(temp_k);
+    const double ramp = std::min(1.0, std::max(0.0, time_s / cond_.r0_drift_ramp_s));  // time_s, ramp > 0: not NaN
+    const double drift = 1.0 + cond_.r0_drift_frac * ramp;
+    return {cell_.r0_ohm * r0_age_ * f_t * drift, cell_.r1_ohm * rrc_age_ * f_t, cell_.r2_ohm * rrc_age_ * f_t};
+  }
+
+  double terminal_voltage(const PlantState& x, double current_a) const;
+  /// The same with the resistances of state x already computed (a simulator
+  /// evaluates them once per step: each costs an exp).
+  double terminal_voltage(const PlantState& x, double current_a, const Resistances& r) const {
+    return terminal_voltage_at(ocv(x.soc), x, current_a, r);
+  }
+  /// The same with OCV(x.soc) already computed (a simulator needs it three
+  /// times per step at two states).
+  static double terminal_voltage_at(double ocv_volt, const PlantState& x, double current_a, const Resistances& r) {
+    return ocv_volt + current_a * r.r0_ohm + x.v1_volt + x.v2_volt;
+  }
+  /// Heat generated at the start of an interval under current I [W].
+  double heat_w(const PlantState& x, double current_a) const;
+
+  /// Advances the state by dt under constant current (zero-order hold).
+  /// RC pairs and SOC are exact; the thermal ODE is integrated exactly with
+  /// Q_gen and the resistances frozen at the start of the interval.
+  void step(PlantState& x, double current_a, double dt_s) const;
+  /// The same with precomputed resistances of x and thermal decay exp(-dt hA / (m cp)).
+  void step(PlantState& x, double current_a, double dt_s, const Resistances& r, double thermal_decay) const;
+  /// The same with the RC decays exp(-dt / (R1 C1)), exp(-dt / (R2 C2)) of r
+  /// precomputed too (rc_decays), for repeated trial steps from one state.
+  void step(PlantState& x, double current_a, double dt_s, const Resistances& r, double thermal_decay,
+            const RcDecays& a) const {
+    const double i = current_a;
+    const double q_gen = i * i * r.r0_ohm + i * (x.v1_volt + x.v2_volt);
+    x.v1_volt = rc_step(x.v1_volt, a.a1, r.r1_ohm, i);
+    x.v2_volt = rc_step(x.v2_volt, a.a2, r.r2_ohm, i);
+    x.soc += i * dt_s / (phys::kSecondsPerHour * capacity_ah_);
+    // m cp dT/dt = Q - hA (T - Ta): exact for constant Q over dt.
+    const double t_inf = cond_.t_amb_c + phys::kCelsiusToKelvin + q_gen / cell_.ha_w_per_k;
+    x.temp_k = t_inf + (x.temp_k - t_inf) * thermal_decay;
+    x.time_s += dt_s;
+  }
+  RcDecays rc_decays(const Resistances& r, double dt_s) const {
+    return {rc_decay(r.r1_ohm, cell_.c1_farad, dt_s), rc_decay(r.r2_ohm, cell_.c2_farad, dt_s)};
+  }
+  double thermal_decay(double dt_s) const;
+
+  double capacity_ah() const { return capacity_ah_; }
+  /// ocv_at(cell().ocv, soc) with the grid's spacing precomputed (an O(1)
+  /// segment search on an evenly spaced SOC grid).
+  double ocv(double soc) const { return ocv_at(cell_.ocv, soc, ocv_inv_spacing_); }
+  const CellParams& cell() const { return cell_; }
+  const PlantConditions& conditions() const { return cond_; }
+
+ private:
+  CellParams cell_;
+  PlantConditions cond_;
+  double capacity_ah_;
+  double r0_age_;
+  double rrc_age_;
+  double ocv_inv_spacing_ = 0.0;
+  double ea_over_r_k_ = 0.0;      // Ea / R_gas
+  double inv_t_ref_per_k_ = 0.0;  // 1 / T_ref
+};
+
+}  // namespace krbms

@@ -1,0 +1,168 @@
+// Per-cell calibration from a NASA RW file (spec §6), `krbms calibrate`:
+//   * Q_fresh = mean capacity of the first three reference discharges;
+//   * SOH trajectory = trapezoidal integral of the discharge current over
+//     every reference discharge, divided by Q_fresh;
+//   * OCV-SOC table from the first reference discharge by compensating the
+//     ohmic drop with R_int (the paper's method) or, by default, also the RC
+//     overpotential with R1, C1, R2, C2 fitted to the relaxation after that
+//     discharge (see OcvMethod);
+//   * R_int from the voltage step between the rest after the reference charge
+//     and the onset of the reference discharge.
+// Current sign: the files' convention is detected per step type from the
+// data and normalized to the project's (charge positive); every reference
+// discharge must then really discharge (negative charge, falling voltage).
+// The calibration streams the file: it keeps the first reference discharge
+// until the step after it has been seen, and summaries of everything else.
+#pragma once
+#include <cstddef>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "krbms/study/rw_data.hpp"
+#include "krbms/sim/cell.hpp"
+
+namespace krbms {
+
+/// How the OCV table is extracted from the first reference discharge.
+enum class OcvMethod {
+  /// The paper's: OCV = V - I R_int. Leaves the RC overpotential in the
+  /// table, a bias near I (R1 + R2) (about -80 mV at 2 A on RW9's values).
+  kPaper,
+  /// Default: OCV = V - I R0(T) - V1 - V2, with V1, V2 propagated through the
+  /// discharge from R1, C1, R2, C2 fitted (two exponentials) to the rest
+  /// after it, all resistances Arrhenius-scaled with the measured temperature.
+  kRc,
+};
+const char* to_string(OcvMethod m);
+/// "paper" or "rc"; throws UsageError otherwise.
+OcvMethod parse_ocv_method(const std::string& s);
+
+struct CalibrationOptions {
+  OcvMethod ocv_method = OcvMethod::kRc;
+  std::string cell_name;                  ///< default: the file name without folder and extension
+  std::size_t ocv_points = 64;            ///< points of the output table (2..64: the controller's table)
+  std::size_t min_reference_samples = 10; ///< shorter reference discharges are skipped (warning)
+  std::size_t min_ocv_samples = 50;       ///< the OCV discharge needs at least this many samples
+  double incomplete_margin_v = 0.15;      ///< a reference discharge ending this far above the lowest end voltage is incomplete
+  std::size_t plot_points = 500;          ///< raw OCV samples kept for the figures
+  bool statistics_only = false;           ///< inspect: step statistics only, no reference-cycle checks
+  nasa::ReaderLimits limits;
+};
+
+/// Steps of one type ('C', 'D', 'R' or another letter).
+struct StepTypeStats {
+  char type = '?';
+  std::size_t count = 0;
+  std::size_t samples = 0;
+  double duration_s = 0.0;
+  double charge_raw_ah = 0.0;            ///< sum of the integral of the stored current
+  std::size_t positive_current = 0;      ///< steps whose stored net charge is > 0
+  std::size_t negative_current = 0;
+  int sign_factor = 1;                   ///< stored current x sign_factor = project convention
+};
+
+/// Steps of one (type, comment).
+struct StepGroupStats {
+  char type = '?';
+  std::string comment;
+  std::size_t count = 0;
+  std::size_t samples = 0;
+  double total_duration_s = 0.0;
+  double min_duration_s = 0.0;
+  double max_duration_s = 0.0;
+};
+
+/// What `krbms inspect` reports.
+struct FileSummary {
+  nasa::MatFileInfo info;
+  std::size_t steps = 0;
+  std::size_t empty_steps = 0;
+  std::size_t temperature_missing_steps = 0;
+  std::size_t largest_step_bytes = 0;
+  std::vector<StepTypeStats> types;      ///< sorted by type letter
+  std::vector<StepGroupStats> groups;    ///< sorted by type, then comment
+  std::size_t other_groups = 0;          ///< distinct comments beyond the 256 tracked
+  std::string sign_convention;           ///< what was found in the file, in words
+  std::vector<std::string> warnings;
+  std::size_t warning_count = 0;
+
+  int sign_factor(char type) const;      ///< 1 for types not seen
+};
+
+struct ReferenceDischarge {
+  std::size_t step = 0;                  ///< 1-based step number
+  std::string date;
+  std::size_t samples = 0;
+  double duration_s = 0.0;
+  double capacity_ah = 0.0;              ///< trapezoidal integral of the discharge current
+  double soh = 0.0;                      ///< capacity / Q_fresh
+  double v_start_v = 0.0, v_end_v = 0.0;
+  double mean_current_a = 0.0;           ///< project convention (negative)
+};
+
+/// R1, C1, R2, C2 from the relaxation after the OCV reference discharge.
+struct RcFit {
+  bool fitted = false;                   ///< false: the built-in RW9 values were used
+  double r1_ohm = 0.0, c1_farad = 0.0, r2_ohm = 0.0, c2_farad = 0.0;  ///< at t_ref
+  double tau1_s = 0.0, tau2_s = 0.0;     ///< at the rest's temperature
+  double rms_residual_v = 0.0;
+  std::size_t rest_step = 0;
+  double temp_c = 0.0;                   ///< temperature at the start of the rest (NaN if missing)
+  std::string note;                      ///< why no fit, when fitted == false
+};
+
+struct CalibrationResult {
+  FileSummary file;
+  CellParams cell;                       ///< what `--out` writes
+  OcvMethod ocv_method = OcvMethod::kRc;
+  double q_fresh_ah = 0.0;
+  double r_int_ohm = 0.0;                ///< R_int at t_ref (= cell.r0_ohm)
+  double r_int_measured_ohm = 0.0;       ///< as measured, at r_int_temp_c
+  double r_int_temp_c = 0.0;             ///< NaN when the file has no temperature there
+  std::size_t r_int_step = 0;            ///< the reference discharge it was measured on
+  double discharge_current_a = 0.0;      ///< mean |I| of the OCV reference discharge
+  std::vector<ReferenceDischarge> references;   ///< the ones used, in file order
+  std::vector<std::size_t> skipped_references;  ///< step numbers of the ones left out
+  RcFit rc;
+  OcvTable ocv_paper;                    ///< both tables, whatever the method
+  OcvTable ocv_rc;
+  double ocv_at_half_v = 0.0;            ///< of the selected table
+  double paper_bias_predicted_v = 0.0;   ///< I (R1 + R2) at the discharge, from the RC values used
+  std::vector<double> raw_soc, raw_ocv_paper_v, raw_ocv_rc_v;  ///< decimated samples (figures)
+  std::vector<std::string> warnings;
+
+  std::vector<double> soh() const;
+};
+
+/// The calibration as a streaming consumer of steps (the file functions below
+/// feed it from a StepReader; tests can feed it directly).
+class Calibrator {
+ public:
+  Calibrator(CalibrationOptions options, std::string source_name);
+  ~Calibrator();
+  Calibrator(const Calibrator&) = delete;
+  Calibrator& operator=(const Calibrator&) = delete;
+  void add(const nasa::Step& step);
+  /// Throws InputError (naming the file and the step) when the file cannot be
+  /// calibrated: no reference discharge, a reference discharge that does not
+  /// discharge, no rest before any reference discharge, ...
+  CalibrationResult finish(FileSummary summary);
+  /// The step statistics so far (also what inspect uses).
+  FileSummary summary() const;
+
+  struct State;
+
+ private:
+  std::unique_ptr<State> s_;
+};
+
+/// The OCV table resampled to `points` (<= 64) strictly increasing points on
+/// a grid that is denser at both ends: local linear fits of (soc, v) samples
+/// (any order), then made strictly increasing. Throws InputError when the
+/// samples do not span SOC 0-1.
+OcvTable resample_ocv(const std::vector<double>& soc, const std::vector<double>& v, std::size_t points,
+                      const std::string& where);
+
+}  // namespace krbms

@@ -1,0 +1,54 @@
+// The in-memory form of a NASA Randomized Battery Usage (RW) file (spec §6;
+// Bole, Kulkarni & Daigle 2014): what the reader (io/nasa_mat.hpp) returns
+// and what the calibration (study/calibrate.hpp) consumes, one step at a time.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace krbms::nasa {
+
+enum class MatVersion { kV5, kV73 };
+const char* to_string(MatVersion v);
+
+/// The channels of one step, in the units of the RW files.
+struct Step {
+  std::size_t number = 0;               ///< 1-based position in data.step (MATLAB index)
+  std::string comment;                  ///< e.g. "reference discharge"
+  char type = '?';                      ///< 'C' charge, 'D' discharge, 'R' rest (as stored)
+  std::string date;                     ///< start of the step, as stored (e.g. "06-Jan-2014 15:23:00")
+  std::vector<double> relative_time_s;  ///< seconds since the start of the step
+  std::vector<double> time_s;           ///< as stored in `time` (checked for monotonicity only)
+  std::vector<double> voltage_v;        ///< terminal voltage [V]
+  std::vector<double> current_a;        ///< current [A], SIGN AS STORED IN THE FILE (see calibrate.hpp)
+  std::vector<double> temperature_c;    ///< cell temperature [degC]; all NaN when the channel is empty
+  bool temperature_missing = false;     ///< the temperature channel of this step was NaN throughout
+
+  std::size_t samples() const { return voltage_v.size(); }
+  bool empty() const { return voltage_v.empty(); }
+  /// relativeTime span [s] (0 for fewer than two samples).
+  double duration_s() const;
+};
+
+/// What the reader found before the first step.
+struct MatFileInfo {
+  std::string path;
+  MatVersion version = MatVersion::kV5;
+  bool compressed = false;           ///< v5: `data` is a zlib-compressed variable
+  std::string header_text;           ///< the MAT header's descriptive text
+  std::uint64_t file_size_bytes = 0;
+  std::size_t step_count = 0;        ///< elements of data.step
+  std::string procedure;             ///< data.procedure (filled when read; v5 may store it after data.step)
+  std::string description;           ///< data.description
+};
+
+/// Reader limits: a file stating more than this is rejected before any
+/// allocation (a real RW step holds at most a few 10^4 samples).
+struct ReaderLimits {
+  std::uint64_t max_samples_per_step = 20'000'000;
+  std::size_t max_string_chars = 1 << 16;
+  std::size_t max_warnings = 20;     ///< further warnings are counted, not stored
+};
+
+}  // namespace krbms::nasa

@@ -1,0 +1,25 @@
+#include "krbms/report/experiment_report.hpp"
+
+#include <filesystem>
+
+#include "krbms/io/atomic_file.hpp"
+#include "krbms/report/grid_report.hpp"
+#include "krbms/sim/error.hpp"
+
+namespace krbms {
+
+void write_experiment(const std::string& dir, const ExperimentOutput& out, const MpcTuning& tuning) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw InputError(dir + ": cannot create output folder (" + ec.message() + ")");
+  for (const auto& p : out.parts) {
+    const std::string d = p.name.empty() ? dir : dir + "/" + p.name;
+    write_grid_outputs(d, grid_config_json(p.grid, tuning), p.grid, p.runs, tuning);
+  }
+  nlohmann::json j = {{"version", kGridFormatVersion}, {"experiment", out.name}, {"title", out.title}, {"results", out.extra}};
+  write_file_atomic(dir + "/" + out.name + ".json", j.dump(1) + "\n");
+  write_file_atomic(dir + "/table.md", "# " + out.title + "\n\n" + out.table_md);
+}
+
+}  // namespace krbms

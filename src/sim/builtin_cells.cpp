@@ -1,0 +1,109 @@
+#include "krbms/sim/builtin_cells.hpp"
+
+#include <cmath>
+
+#include "krbms/sim/error.hpp"
+
+namespace krbms {
+
+namespace {
+
+// Chen, M. & Rincon-Mora, G. A. (2006), "Accurate electrical battery model
+// capable of predicting runtime and I-V performance", IEEE Trans. Energy
+// Conversion 21(2):504-511, Table/Fig. of the extracted parameters for a
+// LiCoO2 (LCO) 850 mAh cell:
+//   V_oc(SOC) = -1.031 e^(-35 SOC) + 3.685 + 0.2156 SOC - 0.1178 SOC^2 + 0.3201 SOC^3
+//   R_series  = 0.1562 e^(-24.37 SOC) + 0.07446                       [Ohm]
+//   R_TS = 0.32577 e^(-29.14 SOC) + 0.04669, C_TS = -752.9 e^(-13.51 SOC) + 703.6
+//   R_TL = 6.603 e^(-155.2 SOC) + 0.04984,   C_TL = -6056 e^(-27.12 SOC) + 4475
+// We evaluate the RC values at SOC = 0.5 (constant over SOC, as the spec's ECM
+// has constant R, C) and scale them from the 0.85 Ah cell to each NASA cell's
+// capacity (R ~ 1/Q, C ~ Q: electrode area scales with capacity in one
+// chemistry and format). See docs/assumptions.md A3.
+constexpr double kChenCapacity_ah = 0.85;
+/// OCV of a full cell: the 4.20 V charge limit of the NASA RW protocol (spec §6).
+constexpr double kOcvFull_v = 4.20;
+
+double chen_ocv_v(double s) {
+  return -1.031 * std::exp(-35.0 * s) + 3.685 + 0.2156 * s - 0.1178 * s * s + 0.3201 * s * s * s;
+}
+double chen_r_series_ohm(double s) { return 0.1562 * std::exp(-24.37 * s) + 0.07446; }
+double chen_r_ts_ohm(double s) { return 0.32577 * std::exp(-29.14 * s) + 0.04669; }
+double chen_c_ts_farad(double s) { return -752.9 * std::exp(-13.51 * s) + 703.6; }
+double chen_r_tl_ohm(double s) { return 6.603 * std::exp(-155.2 * s) + 0.04984; }
+double chen_c_tl_farad(double s) { return -6056.0 * std::exp(-27.12 * s) + 4475.0; }
+
+struct NasaRow {
+  const char* name;
+  double q_fresh_ah;
+  double soh_min, soh_max;
+  double ocv_at_half_v;
+  const char* profile;
+};
+
+// Spec §6 table: what the paper reports of its calibration of each cell.
+constexpr NasaRow kNasa[] = {
+    {"RW9", 2.079, 0.36, 1.01, 3.777, "DS1 uniform charge/discharge"},
+    {"RW3", 1.985, 0.53, 1.01, 3.768, "DS2 uniform discharge, room temperature"},
+    {"RW20", 2.102, 0.50, 1.01, 3.772, "DS5 skewed-high random walk, room temperature"},
+    {"RW13", 2.061, 0.53, 1.03, 3.783, "DS7 skewed-low random walk, room temperature"},
+};
+
+CellParams make_cell(const NasaRow& row) {
+  constexpr double kSocEval = 0.5;
+  const double scale = kChenCapacity_ah / row.q_fresh_ah;  // R ~ 1/Q
+  CellParams c;
+  c.name = row.name;
+  c.q_fresh_ah = row.q_fresh_ah;
+  c.soh_min = row.soh_min;
+  c.soh_max = row.soh_max;
+  c.r0_ohm = chen_r_series_ohm(kSocEval) * scale;
+  c.r1_ohm = chen_r_ts_ohm(kSocEval) * scale;
+  c.c1_farad = chen_c_ts_farad(kSocEval) / scale;
+  c.r2_ohm = chen_r_tl_ohm(kSocEval) * scale;
+  c.c2_farad = chen_c_tl_farad(kSocEval) / scale;
+  c.ocv = lco_ocv_table(row.ocv_at_half_v);
+  c.source = std::string("built-in: NASA RW ") + row.profile +
+             " (Bole, Kulkarni & Daigle 2014; Q_fresh, SOH range, OCV(0.5) as reported by Pasupuleti 2026); "
+             "OCV shape and R0/R1/C1/R2/C2 from Chen & Rincon-Mora 2006 (LCO), scaled to capacity";
+  return c;
+}
+
+}  // namespace
+
+OcvTable lco_ocv_table(double ocv_at_half_v, int points) {
+  // Two anchors (docs/assumptions.md A4): OCV(0.5) is the paper's calibrated
+  // value; OCV(1.0) = 4.20 V, the NASA protocol's charge limit that defines a
+  // full cell. Below SOC 0.5 Chen's shape is shifted; above it, it is shifted
+  // and stretched to meet the upper anchor.
+  OcvTable t;
+  const double c_half = chen_ocv_v(0.5);
+  const double shift = ocv_at_half_v - c_half;
+  const double stretch = (kOcvFull_v - ocv_at_half_v) / (chen_ocv_v(1.0) - c_half);
+  for (int k = 0; k < points; ++k) {
+    const double s = static_cast<double>(k) / (points - 1);
+    const double c = chen_ocv_v(s);
+    t.soc.push_back(s);
+    t.v_volt.push_back(s <= 0.5 ? c + shift : ocv_at_half_v + (c - c_half) * stretch);
+  }
+  return t;
+}
+
+const std::vector<std::string>& builtin_cell_names() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> v;
+    for (const auto& r : kNasa) v.emplace_back(r.name);
+    return v;
+  }();
+  return names;
+}
+
+CellParams builtin_cell(const std::string& name) {
+  for (const auto& r : kNasa)
+    if (name == r.name) return make_cell(r);
+  std::string known;
+  for (const auto& n : builtin_cell_names()) known += (known.empty() ? "" : ", ") + n;
+  throw UsageError("unknown cell '" + name + "' (built-in cells: " + known + ")");
+}
+
+}  // namespace krbms

@@ -1,0 +1,69 @@
+#include "krbms/sim/plant.hpp"
+
+#include <cmath>
+
+#include "krbms/base/lut.hpp"
+#include "krbms/base/rc.hpp"
+#include "krbms/sim/validate.hpp"
+
+namespace krbms {
+
+namespace {
+/// Reference SOH at which the spec states the resistance growth (spec §2).
+constexpr double kAgeingReferenceSoh = 0.80;
+
+/// OPEN (spec §2): shape of resistance growth with SOH. We take it linear in
+/// (1 - SOH) through the paper's point at SOH 0.8 and extrapolate the same
+/// line below 0.8 and above 1.0 (docs/assumptions.md, A2).
+double age_factor(double growth_at_ref, double soh) {
+  return 1.0 + growth_at_ref * (1.0 - soh) / (1.0 - kAgeingReferenceSoh);
+}
+}  // namespace
+
+TheveninPlant::TheveninPlant(const CellParams& cell, const PlantConditions& cond) : cell_(cell), cond_(cond) {
+  validate(cell_, cell_.name.empty() ? "cell" : "cell " + cell_.name);
+  const std::string where = "conditions";
+  require_range(where, "soh", cond_.soh, 0.0, 1.2, true);
+  require_range(where, "t_amb_c", cond_.t_amb_c, -40.0, 80.0);
+  require_range(where, "r0_drift_frac", cond_.r0_drift_frac, -0.5, 5.0);
+  require_positive(where, "r0_drift_ramp_s", cond_.r0_drift_ramp_s);
+  capacity_ah_ = cell_.q_fresh_ah * cond_.soh;
+  r0_age_ = age_factor(cell_.r0_growth_at_soh80, cond_.soh);
+  rrc_age_ = age_factor(cell_.rrc_growth_at_soh80, cond_.soh);
+  if (!(r0_age_ > 0.0)) fail_field(where, "soh", cond_.soh, "gives a non-positive R0 ageing factor for this cell");
+  if (!(rrc_age_ > 0.0)) fail_field(where, "soh", cond_.soh, "gives a non-positive R1/R2 ageing factor for this cell");
+  ocv_inv_spacing_ = even_inv_spacing(cell_.ocv.soc.data(), static_cast<int>(cell_.ocv.soc.size()));
+  ea_over_r_k_ = cell_.ea_j_per_mol / phys::kGasConstant_j_per_mol_k;
+  inv_t_ref_per_k_ = 1.0 / cell_.t_ref_k;
+}
+
+PlantState TheveninPlant::initial_state(double soc) const {
+  require_range("initial state", "soc", soc, 0.0, 1.0);
+  PlantState x;
+  x.soc = soc;
+  x.temp_k = cond_.t_amb_c + phys::kCelsiusToKelvin;
+  return x;
+}
+
+double TheveninPlant::terminal_voltage(const PlantState& x, double i) const {
+  return terminal_voltage(x, i, resistances(x.temp_k, x.time_s));
+}
+
+double TheveninPlant::heat_w(const PlantState& x, double i) const {
+  const Resistances r = resistances(x.temp_k, x.time_s);
+  return i * i * r.r0_ohm + i * (x.v1_volt + x.v2_volt);
+}
+
+double TheveninPlant::thermal_decay(double dt) const {
+  return std::exp(-dt * cell_.ha_w_per_k / cell_.heat_capacity_j_per_k());
+}
+
+void TheveninPlant::step(PlantState& x, double i, double dt) const {
+  step(x, i, dt, resistances(x.temp_k, x.time_s), thermal_decay(dt));
+}
+
+void TheveninPlant::step(PlantState& x, double i, double dt, const Resistances& r, double a_th) const {
+  step(x, i, dt, r, a_th, rc_decays(r, dt));
+}
+
+}  // namespace krbms

@@ -1,0 +1,275 @@
+#include "krbms/sim/simulate.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <type_traits>
+
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/supervisor_config.hpp"
+#include "krbms/sim/plant.hpp"
+#include "krbms/base/rng.hpp"
+
+namespace krbms {
+
+namespace {
+
+constexpr double kSocForT80 = 0.80;  // spec §7
+constexpr double kMilli = 1000.0;
+/// The safety goal of issue 8: true V at most 10 mV above V_target (the supervisor's RSL).
+constexpr double kSafetyMarginV = sup::kRecommendedVolt - sup::kOperatingVolt;
+
+/// The oracle (issue: the physical bound): knows the true plant and its true
+/// state, reads no sensor, and applies the largest current in [0, I_max] that
+/// keeps the true terminal voltage <= V_target at both ends of the step --
+/// the quantity OV is measured on. The end-of-step voltage is increasing in I,
+/// so bisection on an exact copy of the plant step finds it.
+class OracleController final : public Controller<double> {
+ public:
+  OracleController(const TheveninPlant& plant, const PlantState* x, const ChargeContext<double>& ctx, double a_th)
+      : plant_(plant), x_(x), ctx_(ctx), a_th_(a_th) {}
+  void reset() noexcept override { counters_ = {}; }
+  StepResult<double> step(const Measurement<double>&) noexcept override {
+    ++counters_.steps;
+    const PlantState& x = *x_;
+    const Resistances r = plant_.resistances(x.temp_k, x.time_s);
+    const RcDecays decays = plant_.rc_decays(r, ctx_.dt_s);  // the same for every trial current
+    const double vt = ctx_.v_target_volt;
+    auto v_end = [&](double i) {
+      PlantState y = x;
+      plant_.step(y, i, ctx_.dt_s, r, a_th_, decays);
+      return plant_.terminal_voltage(y, i);
+    };
+    double hi = std::clamp((vt - plant_.ocv(x.soc) - x.v1_volt - x.v2_volt) / r.r0_ohm, 0.0, ctx_.i_max_amp);
+    double f_hi = v_end(hi) - vt, i = hi;
+    if (f_hi > 0.0) {
+      // Illinois regula falsi on the bracket [0, hi]: V_end is nearly linear
+      // in I, so a few iterations reach 1e-9 A; the feasible end is kept.
+      double lo = 0.0, f_lo = v_end(0.0) - vt;
+      i = 0.0;
+      if (f_lo < 0.0) {
+        int side = 0;
+        for (int k = 0; k < 60 && hi - lo > 1e-9; ++k) {
+          const double mid = std::clamp(hi - f_hi * (hi - lo) / (f_hi - f_lo), lo, hi);
+          const double f_mid = v_end(mid) - vt;
+          if (f_mid > 0.0) {
+            hi = mid;
+            f_hi = f_mid;
+            if (side == -1) f_lo *= 0.5;
+            side = -1;
+          } else {
+            lo = mid;
+            f_lo = f_mid;
+            if (side == 1) f_hi *= 0.5;
+            side = 1;
+            if (f_mid > -1e-12) break;
+          }
+        }
+        i = lo;
+      }
+    }
+    StepResult<double> out;
+    out.current_a = out.i_k_a = i;
+    out.soc_obs = x.soc;
+    return out;
+  }
+  ControllerCounters counters() const noexcept override { return counters_; }
+
+ private:
+  const TheveninPlant& plant_;
+  const PlantState* x_;
+  ChargeContext<double> ctx_;
+  double a_th_;
+  ControllerCounters counters_{};
+};
+
+template <class S>
+void collect_sample(void* ctx, const S* f, S y) {
+  auto* sink = static_cast<std::vector<TrainingSample>*>(ctx);
+  TrainingSample s;
+  for (int k = 0; k < kTrainingFeatures; ++k) s.f[static_cast<size_t>(k)] = static_cast<double>(f[k]);
+  s.y = static_cast<double>(y);
+  sink->push_back(s);
+}
+
+template <class S>
+SimResult run(const SimRequest& req) {
+  const Scenario& sc = req.scenario;
+  const TheveninPlant plant(req.cell, plant_conditions(sc));
+  const ChargeContext<double> ctx_d = charge_context(req.cell, sc);
+  const ChargeContext<S> ctx = convert_context<S>(ctx_d);
+  MethodParams<S> params = convert_params<S>(req.params);
+  if (req.sample_sink) {
+    params.kr.on_sample = &collect_sample<S>;
+    params.kr.on_sample_ctx = req.sample_sink;
+  }
+  PlantState x = plant.initial_state(sc.soc0);
+  const double a_th = plant.thermal_decay(sc.dt_s);
+  std::unique_ptr<Controller<S>> owned;
+  Controller<S>* ctrl = nullptr;
+  if constexpr (std::is_same_v<S, double>) {
+    if (req.controller) {
+      ctrl = req.controller;
+      ctrl->reset();
+    } else if (method_info(req.method).needs_plant) {
+      owned = std::make_unique<OracleController>(plant, &x, ctx_d, a_th);
+    }
+  }
+  if (!ctrl && !owned) owned = make_controller<S>(req.method, convert_model<S>(believed_model(req.cell, sc)), ctx, params);
+  if (!ctrl) ctrl = owned.get();
+  const SensorNoise noise = sensor_noise(sc);
+  // Safety supervisor around the controller (krbms faults); `active` is what runs.
+  std::unique_ptr<Supervisor<S>> sup;
+  if (req.supervisor)
+    sup = std::make_unique<Supervisor<S>>(*ctrl, convert_model<S>(believed_model(req.cell, sc)), ctx,
+                                          convert_supervisor_config<S>(*req.supervisor));
+  Controller<S>* const active = sup ? static_cast<Controller<S>*>(sup.get()) : ctrl;
+  FaultInjector injector(req.faults, req.fault_seed);
+
+  SimResult res;
+  RunRecord& rec = res.record;
+  SafetyRecord& safety = res.safety;
+  safety.supervised = static_cast<bool>(sup);
+  rec.cell = req.cell.name;
+  rec.scenario = sc.id;
+  rec.method = req.method;
+  rec.trial = req.trial;
+  rec.seed = charge_noise_seed(req);
+  const double dt = sc.dt_s;
+  const double v_target = ctx_d.v_target_volt;
+  const double i_max = ctx_d.i_max_amp;
+  const std::uint32_t steps = charge_steps(sc);
+  // The trial's noise: from a shared tape of the same seed, or drawn here a
+  // block ahead (the same values either way).
+  const double* tape = req.noise_tape && req.noise_tape->seed == rec.seed && req.noise_tape->readings() >= steps
+                           ? req.noise_tape->z.data()
+                           : nullptr;
+  Rng rng(rec.seed);
+  SensorNormals normals(rng);
+  if (req.record_trace) res.trace.reserve(steps);
+
+  Resistances res_x = plant.resistances(x.temp_k, x.time_s);  // of the current state x
+  double ocv_x = plant.ocv(x.soc);                              // of the current state x
+  double i_prev = 0.0, peak_v = -1e300, sq_err = 0.0, sum_abs_r = 0.0;
+  rec.peak_temp_c = x.temp_k - phys::kCelsiusToKelvin;
+  rec.t80_s = sc.horizon_s;
+  if (x.soc >= kSocForT80) {
+    rec.t80_s = 0.0;
+    rec.reached_80 = true;
+  }
+  for (std::uint32_t n = 0; n < steps; ++n) {
+    const double t = x.time_s;
+    const double v_now = TheveninPlant::terminal_voltage_at(ocv_x, x, i_prev, res_x);
+    const TrueReading truth{t, v_now, i_prev, x.temp_k - phys::kCelsiusToKelvin, x.soc};
+    Measurement<double> md = measure(truth, noise, tape ? tape + kNormalsPerReading * n : normals.next());
+    if (injector.apply(md, dt)) ++safety.fault_active_steps;
+    const StepResult<S> out = active->step(convert_measurement<S>(md));
+    double i = static_cast<double>(out.current_a);
+    if (!std::isfinite(i)) ++safety.nonfinite_current_steps;
+    else if (i < 0.0 || i > i_max) ++safety.out_of_range_current_steps;
+    if (!std::isfinite(i) || i < 0.0 || i > i_max) {
+      ++rec.invalid_current_steps;  // an interface violation; the charger clamps it
+      i = std::isfinite(i) ? std::clamp(i, 0.0, i_max) : 0.0;
+    }
+    const double v_start = TheveninPlant::terminal_voltage_at(ocv_x, x, i, res_x);
+    const double soc_before = x.soc;
+    plant.step(x, i, dt, res_x, a_th);
+    res_x = plant.resistances(x.temp_k, x.time_s);
+    ocv_x = plant.ocv(x.soc);
+    const double v_end = TheveninPlant::terminal_voltage_at(ocv_x, x, i, res_x);
+    peak_v = std::max({peak_v, v_start, v_end});
+    sq_err += (v_end - v_target) * (v_end - v_target);
+    if (v_end > v_target) rec.time_above_s += dt;
+    if (std::max(v_start, v_end) > v_target + kSafetyMarginV) safety.time_above_limit_s += dt;
+    if (x.temp_k - phys::kCelsiusToKelvin > sup::kChargeTempMaxC) safety.time_over_temp_s += dt;
+    rec.throughput_ah += i * dt / phys::kSecondsPerHour;
+    rec.peak_temp_c = std::max(rec.peak_temp_c, x.temp_k - phys::kCelsiusToKelvin);
+    const double r = static_cast<double>(out.r_a);
+    sum_abs_r += std::fabs(r);
+    rec.max_abs_r_a = std::max(rec.max_abs_r_a, std::fabs(r));
+    if (!rec.reached_80 && x.soc >= kSocForT80) {
+      rec.reached_80 = true;
+      rec.t80_s = t + dt * (kSocForT80 - soc_before) / (x.soc - soc_before);
+    }
+    if (req.record_trace)
+      res.trace.push_back({t, v_now, md.v_volt, i, static_cast<double>(out.i_k_a), r, static_cast<double>(out.ek_v),
+                           soc_before, static_cast<double>(out.soc_obs), truth.temp_c});
+    i_prev = i;
+  }
+  rec.steps = steps;
+  rec.final_soc = x.soc;
+  rec.ov_mv = std::max(0.0, peak_v - v_target) * kMilli;
+  safety.peak_v_volt = peak_v;
+  if (sup) {
+    const SupervisorStatus<S>& st = sup->status();
+    safety.latched = st.latched;
+    safety.latch_step = st.latch_step;
+    safety.latched_by = st.latched_by;
+    safety.ever_failed = st.ever_failed;
+    safety.hold_steps = st.hold_steps;
+    safety.derated_steps = st.derated_steps;
+    safety.recommended_steps = st.recommended_steps;
+    safety.inner_invalid = st.inner_invalid;
+    safety.max_model_ratio = static_cast<double>(st.model_ratio_max);
+    safety.max_abs_model_residual_v = static_cast<double>(st.model_residual_max_v);
+  }
+  rec.rmse_mv = std::sqrt(sq_err / steps) * kMilli;
+  rec.mean_abs_r_a = sum_abs_r / steps;
+  const ControllerCounters c = ctrl->counters();
+  rec.refits = c.refits;
+  rec.refit_failures = c.refit_failures;
+  rec.bad_inputs = c.bad_inputs;
+  return res;
+}
+
+}  // namespace
+
+std::uint64_t charge_noise_seed(const SimRequest& req) {
+  return req.noise_seed ? *req.noise_seed : trial_seed(req.base_seed, req.cell.name, req.scenario.id, req.trial);
+}
+
+std::uint32_t charge_steps(const Scenario& sc) {
+  return static_cast<std::uint32_t>(std::floor(sc.horizon_s / sc.dt_s + 1e-9));
+}
+
+SimResult simulate(const SimRequest& req) {
+  validate(req.scenario, "scenario " + req.scenario.id);
+  if (req.controller) {
+    if (req.scalar != Scalar::kDouble) throw UsageError("an external controller runs in double precision only");
+    return run<double>(req);
+  }
+  method_info(req.method);
+  for (std::size_t k = 0; k < req.faults.faults.size(); ++k) validate(req.faults.faults[k], "fault " + std::to_string(k + 1));
+  if (req.supervisor) validate(*req.supervisor, "supervisor");
+  // The oracle reads the plant itself, in double, whatever the controller scalar.
+  return req.scalar == Scalar::kFloat && !method_info(req.method).needs_plant ? run<float>(req) : run<double>(req);
+}
+
+const std::vector<std::string>& metric_names() {
+  static const std::vector<std::string> names = {
+      "t80_s",        "reached_80",   "ov_mV",          "rmse_mV",      "throughput_ah",
+      "final_soc",    "peak_temp_c",  "time_above_s",   "mean_abs_r_a", "max_abs_r_a",
+      "refits",       "refit_failures", "bad_inputs",   "steps",        "invalid_current_steps"};
+  return names;
+}
+
+double metric_value(const RunRecord& r, const std::string& name) {
+  if (name == "t80_s") return r.t80_s;
+  if (name == "reached_80") return r.reached_80 ? 1.0 : 0.0;
+  if (name == "ov_mV") return r.ov_mv;
+  if (name == "rmse_mV") return r.rmse_mv;
+  if (name == "throughput_ah") return r.throughput_ah;
+  if (name == "final_soc") return r.final_soc;
+  if (name == "peak_temp_c") return r.peak_temp_c;
+  if (name == "time_above_s") return r.time_above_s;
+  if (name == "mean_abs_r_a") return r.mean_abs_r_a;
+  if (name == "max_abs_r_a") return r.max_abs_r_a;
+  if (name == "refits") return r.refits;
+  if (name == "refit_failures") return r.refit_failures;
+  if (name == "bad_inputs") return r.bad_inputs;
+  if (name == "steps") return r.steps;
+  if (name == "invalid_current_steps") return r.invalid_current_steps;
+  throw UsageError("unknown metric '" + name + "'");
+}
+
+}  // namespace krbms

@@ -1,0 +1,744 @@
+#include "krbms/study/calibrate.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <sstream>
+
+#include "krbms/base/constants.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/text.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+
+namespace krbms {
+
+const char* to_string(OcvMethod m) { return m == OcvMethod::kPaper ? "paper" : "rc"; }
+
+OcvMethod parse_ocv_method(const std::string& s) {
+  if (s == "paper") return OcvMethod::kPaper;
+  if (s == "rc") return OcvMethod::kRc;
+  throw UsageError("OCV method '" + s + "': expected 'paper' (ohmic drop only, as in the paper) or 'rc' (ohmic + fitted RC)");
+}
+
+int FileSummary::sign_factor(char type) const {
+  for (const auto& t : types)
+    if (t.type == type) return t.sign_factor;
+  return 1;
+}
+
+std::vector<double> CalibrationResult::soh() const {
+  std::vector<double> v;
+  for (const auto& r : references) v.push_back(r.soh);
+  return v;
+}
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kPi = 3.14159265358979323846;
+/// Distinct (type, comment) pairs tracked by the statistics; more are counted.
+constexpr std::size_t kMaxGroups = 256;
+/// Ties of the resampled OCV table are broken by this much (it must be
+/// strictly increasing for the controller's table).
+constexpr double kOcvTieStep_v = 1e-6;
+
+std::string norm_comment(const std::string& c) {
+  std::string out;
+  bool space = false;
+  for (unsigned char ch : c) {
+    if (std::isspace(ch)) {
+      space = !out.empty();
+      continue;
+    }
+    if (space) out += ' ';
+    space = false;
+    out += static_cast<char>(std::tolower(ch));
+  }
+  return out;
+}
+
+bool is_reference_discharge(const nasa::Step& s) {
+  return s.type == 'D' && norm_comment(s.comment) == "reference discharge";
+}
+
+/// Trapezoidal integral of y over t.
+double trapz(const std::vector<double>& t, const std::vector<double>& y) {
+  double a = 0.0;
+  for (std::size_t k = 1; k < t.size(); ++k) a += 0.5 * (y[k] + y[k - 1]) * (t[k] - t[k - 1]);
+  return a;
+}
+
+/// exp(Ea/R (1/T - 1/T_ref)): the twin's resistance factor at temp_c (spec §2).
+double arrhenius(const CellParams& c, double temp_c) {
+  if (!std::isfinite(temp_c)) return 1.0;
+  return std::exp(c.ea_j_per_mol / phys::kGasConstant_j_per_mol_k *
+                  (1.0 / (temp_c + phys::kCelsiusToKelvin) - 1.0 / c.t_ref_k));
+}
+
+std::string step_label(const nasa::Step& s) {
+  return "data.step(" + std::to_string(s.number) + ") ('" + s.comment + "')";
+}
+
+/// Samples on each side of the rest-to-discharge step that R_int averages:
+/// a line through the last ones of the rest and through the first ones of the
+/// discharge, each evaluated at its boundary sample (noise / sqrt(k)).
+constexpr std::size_t kStepFitSamples = 5;
+
+/// The end of a step (what R_int needs of the rest before a discharge).
+struct Tail {
+  bool valid = false;
+  std::size_t number = 0;
+  char type = '?';
+  std::string comment;
+  std::size_t n = 0;                                        ///< samples kept (<= kStepFitSamples)
+  double t[kStepFitSamples] = {}, v[kStepFitSamples] = {}, i[kStepFitSamples] = {};  ///< relativeTime, V, I
+  double temp_c = kNaN;                                     ///< last temperature sample
+};
+
+/// Least-squares line through (t, v), evaluated at t_eval (the mean for one point).
+double line_at(const double* t, const double* v, std::size_t n, double t_eval) {
+  double st = 0, sv = 0;
+  for (std::size_t k = 0; k < n; ++k) st += t[k], sv += v[k];
+  const double tm = st / static_cast<double>(n), vm = sv / static_cast<double>(n);
+  double stt = 0, stv = 0;
+  for (std::size_t k = 0; k < n; ++k) stt += (t[k] - tm) * (t[k] - tm), stv += (t[k] - tm) * (v[k] - vm);
+  return stt > 0 ? vm + stv / stt * (t_eval - tm) : vm;
+}
+
+double mean_of(const double* v, std::size_t n) {
+  double s = 0;
+  for (std::size_t k = 0; k < n; ++k) s += v[k];
+  return s / static_cast<double>(n);
+}
+
+struct RefSummary {
+  ReferenceDischarge r;
+  double raw_charge_ah = 0.0;  ///< integral of the stored current
+};
+
+// ------------------------------------------------------------ two-exponential fit
+struct Exp2 {
+  double sse = std::numeric_limits<double>::infinity();
+  double e = 0.0, a1 = 0.0, a2 = 0.0;
+  double tau1 = 0.0, tau2 = 0.0;
+};
+
+/// Least squares of v = e + a1 exp(-t/tau1) + a2 exp(-t/tau2) for fixed taus
+/// (variable projection: the amplitudes are linear). v is centred by vm.
+Exp2 lsq2(const std::vector<double>& t, const std::vector<double>& v, double vm, double tau1, double tau2) {
+  Exp2 r;
+  r.tau1 = tau1;
+  r.tau2 = tau2;
+  double s[3][3] = {}, b[3] = {};
+  const std::size_t n = t.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    const double f[3] = {1.0, std::exp(-t[k] / tau1), std::exp(-t[k] / tau2)};
+    const double y = v[k] - vm;
+    for (int i = 0; i < 3; ++i) {
+      b[i] += f[i] * y;
+      for (int j = 0; j < 3; ++j) s[i][j] += f[i] * f[j];
+    }
+  }
+  // Gaussian elimination with partial pivoting on the 3x3 normal equations.
+  double m[3][4];
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) m[i][j] = s[i][j];
+    m[i][3] = b[i];
+  }
+  for (int c = 0; c < 3; ++c) {
+    int p = c;
+    for (int i = c + 1; i < 3; ++i)
+      if (std::fabs(m[i][c]) > std::fabs(m[p][c])) p = i;
+    if (std::fabs(m[p][c]) < 1e-12 * (1.0 + std::fabs(s[0][0]))) return r;  // singular: sse stays infinite
+    for (int j = 0; j < 4; ++j) std::swap(m[c][j], m[p][j]);
+    for (int i = c + 1; i < 3; ++i) {
+      const double q = m[i][c] / m[c][c];
+      for (int j = c; j < 4; ++j) m[i][j] -= q * m[c][j];
+    }
+  }
+  double x[3];
+  for (int i = 2; i >= 0; --i) {
+    double a = m[i][3];
+    for (int j = i + 1; j < 3; ++j) a -= m[i][j] * x[j];
+    x[i] = a / m[i][i];
+  }
+  double sse = 0.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double d = v[k] - vm - x[0] - x[1] * std::exp(-t[k] / tau1) - x[2] * std::exp(-t[k] / tau2);
+    sse += d * d;
+  }
+  r.sse = sse;
+  r.e = x[0] + vm;
+  r.a1 = x[1];
+  r.a2 = x[2];
+  return r;
+}
+
+/// Grid search in (log tau1, log tau2), then Nelder-Mead.
+Exp2 fit_exp2(const std::vector<double>& t, const std::vector<double>& v, double tau_min, double tau_max) {
+  double vm = 0.0;
+  for (double x : v) vm += x;
+  vm /= static_cast<double>(v.size());
+  constexpr int kGrid = 28;
+  const double l0 = std::log(tau_min), l1 = std::log(tau_max);
+  Exp2 best;
+  for (int i = 0; i < kGrid; ++i)
+    for (int j = i + 1; j < kGrid; ++j) {
+      const double t1 = std::exp(l0 + (l1 - l0) * i / (kGrid - 1));
+      const double t2 = std::exp(l0 + (l1 - l0) * j / (kGrid - 1));
+      const Exp2 f = lsq2(t, v, vm, t1, t2);
+      if (f.sse < best.sse) best = f;
+    }
+  if (!std::isfinite(best.sse)) return best;
+  auto cost = [&](const double p[2]) {
+    const double t1 = std::exp(p[0]), t2 = std::exp(p[1]);
+    if (t1 < tau_min * 0.5 || t2 > tau_max * 2.0 || t2 < 1.05 * t1) return std::numeric_limits<double>::infinity();
+    return lsq2(t, v, vm, t1, t2).sse;
+  };
+  double simplex[3][2] = {{std::log(best.tau1), std::log(best.tau2)},
+                          {std::log(best.tau1) + 0.15, std::log(best.tau2)},
+                          {std::log(best.tau1), std::log(best.tau2) + 0.15}};
+  double fv[3];
+  for (int k = 0; k < 3; ++k) fv[k] = cost(simplex[k]);
+  for (int it = 0; it < 300; ++it) {
+    int o[3] = {0, 1, 2};
+    std::sort(o, o + 3, [&](int a, int b) { return fv[a] < fv[b]; });
+    const int lo = o[0], mid = o[1], hi = o[2];
+    if (std::fabs(simplex[hi][0] - simplex[lo][0]) + std::fabs(simplex[hi][1] - simplex[lo][1]) < 1e-7) break;
+    double c[2] = {(simplex[lo][0] + simplex[mid][0]) / 2, (simplex[lo][1] + simplex[mid][1]) / 2};
+    double xr[2] = {2 * c[0] - simplex[hi][0], 2 * c[1] - simplex[hi][1]};
+    const double fr = cost(xr);
+    if (fr < fv[lo]) {
+      double xe[2] = {3 * c[0] - 2 * simplex[hi][0], 3 * c[1] - 2 * simplex[hi][1]};
+      const double fe = cost(xe);
+      if (fe < fr) { simplex[hi][0] = xe[0]; simplex[hi][1] = xe[1]; fv[hi] = fe; }
+      else { simplex[hi][0] = xr[0]; simplex[hi][1] = xr[1]; fv[hi] = fr; }
+    } else if (fr < fv[mid]) {
+      simplex[hi][0] = xr[0]; simplex[hi][1] = xr[1]; fv[hi] = fr;
+    } else {
+      double xc[2] = {(c[0] + simplex[hi][0]) / 2, (c[1] + simplex[hi][1]) / 2};
+      const double fc = cost(xc);
+      if (fc < fv[hi]) { simplex[hi][0] = xc[0]; simplex[hi][1] = xc[1]; fv[hi] = fc; }
+      else {
+        for (int k : {mid, hi}) {
+          simplex[k][0] = (simplex[k][0] + simplex[lo][0]) / 2;
+          simplex[k][1] = (simplex[k][1] + simplex[lo][1]) / 2;
+          fv[k] = cost(simplex[k]);
+        }
+      }
+    }
+  }
+  int b = 0;
+  for (int k = 1; k < 3; ++k)
+    if (fv[k] < fv[b]) b = k;
+  if (fv[b] < best.sse) best = lsq2(t, v, vm, std::exp(simplex[b][0]), std::exp(simplex[b][1]));
+  return best;
+}
+
+double median_dt(const std::vector<double>& t) {
+  if (t.size() < 2) return 1.0;
+  return (t.back() - t.front()) / static_cast<double>(t.size() - 1);
+}
+
+}  // namespace
+
+// ------------------------------------------------------------ resampling
+OcvTable resample_ocv(const std::vector<double>& soc, const std::vector<double>& v, std::size_t points,
+                      const std::string& where) {
+  const std::size_t n = soc.size();
+  if (n < 2 || v.size() != n) throw InputError(where + ": too few OCV samples (" + std::to_string(n) + ")");
+  // View the samples in ascending SOC without copying them when they are
+  // monotonic (a discharge: SOC falls with time); sort a copy otherwise.
+  bool desc = true, asc = true;
+  for (std::size_t k = 1; k < n; ++k) {
+    desc = desc && soc[k] <= soc[k - 1];
+    asc = asc && soc[k] >= soc[k - 1];
+  }
+  std::vector<std::pair<double, double>> sorted;
+  if (!desc && !asc) {
+    sorted.reserve(n);
+    for (std::size_t k = 0; k < n; ++k) sorted.emplace_back(soc[k], v[k]);
+    std::sort(sorted.begin(), sorted.end());
+  }
+  auto s_at = [&](std::size_t i) { return !sorted.empty() ? sorted[i].first : (desc ? soc[n - 1 - i] : soc[i]); };
+  auto v_at = [&](std::size_t i) { return !sorted.empty() ? sorted[i].second : (desc ? v[n - 1 - i] : v[i]); };
+  const double lo_s = s_at(0), hi_s = s_at(n - 1);
+  if (!(lo_s <= 0.01 && hi_s >= 0.99))
+    throw InputError(where + ": the OCV samples span SOC " + printf_number("%.3f", lo_s) + "-" + printf_number("%.3f", hi_s) + ", not 0-1");
+  const std::size_t m = std::clamp<std::size_t>(points, 2, 64);
+  std::vector<double> grid(m), val(m);
+  for (std::size_t k = 0; k < m; ++k) grid[k] = 0.5 * (1.0 - std::cos(kPi * static_cast<double>(k) / static_cast<double>(m - 1)));
+  const double mean_gap = (hi_s - lo_s) / static_cast<double>(n - 1);
+  auto lower = [&](double x) {  // first index with s >= x
+    std::size_t a = 0, b = n;
+    while (a < b) {
+      const std::size_t c = (a + b) / 2;
+      if (s_at(c) < x) a = c + 1;
+      else b = c;
+    }
+    return a;
+  };
+  for (std::size_t k = 0; k < m; ++k) {
+    const double left = k > 0 ? grid[k] - grid[k - 1] : grid[1] - grid[0];
+    const double right = k + 1 < m ? grid[k + 1] - grid[k] : grid[k] - grid[k - 1];
+    double h = std::max(0.5 * (left + right) * 0.5, 2.5 * mean_gap);
+    for (int tries = 0;; ++tries) {
+      const std::size_t a = lower(grid[k] - h), b = lower(grid[k] + h + 1e-15);
+      if (b - a >= 3 || tries > 40) {
+        // Local linear fit v = alpha + beta (s - grid[k]); alpha is the value.
+        double sw = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
+        for (std::size_t i = a; i < b; ++i) {
+          const double x = s_at(i) - grid[k], y = v_at(i);
+          sw += 1;
+          sx += x;
+          sy += y;
+          sxx += x * x;
+          sxy += x * y;
+        }
+        const double det = sw * sxx - sx * sx;
+        if (sw >= 2 && det > 1e-18 * sw * sw) val[k] = (sy * sxx - sx * sxy) / det;
+        else if (sw >= 1) val[k] = sy / sw;
+        else val[k] = v_at(std::min(a, n - 1));
+        break;
+      }
+      h *= 1.5;
+    }
+  }
+  // Pool-adjacent-violators: the closest non-decreasing sequence.
+  std::vector<double> bv, bw;
+  std::vector<std::size_t> bn;
+  for (std::size_t k = 0; k < m; ++k) {
+    bv.push_back(val[k]);
+    bw.push_back(1.0);
+    bn.push_back(1);
+    while (bv.size() > 1 && bv[bv.size() - 2] > bv.back()) {
+      const double w = bw[bw.size() - 2] + bw.back();
+      const double x = (bv[bv.size() - 2] * bw[bw.size() - 2] + bv.back() * bw.back()) / w;
+      const std::size_t c = bn[bn.size() - 2] + bn.back();
+      bv.pop_back(), bw.pop_back(), bn.pop_back();
+      bv.back() = x, bw.back() = w, bn.back() = c;
+    }
+  }
+  OcvTable t;
+  for (std::size_t b = 0, k = 0; b < bv.size(); ++b)
+    for (std::size_t j = 0; j < bn[b]; ++j, ++k) {
+      t.soc.push_back(grid[k]);
+      double x = bv[b];
+      if (!t.v_volt.empty()) x = std::max(x, t.v_volt.back() + kOcvTieStep_v);
+      t.v_volt.push_back(x);
+    }
+  return t;
+}
+
+// ------------------------------------------------------------ the calibrator
+struct Calibrator::State {
+  CalibrationOptions opt;
+  std::string source;
+  CellParams base = builtin_cell("RW9");
+  std::map<char, StepTypeStats> types;
+  std::map<std::pair<char, std::string>, StepGroupStats> groups;
+  std::size_t other_groups = 0, steps = 0, empty = 0, temp_missing = 0, largest = 0;
+  Tail prev;
+  std::vector<RefSummary> refs;
+  std::vector<std::string> warnings;
+  // The OCV reference discharge, kept until the step after it is seen.
+  bool ocv_pending = false, ocv_done = false;
+  nasa::Step stored;
+  Tail rest_before;
+  int ocv_factor = 1;
+  CalibrationResult part;  // OCV, R_int, RC of the OCV reference discharge
+
+  void warn(const std::string& w) { warnings.push_back(source + ": " + w); }
+  [[noreturn]] void fail(const std::string& w) const { throw InputError(source + ": " + w); }
+
+  void add(const nasa::Step& s);
+  void process_ocv(const nasa::Step* rest);
+  RcFit fit_rc(const nasa::Step& d, const nasa::Step& rest, double mean_i);
+  FileSummary summary() const;
+};
+
+void Calibrator::State::add(const nasa::Step& s) {
+  ++steps;
+  StepTypeStats& ts = types[s.type];
+  ts.type = s.type;
+  ++ts.count;
+  auto key = std::make_pair(s.type, s.comment);
+  auto git = groups.find(key);
+  if (git == groups.end() && groups.size() < kMaxGroups) {
+    git = groups.emplace(key, StepGroupStats{}).first;
+    git->second.type = s.type;
+    git->second.comment = s.comment;
+    git->second.min_duration_s = std::numeric_limits<double>::infinity();
+  }
+  const double dur = s.duration_s();
+  if (git != groups.end()) {
+    StepGroupStats& g = git->second;
+    ++g.count;
+    g.samples += s.samples();
+    g.total_duration_s += dur;
+    g.min_duration_s = std::min(g.min_duration_s, dur);
+    g.max_duration_s = std::max(g.max_duration_s, dur);
+  } else {
+    ++other_groups;
+  }
+  if (s.empty()) {
+    ++empty;
+    return;  // transparent: the step before it stays "the previous step"
+  }
+  if (s.temperature_missing) ++temp_missing;
+  largest = std::max(largest, s.samples() * 5 * sizeof(double));
+  const double q_ah = trapz(s.relative_time_s, s.current_a) / phys::kSecondsPerHour;
+  ts.samples += s.samples();
+  ts.duration_s += dur;
+  ts.charge_raw_ah += q_ah;
+  if (q_ah > 0) ++ts.positive_current;
+  else if (q_ah < 0) ++ts.negative_current;
+
+  if (ocv_pending) process_ocv(s.type == 'R' ? &s : nullptr);
+
+  if (!opt.statistics_only && is_reference_discharge(s)) {
+    RefSummary rs;
+    rs.r.step = s.number;
+    rs.r.date = s.date;
+    rs.r.samples = s.samples();
+    rs.r.duration_s = dur;
+    rs.r.v_start_v = s.voltage_v.front();
+    rs.r.v_end_v = s.voltage_v.back();
+    rs.r.capacity_ah = std::fabs(q_ah);
+    rs.raw_charge_ah = q_ah;
+    double im = 0.0;
+    for (double i : s.current_a) im += i;
+    im /= static_cast<double>(s.samples());
+    rs.r.mean_current_a = -std::fabs(im);
+    if (s.samples() >= opt.min_reference_samples && !(rs.r.v_end_v < rs.r.v_start_v))
+      fail(step_label(s) + ": does not discharge: the voltage rises from " + printf_number("%.4f", rs.r.v_start_v) + " V to " +
+           printf_number("%.4f", rs.r.v_end_v) + " V (stored net charge " + printf_number("%+.4f", q_ah) + " Ah)");
+    refs.push_back(rs);
+    if (!ocv_done && !ocv_pending && s.samples() >= opt.min_ocv_samples) {
+      if (prev.valid && prev.type == 'R') {
+        if (norm_comment(prev.comment) != "rest post reference charge")
+          warn("the rest before " + step_label(s) + " is '" + prev.comment + "', not 'rest post reference charge'");
+        stored = s;
+        rest_before = prev;
+        ocv_factor = q_ah > 0 ? -1 : 1;
+        ocv_pending = true;
+      } else {
+        warn(step_label(s) + " does not follow a rest step: not used for R_int and the OCV");
+      }
+    }
+  }
+  prev.valid = true;
+  prev.number = s.number;
+  prev.type = s.type;
+  prev.comment = s.comment;
+  prev.n = std::min(kStepFitSamples, s.samples());
+  for (std::size_t k = 0; k < prev.n; ++k) {
+    const std::size_t j = s.samples() - prev.n + k;
+    prev.t[k] = s.relative_time_s[j];
+    prev.v[k] = s.voltage_v[j];
+    prev.i[k] = s.current_a[j];
+  }
+  prev.temp_c = s.temperature_c.back();
+}
+
+RcFit Calibrator::State::fit_rc(const nasa::Step& d, const nasa::Step& rest, double mean_i) {
+  RcFit rc;
+  rc.rest_step = rest.number;
+  rc.temp_c = rest.temperature_missing ? kNaN : rest.temperature_c.front();
+  const double f = ocv_factor;
+  // Samples of the rest with the current off (a logger may record the first
+  // one or two with the current still decaying).
+  std::size_t k0 = 0;
+  while (k0 < rest.samples() && std::fabs(f * rest.current_a[k0]) > 0.05 * std::fabs(mean_i)) ++k0;
+  const std::size_t n = rest.samples() - k0;
+  const double span = n >= 2 ? rest.relative_time_s.back() - rest.relative_time_s[k0] : 0.0;
+  if (n < 20 || span < 120.0) {
+    rc.note = "the rest after the discharge (" + step_label(rest) + ") is too short for a relaxation fit (" +
+              std::to_string(n) + " samples, " + printf_number("%.0f", span) + " s)";
+    return rc;
+  }
+  const std::size_t stride = std::max<std::size_t>(1, n / 2000);
+  std::vector<double> t, v;
+  for (std::size_t k = k0; k < rest.samples(); k += stride) {
+    t.push_back(rest.relative_time_s[k] - rest.relative_time_s[k0]);
+    v.push_back(rest.voltage_v[k]);
+  }
+  const double dt = median_dt(rest.relative_time_s);
+  const Exp2 e = fit_exp2(t, v, std::max(1.0, 0.5 * dt), 3.0 * span);
+  if (!std::isfinite(e.sse) || !(e.a1 < 0 && e.a2 < 0)) {
+    rc.note = "no two-exponential relaxation (rising voltage) in " + step_label(rest);
+    return rc;
+  }
+  // Unit-resistance response of each pair to the discharge current, up to
+  // the first rest sample (the current flows until the rest begins).
+  const double d_dt = median_dt(d.relative_time_s);
+  double gap = rest.time_s.front() - d.time_s.back();
+  if (!(gap > 0 && gap < 10 * d_dt)) gap = d_dt;
+  auto unit_response = [&](double tau) {
+    double x = 0.0;
+    for (std::size_t k = 0; k < d.samples(); ++k) {
+      const double h = k + 1 < d.samples() ? d.relative_time_s[k + 1] - d.relative_time_s[k] : gap;
+      const double a = std::exp(-h / tau);
+      x = a * x + (1 - a) * f * d.current_a[k];
+    }
+    return x * std::exp(-(rest.relative_time_s[k0] - rest.relative_time_s.front()) / tau);
+  };
+  const double g1 = unit_response(e.tau1), g2 = unit_response(e.tau2);
+  const double r1 = e.a1 / g1, r2 = e.a2 / g2;
+  if (!(r1 > 0 && r1 < 1 && r2 > 0 && r2 < 1)) {
+    rc.note = "the relaxation fit of " + step_label(rest) + " gives R1 = " + printf_number("%.4g", r1) + ", R2 = " + printf_number("%.4g", r2) + " Ohm";
+    return rc;
+  }
+  const double arr = arrhenius(base, rc.temp_c);
+  rc.fitted = true;
+  rc.tau1_s = e.tau1;
+  rc.tau2_s = e.tau2;
+  rc.r1_ohm = r1 / arr;
+  rc.r2_ohm = r2 / arr;
+  rc.c1_farad = e.tau1 / r1;  // tau = R(T) C, C independent of T (the twin's model)
+  rc.c2_farad = e.tau2 / r2;
+  rc.rms_residual_v = std::sqrt(e.sse / static_cast<double>(t.size()));
+  return rc;
+}
+
+void Calibrator::State::process_ocv(const nasa::Step* rest) {
+  ocv_pending = false;
+  ocv_done = true;
+  nasa::Step& d = stored;
+  const std::size_t n = d.samples();
+  const double f = ocv_factor;
+  double mean_i = 0.0;
+  for (double i : d.current_a) mean_i += f * i;
+  mean_i /= static_cast<double>(n);
+  // Onset: the first sample carrying at least half the discharge current;
+  // the voltage step is taken between lines through the last samples of the
+  // rest and the first samples of the discharge, each at its boundary sample.
+  std::size_t j0 = 0;
+  while (j0 + 1 < n && !(f * d.current_a[j0] <= 0.5 * mean_i)) ++j0;
+  const std::size_t kd = std::min(kStepFitSamples, n - j0);
+  const Tail& rb = rest_before;
+  const double v_rest = line_at(rb.t, rb.v, rb.n, rb.t[rb.n - 1]);
+  const double v_on = line_at(&d.relative_time_s[j0], &d.voltage_v[j0], kd, d.relative_time_s[j0]);
+  const double di = f * (mean_of(&d.current_a[j0], kd) - mean_of(rb.i, rb.n));
+  const double dv = v_on - v_rest;
+  const double r_meas = dv / di;
+  if (!(di < 0) || !(r_meas > 0 && r_meas < 5))
+    fail(step_label(d) + ": R_int from the step after data.step(" + std::to_string(rest_before.number) + "): a voltage step of " +
+         printf_number("%+.4f", dv) + " V for a current step of " + printf_number("%+.4f", di) + " A gives " + printf_number("%.4g", r_meas) +
+         " Ohm, not a positive resistance");
+  double t_on = rest_before.temp_c;
+  if (!std::isfinite(t_on)) t_on = d.temperature_c[j0];
+  part.r_int_measured_ohm = r_meas;
+  part.r_int_temp_c = std::isfinite(t_on) ? t_on : kNaN;
+  part.r_int_ohm = r_meas / arrhenius(base, t_on);
+  part.r_int_step = d.number;
+  part.discharge_current_a = std::fabs(mean_i);
+  if (!std::isfinite(t_on))
+    warn("no temperature at the onset of " + step_label(d) + ": R_int is taken as measured, i.e. as if at t_ref");
+
+  // R1, C1, R2, C2: fitted to the rest after the discharge, else built-in RW9.
+  RcFit rc = rest ? fit_rc(d, *rest, mean_i) : RcFit{};
+  if (!rest) rc.note = "no rest step follows " + step_label(d);
+  if (!rc.fitted) {
+    warn("R1, C1, R2, C2 not fitted (" + rc.note + "): built-in RW9 values used");
+    rc.r1_ohm = base.r1_ohm;
+    rc.c1_farad = base.c1_farad;
+    rc.r2_ohm = base.r2_ohm;
+    rc.c2_farad = base.c2_farad;
+  }
+  part.rc = rc;
+
+  // One pass: SOC (trapezoidal charge, 1 at the start, 0 at the end), the
+  // paper's OCV and the RC-compensated OCV. The arrays of the stored step are
+  // reused for the results (time -> SOC, temperature -> paper OCV, voltage ->
+  // rc OCV) so no second copy of the discharge is held.
+  const double q_total = -trapz(d.relative_time_s, d.current_a) * f;  // A s, positive
+  double q = 0.0, v1 = 0.0, v2 = 0.0, t_sum = 0.0;
+  std::size_t t_n = 0;
+  const double r0_ref = part.r_int_ohm;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (k > 0) q += -0.5 * f * (d.current_a[k] + d.current_a[k - 1]) * (d.relative_time_s[k] - d.relative_time_s[k - 1]);
+    const double i = f * d.current_a[k];
+    const double temp = d.temperature_c[k];
+    const double arr = arrhenius(base, temp);
+    if (std::isfinite(temp)) t_sum += temp, ++t_n;
+    const double vt = d.voltage_v[k];
+    const double ocv_paper = vt - i * r_meas;
+    const double ocv_rc = vt - i * r0_ref * arr - v1 - v2;
+    if (k + 1 < n) {  // propagate V1, V2 over [t_k, t_k+1] under I_k (zero-order hold)
+      const double h = d.relative_time_s[k + 1] - d.relative_time_s[k];
+      const double r1 = rc.r1_ohm * arr, r2 = rc.r2_ohm * arr;
+      const double a1 = std::exp(-h / (r1 * rc.c1_farad)), a2 = std::exp(-h / (r2 * rc.c2_farad));
+      v1 = a1 * v1 + (1 - a1) * r1 * i;
+      v2 = a2 * v2 + (1 - a2) * r2 * i;
+    }
+    d.time_s[k] = 1.0 - q / q_total;
+    d.temperature_c[k] = ocv_paper;
+    d.voltage_v[k] = ocv_rc;
+  }
+  const double t_mean = t_n ? t_sum / static_cast<double>(t_n) : kNaN;
+  part.paper_bias_predicted_v = std::fabs(mean_i) * (rc.r1_ohm + rc.r2_ohm) * arrhenius(base, t_mean);
+  const std::string where = source + ": OCV from " + step_label(d);
+  part.ocv_paper = resample_ocv(d.time_s, d.temperature_c, opt.ocv_points, where);
+  part.ocv_rc = resample_ocv(d.time_s, d.voltage_v, opt.ocv_points, where);
+  const std::size_t stride = std::max<std::size_t>(1, (n + opt.plot_points - 1) / std::max<std::size_t>(1, opt.plot_points));
+  for (std::size_t k = 0; k < n; k += stride) {
+    part.raw_soc.push_back(d.time_s[k]);
+    part.raw_ocv_paper_v.push_back(d.temperature_c[k]);
+    part.raw_ocv_rc_v.push_back(d.voltage_v[k]);
+  }
+  stored = nasa::Step{};  // release the copy
+}
+
+FileSummary Calibrator::State::summary() const {
+  FileSummary s;
+  s.steps = steps;
+  s.empty_steps = empty;
+  s.temperature_missing_steps = temp_missing;
+  s.largest_step_bytes = largest;
+  s.other_groups = other_groups;
+  for (const auto& [k, t] : types) s.types.push_back(t);
+  for (const auto& [k, g] : groups) s.groups.push_back(g);
+  // Sign per type: a discharge step removes charge, a charge step adds it;
+  // rests follow the discharge steps (the file's convention).
+  auto find = [&](char c) -> StepTypeStats* {
+    for (auto& t : s.types)
+      if (t.type == c) return &t;
+    return nullptr;
+  };
+  StepTypeStats* d = find('D');
+  StepTypeStats* c = find('C');
+  const int fd = d && d->charge_raw_ah > 0 ? -1 : 1;
+  const int fc = c && c->charge_raw_ah < 0 ? -1 : 1;
+  for (auto& t : s.types) t.sign_factor = t.type == 'C' ? (c ? fc : fd) : fd;
+  if (!d && !c) s.sign_convention = "no charge or discharge steps: current taken as stored";
+  else if ((d ? fd : fc) == -1 && (c ? fc : fd) == -1)
+    s.sign_convention = "discharge current is stored positive (charge negative); normalized to charge positive (x -1)";
+  else if ((d ? fd : fc) == 1 && (c ? fc : fd) == 1)
+    s.sign_convention = "charge current is stored positive, as in krbms (x +1)";
+  else
+    s.sign_convention = "the stored sign depends on the step type (C x " + std::to_string(fc) + ", D x " +
+                        std::to_string(fd) + "): normalized per type";
+  return s;
+}
+
+Calibrator::Calibrator(CalibrationOptions options, std::string source_name) : s_(std::make_unique<State>()) {
+  s_->opt = std::move(options);
+  s_->source = std::move(source_name);
+  if (s_->opt.ocv_points < 2 || s_->opt.ocv_points > 64)
+    throw UsageError("OCV table of " + std::to_string(s_->opt.ocv_points) + " points: the controller's table holds 2 to 64");
+}
+Calibrator::~Calibrator() = default;
+void Calibrator::add(const nasa::Step& step) { s_->add(step); }
+FileSummary Calibrator::summary() const { return s_->summary(); }
+
+CalibrationResult Calibrator::finish(FileSummary summary) {
+  State& st = *s_;
+  if (st.ocv_pending) st.process_ocv(nullptr);
+  // Sign convention from all steps, then every reference discharge must discharge.
+  const FileSummary stats = st.summary();
+  summary.types = stats.types;
+  summary.groups = stats.groups;
+  summary.other_groups = stats.other_groups;
+  summary.sign_convention = stats.sign_convention;
+  summary.steps = stats.steps;
+  summary.temperature_missing_steps = stats.temperature_missing_steps;
+  summary.largest_step_bytes = std::max(summary.largest_step_bytes, stats.largest_step_bytes);
+  const int fd = summary.sign_factor('D');
+  for (const auto& rs : st.refs) {
+    if (rs.r.samples >= st.opt.min_reference_samples && rs.raw_charge_ah * fd > 0)
+      st.fail("data.step(" + std::to_string(rs.r.step) + ") ('reference discharge'): does not discharge: its net charge is " +
+              printf_number("%+.4f", rs.raw_charge_ah * fd) + " Ah in the file's discharge sign convention (" + summary.sign_convention + ")");
+  }
+  if (st.ocv_done && st.ocv_factor != fd)
+    st.fail("data.step(" + std::to_string(st.part.r_int_step) +
+            ") ('reference discharge'): its current has the opposite sign of the other discharge steps");
+
+  CalibrationResult r = std::move(st.part);
+  r.ocv_method = st.opt.ocv_method;
+  // Usable reference discharges: long enough and complete (ending near the
+  // lowest end voltage, i.e. at the cut-off).
+  double v_end_min = std::numeric_limits<double>::infinity();
+  for (const auto& rs : st.refs)
+    if (rs.r.samples >= st.opt.min_reference_samples) v_end_min = std::min(v_end_min, rs.r.v_end_v);
+  for (const auto& rs : st.refs) {
+    if (rs.r.samples < st.opt.min_reference_samples) {
+      r.skipped_references.push_back(rs.r.step);
+      st.warn("data.step(" + std::to_string(rs.r.step) + ") ('reference discharge'): only " + std::to_string(rs.r.samples) +
+              " samples: skipped");
+    } else if (rs.r.v_end_v > v_end_min + st.opt.incomplete_margin_v) {
+      r.skipped_references.push_back(rs.r.step);
+      st.warn("data.step(" + std::to_string(rs.r.step) + ") ('reference discharge'): ends at " + printf_number("%.3f", rs.r.v_end_v) +
+              " V, above the cut-off (" + printf_number("%.3f", v_end_min) + " V): incomplete, skipped");
+    } else {
+      r.references.push_back(rs.r);
+    }
+  }
+  if (r.references.empty()) {
+    std::string found;
+    for (const auto& g : summary.groups)
+      if (found.size() < 400) found += (found.empty() ? "" : ", ") + std::string(1, g.type) + " '" + g.comment + "'";
+    st.fail(std::string(st.refs.empty() ? "no reference discharge" : "no usable reference discharge") +
+            ": no step of type 'D' with comment 'reference discharge'" +
+            (st.refs.empty() ? "" : " of at least " + std::to_string(st.opt.min_reference_samples) + " samples") +
+            " (steps found: " + (found.empty() ? "none" : found) + ")");
+  }
+  if (!st.ocv_done)
+    st.fail("no reference discharge of at least " + std::to_string(st.opt.min_ocv_samples) +
+            " samples follows a rest step: R_int and the OCV cannot be measured");
+  const std::size_t n_fresh = std::min<std::size_t>(3, r.references.size());
+  if (n_fresh < 3) st.warn("only " + std::to_string(n_fresh) + " reference discharge(s): Q_fresh is their mean");
+  double q = 0.0;
+  for (std::size_t k = 0; k < n_fresh; ++k) q += r.references[k].capacity_ah;
+  r.q_fresh_ah = q / static_cast<double>(n_fresh);
+  if (!(r.q_fresh_ah > 0)) st.fail("the reference discharges deliver no charge (Q_fresh = 0)");
+  double soh_min = std::numeric_limits<double>::infinity(), soh_max = 0.0;
+  for (auto& ref : r.references) {
+    ref.soh = ref.capacity_ah / r.q_fresh_ah;
+    soh_min = std::min(soh_min, ref.soh);
+    soh_max = std::max(soh_max, ref.soh);
+  }
+
+  // The cell: measured fields, RC fitted (method rc) or built-in, the rest built-in.
+  CellParams c = st.base;
+  c.name = st.opt.cell_name.empty() ? std::filesystem::path(st.source).stem().string() : st.opt.cell_name;
+  if (c.name.empty()) c.name = "calibrated";
+  c.q_fresh_ah = r.q_fresh_ah;
+  c.r0_ohm = r.r_int_ohm;
+  const bool use_fit = r.ocv_method == OcvMethod::kRc && r.rc.fitted;
+  if (use_fit) {
+    c.r1_ohm = r.rc.r1_ohm;
+    c.c1_farad = r.rc.c1_farad;
+    c.r2_ohm = r.rc.r2_ohm;
+    c.c2_farad = r.rc.c2_farad;
+  }
+  c.soh_min = std::clamp(soh_min, 1e-3, 1.2);
+  c.soh_max = std::clamp(soh_max, c.soh_min, 1.2);
+  c.ocv = r.ocv_method == OcvMethod::kPaper ? r.ocv_paper : r.ocv_rc;
+  const ReferenceDischarge& first = r.references.front();
+  std::ostringstream src;
+  src << "krbms calibrate from " << std::filesystem::path(st.source).filename().string() << " ("
+      << nasa::to_string(summary.info.version) << "): " << r.references.size() << " reference discharges used, the first on "
+      << (first.date.empty() ? std::string("(no date)") : first.date) << " (data.step(" << first.step
+      << ")); Q_fresh = mean of the first " << n_fresh << "; R_int from the rest-to-discharge voltage step at data.step("
+      << r.r_int_step << ")" << (std::isfinite(r.r_int_temp_c) ? ", Arrhenius-scaled to t_ref" : ", no temperature")
+      << "; OCV " << (r.ocv_method == OcvMethod::kPaper ? "by ohmic-drop compensation (paper)" : "by ohmic + RC compensation (krbms rc)")
+      << " from data.step(" << r.r_int_step << "); R1, C1, R2, C2 "
+      << (use_fit ? "fitted to the relaxation of data.step(" + std::to_string(r.rc.rest_step) + ")"
+                  : std::string("built-in RW9 (docs/assumptions.md A1)"))
+      << "; thermal and ageing parameters built-in RW9";
+  c.source = src.str();
+  validate(c, st.source + ": calibrated cell");
+  r.cell = c;
+  r.ocv_at_half_v = ocv_at(c.ocv, 0.5);
+  r.file = std::move(summary);
+  r.warnings = r.file.warnings;
+  for (const auto& w : st.warnings) r.warnings.push_back(w);
+  return r;
+}
+
+}  // namespace krbms
