@@ -693,7 +693,7 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
        "Without Parameter Re-Identification, Validated on Unseen NASA Randomized-Usage Cells\", Research Square, 2026, "
        "doi:10.21203/rs.3.rs-9454069/v1.\n\n";
   r += "Every number below was computed by `krbms reproduce` from the data in this folder; every verdict is decided by "
-       "code (`evaluate_claims`, src/report/reproduce.cpp) from the tables it cites. The twin's open choices are in "
+       "code (`evaluate_claims`, src/jobs/reproduce.cpp) from the tables it cites. The twin's open choices are in "
        "docs/assumptions.md.\n\n## Configuration\n\n";
   r += fmt::format("- trials per (cell, scenario, method): {}{}\n- base seed: {} (seed schedule in grid/grid.json)\n"
                    "- cells: RW9, RW3, RW20, RW13 (built-in); scenarios S1, S3, S5\n"

@@ -212,7 +212,7 @@ void write_faults(const std::string& dir, const FaultsResult& r) {
                         {"fuzz_methods", r.config.fuzz_methods},
                         {"seed_schedule",
                          "noise seed = trial_seed(base_seed, cell, scenario, trial), as the main grid; fault seed = "
-                         "SplitMix64(noise seed ^ FNV-1a(\"fault:\" + class)) (src/experiments/faults.cpp)"}};
+                         "SplitMix64(noise seed ^ FNV-1a(\"fault:\" + class)) (src/study/fault_campaign.cpp)"}};
   for (const auto& c : r.config.cells) cfg["cells"].push_back(c.name);
   for (const auto& sc : r.config.scenarios) cfg["scenarios"].push_back({{"id", sc.id}, {"horizon_s", sc.horizon_s}});
   if (r.config.supervisor) {

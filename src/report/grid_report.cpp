@@ -60,7 +60,7 @@ nlohmann::json grid_config_json(const GridConfig& cfg, const MpcTuning& tu) {
   j["base_seed"] = cfg.base_seed;
   j["seed_schedule"] =
       "seed = trial_seed(base_seed, cell, scenario, trial): SplitMix64 chain over base_seed, FNV-1a(cell), "
-      "FNV-1a(scenario), trial; the method never enters (include/krbms/sensors/rng.hpp)";
+      "FNV-1a(scenario), trial; the method never enters (include/krbms/base/rng.hpp)";
   j["shard"] = {{"index", cfg.shard_index}, {"count", cfg.shard_count}};
   const auto& p = cfg.params;
   j["params"] = {{"cccv", {{"k_cv_a_per_v", p.cccv.k_cv_a_per_v}}},
