@@ -6,11 +6,14 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <set>
+#include <string>
 #include <vector>
 
 #include "krbms/control/cccv.hpp"
 #include "krbms/control/konly.hpp"
 #include "krbms/control/kr.hpp"
+#include "krbms/control/method_table.hpp"
 #include "krbms/control/mpc.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/methods.hpp"
@@ -379,6 +382,62 @@ void expect_refit_equals_window_ridge(double tol) {
 
 TEST(KR, SlidingStatisticsRefitEqualsRidgeOnTheWindowReservoir) { expect_refit_equals_window_ridge<Kr>(1e-9); }
 TEST(KR, SlidingStatisticsRefitEqualsRidgeOnTheWindowLinear) { expect_refit_equals_window_ridge<KrLin>(1e-9); }
+
+}  // namespace
+}  // namespace krbms
+
+namespace krbms {
+namespace {
+
+// ---------------------------------------------------------- method table --
+
+TEST(MethodTable, NamesAreUniqueAndEveryAliasNamesAMethodOfItsOwnKind) {
+  std::set<std::string> names;
+  for (const MethodSpec& m : kMethodTable) {
+    EXPECT_TRUE(names.insert(m.name).second) << m.name << " twice";
+    if (m.alias_of) {
+      const MethodSpec* t = find_method_spec(m.alias_of);
+      ASSERT_NE(t, nullptr) << m.name;
+      EXPECT_EQ(t->kind, m.kind) << m.name;
+      EXPECT_EQ(t->c_method, m.c_method) << m.name;
+    }
+  }
+  EXPECT_EQ(find_method_spec("nope"), nullptr);
+  EXPECT_EQ(find_method_spec(nullptr), nullptr);
+  ASSERT_NE(find_method_spec("recommended"), nullptr);
+  EXPECT_STREQ(find_method_spec("recommended")->alias_of, "kof");
+}
+
+TEST(MethodTable, KrVariantsChangeOnlyTheirOwnSwitch) {
+  // Feature order of spec 5.4: [eK, eK^2, T, SOC, eK*SOC, SOH, T*eK, dT/dt].
+  const KrConfig<double> base{};
+  const auto cfg = [&](const char* name) { return kr_variant_config(*find_method_spec(name), base); };
+  EXPECT_EQ(cfg("kr").feature_mask, 0xFF);
+  EXPECT_EQ(cfg("kr_no_cross").feature_mask, 0xFF & ~(1u << 4) & ~(1u << 6));  // eK*SOC, T*eK
+  EXPECT_EQ(cfg("kr_no_soh").feature_mask, 0xFF & ~(1u << 5));                 // SOH
+  EXPECT_FALSE(cfg("kr").gate);
+  EXPECT_TRUE(cfg("kr_gated").gate);
+  EXPECT_EQ(cfg("kr_gated").feature_mask, 0xFF);
+  EXPECT_TRUE(cfg("kr").learn);
+  EXPECT_FALSE(cfg("kr_frozen").learn);
+  EXPECT_FALSE(cfg("kr_frozen").gate);
+  // A mask the user already narrowed stays narrowed (AND, not assignment).
+  KrConfig<double> narrow{};
+  narrow.feature_mask = 0x0F;
+  EXPECT_EQ(kr_variant_config(*find_method_spec("kr_no_soh"), narrow).feature_mask, 0x0F);
+}
+
+TEST(MethodTable, TheRegistryListsTheTableInOrder) {
+  ASSERT_EQ(methods().size(), kMethodCount);
+  for (std::size_t k = 0; k < kMethodCount; ++k) {
+    EXPECT_EQ(methods()[k].name, kMethodTable[k].name);
+    EXPECT_EQ(methods()[k].label, kMethodTable[k].label);
+    EXPECT_EQ(methods()[k].spec, &kMethodTable[k]);
+    EXPECT_EQ(methods()[k].in_core, kMethodTable[k].c_method != kNoCMethod);
+  }
+  EXPECT_TRUE(method_info("oracle").needs_plant);
+  EXPECT_FALSE(method_info("ekf").in_core);
+}
 
 }  // namespace
 }  // namespace krbms

@@ -1,5 +1,5 @@
 // The C API of the controller core (bindings/c/include/krbms_core.h) over the
-// header-only controllers of include/krbms/controllers.
+// header-only controllers of include/krbms/control.
 //
 // Built into libkrbms_core.a with -fno-exceptions -fno-rtti. Nothing here
 // allocates, throws, prints or uses RTTI: a controller is constructed by
@@ -24,11 +24,7 @@
 // compiled without RTTI, behind the host code's back. Renaming the namespace
 // for this translation unit keeps the two sets of instantiations apart.
 #define krbms krbms_core_fw
-#include "krbms/control/cccv.hpp"
-#include "krbms/control/kof.hpp"
-#include "krbms/control/konly.hpp"
-#include "krbms/control/kr.hpp"
-#include "krbms/control/mpc.hpp"
+#include "krbms/control/method_table.hpp"
 
 namespace {
 
@@ -50,11 +46,32 @@ constexpr std::size_t kCtrlAlign =
     cmax(cmax(cmax(alignof(CccvController<S>), alignof(MpcController<S>)), alignof(KOnlyController<S>)),
          cmax(cmax(alignof(KrFull<S>), alignof(KrLin<S>)), alignof(KofController<S>)));
 
+/// The methods of the table that this library builds: every row with a C
+/// enum value, and each of those of a kind compiled here.
+constexpr bool core_kinds_only() noexcept {
+  for (const MethodSpec& m : kMethodTable)
+    if (m.c_method != kNoCMethod && (m.kind == ControllerKind::kEkf || m.kind == ControllerKind::kOracle)) return false;
+  return true;
+}
+static_assert(c_method_count() == KRBMS_METHOD_COUNT, "kMethodTable and krbms_method disagree on the methods of the core");
+static_assert(core_kinds_only(), "a method of the C API has a controller kind the core does not compile");
+static_assert(find_c_method(KRBMS_METHOD_CCCV)->kind == ControllerKind::kCccv &&
+                  find_c_method(KRBMS_METHOD_MPC)->kind == ControllerKind::kMpc &&
+                  find_c_method(KRBMS_METHOD_KONLY)->kind == ControllerKind::kKOnly &&
+                  find_c_method(KRBMS_METHOD_KR)->kind == ControllerKind::kKrFull &&
+                  find_c_method(KRBMS_METHOD_KR_LINEAR)->kind == ControllerKind::kKrLinear &&
+                  find_c_method(KRBMS_METHOD_KR_NO_CROSS)->kr_feature_mask == kMaskNoCross &&
+                  find_c_method(KRBMS_METHOD_KR_NO_SOH)->kr_feature_mask == kMaskNoSoh &&
+                  find_c_method(KRBMS_METHOD_KR_GATED)->kr_gate && find_c_method(KRBMS_METHOD_KR_FROZEN)->kr_frozen &&
+                  find_c_method(KRBMS_METHOD_KOF)->kind == ControllerKind::kKof,
+              "krbms_core.h's krbms_method values name other rows of kMethodTable");
+
 /// What lives inside the caller's opaque storage.
 template <class S>
 struct Impl {
   std::uint32_t magic;
   std::uint32_t method;
+  ControllerKind kind;
   S last_ek, last_r, last_current;
   std::uint32_t last_flags;
   alignas(kCtrlAlign<S>) unsigned char storage[kCtrlBytes<S>];
@@ -115,21 +132,16 @@ const T& as(const Impl<S>& im) noexcept {
   return *std::launder(reinterpret_cast<const T*>(im.storage));
 }
 
-bool is_kr_full(std::uint32_t m) noexcept {
-  return m == KRBMS_METHOD_KR || m == KRBMS_METHOD_KR_NO_CROSS || m == KRBMS_METHOD_KR_NO_SOH ||
-         m == KRBMS_METHOD_KR_GATED || m == KRBMS_METHOD_KR_FROZEN;
-}
-
 /// Calls f with the concrete controller (a direct, devirtualized call).
 template <class S, class I, class F>
 decltype(auto) visit(I& im, F&& f) noexcept {
-  switch (im.method) {
-    case KRBMS_METHOD_CCCV: return f(as<CccvController<S>>(im));
-    case KRBMS_METHOD_MPC: return f(as<MpcController<S>>(im));
-    case KRBMS_METHOD_KONLY: return f(as<KOnlyController<S>>(im));
-    case KRBMS_METHOD_KR_LINEAR: return f(as<KrLin<S>>(im));
-    case KRBMS_METHOD_KOF: return f(as<KofController<S>>(im));
-    default: return f(as<KrFull<S>>(im));  // the KR_full family (is_kr_full)
+  switch (im.kind) {
+    case ControllerKind::kCccv: return f(as<CccvController<S>>(im));
+    case ControllerKind::kMpc: return f(as<MpcController<S>>(im));
+    case ControllerKind::kKOnly: return f(as<KOnlyController<S>>(im));
+    case ControllerKind::kKrLinear: return f(as<KrLin<S>>(im));
+    case ControllerKind::kKof: return f(as<KofController<S>>(im));
+    default: return f(as<KrFull<S>>(im));  // kKrFull (core_kinds_only: no other kind reaches the core)
   }
 }
 
@@ -189,10 +201,12 @@ krbms_status init(typename Api<S>::Handle* c, const typename Api<S>::Params* p) 
   Impl<S>* im = new (c->opaque) Impl<S>;
   im->magic = 0;  // unusable until everything below succeeds
   im->method = 0;
+  im->kind = ControllerKind::kCccv;
   im->last_ek = im->last_r = im->last_current = S(0);
   im->last_flags = 0;
   const std::uint32_t method = static_cast<std::uint32_t>(p->method);
   if (method >= KRBMS_METHOD_COUNT) return KRBMS_ERR_METHOD;
+  const MethodSpec& spec = *find_c_method(static_cast<int>(method));
 
   ChargeContext<S> ctx;
   ctx.v_target_volt = p->v_target_volt;
@@ -200,7 +214,7 @@ krbms_status init(typename Api<S>::Handle* c, const typename Api<S>::Params* p) 
   ctx.dt_s = p->dt_s;
   ctx.soh_est = p->soh_est;
 
-  if (method == KRBMS_METHOD_CCCV) {  // needs no model
+  if (spec.kind == ControllerKind::kCccv) {  // needs no model
     CccvConfig<S> cfg;
     cfg.k_cv_a_per_v = p->cccv_gain_a_per_v;
     const ConfigStatus s = CccvController<S>::check(ctx, cfg);
@@ -215,14 +229,14 @@ krbms_status init(typename Api<S>::Handle* c, const typename Api<S>::Params* p) 
     model.c2_farad = p->c2_farad;
     model.q_ah = p->q_ah;
     if (!model.ocv.assign(p->ocv_soc, p->ocv_volt, p->ocv_points)) return KRBMS_ERR_OCV;
-    if (method == KRBMS_METHOD_MPC) {
+    if (spec.kind == ControllerKind::kMpc) {
       MpcConfig<S> cfg;
       cfg.gain = p->mpc_gain;
       cfg.rate_limit_a_per_s = p->mpc_rate_limit_a_per_s;
       const ConfigStatus s = MpcController<S>::check(model, ctx, cfg);
       if (s != ConfigStatus::kOk) return from_config(s);
       new (im->storage) MpcController<S>(model, ctx, cfg);
-    } else if (method == KRBMS_METHOD_KOF) {
+    } else if (spec.kind == ControllerKind::kKof) {
       KofConfig<S> cfg;
       cfg.ema_gain = p->kof_ema_gain;
       cfg.min_current_frac = p->kof_min_current_frac;
@@ -232,7 +246,7 @@ krbms_status init(typename Api<S>::Handle* c, const typename Api<S>::Params* p) 
       const ConfigStatus s = KofController<S>::check(model, ctx, cfg);
       if (s != ConfigStatus::kOk) return from_config(s);
       new (im->storage) KofController<S>(model, ctx, cfg);
-    } else if (method == KRBMS_METHOD_KONLY) {
+    } else if (spec.kind == ControllerKind::kKOnly) {
       const ConfigStatus s = KOnlyController<S>::check(model, ctx);
       if (s != ConfigStatus::kOk) return from_config(s);
       new (im->storage) KOnlyController<S>(model, ctx);
@@ -255,28 +269,26 @@ krbms_status init(typename Api<S>::Handle* c, const typename Api<S>::Params* p) 
       cfg.gate_window = p->gate_window;
       if (p->kr_feature_mask > 0xFFu) return KRBMS_ERR_PARAMETER;
       cfg.feature_mask = static_cast<std::uint8_t>(p->kr_feature_mask);
-      if (method == KRBMS_METHOD_KR_NO_CROSS) cfg.feature_mask &= kMaskNoCross;
-      if (method == KRBMS_METHOD_KR_NO_SOH) cfg.feature_mask &= kMaskNoSoh;
-      if (method == KRBMS_METHOD_KR_GATED) cfg.gate = true;
-      if (method == KRBMS_METHOD_KR_FROZEN) cfg.learn = false;
-      if (method == KRBMS_METHOD_KR_LINEAR) {
+      cfg = kr_variant_config(spec, cfg);
+      if (spec.kind == ControllerKind::kKrLinear) {
         const ConfigStatus s = KrLin<S>::check(model, ctx, cfg);
         if (s != ConfigStatus::kOk) return from_config(s);
         new (im->storage) KrLin<S>(model, ctx, cfg);
       } else {
         typename KrFull<S>::Hidden w;
-        if (method == KRBMS_METHOD_KR_FROZEN) {
+        if (spec.kr_frozen) {
           for (int k = 0; k < KrFull<S>::kN; ++k) w[k] = p->kr_frozen_w2[k];
           if (!w.allFinite()) return KRBMS_ERR_PARAMETER;
         }
         const ConfigStatus s = KrFull<S>::check(model, ctx, cfg);
         if (s != ConfigStatus::kOk) return from_config(s);
         KrFull<S>* k = new (im->storage) KrFull<S>(model, ctx, cfg);
-        if (method == KRBMS_METHOD_KR_FROZEN) k->set_weights(w);
+        if (spec.kr_frozen) k->set_weights(w);
       }
     }
   }
   im->method = method;
+  im->kind = spec.kind;
   im->magic = Api<S>::kMagic;
   return KRBMS_OK;
 }
@@ -313,7 +325,7 @@ krbms_status reset(typename Api<S>::Handle* c) noexcept {
   if (!c) return KRBMS_ERR_NULL;
   Impl<S>* im = impl<S>(c);
   if (im->magic != Api<S>::kMagic) return KRBMS_ERR_NOT_INITIALIZED;
-  if (im->method == KRBMS_METHOD_KR_FROZEN) {
+  if (find_c_method(static_cast<int>(im->method))->kr_frozen) {
     // KrController::reset() zeroes w2; the frozen weights are the configuration here.
     KrFull<S>& k = as<KrFull<S>>(*im);
     const typename KrFull<S>::Hidden w = k.weights();
@@ -346,13 +358,16 @@ void weights_into(const KrController<S, H>& k, D* d) noexcept {
 
 template <class S>
 std::size_t state_bytes(std::uint32_t m) noexcept {
-  switch (m) {
-    case KRBMS_METHOD_CCCV: return sizeof(CccvController<S>);
-    case KRBMS_METHOD_MPC: return sizeof(MpcController<S>);
-    case KRBMS_METHOD_KONLY: return sizeof(KOnlyController<S>);
-    case KRBMS_METHOD_KR_LINEAR: return sizeof(KrLin<S>);
-    case KRBMS_METHOD_KOF: return sizeof(KofController<S>);
-    default: return is_kr_full(m) ? sizeof(KrFull<S>) : 0;
+  const MethodSpec* spec = m < KRBMS_METHOD_COUNT ? find_c_method(static_cast<int>(m)) : nullptr;
+  if (!spec) return 0;
+  switch (spec->kind) {
+    case ControllerKind::kCccv: return sizeof(CccvController<S>);
+    case ControllerKind::kMpc: return sizeof(MpcController<S>);
+    case ControllerKind::kKOnly: return sizeof(KOnlyController<S>);
+    case ControllerKind::kKrLinear: return sizeof(KrLin<S>);
+    case ControllerKind::kKof: return sizeof(KofController<S>);
+    case ControllerKind::kKrFull: return sizeof(KrFull<S>);
+    default: return 0;
   }
 }
 
@@ -379,12 +394,6 @@ krbms_status diagnostics(const typename Api<S>::Handle* c, typename Api<S>::Diag
   d->state_bytes = static_cast<std::uint32_t>(state_bytes<S>(im->method));
   return KRBMS_OK;
 }
-
-constexpr const char* kMethodNames[KRBMS_METHOD_COUNT] = {
-    "cccv", "mpc", "konly", "kr", "kr_linear", "kr_no_cross", "kr_no_soh", "kr_gated", "kr_frozen", "kof"};
-/// The registry's alias of the recommended controller.
-constexpr const char* kRecommendedAlias = "recommended";
-constexpr std::uint32_t kRecommended = KRBMS_METHOD_KOF;
 
 }  // namespace
 
@@ -428,21 +437,15 @@ const char* krbms_status_string(krbms_status s) {
 
 const char* krbms_method_name(krbms_method m) {
   const auto k = static_cast<std::uint32_t>(m);
-  return k < KRBMS_METHOD_COUNT ? kMethodNames[k] : "unknown method";
+  return k < KRBMS_METHOD_COUNT ? find_c_method(static_cast<int>(k))->name : "unknown method";
 }
 
 krbms_status krbms_method_from_name(const char* name, krbms_method* m) {
   if (!name || !m) return KRBMS_ERR_NULL;
-  for (std::uint32_t k = 0; k < KRBMS_METHOD_COUNT; ++k)
-    if (std::strcmp(name, kMethodNames[k]) == 0) {
-      *m = static_cast<krbms_method>(k);
-      return KRBMS_OK;
-    }
-  if (std::strcmp(name, kRecommendedAlias) == 0) {
-    *m = static_cast<krbms_method>(kRecommended);
-    return KRBMS_OK;
-  }
-  return KRBMS_ERR_METHOD;
+  const MethodSpec* spec = find_method_spec(name);  // aliases ("recommended") included
+  if (!spec || spec->c_method == kNoCMethod) return KRBMS_ERR_METHOD;
+  *m = static_cast<krbms_method>(spec->c_method);
+  return KRBMS_OK;
 }
 
 size_t krbms_state_bytes(krbms_method m) { return state_bytes<double>(static_cast<std::uint32_t>(m)); }

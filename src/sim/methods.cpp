@@ -6,22 +6,12 @@
 namespace krbms {
 
 const std::vector<MethodInfo>& methods() {
-  static const std::vector<MethodInfo> all = {
-      {"cccv", "CC-CV", "constant current, then proportional taper on the measured voltage"},
-      {"mpc", "MPC", "one-step receding horizon on the believed ECM, rate-limited"},
-      {"konly", "K-only", "inversion of the believed ECM (the K step alone)"},
-      {"kr", "K-R", "K step + ridge-learned bounded correction, 16-unit reservoir (KR_full)"},
-      {"kr_linear", "KR_linear", "K-R with ridge directly on the 8 raw features"},
-      {"kr_no_cross", "KR_no_cross", "K-R without the cross features eK*SOC and T*eK"},
-      {"kr_no_soh", "KR_no_SOH", "K-R without the SOH feature"},
-      {"kr_gated", "K-R gated", "K-R with the paper's proposed gate on |eK|_RMS and SOH (spec 5.6)"},
-      {"kr_frozen", "K-R frozen", "KR_full with read-out weights fitted offline on other cells, no online training"},
-      {"kof", "K-OF", "krbms's offset-free K step: eK identified as an extra series resistance (docs/near-oracle.md)"},
-      {"ekf", "EKF", "joint EKF (Plett 2004) re-identifying SOC, V1, V2, R0; K step on the re-identified model", false,
-       false},
-      {"oracle", "Oracle", "knows the true plant and state, no noise: the physical bound", true, false},
-      {"recommended", "K-OF (recommended)", "alias of the controller krbms recommends (kof; see the README)"},
-  };
+  static const std::vector<MethodInfo> all = [] {
+    std::vector<MethodInfo> v;
+    for (const MethodSpec& m : kMethodTable)
+      v.push_back({m.name, m.label, m.description, m.kind == ControllerKind::kOracle, m.c_method != kNoCMethod, &m});
+    return v;
+  }();
   return all;
 }
 

@@ -1,5 +1,5 @@
-// Errors of the non-embedded library layer (plant, io, experiments, CLI).
-// The controller core (include/krbms/controllers) never throws; it reports
+// Errors of the host layers (sim and above, and the front ends).
+// The controller core (include/krbms/control) never throws; it reports
 // problems with status codes instead.
 #pragma once
 #include <stdexcept>

@@ -1,4 +1,5 @@
-// The method registry: command-line names -> configured controllers.
+// The method registry: command-line names -> configured controllers, over the
+// one method table of control/method_table.hpp.
 #pragma once
 #include <memory>
 #include <string>
@@ -8,6 +9,7 @@
 #include "krbms/control/ekf.hpp"
 #include "krbms/control/kof.hpp"
 #include "krbms/control/kr.hpp"
+#include "krbms/control/method_table.hpp"
 #include "krbms/control/mpc.hpp"
 
 namespace krbms {
@@ -18,9 +20,10 @@ struct MethodInfo {
   std::string description;
   bool needs_plant = false;  ///< the oracle: built by simulate(), not by make_controller
   bool in_core = true;       ///< also in the firmware core's C API (krbms_core.h)
+  const MethodSpec* spec = nullptr;  ///< its row of the method table (control/method_table.hpp)
 };
 
-/// All methods in table order.
+/// All methods in table order (kMethodTable).
 const std::vector<MethodInfo>& methods();
 /// The paper's main-grid methods: cccv, mpc, konly, kr.
 const std::vector<std::string>& main_grid_methods();
