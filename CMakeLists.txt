@@ -33,6 +33,7 @@ add_library(krbms STATIC
   src/plant/cell.cpp
   src/plant/plant.cpp
   src/plant/builtin_cells.cpp
+  src/sim/schema.cpp
   src/experiments/scenario.cpp
   src/experiments/methods.cpp
   src/experiments/methods_double.cpp

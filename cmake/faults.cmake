@@ -36,6 +36,7 @@ if(KRBMS_CLANGXX)
     ${CMAKE_CURRENT_LIST_DIR}/../src/sensors/faults.cpp
     ${CMAKE_CURRENT_LIST_DIR}/../src/experiments/supervisor_config.cpp
     ${CMAKE_CURRENT_LIST_DIR}/../src/experiments/scenario.cpp
+    ${CMAKE_CURRENT_LIST_DIR}/../src/sim/schema.cpp
     ${CMAKE_CURRENT_LIST_DIR}/../src/plant/validate.cpp
     ${CMAKE_CURRENT_LIST_DIR}/../src/plant/cell.cpp
     ${CMAKE_CURRENT_LIST_DIR}/../src/plant/plant.cpp

@@ -36,6 +36,7 @@
 #include "krbms/plant/plant.hpp"
 #include "krbms/sensors/rng.hpp"
 #include "krbms/sensors/sensors.hpp"
+#include "krbms/sim/schema.hpp"
 #include "krbms/validate.hpp"
 
 #ifndef KRBMS_VERSION
@@ -186,29 +187,127 @@ CellParams to_cell(const py::handle& h) {
 
 // ------------------------------------------------------------ scenarios
 
-const std::vector<std::string>& scenario_number_fields() {
-  static const std::vector<std::string> f = {"t_amb_c", "soh", "mismatch", "c_rate", "soc0",
-                                             "horizon_s", "dt_s", "noise_scale", "r0_drift_frac"};
-  return f;
+// Scenario and method-parameter keywords come from the schema
+// (include/krbms/sim/schema.hpp): the names of the TOML keys and CLI flags.
+
+template <class T>
+std::string schema_fields_text() {
+  std::string s;
+  for (const auto& f : krbms::schema::fields<T>()) s += (s.empty() ? "" : ", ") + f.name;
+  return s;
 }
 
-double* scenario_number(Scenario& s, const std::string& k) {
-  if (k == "t_amb_c") return &s.t_amb_c;
-  if (k == "soh") return &s.soh;
-  if (k == "mismatch") return &s.mismatch;
-  if (k == "c_rate") return &s.c_rate;
-  if (k == "soc0") return &s.soc0;
-  if (k == "horizon_s") return &s.horizon_s;
-  if (k == "dt_s") return &s.dt_s;
-  if (k == "noise_scale") return &s.noise_scale;
-  if (k == "r0_drift_frac") return &s.r0_drift_frac;
-  return nullptr;
+/// Sets the field named `key` from a Python value (choices are kept in `choices`
+/// and applied afterwards, when the object's id is known).
+struct PySetter {
+  const std::string& key;
+  const py::handle& v;
+  const std::string& fn;
+  std::vector<std::pair<std::string, std::string>>& choices;
+  bool found = false;
+  bool is(const char* n) {
+    if (found || key != n) return false;
+    return found = true;
+  }
+  std::string what() const { return fn + ": " + key; }
+  template <class M>
+  void number(const char* n, M& m, const char*, krbms::schema::Range, const char*) {
+    if (is(n)) m = static_cast<M>(to_number(v, what()));
+  }
+  template <class M>
+  void integer(const char* n, M& m, const char*, krbms::schema::Range r, const char*) {
+    if (!is(n)) return;
+    if (PyBool_Check(v.ptr()) || !PyLong_Check(v.ptr())) throw py::type_error(what() + " must be an int, got " + type_name(v));
+    // Checked before it is narrowed to the member's type.
+    double d = PyLong_AsDouble(v.ptr());
+    if (d == -1.0 && PyErr_Occurred()) {
+      PyErr_Clear();
+      d = krbms::schema::kInf;  // beyond a double: out of every range
+    }
+    if (!r.contains(d))
+      throw InputError(what() + " = " + std::string(py::str(v)) + ": must be in " +
+                       krbms::schema::range_text(r, krbms::format_value));
+    if constexpr (std::is_same_v<M, std::uint64_t>) m = to_u64(v, what());
+    else m = static_cast<M>(PyLong_AsLongLong(v.ptr()));
+  }
+  void flag(const char* n, bool& m, const char*) {
+    if (!is(n)) return;
+    if (!PyBool_Check(v.ptr())) throw py::type_error(what() + " must be a bool, got " + type_name(v));
+    m = v.ptr() == Py_True;
+  }
+  template <class M, std::size_t N>
+  void choice(const char* n, M&, const krbms::schema::Choice<M> (&)[N], const char*) {
+    if (is(n)) choices.emplace_back(key, to_string(v, what()));
+  }
+  void text(const char* n, std::string& m, const char*) {
+    if (is(n)) m = to_string(v, what());
+  }
+  void numbers(const char* n, std::vector<double>& m, const char*, const char*) {
+    if (is(n)) m = to_vector(v, what());
+  }
+};
+
+/// Applies a choice given by its text; InputError "<where>: <field> = \"x\": must be \"a\" or \"b\"".
+struct PyChoiceSetter {
+  const std::string& key;
+  const std::string& value;
+  const std::string& where;
+  template <class... A>
+  void number(A&&...) {}
+  template <class... A>
+  void integer(A&&...) {}
+  template <class... A>
+  void flag(A&&...) {}
+  template <class... A>
+  void text(A&&...) {}
+  template <class... A>
+  void numbers(A&&...) {}
+  template <class M, std::size_t N>
+  void choice(const char* n, M& m, const krbms::schema::Choice<M> (&c)[N], const char*) {
+    if (key != n) return;
+    std::string known;
+    for (std::size_t k = 0; k < N; ++k) {
+      if (value == c[k].text) {
+        m = c[k].value;
+        return;
+      }
+      known += std::string(k == 0 ? "" : k + 1 == N ? " or " : ", ") + "\"" + c[k].text + "\"";
+    }
+    throw InputError(where + ": " + key + " = \"" + value + "\": must be " + known);
+  }
+};
+
+/// Every field as a dict, in schema order.
+struct PyDictWriter {
+  py::dict& d;
+  template <class M>
+  void number(const char* n, const M& m, const char*, krbms::schema::Range, const char*) { d[n] = static_cast<double>(m); }
+  template <class M>
+  void integer(const char* n, const M& m, const char*, krbms::schema::Range, const char*) { d[n] = m + 0; }
+  void flag(const char* n, const bool& m, const char*) { d[n] = m; }
+  template <class M, std::size_t N>
+  void choice(const char* n, const M& m, const krbms::schema::Choice<M> (&c)[N], const char*) {
+    for (const auto& x : c)
+      if (x.value == m) d[n] = x.text;
+  }
+  void text(const char* n, const std::string& m, const char*) { d[n] = m; }
+  void numbers(const char* n, const std::vector<double>& m, const char*, const char*) { d[n] = m; }
+};
+
+template <class T>
+py::dict schema_dict(const T& x) {
+  py::dict d;
+  krbms::schema::describe(x, PyDictWriter{d});
+  return d;
 }
 
-std::string scenario_fields_text() {
-  std::string s = "id, name";
-  for (const auto& f : scenario_number_fields()) s += ", " + f;
-  return s + ", belief, c_rate_base";
+/// Sets one keyword on x; false when `key` is not a field of T.
+template <class T>
+bool set_field(T& x, const std::string& key, const py::handle& v, const std::string& fn,
+               std::vector<std::pair<std::string, std::string>>& choices) {
+  PySetter set{key, v, fn, choices};
+  krbms::schema::describe(x, set);
+  return set.found;
 }
 
 std::string belief_text(const Scenario& s) {
@@ -216,43 +315,21 @@ std::string belief_text(const Scenario& s) {
 }
 
 Scenario apply_scenario_fields(Scenario s, const py::kwargs& kw, const char* fn) {
-  std::string belief, c_rate_base;
+  std::vector<std::pair<std::string, std::string>> choices;
   for (const auto& [k, v] : kw) {
     const std::string key = py::cast<std::string>(k);
-    if (double* p = scenario_number(s, key)) *p = to_number(v, std::string(fn) + ": " + key);
-    else if (key == "id") s.id = to_string(v, std::string(fn) + ": id");
-    else if (key == "name") s.name = to_string(v, std::string(fn) + ": name");
-    else if (key == "belief") belief = to_string(v, std::string(fn) + ": belief");
-    else if (key == "c_rate_base") c_rate_base = to_string(v, std::string(fn) + ": c_rate_base");
-    else
+    if (!set_field(s, key, v, fn, choices))
       throw py::type_error(std::string(fn) + " got an unexpected keyword argument '" + key +
-                           "' (fields: " + scenario_fields_text() + ")");
+                           "' (fields: " + schema_fields_text<Scenario>() + ")");
   }
   if (s.id.empty()) s.id = "custom";
   const std::string where = "scenario " + s.id;
-  if (!belief.empty() || kw.contains("belief")) {
-    if (belief == "fresh_reference") s.belief = krbms::BeliefReference::kFreshReference;
-    else if (belief == "true_condition") s.belief = krbms::BeliefReference::kTrueCondition;
-    else throw InputError(where + ": belief = \"" + belief + "\": must be \"fresh_reference\" or \"true_condition\"");
-  }
-  if (!c_rate_base.empty() || kw.contains("c_rate_base")) {
-    if (c_rate_base == "fresh") s.c_rate_on_fresh_capacity = true;
-    else if (c_rate_base == "aged") s.c_rate_on_fresh_capacity = false;
-    else throw InputError(where + ": c_rate_base = \"" + c_rate_base + "\": must be \"fresh\" or \"aged\"");
-  }
+  for (const auto& [key, value] : choices) krbms::schema::describe(s, PyChoiceSetter{key, value, where});
   krbms::validate(s, where);
   return s;
 }
 
-py::dict scenario_dict(const Scenario& s) {
-  py::dict d;
-  d["id"] = s.id;
-  d["name"] = s.name;
-  for (const auto& f : scenario_number_fields()) d[f.c_str()] = *scenario_number(const_cast<Scenario&>(s), f);
-  d["belief"] = belief_text(s);
-  d["c_rate_base"] = s.c_rate_on_fresh_capacity ? "fresh" : "aged";
-  return d;
-}
+py::dict scenario_dict(const Scenario& s) { return schema_dict(s); }
 
 Scenario to_scenario(const py::handle& h) {
   if (py::isinstance<Scenario>(h)) return py::cast<Scenario>(h);
@@ -262,20 +339,38 @@ Scenario to_scenario(const py::handle& h) {
 
 // ---------------------------------------------------- method parameters
 
-/// The CLI's method overrides (--lambda, --mpc-gain, --mpc-rate, --cccv-gain, --kr-raw-ik).
+/// Method parameters given as keywords (the schema names, as the CLI's flags
+/// and the TOML keys), plus the names older versions had: ridge_lambda,
+/// mpc_rate, cccv_gain, kr_raw_ik. None: the default.
 struct Tuning {
-  std::optional<double> ridge_lambda, mpc_gain, mpc_rate, cccv_gain;
-  bool kr_raw_ik = false;
-  krbms::MethodParams<double> params() const {
-    krbms::MethodParams<double> p;
-    if (ridge_lambda) p.kr.lambda = *ridge_lambda;
-    if (mpc_gain) p.mpc.gain = *mpc_gain;
-    if (mpc_rate) p.mpc.rate_limit_a_per_s = *mpc_rate;
-    if (cccv_gain) p.cccv.k_cv_a_per_v = *cccv_gain;
-    p.kr.saturate_ik_first = !kr_raw_ik;
-    return p;
-  }
+  krbms::MethodParams<double> p;
+  bool mpc_given = false;  ///< mpc_gain or mpc_rate_limit_a_per_s given: the grid does not tune the MPC
+  const krbms::MethodParams<double>& params() const { return p; }
 };
+
+Tuning tuning_of(const py::kwargs& kw, const char* fn) {
+  static const std::pair<const char*, const char*> kAliases[] = {
+      {"ridge_lambda", "kr_lambda"}, {"mpc_rate", "mpc_rate_limit_a_per_s"}, {"cccv_gain", "cccv_gain_a_per_v"}};
+  Tuning t;
+  std::vector<std::pair<std::string, std::string>> choices;
+  for (const auto& [k, v] : kw) {
+    std::string key = py::cast<std::string>(k);
+    if (v.is_none()) continue;
+    if (key == "kr_raw_ik") {
+      if (!PyBool_Check(v.ptr())) throw py::type_error(std::string(fn) + ": kr_raw_ik must be a bool, got " + type_name(v));
+      if (v.ptr() == Py_True) t.p.kr.saturate_ik_first = false;
+      continue;
+    }
+    for (const auto& [alias, name] : kAliases)
+      if (key == alias) key = name;
+    if (!set_field(t.p, key, v, fn, choices))
+      throw py::type_error(std::string(fn) + " got an unexpected keyword argument '" + py::cast<std::string>(k) +
+                           "' (method parameters: " + schema_fields_text<krbms::MethodParams<double>>() +
+                           "; also ridge_lambda, mpc_rate, cccv_gain, kr_raw_ik)");
+    if (key == "mpc_gain" || key == "mpc_rate_limit_a_per_s") t.mpc_given = true;
+  }
+  return t;
+}
 
 // ------------------------------------------------------------- records
 
@@ -786,7 +881,7 @@ PyGridResult py_grid(const py::object& cells, const py::object& scenarios, const
   const bool has_mpc = std::find(cfg.methods.begin(), cfg.methods.end(), "mpc") != cfg.methods.end();
   try {
     py::gil_scoped_release release;
-    if (has_mpc && tune_mpc && !tuning.mpc_gain && !tuning.mpc_rate) {
+    if (has_mpc && tune_mpc && !tuning.mpc_given) {
       tu = krbms::tune_mpc(cfg.cells, cfg.base_seed, heldout, cfg.threads, make_progress("mpc_tuning"));
       cfg.params.mpc.gain = tu.gain;
       cfg.params.mpc.rate_limit_a_per_s = tu.rate_limit_a_per_s;
@@ -861,22 +956,6 @@ PyGridResult py_grid(const py::object& cells, const py::object& scenarios, const
 std::string repr_measurement(const Measurement<double>& m) {
   return "krbms.Measurement(time_s=" + fmt_num(m.time_s) + ", v_volt=" + fmt_num(m.v_volt) +
          ", i_amp=" + fmt_num(m.i_amp) + ", temp_c=" + fmt_num(m.temp_c) + ", soc=" + fmt_num(m.soc) + ")";
-}
-
-// Keyword arguments shared by simulate(), grid() and Controller(): the CLI's method overrides.
-#define KRBMS_TUNING_ARGS                                                                              \
-  py::arg("ridge_lambda") = py::none(), py::arg("mpc_gain") = py::none(), py::arg("mpc_rate") = py::none(), \
-  py::arg("cccv_gain") = py::none(), py::arg("kr_raw_ik") = false
-
-Tuning tuning_of(std::optional<double> lambda, std::optional<double> gain, std::optional<double> rate,
-                 std::optional<double> cccv, bool raw) {
-  Tuning t;
-  t.ridge_lambda = lambda;
-  t.mpc_gain = gain;
-  t.mpc_rate = rate;
-  t.cccv_gain = cccv;
-  t.kr_raw_ik = raw;
-  return t;
 }
 
 }  // namespace
@@ -1033,6 +1112,42 @@ PYBIND11_MODULE(krbms, m) {
                " Ohm, " + std::to_string(c.ocv.soc.size()) + " OCV points)";
       });
 
+  // ---- the schema
+  m.def(
+      "schema",
+      [](const std::string& what) {
+        const std::vector<krbms::schema::FieldInfo>* fs = nullptr;
+        if (what == "scenario") fs = &krbms::schema::fields<Scenario>();
+        else if (what == "method") fs = &krbms::schema::fields<krbms::MethodParams<double>>();
+        else throw UsageError("schema: unknown struct '" + what + "' (scenario, method)");
+        static const char* kinds[] = {"number", "integer", "flag", "choice", "text", "numbers"};
+        py::list out;
+        for (const auto& f : *fs) {
+          py::dict d;
+          d["name"] = f.name;
+          d["kind"] = kinds[static_cast<int>(f.kind)];
+          d["unit"] = f.unit;
+          d["doc"] = f.doc;
+          if (f.kind == krbms::schema::Kind::kNumber || f.kind == krbms::schema::Kind::kInteger) {
+            d["lo"] = f.range.lo;
+            d["hi"] = f.range.hi;
+            d["lo_open"] = f.range.lo_open;
+            d["hi_open"] = f.range.hi_open;
+          }
+          if (f.kind == krbms::schema::Kind::kChoice) d["choices"] = f.choices;
+          out.append(d);
+        }
+        return out;
+      },
+      py::arg("what"),
+      "schema(what) -> list of dicts: the fields of 'scenario' or 'method' (parameters) with name, kind,\n"
+      "unit, doc and, for numbers, lo, hi, lo_open, hi_open. The names are the keywords, TOML keys and,\n"
+      "with '_' written '-', the CLI flags.");
+  m.def(
+      "method_params", [](const py::kwargs& kw) { return schema_dict(tuning_of(kw, "method_params()").params()); },
+      "method_params(**method_params) -> dict: every method parameter, the defaults with the given ones\n"
+      "applied (what simulate() would use; the MPC tuning of grid() aside).");
+
   // ---- Scenario
   py::class_<Scenario>(m, "Scenario", "A charging scenario (immutable).")
       .def(py::init([](const py::object& base, const py::kwargs& kw) {
@@ -1052,6 +1167,7 @@ PYBIND11_MODULE(krbms, m) {
       .def_static("from_toml_string", &krbms::parse_scenario_toml, py::arg("text"), py::arg("file") = "<string>",
                   "A scenario from TOML text; `file` names it in error messages.")
       .def("to_dict", &scenario_dict, "Every field as a dict.")
+      .def("to_toml", &krbms::scenario_to_toml, "Every field as a scenario TOML file (Scenario.from_toml_string reads it back).")
       .def("replace", [](const Scenario& s, const py::kwargs& kw) { return apply_scenario_fields(s, kw, "Scenario.replace()"); },
            "A validated copy with the given fields replaced.")
       .def_property_readonly("id", [](const Scenario& s) { return s.id; })
@@ -1159,26 +1275,24 @@ PYBIND11_MODULE(krbms, m) {
       "simulate",
       [](const py::object& cell, const py::object& scenario, const py::object& method, const py::object& controller,
          const py::object& seed, const py::object& base_seed, const py::object& trial, bool float32, bool trace,
-         const py::object& label, std::optional<double> lambda, std::optional<double> gain,
-         std::optional<double> rate, std::optional<double> cccv, bool raw) {
+         const py::object& label, const py::kwargs& params) {
         return py_simulate(cell, scenario, method, controller, seed, base_seed, trial, float32, trace, label,
-                           tuning_of(lambda, gain, rate, cccv, raw));
+                           tuning_of(params, "simulate()"));
       },
       py::arg("cell"), py::arg("scenario"), py::arg("method") = py::none(), py::kw_only(),
       py::arg("controller") = py::none(), py::arg("seed") = py::none(), py::arg("base_seed") = 0,
       py::arg("trial") = 0, py::arg("float32") = false, py::arg("trace") = true, py::arg("label") = py::none(),
-      KRBMS_TUNING_ARGS,
       "simulate(cell, scenario, method=None, *, controller=None, seed=None, base_seed=0, trial=0,\n"
-      "         float32=False, trace=True, label=None, ridge_lambda=None, mpc_gain=None, mpc_rate=None,\n"
-      "         cccv_gain=None, kr_raw_ik=False) -> SimResult\n\n"
+      "         float32=False, trace=True, label=None, **method_params) -> SimResult\n\n"
       "One closed-loop charge, exactly `krbms simulate` with the same arguments.\n"
       "cell: a Cell or a built-in name; scenario: a Scenario or a built-in id; method: a built-in method.\n"
       "controller: instead of method, a Python callable measurement -> current [A] (or a dict with\n"
       "  'current_a' and optionally 'i_k_a', 'r_a', 'ek_v', 'soc_obs'), run in the same loop; its reset()\n"
       "  and counters() are called when it has them. Its runs are labelled `label` (default 'python').\n"
       "seed: the sensor-noise seed itself (--seed); None: trial_seed(base_seed, cell, scenario, trial).\n"
-      "float32: single-precision built-in controller (--float). The tuning keywords are the CLI's\n"
-      "--lambda, --mpc-gain, --mpc-rate, --cccv-gain, --kr-raw-ik. Raises InputError / UsageError with the\n"
+      "float32: single-precision built-in controller (--float). method_params: any name of\n"
+      "krbms.schema('method') (kr_lambda=1.0, mpc_gain=0.5, ...; the CLI's --kr-lambda, ...); the older\n"
+      "ridge_lambda, mpc_rate, cccv_gain, kr_raw_ik are accepted too. Raises InputError / UsageError with the\n"
       "CLI's messages, ControllerError when a Python controller raises or returns a non-finite current.");
 
   // ---- Controller
@@ -1186,14 +1300,11 @@ PYBIND11_MODULE(krbms, m) {
                                   "A built-in controller to step from Python (its own loop or a Plant).\n"
                                   "Calling it is step(): usable as simulate(..., controller=krbms.Controller(...)).")
       .def(py::init([](const std::string& method, const py::object& cell, const py::object& scenario, bool float32,
-                       std::optional<double> lambda, std::optional<double> gain, std::optional<double> rate,
-                       std::optional<double> cccv, bool raw) {
-             return make_builtin(method, cell, scenario, float32, tuning_of(lambda, gain, rate, cccv, raw));
+                       const py::kwargs& params) {
+             return make_builtin(method, cell, scenario, float32, tuning_of(params, "Controller()"));
            }),
            py::arg("method"), py::arg("cell"), py::arg("scenario"), py::kw_only(), py::arg("float32") = false,
-           KRBMS_TUNING_ARGS,
-           "Controller(method, cell, scenario, *, float32=False, ridge_lambda=None, mpc_gain=None, mpc_rate=None,\n"
-           "           cccv_gain=None, kr_raw_ik=False)\n\n"
+           "Controller(method, cell, scenario, *, float32=False, **method_params)\n\n"
            "The built-in `method` configured for this cell and scenario, as simulate() configures it\n"
            "(believed_model, charge_context). The oracle needs the plant and is refused (UsageError).")
       .def("step", [](PyBuiltinController& c, const Measurement<double>& x) { return step_dict(c.step(x)); },
@@ -1294,21 +1405,20 @@ PYBIND11_MODULE(krbms, m) {
       [](const py::object& cells, const py::object& scenarios, const py::object& methods, const py::object& trials,
          const py::object& base_seed, unsigned threads, const py::object& compare, bool tune_mpc,
          const py::object& heldout_trials, const py::object& dataframe, const py::object& progress,
-         std::optional<double> lambda, std::optional<double> gain, std::optional<double> rate,
-         std::optional<double> cccv, bool raw) {
+         const py::kwargs& params) {
         return py_grid(cells, scenarios, methods, trials, base_seed, threads, compare, tune_mpc, heldout_trials,
-                       dataframe, progress, tuning_of(lambda, gain, rate, cccv, raw));
+                       dataframe, progress, tuning_of(params, "grid()"));
       },
       py::arg("cells") = py::none(), py::arg("scenarios") = py::none(), py::arg("methods") = py::none(),
       py::kw_only(), py::arg("trials") = 20, py::arg("base_seed") = 0, py::arg("threads") = 0,
       py::arg("compare") = py::list(), py::arg("tune_mpc") = true, py::arg("heldout_trials") = 3,
-      py::arg("dataframe") = py::none(), py::arg("progress") = py::none(), KRBMS_TUNING_ARGS,
+      py::arg("dataframe") = py::none(), py::arg("progress") = py::none(),
       "grid(cells=None, scenarios=None, methods=None, *, trials=20, base_seed=0, threads=0, compare=[],\n"
-      "     tune_mpc=True, heldout_trials=3, dataframe=None, progress=None, <tuning keywords>) -> GridResult\n\n"
+      "     tune_mpc=True, heldout_trials=3, dataframe=None, progress=None, **method_params) -> GridResult\n\n"
       "The Monte-Carlo grid of `krbms grid` (defaults: the 4 built-in cells, S1 S3 S5, cccv mpc konly kr,\n"
       "20 trials; base_seed is the CLI's --seed). cells / scenarios may hold names or Cell / Scenario\n"
       "objects. compare: extra paired tests, ('A', 'B') or 'A:B'. The MPC is tuned on held-out seeds as in\n"
-      "the CLI unless tune_mpc=False or mpc_gain / mpc_rate is given. dataframe: None = pandas when\n"
+      "the CLI unless tune_mpc=False or mpc_gain / mpc_rate_limit_a_per_s is given. dataframe: None = pandas when\n"
       "importable, True = require pandas, False = lists of dicts. progress(done, total, stage) is called\n"
       "about every 50 ms; Ctrl-C stops the grid (KeyboardInterrupt). The GIL is released while it runs.");
 }

@@ -21,6 +21,7 @@
 #include "krbms/report/grid_report.hpp"
 #include "krbms/report/reproduce.hpp"
 #include "krbms/report/records.hpp"
+#include "schema_cli.hpp"
 
 #include <atomic>
 #include <chrono>
@@ -37,74 +38,39 @@ struct Selection {
   std::string cell_file;
   std::string scenario = "S5";
   std::string scenario_file;
-  std::optional<double> ambient_c, soh, mismatch, c_rate, soc0, horizon_s, noise_scale, drift;
+  cli::SchemaOptions<Scenario> overrides{"override: ", false};  // validated with the scenario (exit 3)
 
   void add_to(CLI::App* app) {
     app->add_option("--cell", cell, "built-in cell (RW9, RW3, RW20, RW13)");
     app->add_option("--cell-file", cell_file, "cell TOML file (overrides --cell)");
     app->add_option("--scenario", scenario, "built-in scenario (S1, S3, S5)");
     app->add_option("--scenario-file", scenario_file, "scenario TOML file (overrides --scenario)");
-    app->add_option("--ambient-c", ambient_c, "override: ambient temperature [degC]");
-    app->add_option("--soh", soh, "override: state of health, (0, 1.2]");
-    app->add_option("--mismatch", mismatch, "override: believed resistances are (1 - mismatch) x true");
-    app->add_option("--c-rate", c_rate, "override: CC target [C]");
-    app->add_option("--soc0", soc0, "override: initial SOC");
-    app->add_option("--horizon-s", horizon_s, "override: simulated window [s]");
-    app->add_option("--noise-scale", noise_scale, "override: sensor noise multiplier");
-    app->add_option("--drift", drift, "override: plant R_int ramps to (1 + x) over the window");
+    overrides.add_to(app, {{"--ambient-c", "t_amb_c", "alias of --t-amb-c"}, {"--drift", "r0_drift_frac", "alias of --r0-drift-frac"}});
   }
   CellParams load_cell() const { return cell_file.empty() ? builtin_cell(cell) : load_cell_toml(cell_file); }
   Scenario load_scenario() const {
     Scenario s = scenario_file.empty() ? builtin_scenario(scenario) : load_scenario_toml(scenario_file);
-    if (ambient_c) s.t_amb_c = *ambient_c;
-    if (soh) s.soh = *soh;
-    if (mismatch) s.mismatch = *mismatch;
-    if (c_rate) s.c_rate = *c_rate;
-    if (soc0) s.soc0 = *soc0;
-    if (horizon_s) s.horizon_s = *horizon_s;
-    if (noise_scale) s.noise_scale = *noise_scale;
-    if (drift) s.r0_drift_frac = *drift;
+    overrides.apply(s);
     validate(s, "command line");
     return s;
   }
 };
 
-/// A finite number in (lo, hi]: CLI11's PositiveNumber lets NaN and Inf through.
-CLI::Validator finite_in(double lo, double hi) {
-  return CLI::Validator(
-      [lo, hi](std::string& s) -> std::string {
-        char* end = nullptr;
-        const double v = std::strtod(s.c_str(), &end);
-        if (s.empty() || *end != '\0' || !std::isfinite(v) || !(v > lo) || v > hi) {
-          char buf[96];
-          std::snprintf(buf, sizeof buf, "must be a finite number in (%g, %g]", lo, hi);
-          return "value " + s + " " + buf;
-        }
-        return {};
-      },
-      "(lo, hi]");
-}
-
-/// Method parameter overrides shared by the subcommands (ranges checked at parse time).
+/// Method parameter overrides shared by the subcommands: every schema field
+/// (ranges checked at parse time) and the older spellings.
 struct Tuning {
-  std::optional<double> lambda, mpc_gain, mpc_rate, k_cv;
-  bool raw_ik = false;
+  cli::SchemaOptions<MethodParams<double>> options{"", true};
   void add_to(CLI::App* app) {
-    app->add_option("--lambda", lambda, "K-R ridge lambda (default 0.1)")->check(finite_in(0.0, 1e6));
-    app->add_option("--mpc-gain", mpc_gain, "MPC gain toward the one-step optimum, (0, 2]")->check(finite_in(0.0, 2.0));
-    app->add_option("--mpc-rate", mpc_rate, "MPC rate limit [A/s]")->check(finite_in(0.0, 1e3));
-    app->add_option("--cccv-gain", k_cv, "CC-CV taper gain [A/V]")->check(finite_in(0.0, 1e3));
-    app->add_flag("--kr-raw-ik", raw_ik, "K-R: add R to the unsaturated I_K (the other reading of spec 5.4)");
+    options.add_to(app, {{"--lambda", "kr_lambda", "alias of --kr-lambda"},
+                         {"--mpc-rate", "mpc_rate_limit_a_per_s", "alias of --mpc-rate-limit-a-per-s"},
+                         {"--cccv-gain", "cccv_gain_a_per_v", "alias of --cccv-gain-a-per-v"},
+                         {"--kr-raw-ik", "kr_saturate_ik_first",
+                          "K-R: add R to the unsaturated I_K (the other reading of spec 5.4; = --kr-saturate-ik-first=false)",
+                          "false"}});
   }
-  MethodParams<double> params() const {
-    MethodParams<double> p;
-    if (lambda) p.kr.lambda = *lambda;
-    if (mpc_gain) p.mpc.gain = *mpc_gain;
-    if (mpc_rate) p.mpc.rate_limit_a_per_s = *mpc_rate;
-    if (k_cv) p.cccv.k_cv_a_per_v = *k_cv;
-    p.kr.saturate_ik_first = !raw_ik;
-    return p;
-  }
+  MethodParams<double> params() const { return options.applied({}); }
+  /// Either MPC setting given: the grid does not tune the MPC.
+  bool mpc_given() const { return options.given("mpc_gain") || options.given("mpc_rate_limit_a_per_s"); }
 };
 
 std::atomic<bool> g_interrupted{false};
@@ -379,7 +345,7 @@ int main(int argc, char** argv) {
       std::signal(SIGINT, on_sigint);
       MpcTuning tu;
       const bool has_mpc = std::find(cfg.methods.begin(), cfg.methods.end(), "mpc") != cfg.methods.end();
-      if (has_mpc && !grid_no_tune && !grid_tune.mpc_gain && !grid_tune.mpc_rate) {
+      if (has_mpc && !grid_no_tune && !grid_tune.mpc_given()) {
         tu = tune_mpc(cfg.cells, cfg.base_seed, grid_heldout, cfg.threads, progress_bar("MPC tuning"));
         cfg.params.mpc.gain = tu.gain;
         cfg.params.mpc.rate_limit_a_per_s = tu.rate_limit_a_per_s;

@@ -1,6 +1,7 @@
 #include "krbms/experiments/methods.hpp"
 
 #include "krbms/error.hpp"
+#include "krbms/sim/schema.hpp"
 #include <string>
 
 namespace krbms {
@@ -50,33 +51,9 @@ std::string to_string(ConfigStatus s) {
 }
 
 bool identical(const MethodParams<double>& a, const MethodParams<double>& b) {
-#if defined(__x86_64__) && defined(__GLIBCXX__)
-  // A new field must be compared here: these sizes are the guard.
-  static_assert(sizeof(CccvConfig<double>) == 8 && sizeof(MpcConfig<double>) == 16 && sizeof(KrConfig<double>) == 136 &&
-                    sizeof(KofConfig<double>) == 40 && sizeof(EkfConfig<double>) == 80 &&
-                    sizeof(MethodParams<double>) == 304,
-                "a method's parameters changed: update identical()");
-#endif
-  const KrConfig<double>&x = a.kr, &y = b.kr;
-  if (x.on_sample || y.on_sample) return false;
-  const bool kr = x.lambda == y.lambda && x.r_max_a == y.r_max_a && x.feature_mask == y.feature_mask &&
-                  x.reservoir_seed == y.reservoir_seed && x.ek_scale_v == y.ek_scale_v &&
-                  x.temp_center_c == y.temp_center_c && x.temp_scale_k == y.temp_scale_k &&
-                  x.dtdt_scale_k_per_s == y.dtdt_scale_k_per_s && x.saturate_ik_first == y.saturate_ik_first &&
-                  x.window == y.window && x.refit_every == y.refit_every && x.learn == y.learn && x.gate == y.gate &&
-                  x.gate_theta_v == y.gate_theta_v && x.gate_tau_v == y.gate_tau_v && x.gate_soh_th == y.gate_soh_th &&
-                  x.gate_tau_soh == y.gate_tau_soh && x.gate_window == y.gate_window &&
-                  x.on_sample_ctx == y.on_sample_ctx;
-  const KofConfig<double>&k = a.kof, &l = b.kof;
-  const bool kof = k.ema_gain == l.ema_gain && k.min_current_frac == l.min_current_frac && k.margin_v == l.margin_v &&
-                   k.r_extra_max_factor == l.r_extra_max_factor && k.soc_gain == l.soc_gain;
-  const EkfConfig<double>&e = a.ekf, &f = b.ekf;
-  const bool ekf = e.sigma_v_volt == f.sigma_v_volt && e.sigma_soc == f.sigma_soc && e.q_soc == f.q_soc &&
-                   e.q_v_volt == f.q_v_volt && e.q_r0_frac == f.q_r0_frac && e.p0_soc == f.p0_soc &&
-                   e.p0_v_volt == f.p0_v_volt && e.p0_r0_frac == f.p0_r0_frac && e.r0_min_frac == f.r0_min_frac &&
-                   e.r0_max_frac == f.r0_max_frac;
-  return kr && kof && ekf && a.cccv.k_cv_a_per_v == b.cccv.k_cv_a_per_v && a.mpc.gain == b.mpc.gain &&
-         a.mpc.rate_limit_a_per_s == b.mpc.rate_limit_a_per_s && a.frozen_w2 == b.frozen_w2;
+  // The sample hook is not a parameter (not in the schema): a run with one has a side effect.
+  if (a.kr.on_sample || b.kr.on_sample || a.kr.on_sample_ctx != b.kr.on_sample_ctx) return false;
+  return schema::equal(a, b);
 }
 
 }  // namespace krbms

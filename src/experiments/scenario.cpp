@@ -1,6 +1,7 @@
 #include "krbms/experiments/scenario.hpp"
 
 #include "krbms/error.hpp"
+#include "krbms/sim/schema.hpp"
 #include "krbms/validate.hpp"
 
 namespace krbms {
@@ -32,17 +33,17 @@ Scenario builtin_scenario(const std::string& id) {
 }
 
 void validate(const Scenario& s, const std::string& where) {
-  require_range(where, "t_amb_c", s.t_amb_c, -40.0, 80.0);
-  require_range(where, "soh", s.soh, 0.0, 1.2, true);
-  require_range(where, "mismatch", s.mismatch, -1.0, 1.0, true);  // believed R = R (1 - m) > 0
-  if (!(s.mismatch < 1.0)) fail_field(where, "mismatch", s.mismatch, "must be < 1 (believed resistance > 0)");
-  require_range(where, "c_rate", s.c_rate, 0.0, 10.0, true);
-  require_range(where, "soc0", s.soc0, 0.0, 1.0);
-  require_range(where, "dt_s", s.dt_s, 0.0, 60.0, true);
-  require_range(where, "horizon_s", s.horizon_s, 0.0, 30.0 * 86400.0, true);
-  if (s.horizon_s < s.dt_s) fail_field(where, "horizon_s", s.horizon_s, "must be at least one step (dt_s)");
-  require_range(where, "noise_scale", s.noise_scale, 0.0, 100.0);
-  require_range(where, "r0_drift_frac", s.r0_drift_frac, -0.5, 5.0);
+  // The ranges are the schema's (include/krbms/sim/schema.hpp); the two rules
+  // that tie a field to another value follow the field they name.
+  const auto& f = schema::fields<Scenario>();
+  const std::vector<schema::Value> v = schema::values(s);
+  for (std::size_t k = 0; k < f.size(); ++k) {
+    schema::check_value(where, f[k], v[k]);
+    if (f[k].name == "mismatch" && !(s.mismatch < 1.0))
+      fail_field(where, "mismatch", s.mismatch, "must be < 1 (believed resistance > 0)");
+    if (f[k].name == "dt_s" && s.horizon_s < s.dt_s)
+      fail_field(where, "horizon_s", s.horizon_s, "must be at least one step (dt_s)");
+  }
 }
 
 PlantConditions plant_conditions(const Scenario& s) {
@@ -96,14 +97,6 @@ SensorNoise sensor_noise(const Scenario& s) {
   return n;
 }
 
-bool identical(const Scenario& a, const Scenario& b) {
-#if defined(__x86_64__) && defined(__GLIBCXX__)
-  static_assert(sizeof(Scenario) == 144, "Scenario changed: update identical()");  // the guard for new fields
-#endif
-  return a.id == b.id && a.name == b.name && a.t_amb_c == b.t_amb_c && a.soh == b.soh && a.mismatch == b.mismatch &&
-         a.c_rate == b.c_rate && a.soc0 == b.soc0 && a.horizon_s == b.horizon_s && a.dt_s == b.dt_s &&
-         a.noise_scale == b.noise_scale && a.r0_drift_frac == b.r0_drift_frac && a.belief == b.belief &&
-         a.c_rate_on_fresh_capacity == b.c_rate_on_fresh_capacity;
-}
+bool identical(const Scenario& a, const Scenario& b) { return schema::equal(a, b); }
 
 }  // namespace krbms

@@ -1,5 +1,6 @@
 #include "krbms/io/toml_io.hpp"
 
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
@@ -10,6 +11,7 @@
 #include <toml++/toml.h>
 
 #include "krbms/error.hpp"
+#include "krbms/sim/schema.hpp"
 #include "krbms/validate.hpp"
 #include "toml_guard.hpp"
 
@@ -77,6 +79,161 @@ std::string num(double v) {
   std::string s = buf;
   if (s.find_first_of(".eEn") == std::string::npos) s += ".0";
   return s;
+}
+
+/// A TOML basic string, ASCII only (non-ASCII as \uXXXX escapes).
+std::string str(const std::string& s) {
+  std::string r = "\"";
+  for (std::size_t pos = 0; pos < s.size(); ++pos) {
+    const unsigned char ch = static_cast<unsigned char>(s[pos]);
+    if (ch >= 0x80) {
+      // Decode one UTF-8 sequence; an invalid one becomes U+FFFD.
+      const int len = ch >= 0xF0 ? 4 : ch >= 0xE0 ? 3 : ch >= 0xC0 ? 2 : 0;
+      std::uint32_t cp = 0xFFFD;
+      if (len > 0 && pos + static_cast<std::size_t>(len) <= s.size()) {
+        std::uint32_t v = ch & (0x7Fu >> len);
+        bool ok = true;
+        for (int k = 1; k < len; ++k) {
+          const unsigned char cc = static_cast<unsigned char>(s[pos + static_cast<std::size_t>(k)]);
+          ok = ok && (cc & 0xC0) == 0x80;
+          v = (v << 6) | (cc & 0x3Fu);
+        }
+        static const std::uint32_t min_cp[5] = {0, 0, 0x80, 0x800, 0x10000};
+        if (ok && v >= min_cp[len] && v <= 0x10FFFF && !(v >= 0xD800 && v <= 0xDFFF)) {
+          cp = v;
+          pos += static_cast<std::size_t>(len - 1);
+        }
+      }
+      char buf[16];
+      if (cp <= 0xFFFF) std::snprintf(buf, sizeof buf, "\\u%04X", static_cast<unsigned>(cp));
+      else std::snprintf(buf, sizeof buf, "\\U%08X", static_cast<unsigned>(cp));
+      r += buf;
+      continue;
+    }
+    switch (ch) {
+      case '"': r += "\\\""; break;
+      case '\\': r += "\\\\"; break;
+      case '\n': r += "\\n"; break;
+      case '\r': r += "\\r"; break;
+      case '\t': r += "\\t"; break;
+      case '\b': r += "\\b"; break;
+      case '\f': r += "\\f"; break;
+      default:
+        if (ch < 0x20 || ch == 0x7F) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04X", ch);
+          r += buf;
+        } else {
+          r += static_cast<char>(ch);
+        }
+    }
+  }
+  return r + "\"";
+}
+
+/// Reads one key of a table into the field of that name (schema visitor).
+struct TomlFieldReader {
+  const std::string& file;
+  const toml::node& node;
+  const std::string& key;
+  bool found = false;
+
+  bool is(const char* name) {
+    if (found || key != name) return false;
+    return found = true;
+  }
+  template <class T>
+  void number(const char* n, T& m, const char*, schema::Range, const char*) {
+    if (is(n)) m = static_cast<T>(get_number(file, node, key));
+  }
+  template <class T>
+  void integer(const char* n, T& m, const char*, schema::Range r, const char*) {
+    if (!is(n)) return;
+    const auto v = node.value_exact<std::int64_t>();
+    if (!v) throw InputError(at(file, node) + ": key '" + key + "' must be an integer");
+    // Checked before it is narrowed to the member's type.
+    if (!r.contains(static_cast<double>(*v)))
+      throw InputError(at(file, node) + ": " + key + " = " + std::to_string(*v) + ": must be " +
+                       (std::isfinite(r.lo) && std::isfinite(r.hi) ? "in " : "") + schema::range_text(r, format_value));
+    m = static_cast<T>(*v);
+  }
+  void flag(const char* n, bool& m, const char*) {
+    if (!is(n)) return;
+    const auto v = node.value_exact<bool>();
+    if (!v) throw InputError(at(file, node) + ": key '" + key + "' must be true or false");
+    m = *v;
+  }
+  template <class T, std::size_t N>
+  void choice(const char* n, T& m, const schema::Choice<T> (&c)[N], const char*) {
+    if (!is(n)) return;
+    const std::string v = get_string(file, node, key);
+    std::string known;
+    for (std::size_t k = 0; k < N; ++k) {
+      if (v == c[k].text) {
+        m = c[k].value;
+        return;
+      }
+      known += std::string(k == 0 ? "" : k + 1 == N ? " or " : ", ") + "\"" + c[k].text + "\"";
+    }
+    throw InputError(at(file, node) + ": key '" + key + "' = \"" + v + "\": must be " + known);
+  }
+  void text(const char* n, std::string& m, const char*) {
+    if (is(n)) m = get_string(file, node, key);
+  }
+  void numbers(const char* n, std::vector<double>& m, const char*, const char*) {
+    if (is(n)) m = get_array(file, node, key);
+  }
+};
+
+/// Every field as a TOML line "name = value", in schema order.
+struct TomlWriter {
+  std::ostringstream& o;
+  template <class T>
+  void number(const char* n, const T& m, const char*, schema::Range, const char*) {
+    o << n << " = " << num(static_cast<double>(m)) << "\n";
+  }
+  template <class T>
+  void integer(const char* n, const T& m, const char*, schema::Range, const char*) {
+    o << n << " = " << std::to_string(m + 0) << "\n";
+  }
+  void flag(const char* n, const bool& m, const char*) { o << n << " = " << (m ? "true" : "false") << "\n"; }
+  template <class T, std::size_t N>
+  void choice(const char* n, const T& m, const schema::Choice<T> (&c)[N], const char*) {
+    for (const auto& x : c)
+      if (x.value == m) o << n << " = " << str(x.text) << "\n";
+  }
+  void text(const char* n, const std::string& m, const char*) { o << n << " = " << str(m) << "\n"; }
+  void numbers(const char* n, const std::vector<double>& m, const char*, const char*) {
+    o << n << " = [";
+    for (std::size_t k = 0; k < m.size(); ++k) o << (k ? ", " : "") << num(m[k]);
+    o << "]\n";
+  }
+};
+
+/// Applies every key of `tbl` but `skip` to `x` through the schema; unknown keys are an error.
+template <class T>
+void read_fields(const toml::table& tbl, const std::string& file, T& x, const char* skip) {
+  for (const auto& [k, node] : tbl) {
+    const std::string key(k.str());
+    if (skip && key == skip) continue;
+    TomlFieldReader r{file, node, key};
+    schema::describe(x, r);
+    if (!r.found) throw InputError(at(file, node) + ": unknown key '" + key + "'");
+  }
+}
+
+/// Runs `check` and adds the line of the key a failure names ("<file>: <field> = ..." -> "<file>:<line>: ...").
+template <class F>
+void with_key_lines(const toml::table& tbl, const std::string& file, F&& check) {
+  try {
+    check();
+  } catch (const InputError& e) {
+    const std::string msg = e.what();
+    const std::string field = msg.substr(file.size() + 2, msg.find(' ', file.size() + 2) - file.size() - 2);
+    if (const toml::node* node = tbl.get(field.substr(0, field.find('['))))
+      throw InputError(at(file, *node) + msg.substr(file.size()));
+    throw;
+  }
 }
 
 }  // namespace
@@ -161,54 +318,6 @@ CellParams load_cell_toml(const std::string& path) { return parse_cell_toml(read
 
 std::string cell_to_toml(const CellParams& c) {
   std::ostringstream o;
-  auto str = [](const std::string& s) {  // a TOML basic string, ASCII only (non-ASCII as \uXXXX escapes)
-    std::string r = "\"";
-    for (std::size_t pos = 0; pos < s.size(); ++pos) {
-      const unsigned char ch = static_cast<unsigned char>(s[pos]);
-      if (ch >= 0x80) {
-        // Decode one UTF-8 sequence; an invalid one becomes U+FFFD.
-        const int len = ch >= 0xF0 ? 4 : ch >= 0xE0 ? 3 : ch >= 0xC0 ? 2 : 0;
-        std::uint32_t cp = 0xFFFD;
-        if (len > 0 && pos + static_cast<std::size_t>(len) <= s.size()) {
-          std::uint32_t v = ch & (0x7Fu >> len);
-          bool ok = true;
-          for (int k = 1; k < len; ++k) {
-            const unsigned char cc = static_cast<unsigned char>(s[pos + static_cast<std::size_t>(k)]);
-            ok = ok && (cc & 0xC0) == 0x80;
-            v = (v << 6) | (cc & 0x3Fu);
-          }
-          static const std::uint32_t min_cp[5] = {0, 0, 0x80, 0x800, 0x10000};
-          if (ok && v >= min_cp[len] && v <= 0x10FFFF && !(v >= 0xD800 && v <= 0xDFFF)) {
-            cp = v;
-            pos += static_cast<std::size_t>(len - 1);
-          }
-        }
-        char buf[16];
-        if (cp <= 0xFFFF) std::snprintf(buf, sizeof buf, "\\u%04X", static_cast<unsigned>(cp));
-        else std::snprintf(buf, sizeof buf, "\\U%08X", static_cast<unsigned>(cp));
-        r += buf;
-        continue;
-      }
-      switch (ch) {
-        case '"': r += "\\\""; break;
-        case '\\': r += "\\\\"; break;
-        case '\n': r += "\\n"; break;
-        case '\r': r += "\\r"; break;
-        case '\t': r += "\\t"; break;
-        case '\b': r += "\\b"; break;
-        case '\f': r += "\\f"; break;
-        default:
-          if (ch < 0x20 || ch == 0x7F) {
-            char buf[8];
-            std::snprintf(buf, sizeof buf, "\\u%04X", ch);
-            r += buf;
-          } else {
-            r += static_cast<char>(ch);
-          }
-      }
-    }
-    return r + "\"";
-  };
   o << "# krbms cell file: units are in the key names; charge current is positive.\n";
   o << "name = " << str(c.name) << "\n";
   o << "source = " << str(c.source) << "\n";
@@ -242,46 +351,31 @@ Scenario parse_scenario_toml(const std::string& text, const std::string& file) {
   Scenario s;
   if (const toml::node* b = tbl.get("base")) s = builtin_scenario(get_string(file, *b, "base"));
   if (s.id.empty()) s.id = "custom";
-  std::map<std::string, NumberSetter> numbers = {
-      {"t_amb_c", [&](double v) { s.t_amb_c = v; }},
-      {"soh", [&](double v) { s.soh = v; }},
-      {"mismatch", [&](double v) { s.mismatch = v; }},
-      {"c_rate", [&](double v) { s.c_rate = v; }},
-      {"soc0", [&](double v) { s.soc0 = v; }},
-      {"horizon_s", [&](double v) { s.horizon_s = v; }},
-      {"dt_s", [&](double v) { s.dt_s = v; }},
-      {"noise_scale", [&](double v) { s.noise_scale = v; }},
-      {"r0_drift_frac", [&](double v) { s.r0_drift_frac = v; }},
-  };
-  std::map<std::string, std::function<void(const toml::node&, const std::string&)>> others = {
-      {"base", [](const toml::node&, const std::string&) {}},
-      {"id", [&](const toml::node& n, const std::string& k) { s.id = get_string(file, n, k); }},
-      {"name", [&](const toml::node& n, const std::string& k) { s.name = get_string(file, n, k); }},
-      {"belief",
-       [&](const toml::node& n, const std::string& k) {
-         const std::string v = get_string(file, n, k);
-         if (v == "fresh_reference") s.belief = BeliefReference::kFreshReference;
-         else if (v == "true_condition") s.belief = BeliefReference::kTrueCondition;
-         else throw InputError(at(file, n) + ": key 'belief' = \"" + v + "\": must be \"fresh_reference\" or \"true_condition\"");
-       }},
-      {"c_rate_base",
-       [&](const toml::node& n, const std::string& k) {
-         const std::string v = get_string(file, n, k);
-         if (v == "fresh") s.c_rate_on_fresh_capacity = true;
-         else if (v == "aged") s.c_rate_on_fresh_capacity = false;
-         else throw InputError(at(file, n) + ": key 'c_rate_base' = \"" + v + "\": must be \"fresh\" or \"aged\"");
-       }},
-  };
-  apply_keys(tbl, file, "", numbers, others);
-  try {
-    validate(s, file);
-  } catch (const InputError& e) {
-    const std::string msg = e.what();
-    const std::string field = msg.substr(file.size() + 2, msg.find(' ', file.size() + 2) - file.size() - 2);
-    if (const toml::node* node = tbl.get(field)) throw InputError(at(file, *node) + msg.substr(file.size()));
-    throw;
-  }
+  read_fields(tbl, file, s, "base");
+  with_key_lines(tbl, file, [&] { validate(s, file); });
   return s;
+}
+
+std::string scenario_to_toml(const Scenario& s) {
+  std::ostringstream o;
+  o << "# krbms scenario file: units are in the key names.\n";
+  schema::describe(s, TomlWriter{o});
+  return o.str();
+}
+
+MethodParams<double> parse_method_params_toml(const std::string& text, const std::string& file,
+                                              MethodParams<double> base) {
+  const toml::table tbl = parse_guarded_toml(text, file);
+  read_fields(tbl, file, base, nullptr);
+  with_key_lines(tbl, file, [&] { schema::check_fields(base, file); });
+  return base;
+}
+
+std::string method_params_to_toml(const MethodParams<double>& p) {
+  std::ostringstream o;
+  o << "# krbms method parameters: units are in the key names.\n";
+  schema::describe(p, TomlWriter{o});
+  return o.str();
 }
 
 Scenario load_scenario_toml(const std::string& path) { return parse_scenario_toml(read_text_file(path), path); }

@@ -7,6 +7,7 @@
 
 #include "krbms/error.hpp"
 #include "krbms/io/atomic_file.hpp"
+#include "krbms/io/schema_json.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/report/records.hpp"
 
@@ -18,16 +19,7 @@ nlohmann::json number_or_null(double v) { return std::isfinite(v) ? nlohmann::js
 
 std::string csv_num(double v) { return std::isfinite(v) ? exact_number(v) : (std::isnan(v) ? "nan" : (v > 0 ? "inf" : "-inf")); }
 
-nlohmann::json scenario_json(const Scenario& s) {
-  return {{"id", s.id},           {"name", s.name},
-          {"t_amb_c", s.t_amb_c}, {"soh", s.soh},
-          {"mismatch", s.mismatch}, {"c_rate", s.c_rate},
-          {"soc0", s.soc0},       {"horizon_s", s.horizon_s},
-          {"dt_s", s.dt_s},       {"noise_scale", s.noise_scale},
-          {"r0_drift_frac", s.r0_drift_frac},
-          {"belief", s.belief == BeliefReference::kFreshReference ? "fresh_reference" : "true_condition"},
-          {"c_rate_base", s.c_rate_on_fresh_capacity ? "fresh" : "aged"}};
-}
+nlohmann::json scenario_json(const Scenario& s) { return schema::to_json(s); }
 
 const nlohmann::json& field(const nlohmann::json& j, const char* key, const std::string& where) {
   if (!j.is_object() || !j.contains(key)) throw InputError(where + ": missing field '" + key + "'");
@@ -104,8 +96,9 @@ GridConfig grid_config_from_json(const nlohmann::json& j, const std::string& whe
     }
     for (const auto& s : field(j, "scenarios", where)) {
       Scenario sc;
-      sc.id = field(s, "id", where + ": scenarios").get<std::string>();
-      sc.name = field(s, "name", where + ": scenarios").get<std::string>();
+      field(s, "id", where + ": scenarios");
+      field(s, "name", where + ": scenarios");
+      schema::from_json(s, sc, where + ": scenarios");
       cfg.scenarios.push_back(sc);
     }
     cfg.methods = field(j, "methods", where).get<std::vector<std::string>>();

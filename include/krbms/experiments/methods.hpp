@@ -44,23 +44,12 @@ struct MethodParams {
 bool identical(const MethodParams<double>& a, const MethodParams<double>& b);
 
 /// The same parameters in another scalar type (the K-R sample hook is not
-/// carried over: its signature depends on the scalar).
+/// carried over: its signature depends on the scalar). Produced from the
+/// schema (include/krbms/sim/schema.hpp); instantiated for float and double.
 template <class To>
-MethodParams<To> convert_params(const MethodParams<double>& p) {
-  MethodParams<To> o;
-  o.cccv.k_cv_a_per_v = static_cast<To>(p.cccv.k_cv_a_per_v);
-  o.mpc.gain = static_cast<To>(p.mpc.gain);
-  o.mpc.rate_limit_a_per_s = static_cast<To>(p.mpc.rate_limit_a_per_s);
-  o.kr = convert_config<To>(p.kr);
-  o.kof.ema_gain = static_cast<To>(p.kof.ema_gain);
-  o.kof.min_current_frac = static_cast<To>(p.kof.min_current_frac);
-  o.kof.margin_v = static_cast<To>(p.kof.margin_v);
-  o.kof.r_extra_max_factor = static_cast<To>(p.kof.r_extra_max_factor);
-  o.kof.soc_gain = static_cast<To>(p.kof.soc_gain);
-  o.ekf = convert_ekf_config<To>(p.ekf);
-  o.frozen_w2 = p.frozen_w2;
-  return o;
-}
+MethodParams<To> convert_params(const MethodParams<double>& p);
+extern template MethodParams<float> convert_params<float>(const MethodParams<double>&);
+extern template MethodParams<double> convert_params<double>(const MethodParams<double>&);
 
 /// Builds a controller; throws InputError when the configuration check fails.
 template <class S>

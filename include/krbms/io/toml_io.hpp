@@ -2,6 +2,7 @@
 #pragma once
 #include <string>
 
+#include "krbms/experiments/methods.hpp"
 #include "krbms/experiments/scenario.hpp"
 #include "krbms/plant/cell.hpp"
 
@@ -20,6 +21,16 @@ std::string cell_to_toml(const CellParams& cell);
 /// Scenario field may be given. Validated after parsing.
 Scenario parse_scenario_toml(const std::string& text, const std::string& file);
 Scenario load_scenario_toml(const std::string& path);
+/// A scenario as TOML that parse_scenario_toml reads back exactly (every schema field).
+std::string scenario_to_toml(const Scenario& s);
+
+/// Method parameters from TOML: every key is a schema name (kr_lambda,
+/// mpc_gain, ...; include/krbms/sim/schema.hpp), applied over `base`, then
+/// range-checked. Unknown keys are rejected.
+MethodParams<double> parse_method_params_toml(const std::string& text, const std::string& file,
+                                              MethodParams<double> base = {});
+/// Every method parameter as TOML that parse_method_params_toml reads back exactly.
+std::string method_params_to_toml(const MethodParams<double>& p);
 
 /// Reads a whole file; throws InputError "<path>: cannot open ..." when it cannot.
 std::string read_text_file(const std::string& path);

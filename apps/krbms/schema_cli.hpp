@@ -1,0 +1,203 @@
+// Command-line options produced from the schema (include/krbms/sim/schema.hpp):
+// one option per field, the schema name with '_' written '-' (kr_lambda:
+// --kr-lambda), plus the spellings older krbms versions documented, kept as
+// aliases (--lambda, --ambient-c, ...).
+#pragma once
+#include <CLI/CLI.hpp>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <deque>
+#include <string>
+#include <vector>
+
+#include "krbms/sim/schema.hpp"
+
+namespace krbms::cli {
+
+/// The CLI flag of a schema name: "--" and '_' written '-'.
+inline std::string flag_of(const std::string& name) {
+  std::string f = "--" + name;
+  for (char& c : f)
+    if (c == '_') c = '-';
+  return f;
+}
+
+/// A finite number in the range (CLI11's PositiveNumber lets NaN and Inf through);
+/// `integer`: also a whole number. check = false: any number (NaN and Inf
+/// included: the library's validation names them).
+inline CLI::Validator in_range(schema::Range r, bool integer, bool check = true) {
+  return CLI::Validator(
+      [r, integer, check](std::string& s) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(s.c_str(), &end);
+        const bool parsed = !s.empty() && *end == '\0';
+        if (!check) return parsed ? std::string() : "value " + s + " must be a number";
+        if (!parsed || !r.contains(v) || (integer && v != std::floor(v))) {
+          const std::string range = schema::range_text(r, [](double b) {
+            char buf[32];
+            std::snprintf(buf, sizeof buf, "%g", b);
+            return std::string(buf);
+          });
+          return "value " + s + " must be a finite " + (integer ? "integer" : "number") + " " +
+                 (std::isfinite(r.lo) && std::isfinite(r.hi) ? "in " : "") + range;
+        }
+        return {};
+      },
+      "RANGE");
+}
+
+/// Another spelling of a field's option. value_if_flag: the alias is a flag
+/// that sets the field to this value ("false" for --kr-raw-ik).
+struct Alias {
+  const char* flag;
+  const char* field;
+  const char* help;
+  const char* value_if_flag = nullptr;
+};
+
+/// Overrides of T's fields given on the command line.
+template <class T>
+class SchemaOptions {
+ public:
+  /// prefix_help starts every option's help text; check_ranges: refuse a value
+  /// outside the field's range at parse time (a usage error naming the flag).
+  SchemaOptions(std::string prefix_help, bool check_ranges) : help_(std::move(prefix_help)), check_(check_ranges) {}
+
+  void add_to(CLI::App* app, const std::vector<Alias>& aliases) {
+    T def{};
+    schema::describe(def, Adder{*this, app});
+    for (const Alias& a : aliases) {
+      Slot* primary = find(a.field);
+      if (!primary) continue;
+      slots_.push_back(*primary);
+      Slot& s = slots_.back();
+      s.alias = true;
+      s.value_if_flag = a.value_if_flag;
+      if (a.value_if_flag) {
+        s.opt = app->add_flag(a.flag, s.flag, a.help);
+      } else {
+        s.opt = app->add_option(a.flag, s.text, a.help);
+        if (s.info.kind == schema::Kind::kNumber || s.info.kind == schema::Kind::kInteger)
+          s.opt->check(in_range(s.info.range, s.info.kind == schema::Kind::kInteger, check_));
+      }
+      s.opt->excludes(primary->opt);
+    }
+  }
+
+  /// Sets every field that was given (an alias before the primary spelling).
+  void apply(T& x) const {
+    for (const Slot& s : slots_)
+      if (s.opt->count() > 0) schema::describe(x, Setter{s});
+  }
+  T applied(T x) const {
+    apply(x);
+    return x;
+  }
+
+  /// The field was given, under any spelling.
+  bool given(const std::string& field) const {
+    for (const Slot& s : slots_)
+      if (s.info.name == field && s.opt->count() > 0) return true;
+    return false;
+  }
+
+ private:
+  struct Slot {
+    schema::FieldInfo info;
+    CLI::Option* opt = nullptr;
+    std::string text;
+    bool flag = false;
+    bool alias = false;
+    const char* value_if_flag = nullptr;
+  };
+
+  Slot* find(const std::string& field) {
+    for (Slot& s : slots_)
+      if (!s.alias && s.info.name == field) return &s;
+    return nullptr;
+  }
+
+  std::string help_of(const char* doc, const char* unit, const schema::FieldInfo& f) const {
+    std::string h = help_ + doc;
+    if (*unit) h += std::string(" [") + unit + "]";
+    if (f.kind == schema::Kind::kNumber || f.kind == schema::Kind::kInteger)
+      h += ", " + schema::range_text(f.range, [](double b) {
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%g", b);
+        return std::string(buf);
+      });
+    return h;
+  }
+
+  struct Adder {
+    SchemaOptions& o;
+    CLI::App* app;
+    Slot& add(const char* n) {
+      o.slots_.emplace_back();
+      Slot& s = o.slots_.back();
+      for (const auto& f : schema::fields<T>())
+        if (f.name == n) s.info = f;
+      return s;
+    }
+    void numeric(const char* n, const char* unit, const char* doc, bool integer) {
+      Slot& s = add(n);
+      s.opt = app->add_option(flag_of(n), s.text, o.help_of(doc, unit, s.info));
+      s.opt->check(in_range(s.info.range, integer, o.check_));
+    }
+    template <class M>
+    void number(const char* n, M&, const char* unit, schema::Range, const char* doc) { numeric(n, unit, doc, false); }
+    template <class M>
+    void integer(const char* n, M&, const char* unit, schema::Range, const char* doc) { numeric(n, unit, doc, true); }
+    template <class M>
+    void flag(const char* n, M&, const char* doc) {
+      Slot& s = add(n);
+      s.opt = app->add_flag(flag_of(n), s.flag, o.help_ + doc + " (--" + std::string(flag_of(n)).substr(2) + "=false to clear)");
+    }
+    template <class M, class C, std::size_t N>
+    void choice(const char* n, M&, const schema::Choice<C> (&c)[N], const char* doc) {
+      Slot& s = add(n);
+      std::vector<std::string> texts;
+      for (const auto& x : c) texts.emplace_back(x.text);
+      s.opt = app->add_option(flag_of(n), s.text, o.help_ + doc)->check(CLI::IsMember(texts));
+    }
+    template <class M>
+    void text(const char*, M&, const char*) {}  // ids and names are not overridden on the command line
+    template <class M>
+    void numbers(const char*, M&, const char*, const char*) {}
+  };
+
+  /// Sets the one field of the slot from its text.
+  struct Setter {
+    const Slot& s;
+    bool is(const char* n) const { return s.info.name == n; }
+    template <class M>
+    void number(const char* n, M& m, const char*, schema::Range, const char*) {
+      if (is(n)) m = static_cast<M>(std::strtod(s.text.c_str(), nullptr));
+    }
+    template <class M>
+    void integer(const char* n, M& m, const char*, schema::Range, const char*) {
+      if (!is(n)) return;
+      if constexpr (std::is_same_v<M, std::uint64_t>) m = std::strtoull(s.text.c_str(), nullptr, 10);
+      else m = static_cast<M>(std::strtoll(s.text.c_str(), nullptr, 10));
+    }
+    void flag(const char* n, bool& m, const char*) {
+      if (is(n)) m = s.value_if_flag ? std::string(s.value_if_flag) == "true" : s.flag;
+    }
+    template <class M, std::size_t N>
+    void choice(const char* n, M& m, const schema::Choice<M> (&c)[N], const char*) {
+      if (!is(n)) return;
+      for (const auto& x : c)
+        if (s.text == x.text) m = x.value;
+    }
+    void text(const char*, std::string&, const char*) {}
+    void numbers(const char*, std::vector<double>&, const char*, const char*) {}
+  };
+
+  std::string help_;
+  bool check_;
+  std::deque<Slot> slots_;  // stable addresses: CLI11 writes into them
+};
+
+}  // namespace krbms::cli

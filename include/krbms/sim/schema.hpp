@@ -1,0 +1,321 @@
+// One description per configuration struct (issue 14, item 2): every field's
+// name, member, unit, range and doc, written once in describe(). Every
+// interface is produced from it by a visitor: equality and float/double
+// conversion (values / assign, below), validation (check_fields), TOML and
+// JSON (include/krbms/io/schema_io.hpp), the CLI options
+// (apps/krbms/schema_cli.hpp) and the Python keywords and to_dict
+// (python/krbms_module.cpp).
+//
+// Names are the same in every interface: the TOML / JSON key, the Python
+// keyword, and -- with '_' written '-' -- the CLI flag (kr_lambda:
+// --kr-lambda). Method parameters carry their controller's prefix (cccv_,
+// mpc_, kr_, gate_, kof_, ekf_), the names of the C API's krbms_params where
+// the core has the field (include/krbms_core.h).
+//
+// A visitor V has these members (each may be a template on the member type,
+// which is const when the described object is):
+//   number(name, double-or-float& member, unit, Range, doc)
+//   integer(name, int / uint8_t / uint64_t& member, unit, Range, doc)
+//   flag(name, bool& member, doc)
+//   choice(name, T& member, const Choice<T> (&choices)[N], doc)
+//   text(name, std::string& member, doc)
+//   numbers(name, std::vector<double>& member, unit, doc)   (every element finite)
+#pragma once
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <type_traits>
+#include <variant>
+#include <vector>
+
+#include "krbms/experiments/methods.hpp"
+#include "krbms/experiments/scenario.hpp"
+
+namespace krbms::schema {
+
+inline constexpr double kInf = std::numeric_limits<double>::infinity();
+
+/// The values a field accepts: finite, lo <= v (lo < v when lo_open), v <= hi
+/// (v < hi when hi_open). An infinite bound means "no bound on that side".
+struct Range {
+  double lo = -kInf;
+  double hi = kInf;
+  bool lo_open = false;
+  bool hi_open = false;
+  bool contains(double v) const noexcept {
+    return std::isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
+  }
+};
+constexpr Range closed(double lo, double hi) { return {lo, hi, false, false}; }
+constexpr Range lo_open(double lo, double hi) { return {lo, hi, true, false}; }
+constexpr Range open(double lo, double hi) { return {lo, hi, true, true}; }
+constexpr Range positive() { return {0.0, kInf, true, false}; }
+constexpr Range finite() { return {}; }
+
+/// "[lo, hi]", "(lo, hi]", "> lo", ">= lo", "< hi", "a finite number"; `num`
+/// formats a bound (format_value in messages, %g on the command line).
+template <class Fmt>
+std::string range_text(const Range& r, Fmt&& num) {
+  const bool lo = std::isfinite(r.lo), hi = std::isfinite(r.hi);
+  if (lo && hi) return std::string(r.lo_open ? "(" : "[") + num(r.lo) + ", " + num(r.hi) + (r.hi_open ? ")" : "]");
+  if (lo) return std::string(r.lo_open ? "> " : ">= ") + num(r.lo);
+  if (hi) return std::string(r.hi_open ? "< " : "<= ") + num(r.hi);
+  return "a finite number";
+}
+
+template <class T>
+struct Choice {
+  const char* text;
+  T value;
+};
+
+inline constexpr Choice<BeliefReference> kBeliefChoices[] = {
+    {"fresh_reference", BeliefReference::kFreshReference},
+    {"true_condition", BeliefReference::kTrueCondition},
+};
+inline constexpr Choice<bool> kCRateBaseChoices[] = {{"fresh", true}, {"aged", false}};
+
+// ------------------------------------------------------------- Scenario
+
+template <class Sc, class V>
+void describe_scenario(Sc& s, V& v) {
+  v.text("id", s.id, "scenario id, e.g. S5 (enters the trial seeds)");
+  v.text("name", s.name, "description, e.g. aged");
+  v.number("t_amb_c", s.t_amb_c, "degC", closed(-40.0, 80.0), "ambient temperature");
+  v.number("soh", s.soh, "", lo_open(0.0, 1.2), "true state of health of the plant");
+  v.number("mismatch", s.mismatch, "", lo_open(-1.0, 1.0),
+           "believed resistances = (1 - mismatch) x true reference; must be < 1");
+  v.number("c_rate", s.c_rate, "C", lo_open(0.0, 10.0), "CC target (and I_max)");
+  v.number("soc0", s.soc0, "", closed(0.0, 1.0), "initial SOC, cell at rest at ambient (A11)");
+  v.number("horizon_s", s.horizon_s, "s", lo_open(0.0, 30.0 * 86400.0),
+           "simulated window, the same for every method; at least dt_s (A11)");
+  v.number("dt_s", s.dt_s, "s", lo_open(0.0, 60.0), "control period");
+  v.number("noise_scale", s.noise_scale, "", closed(0.0, 100.0), "multiplies every sensor sigma");
+  v.number("r0_drift_frac", s.r0_drift_frac, "", closed(-0.5, 5.0),
+           "plant R_int ramps to (1 + x) x over the window (A19)");
+  v.choice("belief", s.belief, kBeliefChoices, "where the controller's believed ECM is taken (A10)");
+  v.choice("c_rate_base", s.c_rate_on_fresh_capacity, kCRateBaseChoices,
+           "1 C = the fresh (nameplate) or the aged capacity (A10)");
+}
+
+template <class V>
+void describe(Scenario& s, V&& v) {
+  describe_scenario(s, v);
+}
+template <class V>
+void describe(const Scenario& s, V&& v) {
+  describe_scenario(s, v);
+}
+
+// -------------------------------------------------------- MethodParams
+
+/// Largest ridge lambda (the CLI's bound since issue 3; the core checks it too).
+inline constexpr double kMaxLambda = 1e6;
+/// Largest CC-CV taper gain [A/V] and MPC rate limit [A/s].
+inline constexpr double kMaxCccvGain_a_per_v = 1e3;
+inline constexpr double kMaxMpcRate_a_per_s = 1e3;
+
+template <class P, class V>
+void describe_method_params(P& p, V& v) {
+  v.number("cccv_gain_a_per_v", p.cccv.k_cv_a_per_v, "A/V", lo_open(0.0, kMaxCccvGain_a_per_v),
+           "CC-CV taper gain: I(t) = I(t-1) + k (V_target - V_meas) in CV (A12)");
+  v.number("mpc_gain", p.mpc.gain, "", lo_open(0.0, 2.0), "MPC: fraction of the step to the one-step optimum (A13)");
+  v.number("mpc_rate_limit_a_per_s", p.mpc.rate_limit_a_per_s, "A/s", lo_open(0.0, kMaxMpcRate_a_per_s),
+           "MPC: largest current change per second (A13)");
+  v.number("kr_lambda", p.kr.lambda, "", lo_open(0.0, kMaxLambda), "K-R ridge lambda on the scaled features (A5)");
+  v.number("kr_r_max_a", p.kr.r_max_a, "A", positive(), "K-R: bound on the correction R");
+  v.integer("kr_feature_mask", p.kr.feature_mask, "", closed(0, 255),
+            "K-R: bit k enables feature k of [eK, eK^2, T, SOC, eK*SOC, SOH, T*eK, dT/dt]; the method may clear more");
+  v.integer("kr_reservoir_seed", p.kr.reservoir_seed, "", closed(0, 18446744073709551615.0),
+            "K-R: seed of the fixed Xavier-uniform reservoir");
+  v.number("kr_ek_scale_v", p.kr.ek_scale_v, "V", positive(), "K-R feature scale of eK (A6)");
+  v.number("kr_temp_center_c", p.kr.temp_center_c, "degC", finite(), "K-R feature centre of T (A6)");
+  v.number("kr_temp_scale_k", p.kr.temp_scale_k, "K", positive(), "K-R feature scale of T (A6)");
+  v.number("kr_dtdt_scale_k_per_s", p.kr.dtdt_scale_k_per_s, "K/s", positive(), "K-R feature scale of dT/dt (A6)");
+  v.flag("kr_saturate_ik_first", p.kr.saturate_ik_first,
+         "K-R: clip I_K to [0, I_max] before adding R (false: the other reading of spec 5.4, A8)");
+  v.integer("kr_window", p.kr.window, "samples", closed(1, paper::kWindow), "K-R ridge window");
+  v.integer("kr_refit_every", p.kr.refit_every, "steps", closed(1, std::numeric_limits<int>::max()),
+            "K-R: steps between refits");
+  v.flag("kr_learn", p.kr.learn, "K-R: train online (kr_frozen sets false)");
+  v.flag("gate", p.kr.gate, "K-R: apply the gate of spec 5.6 (kr_gated sets true)");
+  v.number("gate_theta_v", p.kr.gate_theta_v, "V", finite(), "gate threshold on |eK|_RMS (A23)");
+  v.number("gate_tau_v", p.kr.gate_tau_v, "V", positive(), "gate softness on |eK|_RMS (A23)");
+  v.number("gate_soh_th", p.kr.gate_soh_th, "", finite(), "gate SOH threshold (A23)");
+  v.number("gate_tau_soh", p.kr.gate_tau_soh, "", positive(), "gate softness on SOH (A23)");
+  v.integer("gate_window", p.kr.gate_window, "steps", closed(1, 8), "gate: steps of the |eK|_RMS");
+  v.numbers("kr_frozen_w2", p.frozen_w2, "A", "kr_frozen: the 16 read-out weights fitted offline (cross-cell)");
+  v.number("kof_ema_gain", p.kof.ema_gain, "", lo_open(0.0, 1.0), "K-OF: per-step gain of the r_x average");
+  v.number("kof_min_current_frac", p.kof.min_current_frac, "", positive(),
+           "K-OF: update r_x only while I_prev >= this x I_max");
+  v.number("kof_margin_v", p.kof.margin_v, "V", closed(0.0, kInf), "K-OF: aim this far below V_target");
+  v.number("kof_r_extra_max_factor", p.kof.r_extra_max_factor, "", positive(),
+           "K-OF: r_x clamped to [-0.5, this] x R_int,m");
+  v.number("kof_soc_gain", p.kof.soc_gain, "", lo_open(0.0, 1.0), "K-OF: complementary SOC filter gain");
+  v.number("ekf_sigma_v_volt", p.ekf.sigma_v_volt, "V", positive(), "EKF: voltage measurement noise sigma");
+  v.number("ekf_sigma_soc", p.ekf.sigma_soc, "", positive(), "EKF: SOC reading noise sigma");
+  v.number("ekf_q_soc", p.ekf.q_soc, "", positive(), "EKF: SOC random walk per step (A39)");
+  v.number("ekf_q_v_volt", p.ekf.q_v_volt, "V", positive(), "EKF: V1, V2 model error per step (A39)");
+  v.number("ekf_q_r0_frac", p.ekf.q_r0_frac, "", positive(), "EKF: R0 random walk per step, fraction of R0,m (A39)");
+  v.number("ekf_p0_soc", p.ekf.p0_soc, "", positive(), "EKF: initial SOC sigma");
+  v.number("ekf_p0_v_volt", p.ekf.p0_v_volt, "V", positive(), "EKF: initial V1, V2 sigma");
+  v.number("ekf_p0_r0_frac", p.ekf.p0_r0_frac, "", positive(), "EKF: initial R0 sigma, fraction of R0,m");
+  v.number("ekf_r0_min_frac", p.ekf.r0_min_frac, "", open(0.0, 1.0), "EKF: R0^ kept >= this x R0,m");
+  v.number("ekf_r0_max_frac", p.ekf.r0_max_frac, "", open(1.0, kInf), "EKF: R0^ kept <= this x R0,m");
+}
+
+template <class S, class V>
+void describe(MethodParams<S>& p, V&& v) {
+  describe_method_params(p, v);
+}
+template <class S, class V>
+void describe(const MethodParams<S>& p, V&& v) {
+  describe_method_params(p, v);
+}
+
+// ------------------------------------------------- generic visitors
+
+enum class Kind { kNumber, kInteger, kFlag, kChoice, kText, kNumbers };
+
+/// One field as data (for documentation, help texts, Python's schema()).
+struct FieldInfo {
+  std::string name, unit, doc;
+  Kind kind = Kind::kNumber;
+  Range range{};
+  std::vector<std::string> choices;  ///< kChoice: the accepted texts
+};
+
+namespace detail {
+struct InfoVisitor {
+  std::vector<FieldInfo>& out;
+  void add(const char* n, Kind k, const char* unit, Range r, const char* doc) {
+    FieldInfo f;
+    f.name = n;
+    f.unit = unit;
+    f.doc = doc;
+    f.kind = k;
+    f.range = r;
+    out.push_back(std::move(f));
+  }
+  template <class T>
+  void number(const char* n, T&, const char* unit, Range r, const char* doc) { add(n, Kind::kNumber, unit, r, doc); }
+  template <class T>
+  void integer(const char* n, T&, const char* unit, Range r, const char* doc) { add(n, Kind::kInteger, unit, r, doc); }
+  template <class T>
+  void flag(const char* n, T&, const char* doc) { add(n, Kind::kFlag, "", {}, doc); }
+  template <class T, class C, std::size_t N>
+  void choice(const char* n, T&, const Choice<C> (&c)[N], const char* doc) {
+    add(n, Kind::kChoice, "", {}, doc);
+    for (const auto& x : c) out.back().choices.emplace_back(x.text);
+  }
+  template <class T>
+  void text(const char* n, T&, const char* doc) { add(n, Kind::kText, "", {}, doc); }
+  template <class T>
+  void numbers(const char* n, T&, const char* unit, const char* doc) { add(n, Kind::kNumbers, unit, {}, doc); }
+};
+}  // namespace detail
+
+/// Every field of T in schema order.
+template <class T>
+const std::vector<FieldInfo>& fields() {
+  static const std::vector<FieldInfo> all = [] {
+    std::vector<FieldInfo> out;
+    const T def{};
+    describe(def, detail::InfoVisitor{out});
+    return out;
+  }();
+  return all;
+}
+
+/// A field's value, scalar-neutral: numbers as double, integers as int64 or
+/// uint64, choices as their text.
+using Value = std::variant<double, std::int64_t, std::uint64_t, bool, std::string, std::vector<double>>;
+
+namespace detail {
+struct ValuesVisitor {
+  std::vector<Value>& out;
+  template <class T>
+  void number(const char*, const T& m, const char*, Range, const char*) { out.emplace_back(static_cast<double>(m)); }
+  template <class T>
+  void integer(const char*, const T& m, const char*, Range, const char*) {
+    if constexpr (std::is_same_v<T, std::uint64_t>) out.emplace_back(m);
+    else out.emplace_back(static_cast<std::int64_t>(m));
+  }
+  void flag(const char*, const bool& m, const char*) { out.emplace_back(m); }
+  template <class T, std::size_t N>
+  void choice(const char*, const T& m, const Choice<T> (&c)[N], const char*) {
+    std::string t = "?";
+    for (const auto& x : c)
+      if (x.value == m) t = x.text;
+    out.emplace_back(std::move(t));
+  }
+  void text(const char*, const std::string& m, const char*) { out.emplace_back(m); }
+  void numbers(const char*, const std::vector<double>& m, const char*, const char*) { out.emplace_back(m); }
+};
+
+struct AssignVisitor {
+  const std::vector<Value>& in;
+  std::size_t k = 0;
+  template <class T>
+  void number(const char*, T& m, const char*, Range, const char*) { m = static_cast<T>(std::get<double>(in[k++])); }
+  template <class T>
+  void integer(const char*, T& m, const char*, Range, const char*) {
+    if constexpr (std::is_same_v<T, std::uint64_t>) m = std::get<std::uint64_t>(in[k++]);
+    else m = static_cast<T>(std::get<std::int64_t>(in[k++]));
+  }
+  void flag(const char*, bool& m, const char*) { m = std::get<bool>(in[k++]); }
+  template <class T, std::size_t N>
+  void choice(const char*, T& m, const Choice<T> (&c)[N], const char*) {
+    const std::string& t = std::get<std::string>(in[k++]);
+    for (const auto& x : c)
+      if (t == x.text) m = x.value;
+  }
+  void text(const char*, std::string& m, const char*) { m = std::get<std::string>(in[k++]); }
+  void numbers(const char*, std::vector<double>& m, const char*, const char*) {
+    m = std::get<std::vector<double>>(in[k++]);
+  }
+};
+}  // namespace detail
+
+/// Every field's value in schema order.
+template <class T>
+std::vector<Value> values(const T& x) {
+  std::vector<Value> out;
+  describe(x, detail::ValuesVisitor{out});
+  return out;
+}
+
+/// Sets every field of `x` from values() of another object of the same schema
+/// (e.g. MethodParams<double> -> MethodParams<float>: numbers are cast).
+template <class T>
+void assign(T& x, const std::vector<Value>& v) {
+  describe(x, detail::AssignVisitor{v, 0});
+}
+
+/// Every field equal (exact floating-point equality: NaN is never equal).
+template <class T>
+bool equal(const T& a, const T& b) {
+  return values(a) == values(b);
+}
+
+/// The value of one field of x by name (nullptr when unknown).
+template <class T>
+const Value* find_value(const std::vector<Value>& v, const std::string& name) {
+  const auto& f = fields<T>();
+  for (std::size_t k = 0; k < f.size(); ++k)
+    if (f[k].name == name) return &v[k];
+  return nullptr;
+}
+
+/// Throws InputError "<where>: <field> = <value>: <problem>" for the first
+/// field outside its range (schema order), like validate() does.
+void check_value(const std::string& where, const FieldInfo& f, const Value& v);
+template <class T>
+void check_fields(const T& x, const std::string& where) {
+  const auto& f = fields<T>();
+  const std::vector<Value> v = values(x);
+  for (std::size_t k = 0; k < f.size(); ++k) check_value(where, f[k], v[k]);
+}
+
+}  // namespace krbms::schema

@@ -1,0 +1,49 @@
+"""The schema: one name per parameter in Python, the CLI and TOML; the same ranges."""
+import pytest
+
+import krbms
+from conftest import cli_json, run_cli
+
+
+def flag(name):
+    return "--" + name.replace("_", "-")
+
+
+def test_every_method_parameter_is_a_keyword_with_the_cli_flag_of_the_same_name():
+    fields = krbms.schema("method")
+    defaults = krbms.method_params()
+    assert [f["name"] for f in fields] == list(defaults)
+    helptext = run_cli("simulate", "--help").stdout
+    for f in fields:
+        if f["kind"] != "numbers":  # the frozen weights are not a flag
+            assert flag(f["name"]) in helptext, f["name"]
+    assert krbms.method_params(kr_lambda=2.0)["kr_lambda"] == 2.0
+    assert krbms.method_params(ridge_lambda=2.0)["kr_lambda"] == 2.0  # the older name
+    assert krbms.method_params(kr_raw_ik=True)["kr_saturate_ik_first"] is False
+    with pytest.raises(TypeError, match="unexpected keyword argument 'lambda_'"):
+        krbms.method_params(lambda_=1.0)
+
+
+def test_scenario_fields_round_trip_through_toml_and_dict():
+    s = krbms.Scenario("S3", soh=0.9, belief="true_condition", c_rate_base="aged", r0_drift_frac=0.2)
+    assert [f["name"] for f in krbms.schema("scenario")] == list(s.to_dict())
+    assert krbms.Scenario.from_toml_string(s.to_toml()) == s
+    assert krbms.Scenario(**s.to_dict()) == s
+
+
+def test_new_names_give_the_results_of_the_old_ones():
+    new = cli_json("--cell", "RW9", "--scenario", "S5", "--method", "kr", "--kr-lambda", "1.0",
+                   "--kr-saturate-ik-first=false", "--cccv-gain-a-per-v", "9", "--t-amb-c", "10")
+    old = cli_json("--cell", "RW9", "--scenario", "S5", "--method", "kr", "--lambda", "1.0", "--kr-raw-ik",
+                   "--cccv-gain", "9", "--ambient-c", "10")
+    assert new == old
+    py = krbms.simulate("RW9", krbms.Scenario("S5", t_amb_c=10), "kr", kr_lambda=1.0, kr_saturate_ik_first=False,
+                        cccv_gain_a_per_v=9.0, trace=False).metrics
+    assert py == new
+
+
+def test_an_integer_parameter_is_checked_before_it_is_narrowed():
+    with pytest.raises(krbms.InputError, match=r"kr_feature_mask = 256: must be in \[0, 255\]"):
+        krbms.method_params(kr_feature_mask=256)
+    with pytest.raises(TypeError):
+        krbms.method_params(kr_window=2.5)

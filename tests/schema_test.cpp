@@ -1,0 +1,276 @@
+// The schema of the configuration structs (include/krbms/sim/schema.hpp):
+// every field round-trips through TOML and JSON, every field takes part in
+// equality and conversion, and a value outside a field's range is refused
+// the same way by the validation, TOML files and the CLI.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "krbms/error.hpp"
+#include "krbms/io/schema_json.hpp"
+#include "krbms/io/toml_io.hpp"
+#include "krbms/sim/schema.hpp"
+
+#ifndef KRBMS_CLI
+#error "KRBMS_CLI must be defined as the path of the built krbms binary"
+#endif
+
+namespace krbms {
+namespace {
+
+using schema::FieldInfo;
+using schema::Kind;
+using schema::Range;
+
+/// A value inside the range that is not the default (for numbers).
+double inside(const Range& r, double def) {
+  double v;
+  if (std::isfinite(r.lo) && std::isfinite(r.hi)) v = r.lo + 0.37 * (r.hi - r.lo);
+  else if (std::isfinite(r.lo)) v = r.lo + 1.2345;
+  else if (std::isfinite(r.hi)) v = r.hi - 1.2345;
+  else v = def + 1.2345;
+  if (v == def) v = std::isfinite(r.lo) && std::isfinite(r.hi) ? r.lo + 0.61 * (r.hi - r.lo) : v + 0.5;
+  return v;
+}
+
+/// Changes field `only` (every field when only < 0) to another valid value.
+struct Mutator {
+  int only;
+  int k = 0;
+  bool mine() { return only < 0 || k++ == only; }
+  template <class T>
+  void number(const char*, T& m, const char*, Range r, const char*) {
+    if (mine()) m = static_cast<T>(inside(r, static_cast<double>(m)));
+  }
+  template <class T>
+  void integer(const char*, T& m, const char*, Range r, const char*) {
+    if (!mine()) return;
+    const double hi = std::isfinite(r.hi) ? std::min(r.hi, 1e9) : 1e9;
+    T v = static_cast<T>(std::floor(r.lo + 0.37 * (hi - r.lo)));
+    if (v == m) v = static_cast<T>(v + 1);
+    m = v;
+  }
+  void flag(const char*, bool& m, const char*) {
+    if (mine()) m = !m;
+  }
+  template <class T, std::size_t N>
+  void choice(const char*, T& m, const schema::Choice<T> (&c)[N], const char*) {
+    if (!mine()) return;
+    for (const auto& x : c)
+      if (x.value != m) {
+        m = x.value;
+        return;
+      }
+  }
+  void text(const char*, std::string& m, const char*) {
+    if (mine()) m += "-changed";
+  }
+  void numbers(const char*, std::vector<double>& m, const char*, const char*) {
+    if (!mine()) return;
+    m.clear();
+    for (int j = 0; j < 16; ++j) m.push_back(0.125 * j - 1.0 / 3.0);
+  }
+};
+
+template <class T>
+T mutated(int only = -1) {
+  T x{};
+  schema::describe(x, Mutator{only});
+  return x;
+}
+
+// The schema replaces the sizeof guards that identical() had: a new member
+// must be described in schema.hpp, and this is the one place that says so.
+#if defined(__x86_64__) && defined(__GLIBCXX__)
+static_assert(sizeof(Scenario) == 144, "Scenario changed: describe the new field in include/krbms/sim/schema.hpp");
+static_assert(sizeof(MethodParams<double>) == 304,
+              "a method's parameters changed: describe the new field in include/krbms/sim/schema.hpp");
+#endif
+
+TEST(Schema, NamesAreUniqueAndEveryMemberIsDescribed) {
+  EXPECT_EQ(schema::fields<Scenario>().size(), 13u);
+  // 1 CC-CV + 2 MPC + 18 K-R (gate included) + 1 frozen weights + 5 K-OF + 10 EKF.
+  EXPECT_EQ(schema::fields<MethodParams<double>>().size(), 37u);
+  std::vector<std::string> names;
+  for (const auto& f : schema::fields<Scenario>()) names.push_back(f.name);
+  for (const auto& f : schema::fields<MethodParams<double>>()) names.push_back(f.name);
+  for (std::size_t a = 0; a < names.size(); ++a)
+    for (std::size_t b = a + 1; b < names.size(); ++b) EXPECT_NE(names[a], names[b]);
+  for (const auto& f : schema::fields<MethodParams<double>>()) {
+    const std::string n = f.name;
+    EXPECT_TRUE(n.rfind("cccv_", 0) == 0 || n.rfind("mpc_", 0) == 0 || n.rfind("kr_", 0) == 0 ||
+                n.rfind("gate", 0) == 0 || n.rfind("kof_", 0) == 0 || n.rfind("ekf_", 0) == 0)
+        << n << ": a method parameter is named with its controller's prefix";
+  }
+}
+
+TEST(Schema, DefaultsAndMutatedValuesAreInRange) {
+  EXPECT_NO_THROW(schema::check_fields(MethodParams<double>{}, "defaults"));
+  for (const auto& s : builtin_scenarios()) EXPECT_NO_THROW(validate(s));
+  EXPECT_NO_THROW(validate(mutated<Scenario>()));
+  EXPECT_NO_THROW(schema::check_fields(mutated<MethodParams<double>>(), "mutated"));
+  // The mutation changes every field (so the round trips below test each one).
+  const auto d = schema::values(Scenario{}), m = schema::values(mutated<Scenario>());
+  for (std::size_t k = 0; k < d.size(); ++k) EXPECT_FALSE(d[k] == m[k]) << schema::fields<Scenario>()[k].name;
+  const auto dp = schema::values(MethodParams<double>{}), mp = schema::values(mutated<MethodParams<double>>());
+  for (std::size_t k = 0; k < dp.size(); ++k)
+    EXPECT_FALSE(dp[k] == mp[k]) << schema::fields<MethodParams<double>>()[k].name;
+}
+
+TEST(Schema, EveryScenarioFieldRoundTripsThroughTomlAndJson) {
+  for (const Scenario& s : {Scenario{}, builtin_scenario("S3"), mutated<Scenario>()}) {
+    const Scenario t = parse_scenario_toml(scenario_to_toml(s), "s.toml");
+    EXPECT_TRUE(identical(s, t)) << scenario_to_toml(s) << "\n" << scenario_to_toml(t);
+    Scenario j;
+    schema::from_json(nlohmann::json::parse(schema::to_json(s).dump()), j, "json");
+    EXPECT_TRUE(identical(s, j)) << schema::to_json(s).dump();
+  }
+}
+
+TEST(Schema, EveryMethodParameterRoundTripsThroughTomlAndJson) {
+  for (const MethodParams<double>& p : {MethodParams<double>{}, mutated<MethodParams<double>>()}) {
+    const MethodParams<double> t = parse_method_params_toml(method_params_to_toml(p), "p.toml");
+    EXPECT_TRUE(identical(p, t)) << method_params_to_toml(p) << "\n" << method_params_to_toml(t);
+    MethodParams<double> j;
+    schema::from_json(nlohmann::json::parse(schema::to_json(p).dump()), j, "json");
+    EXPECT_TRUE(identical(p, j)) << schema::to_json(p).dump();
+  }
+  // A TOML file may give any subset; the rest keeps the base.
+  const MethodParams<double> one = parse_method_params_toml("kr_lambda = 2.5\ngate = true\nkr_window = 30\n", "p.toml");
+  EXPECT_EQ(one.kr.lambda, 2.5);
+  EXPECT_TRUE(one.kr.gate);
+  EXPECT_EQ(one.kr.window, 30);
+  EXPECT_EQ(one.mpc.gain, MpcConfig<double>{}.gain);
+}
+
+TEST(Schema, ChangingAnyOneFieldMakesEqualityFalse) {
+  const int ns = static_cast<int>(schema::fields<Scenario>().size());
+  for (int k = 0; k < ns; ++k) {
+    EXPECT_FALSE(identical(Scenario{}, mutated<Scenario>(k))) << schema::fields<Scenario>()[k].name;
+    EXPECT_TRUE(identical(mutated<Scenario>(k), mutated<Scenario>(k))) << schema::fields<Scenario>()[k].name;
+  }
+  const int np = static_cast<int>(schema::fields<MethodParams<double>>().size());
+  for (int k = 0; k < np; ++k) {
+    const std::string& n = schema::fields<MethodParams<double>>()[k].name;
+    EXPECT_FALSE(identical(MethodParams<double>{}, mutated<MethodParams<double>>(k))) << n;
+    EXPECT_TRUE(identical(mutated<MethodParams<double>>(k), mutated<MethodParams<double>>(k))) << n;
+    // ... and the float copy carries it (convert_params is produced from the schema).
+    const MethodParams<double> back = convert_params<double>(mutated<MethodParams<double>>(k));
+    EXPECT_TRUE(identical(back, mutated<MethodParams<double>>(k))) << n;
+    EXPECT_FALSE(schema::values(convert_params<float>(MethodParams<double>{})) ==
+                 schema::values(convert_params<float>(mutated<MethodParams<double>>(k))))
+        << n;
+  }
+  Scenario nan;
+  nan.soh = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(identical(nan, nan));  // NaN is never equal
+}
+
+// --------------------------------------------- the same rules everywhere
+
+struct Probe {
+  std::string field;
+  double value;
+  bool accepted;
+};
+
+std::string exact(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
+/// For every bounded number and integer field: the bound and the nearest values on each side.
+template <class T>
+std::vector<Probe> boundary_probes() {
+  std::vector<Probe> out;
+  for (const FieldInfo& f : schema::fields<T>()) {
+    if (f.kind != Kind::kNumber && f.kind != Kind::kInteger) continue;
+    const Range& r = f.range;
+    const bool integer = f.kind == Kind::kInteger;
+    auto add = [&](double v) { out.push_back({f.name, v, r.contains(v)}); };
+    if (std::isfinite(r.lo) && !(integer && r.lo == 0 && f.name == "kr_reservoir_seed")) {
+      add(r.lo);
+      add(integer ? r.lo - 1 : std::nextafter(r.lo, -schema::kInf));
+      add(integer ? r.lo + 1 : std::nextafter(r.lo, schema::kInf));
+    }
+    if (std::isfinite(r.hi) && r.hi < 1e9) {
+      add(r.hi);
+      add(integer ? r.hi + 1 : std::nextafter(r.hi, schema::kInf));
+      add(integer ? r.hi - 1 : std::nextafter(r.hi, -schema::kInf));
+    }
+  }
+  return out;
+}
+
+template <class T>
+bool toml_accepts(const std::string& text) {
+  try {
+    if constexpr (std::is_same_v<T, Scenario>) parse_scenario_toml(text, "x.toml");
+    else parse_method_params_toml(text, "x.toml");
+    return true;
+  } catch (const InputError&) {
+    return false;
+  }
+}
+
+TEST(Schema, OutOfRangeIsRefusedAlikeByValidationAndToml) {
+  std::size_t n = 0;
+  for (const Probe& p : boundary_probes<Scenario>()) {
+    Scenario s = builtin_scenario("S3");
+    // The two rules beyond the ranges (validate()): horizon_s >= dt_s, mismatch < 1.
+    if ((p.field == "horizon_s" && p.value < s.dt_s) || (p.field == "mismatch" && p.value == 1.0)) {
+      EXPECT_FALSE(toml_accepts<Scenario>("base = \"S3\"\n" + p.field + " = " + exact(p.value) + "\n"));
+      continue;
+    }
+    const std::string text = "base = \"S3\"\n" + p.field + " = " + exact(p.value) + "\n";
+    EXPECT_EQ(toml_accepts<Scenario>(text), p.accepted) << text;
+    ++n;
+  }
+  for (const Probe& p : boundary_probes<MethodParams<double>>()) {
+    std::string v = exact(p.value);
+    for (const auto& f : schema::fields<MethodParams<double>>())
+      if (f.name == p.field && f.kind == Kind::kInteger) v = std::to_string(static_cast<long long>(p.value));
+    const std::string text = p.field + " = " + v + "\n";
+    EXPECT_EQ(toml_accepts<MethodParams<double>>(text), p.accepted) << text;
+    ++n;
+  }
+  EXPECT_GT(n, 60u);
+}
+
+int cli_code(const std::string& args) {
+  const std::string cmd = std::string(KRBMS_CLI) + " " + args + " >/dev/null 2>&1";
+  const int st = std::system(cmd.c_str());
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+TEST(Schema, OutOfRangeMethodParametersAreRefusedByTheCliAsTheSchemaSays) {
+  for (const Probe& p : boundary_probes<MethodParams<double>>()) {
+    std::string v = exact(p.value);
+    for (const auto& f : schema::fields<MethodParams<double>>())
+      if (f.name == p.field && f.kind == Kind::kInteger) v = std::to_string(static_cast<long long>(p.value));
+    std::string flag = "--" + p.field;
+    for (char& c : flag)
+      if (c == '_') c = '-';
+    // A 10-step CC-CV charge: only the parsing of the flag matters here.
+    const int code = cli_code("simulate --method cccv --horizon-s 10 " + flag + "=" + v);
+    EXPECT_EQ(code, p.accepted ? 0 : 2) << flag << "=" << v;
+  }
+}
+
+TEST(Schema, OldFlagSpellingsAreAliasesOfTheSchemaNames) {
+  EXPECT_EQ(cli_code("simulate --method cccv --horizon-s 10 --lambda 2e6"), 2);
+  EXPECT_EQ(cli_code("simulate --method cccv --horizon-s 10 --lambda 5 --kr-lambda 5"), 2);  // one or the other
+  EXPECT_EQ(cli_code("simulate --method cccv --horizon-s 10 --ambient-c 100"), 3);             // the scenario's rule
+  EXPECT_EQ(cli_code("simulate --method cccv --horizon-s 10 --t-amb-c 100"), 3);
+  EXPECT_EQ(cli_code("simulate --method cccv --horizon-s 10 --belief psychic"), 2);
+  EXPECT_EQ(cli_code("simulate --method cccv --horizon-s 10 --belief true_condition --c-rate-base aged"), 0);
+}
+
+}  // namespace
+}  // namespace krbms
