@@ -136,13 +136,15 @@ typedef struct krbms_params {
   double i_max_amp;      /**< charger limit = CC target */
   double dt_s;           /**< control period, default 1 s */
   double soh_est;        /**< the BMS's SOH estimate, (0, 1.2], default 1 */
+  /* Each parameter's range is its field's in include/krbms/sim/schema.hpp
+     (the same name there), checked by krbms_init. */
   /* CC-CV */
-  double cccv_gain_a_per_v;
+  double cccv_gain_a_per_v;      /**< (0, 1e3] */
   /* MPC */
-  double mpc_gain;
-  double mpc_rate_limit_a_per_s;
+  double mpc_gain;               /**< (0, 2] */
+  double mpc_rate_limit_a_per_s; /**< (0, 1e3] */
   /* K-R family (see docs/assumptions.md A5-A8, A17, A20, A23) */
-  double kr_lambda;
+  double kr_lambda;              /**< (0, 1e6] */
   double kr_r_max_a;
   double kr_ek_scale_v;
   double kr_temp_center_c;
@@ -158,7 +160,7 @@ typedef struct krbms_params {
   double gate_tau_v;
   double gate_soh_th;
   double gate_tau_soh;
-  int gate_window;            /**< 1..KRBMS_MAX_WINDOW */
+  int gate_window;            /**< 1..8 */
   /* kr_frozen: the read-out weights fitted offline */
   double kr_frozen_w2[KRBMS_MAX_WEIGHTS];
   /* kof (docs/near-oracle.md) */

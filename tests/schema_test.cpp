@@ -15,6 +15,8 @@
 #include "krbms/io/schema_json.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/sim/schema.hpp"
+#include "krbms_core.h"
+#include "test_support.hpp"
 
 #ifndef KRBMS_CLI
 #error "KRBMS_CLI must be defined as the path of the built krbms binary"
@@ -241,6 +243,131 @@ TEST(Schema, OutOfRangeIsRefusedAlikeByValidationAndToml) {
     ++n;
   }
   EXPECT_GT(n, 60u);
+}
+
+
+/// Sets the field `name` to v; false when v is not representable in the member's type.
+struct SetByName {
+  const std::string& name;
+  double v;
+  bool ok = true;
+  template <class T>
+  void number(const char* n, T& m, const char*, Range, const char*) {
+    if (name == n) m = static_cast<T>(v);
+  }
+  template <class T>
+  void integer(const char* n, T& m, const char*, Range, const char*) {
+    if (name != n) return;
+    if (v < static_cast<double>(std::numeric_limits<T>::min()) || v > static_cast<double>(std::numeric_limits<T>::max()))
+      ok = false;
+    else m = static_cast<T>(v);
+  }
+  template <class... A>
+  void flag(A&&...) {}
+  template <class... A>
+  void choice(A&&...) {}
+  template <class... A>
+  void text(A&&...) {}
+  template <class... A>
+  void numbers(A&&...) {}
+};
+
+/// The C API's field of each core parameter, and the method that reads it.
+struct CField {
+  const char* name;
+  krbms_method method;
+  bool (*set)(krbms_params&, double);
+};
+const CField kCFields[] = {
+    {"cccv_gain_a_per_v", KRBMS_METHOD_CCCV, [](krbms_params& p, double v) { p.cccv_gain_a_per_v = v; return true; }},
+    {"mpc_gain", KRBMS_METHOD_MPC, [](krbms_params& p, double v) { p.mpc_gain = v; return true; }},
+    {"mpc_rate_limit_a_per_s", KRBMS_METHOD_MPC, [](krbms_params& p, double v) { p.mpc_rate_limit_a_per_s = v; return true; }},
+    {"kr_lambda", KRBMS_METHOD_KR_GATED, [](krbms_params& p, double v) { p.kr_lambda = v; return true; }},
+    {"kr_r_max_a", KRBMS_METHOD_KR_GATED, [](krbms_params& p, double v) { p.kr_r_max_a = v; return true; }},
+    {"kr_feature_mask", KRBMS_METHOD_KR_GATED,
+     [](krbms_params& p, double v) { p.kr_feature_mask = static_cast<std::uint32_t>(v); return v >= 0; }},
+    {"kr_ek_scale_v", KRBMS_METHOD_KR_GATED, [](krbms_params& p, double v) { p.kr_ek_scale_v = v; return true; }},
+    {"kr_temp_center_c", KRBMS_METHOD_KR_GATED, [](krbms_params& p, double v) { p.kr_temp_center_c = v; return true; }},
+    {"kr_temp_scale_k", KRBMS_METHOD_KR_GATED, [](krbms_params& p, double v) { p.kr_temp_scale_k = v; return true; }},
+    {"kr_dtdt_scale_k_per_s", KRBMS_METHOD_KR_GATED, [](krbms_params& p, double v) { p.kr_dtdt_scale_k_per_s = v; return true; }},
+    {"kr_window", KRBMS_METHOD_KR_GATED, [](krbms_params& p, double v) { p.kr_window = static_cast<int>(v); return true; }},
+    {"kr_refit_every", KRBMS_METHOD_KR_GATED, [](krbms_params& p, double v) { p.kr_refit_every = static_cast<int>(v); return true; }},
+    {"gate_theta_v", KRBMS_METHOD_KR_GATED, [](krbms_params& p, double v) { p.gate_theta_v = v; return true; }},
+    {"gate_tau_v", KRBMS_METHOD_KR_GATED, [](krbms_params& p, double v) { p.gate_tau_v = v; return true; }},
+    {"gate_soh_th", KRBMS_METHOD_KR_GATED, [](krbms_params& p, double v) { p.gate_soh_th = v; return true; }},
+    {"gate_tau_soh", KRBMS_METHOD_KR_GATED, [](krbms_params& p, double v) { p.gate_tau_soh = v; return true; }},
+    {"gate_window", KRBMS_METHOD_KR_GATED, [](krbms_params& p, double v) { p.gate_window = static_cast<int>(v); return true; }},
+    {"kof_ema_gain", KRBMS_METHOD_KOF, [](krbms_params& p, double v) { p.kof_ema_gain = v; return true; }},
+    {"kof_min_current_frac", KRBMS_METHOD_KOF, [](krbms_params& p, double v) { p.kof_min_current_frac = v; return true; }},
+    {"kof_margin_v", KRBMS_METHOD_KOF, [](krbms_params& p, double v) { p.kof_margin_v = v; return true; }},
+    {"kof_r_extra_max_factor", KRBMS_METHOD_KOF, [](krbms_params& p, double v) { p.kof_r_extra_max_factor = v; return true; }},
+    {"kof_soc_gain", KRBMS_METHOD_KOF, [](krbms_params& p, double v) { p.kof_soc_gain = v; return true; }},
+};
+
+krbms_params c_params(krbms_method method) {
+  krbms_params p;
+  krbms_params_default(&p, method);
+  const EcmModel<double> m = test::model();
+  const ChargeContext<double> c = test::context();
+  p.r0_ohm = m.r0_ohm;
+  p.r1_ohm = m.r1_ohm;
+  p.c1_farad = m.c1_farad;
+  p.r2_ohm = m.r2_ohm;
+  p.c2_farad = m.c2_farad;
+  p.q_ah = m.q_ah;
+  p.ocv_points = m.ocv.n;
+  for (int k = 0; k < m.ocv.n; ++k) {
+    p.ocv_soc[k] = m.ocv.x[k];
+    p.ocv_volt[k] = m.ocv.y[k];
+  }
+  p.v_target_volt = c.v_target_volt;
+  p.i_max_amp = c.i_max_amp;
+  p.dt_s = c.dt_s;
+  p.soh_est = c.soh_est;
+  return p;
+}
+
+/// The method of the C++ core that reads a parameter (its prefix).
+std::string method_of(const std::string& name) {
+  if (name.rfind("cccv_", 0) == 0) return "cccv";
+  if (name.rfind("mpc_", 0) == 0) return "mpc";
+  if (name.rfind("kof_", 0) == 0) return "kof";
+  if (name.rfind("ekf_", 0) == 0) return "ekf";
+  return "kr_gated";  // kr_ and gate_: every K-R check, the gate's included
+}
+
+// The controllers' own check() (firmware code: no heap, no exceptions, no
+// schema) must accept exactly the schema's range, through the C++ core
+// (make_controller: what the library, the CLI and Python configure) and the
+// C API (krbms_init), at each bound and the nearest values on each side.
+TEST(Schema, TheCoreChecksAgreeWithTheSchemaAtEveryBoundary) {
+  std::size_t n = 0;
+  for (const Probe& p : boundary_probes<MethodParams<double>>()) {
+    MethodParams<double> mp;
+    SetByName set{p.field, p.value};
+    schema::describe(mp, set);
+    if (set.ok) {
+      bool made = true;
+      try {
+        make_controller<double>(method_of(p.field), test::model(), test::context(), mp);
+      } catch (const InputError&) {
+        made = false;
+      }
+      EXPECT_EQ(made, p.accepted) << "make_controller: " << p.field << " = " << exact(p.value);
+      ++n;
+    }
+    if (p.field.rfind("ekf_", 0) == 0) continue;  // the EKF is host-only (not in the C API)
+    const CField* cf = nullptr;
+    for (const CField& c : kCFields)
+      if (p.field == c.name) cf = &c;
+    ASSERT_NE(cf, nullptr) << p.field << ": a core parameter without its C API field in this table";
+    krbms_params cp = c_params(cf->method);
+    if (!cf->set(cp, p.value)) continue;
+    static krbms_controller h;
+    EXPECT_EQ(krbms_init(&h, &cp) == KRBMS_OK, p.accepted) << "krbms_init: " << p.field << " = " << exact(p.value);
+    ++n;
+  }
+  EXPECT_GT(n, 100u);
 }
 
 int cli_code(const std::string& args) {

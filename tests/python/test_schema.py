@@ -47,3 +47,18 @@ def test_an_integer_parameter_is_checked_before_it_is_narrowed():
         krbms.method_params(kr_feature_mask=256)
     with pytest.raises(TypeError):
         krbms.method_params(kr_window=2.5)
+
+
+@pytest.mark.parametrize("name,bad,good", [
+    ("kr_lambda", 1.0000000000000002e6, 1e6),
+    ("mpc_rate_limit_a_per_s", 1000.0000000000001, 1000.0),
+    ("cccv_gain_a_per_v", 1000.0000000000001, 1000.0),
+])
+def test_upper_bounds_are_the_same_in_python_and_the_cli(name, bad, good):
+    method = {"kr": "kr", "mp": "mpc", "cc": "cccv"}[name[:2]]
+    p = run_cli("simulate", "--method", method, "--horizon-s", "10", flag(name), repr(bad), check=False)
+    assert p.returncode == 2 and "must be a finite number in" in p.stderr, p.stderr
+    with pytest.raises(krbms.InputError, match="out of range"):
+        krbms.simulate("RW9", krbms.Scenario("S5", horizon_s=10), method, trace=False, **{name: bad})
+    run_cli("simulate", "--method", method, "--horizon-s", "10", flag(name), repr(good))
+    krbms.simulate("RW9", krbms.Scenario("S5", horizon_s=10), method, trace=False, **{name: good})

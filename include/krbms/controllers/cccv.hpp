@@ -6,6 +6,9 @@
 
 namespace krbms {
 
+/// Largest taper gain [A/V] check() accepts (the schema's bound, include/krbms/sim/schema.hpp).
+inline constexpr double kCccvMaxGain_a_per_v = 1e3;
+
 template <class S>
 struct CccvConfig {
   /// OPEN A12: taper gain [A/V]. I(t) = I(t-1) + k (V_target - V_meas) in CV.
@@ -23,7 +26,8 @@ class CccvController final : public Controller<S> {
   static ConfigStatus check(const ChargeContext<S>& ctx, const CccvConfig<S>& cfg) noexcept {
     if (!finite_positive(ctx.v_target_volt) || !finite_positive(ctx.i_max_amp) || !finite_positive(ctx.dt_s))
       return ConfigStatus::kBadContext;
-    if (!finite_positive(cfg.k_cv_a_per_v)) return ConfigStatus::kBadParameter;
+    if (!finite_positive(cfg.k_cv_a_per_v) || cfg.k_cv_a_per_v > S(kCccvMaxGain_a_per_v))
+      return ConfigStatus::kBadParameter;
     return ConfigStatus::kOk;
   }
 

@@ -49,6 +49,9 @@ inline constexpr std::uint8_t kMaskAll = 0xFF;
 inline constexpr std::uint8_t kMaskNoCross = static_cast<std::uint8_t>(~((1u << kFeatEkSoc) | (1u << kFeatTEk)));
 inline constexpr std::uint8_t kMaskNoSoh = static_cast<std::uint8_t>(~(1u << kFeatSoh));
 
+/// Largest ridge lambda check() accepts (the schema's bound, include/krbms/sim/schema.hpp).
+inline constexpr double kKrMaxLambda = 1e6;
+
 template <class S>
 struct KrConfig {
   /// OPEN A5: ridge lambda on scaled features (see docs/assumptions.md).
@@ -146,7 +149,7 @@ class KrController final : public Controller<S> {
   static ConfigStatus check(const EcmModel<S>& model, const ChargeContext<S>& ctx, const KrConfig<S>& cfg) noexcept {
     const ConfigStatus s = check_model_context(model, ctx);
     if (s != ConfigStatus::kOk) return s;
-    if (!finite_positive(cfg.lambda) || !finite_positive(cfg.r_max_a) || !finite_positive(cfg.ek_scale_v) ||
+    if (!finite_positive(cfg.lambda) || cfg.lambda > S(kKrMaxLambda) || !finite_positive(cfg.r_max_a) || !finite_positive(cfg.ek_scale_v) ||
         !finite_positive(cfg.temp_scale_k) || !finite_positive(cfg.dtdt_scale_k_per_s) ||
         !std::isfinite(static_cast<double>(cfg.temp_center_c)) || cfg.window < 1 || cfg.window > kMaxWindow ||
         cfg.refit_every < 1 || cfg.gate_window < 1 || cfg.gate_window > kMaxGateWindow || !finite_positive(cfg.gate_tau_v) ||

@@ -13,6 +13,9 @@
 
 namespace krbms {
 
+/// Largest rate limit [A/s] check() accepts (the schema's bound, include/krbms/sim/schema.hpp).
+inline constexpr double kMpcMaxRate_a_per_s = 1e3;
+
 template <class S>
 struct MpcConfig {
   /// OPEN A13 until tuned (issue: MPC tuning on held-out seeds, spec §5.2).
@@ -31,7 +34,8 @@ class MpcController final : public Controller<S> {
   static ConfigStatus check(const EcmModel<S>& model, const ChargeContext<S>& ctx, const MpcConfig<S>& cfg) noexcept {
     const ConfigStatus s = check_model_context(model, ctx);
     if (s != ConfigStatus::kOk) return s;
-    if (!finite_positive(cfg.gain) || cfg.gain > S(2) || !finite_positive(cfg.rate_limit_a_per_s))
+    if (!finite_positive(cfg.gain) || cfg.gain > S(2) || !finite_positive(cfg.rate_limit_a_per_s) ||
+        cfg.rate_limit_a_per_s > S(kMpcMaxRate_a_per_s))
       return ConfigStatus::kBadParameter;
     return ConfigStatus::kOk;
   }

@@ -110,11 +110,11 @@ void describe(const Scenario& s, V&& v) {
 
 // -------------------------------------------------------- MethodParams
 
-/// Largest ridge lambda (the CLI's bound since issue 3; the core checks it too).
-inline constexpr double kMaxLambda = 1e6;
-/// Largest CC-CV taper gain [A/V] and MPC rate limit [A/s].
-inline constexpr double kMaxCccvGain_a_per_v = 1e3;
-inline constexpr double kMaxMpcRate_a_per_s = 1e3;
+// The upper bounds the controllers' own check() applies (firmware code, no
+// schema there): the same constants, so the two cannot disagree.
+inline constexpr double kMaxLambda = kKrMaxLambda;
+inline constexpr double kMaxCccvGain_a_per_v = kCccvMaxGain_a_per_v;
+inline constexpr double kMaxMpcRate_a_per_s = kMpcMaxRate_a_per_s;
 
 template <class P, class V>
 void describe_method_params(P& p, V& v) {
