@@ -14,6 +14,8 @@
 #include "krbms/error.hpp"
 #include "krbms/io/schema_json.hpp"
 #include "krbms/io/toml_io.hpp"
+#include "krbms/plant/builtin_cells.hpp"
+#include "krbms/report/grid_report.hpp"
 #include "krbms/sim/schema.hpp"
 #include "krbms_core.h"
 #include "test_support.hpp"
@@ -368,6 +370,26 @@ TEST(Schema, TheCoreChecksAgreeWithTheSchemaAtEveryBoundary) {
     ++n;
   }
   EXPECT_GT(n, 100u);
+}
+
+
+TEST(Schema, GridJsonRecordsEveryMethodParameter) {
+  GridConfig cfg;
+  cfg.cells = {builtin_cell("RW9")};
+  cfg.scenarios = {builtin_scenario("S5")};
+  cfg.methods = {"kr_gated"};
+  cfg.params = mutated<MethodParams<double>>();
+  const nlohmann::json j = grid_config_json(cfg, MpcTuning{});
+  ASSERT_TRUE(j.contains("params"));
+  EXPECT_EQ(j["params"].size(), schema::fields<MethodParams<double>>().size());
+  for (const auto& f : schema::fields<MethodParams<double>>()) EXPECT_TRUE(j["params"].contains(f.name)) << f.name;
+  // ... with their values: read back, they are the run's parameters.
+  MethodParams<double> back;
+  schema::from_json(j["params"], back, "grid.json: params");
+  EXPECT_TRUE(identical(back, cfg.params));
+  EXPECT_EQ(j["params"]["gate_theta_v"].get<double>(), cfg.params.kr.gate_theta_v);
+  // Every scenario field too.
+  EXPECT_EQ(j["scenarios"][0].size(), schema::fields<Scenario>().size());
 }
 
 int cli_code(const std::string& args) {

@@ -54,19 +54,8 @@ nlohmann::json grid_config_json(const GridConfig& cfg, const MpcTuning& tu) {
       "seed = trial_seed(base_seed, cell, scenario, trial): SplitMix64 chain over base_seed, FNV-1a(cell), "
       "FNV-1a(scenario), trial; the method never enters (include/krbms/sensors/rng.hpp)";
   j["shard"] = {{"index", cfg.shard_index}, {"count", cfg.shard_count}};
-  const auto& p = cfg.params;
-  j["params"] = {{"cccv", {{"k_cv_a_per_v", p.cccv.k_cv_a_per_v}}},
-                 {"mpc", {{"gain", p.mpc.gain}, {"rate_limit_a_per_s", p.mpc.rate_limit_a_per_s}}},
-                 {"kr",
-                  {{"lambda", p.kr.lambda},
-                   {"r_max_a", p.kr.r_max_a},
-                   {"window", p.kr.window},
-                   {"refit_every", p.kr.refit_every},
-                   {"ek_scale_v", p.kr.ek_scale_v},
-                   {"temp_scale_k", p.kr.temp_scale_k},
-                   {"dtdt_scale_k_per_s", p.kr.dtdt_scale_k_per_s},
-                   {"reservoir_seed", p.kr.reservoir_seed},
-                   {"saturate_ik_first", p.kr.saturate_ik_first}}}};
+  // Every method parameter, by its schema name (include/krbms/sim/schema.hpp).
+  j["params"] = schema::to_json(cfg.params);
   nlohmann::json cmp = nlohmann::json::array();
   for (const auto& [a, b] : cfg.compare) cmp.push_back({a, b});
   j["compare"] = cmp;
