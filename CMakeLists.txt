@@ -52,6 +52,7 @@ add_library(krbms_sim STATIC
   src/sim/plant.cpp
   src/sim/builtin_cells.cpp
   src/sim/sensor_faults.cpp
+  src/sim/schema.cpp
   src/sim/scenario.cpp
   src/sim/supervisor_config.cpp
   src/sim/methods.cpp

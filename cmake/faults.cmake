@@ -31,6 +31,7 @@ if(KRBMS_CLANGXX)
     ${CMAKE_CURRENT_LIST_DIR}/../src/sim/sensor_faults.cpp
     ${CMAKE_CURRENT_LIST_DIR}/../src/sim/supervisor_config.cpp
     ${CMAKE_CURRENT_LIST_DIR}/../src/sim/scenario.cpp
+    ${CMAKE_CURRENT_LIST_DIR}/../src/sim/schema.cpp
     ${CMAKE_CURRENT_LIST_DIR}/../src/sim/validate.cpp
     ${CMAKE_CURRENT_LIST_DIR}/../src/sim/cell.cpp
     ${CMAKE_CURRENT_LIST_DIR}/../src/sim/plant.cpp

@@ -7,6 +7,7 @@
 
 #include "krbms/sim/error.hpp"
 #include "krbms/io/atomic_file.hpp"
+#include "krbms/io/schema_json.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/report/records.hpp"
 
@@ -18,16 +19,7 @@ nlohmann::json number_or_null(double v) { return std::isfinite(v) ? nlohmann::js
 
 std::string csv_num(double v) { return std::isfinite(v) ? exact_number(v) : (std::isnan(v) ? "nan" : (v > 0 ? "inf" : "-inf")); }
 
-nlohmann::json scenario_json(const Scenario& s) {
-  return {{"id", s.id},           {"name", s.name},
-          {"t_amb_c", s.t_amb_c}, {"soh", s.soh},
-          {"mismatch", s.mismatch}, {"c_rate", s.c_rate},
-          {"soc0", s.soc0},       {"horizon_s", s.horizon_s},
-          {"dt_s", s.dt_s},       {"noise_scale", s.noise_scale},
-          {"r0_drift_frac", s.r0_drift_frac},
-          {"belief", s.belief == BeliefReference::kFreshReference ? "fresh_reference" : "true_condition"},
-          {"c_rate_base", s.c_rate_on_fresh_capacity ? "fresh" : "aged"}};
-}
+nlohmann::json scenario_json(const Scenario& s) { return schema::to_json(s); }
 
 const nlohmann::json& field(const nlohmann::json& j, const char* key, const std::string& where) {
   if (!j.is_object() || !j.contains(key)) throw InputError(where + ": missing field '" + key + "'");
@@ -62,19 +54,8 @@ nlohmann::json grid_config_json(const GridConfig& cfg, const MpcTuning& tu) {
       "seed = trial_seed(base_seed, cell, scenario, trial): SplitMix64 chain over base_seed, FNV-1a(cell), "
       "FNV-1a(scenario), trial; the method never enters (include/krbms/base/rng.hpp)";
   j["shard"] = {{"index", cfg.shard_index}, {"count", cfg.shard_count}};
-  const auto& p = cfg.params;
-  j["params"] = {{"cccv", {{"k_cv_a_per_v", p.cccv.k_cv_a_per_v}}},
-                 {"mpc", {{"gain", p.mpc.gain}, {"rate_limit_a_per_s", p.mpc.rate_limit_a_per_s}}},
-                 {"kr",
-                  {{"lambda", p.kr.lambda},
-                   {"r_max_a", p.kr.r_max_a},
-                   {"window", p.kr.window},
-                   {"refit_every", p.kr.refit_every},
-                   {"ek_scale_v", p.kr.ek_scale_v},
-                   {"temp_scale_k", p.kr.temp_scale_k},
-                   {"dtdt_scale_k_per_s", p.kr.dtdt_scale_k_per_s},
-                   {"reservoir_seed", p.kr.reservoir_seed},
-                   {"saturate_ik_first", p.kr.saturate_ik_first}}}};
+  // Every method parameter, by its schema name (include/krbms/sim/schema.hpp).
+  j["params"] = schema::to_json(cfg.params);
   nlohmann::json cmp = nlohmann::json::array();
   for (const auto& [a, b] : cfg.compare) cmp.push_back({a, b});
   j["compare"] = cmp;
@@ -104,8 +85,9 @@ GridConfig grid_config_from_json(const nlohmann::json& j, const std::string& whe
     }
     for (const auto& s : field(j, "scenarios", where)) {
       Scenario sc;
-      sc.id = field(s, "id", where + ": scenarios").get<std::string>();
-      sc.name = field(s, "name", where + ": scenarios").get<std::string>();
+      field(s, "id", where + ": scenarios");
+      field(s, "name", where + ": scenarios");
+      schema::from_json(s, sc, where + ": scenarios");
       cfg.scenarios.push_back(sc);
     }
     cfg.methods = field(j, "methods", where).get<std::vector<std::string>>();
