@@ -63,7 +63,15 @@ target_link_libraries(krbms_sim PUBLIC krbms_control fmt::fmt Threads::Threads)
 add_library(krbms_study STATIC
   src/study/stats.cpp
   src/study/grid.cpp
+  src/study/experiment_support.cpp
+  src/study/sweeps.cpp
+  src/study/crosscell.cpp
+  src/study/ablation.cpp
+  src/study/residual.cpp
+  src/study/nearoracle.cpp
+  src/study/gating.cpp
   src/study/experiments.cpp
+  src/study/claims.cpp
   src/study/fault_campaign.cpp
   src/study/rw_data.cpp
   src/study/calibrate.cpp
@@ -72,6 +80,7 @@ target_link_libraries(krbms_study PUBLIC krbms_sim nlohmann_json::nlohmann_json 
 # io: files in and out (TOML, the NASA .mat reader and writer, atomic files, the gnuplot runner).
 add_library(krbms_io STATIC
   src/io/toml_io.cpp
+  src/io/experiment_json.cpp
   src/io/fault_toml.cpp
   src/io/atomic_file.cpp
   src/io/gnuplot.cpp
@@ -85,6 +94,9 @@ add_library(krbms_report STATIC
   src/report/records.cpp
   src/report/grid_report.cpp
   src/report/experiment_report.cpp
+  src/report/experiment_tables.cpp
+  src/report/experiment_figures.cpp
+  src/report/reproduce_report.cpp
   src/report/fault_report.cpp
   src/report/calibration_report.cpp
   src/report/figures.cpp)

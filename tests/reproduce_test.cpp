@@ -11,8 +11,10 @@
 #include <unistd.h>
 
 #include "krbms/report/experiment_report.hpp"
+#include "krbms/report/experiment_tables.hpp"
 #include "krbms/report/fault_report.hpp"
 #include "krbms/sim/error.hpp"
+#include "krbms/study/claims.hpp"
 #include "krbms/study/experiments.hpp"
 #include "krbms/study/grid.hpp"
 #include "krbms/io/toml_io.hpp"
@@ -88,10 +90,12 @@ TEST(BackgroundJobs, DestroyedUnfinishedItDropsTheQueuedJobs) {
 TEST(Experiments, EachWritesWellFormedOutputs) {
   const ExperimentSettings s = tiny();
   for (const auto& name : experiment_names()) {
-    const ExperimentOutput out = run_experiment(name, s);
+    const ExperimentResult res = run_experiment(name, s);
+    const ExperimentOutput& out = output_of(res);
+    EXPECT_EQ(out.name, name);
     ASSERT_FALSE(out.parts.empty()) << name;
     const std::string d = tmpdir(name);
-    write_experiment(d, out, MpcTuning{});
+    write_experiment(d, res, MpcTuning{});
     for (const auto& p : out.parts) {
       const std::string pd = p.name.empty() ? d : d + "/" + p.name;
       EXPECT_EQ(first_line(read_text_file(pd + "/runs.csv")).substr(0, 37), "cell,scenario,method,trial,seed,t80_s") << name;
@@ -113,7 +117,7 @@ TEST(Experiments, EachWritesWellFormedOutputs) {
 
 TEST(Experiments, SweepVariantsCarryTheirLevelAndOwnSeeds) {
   const ExperimentSettings s = tiny();
-  const ExperimentOutput m = run_experiment("mismatch", s);
+  const MismatchResult m = std::get<MismatchResult>(run_experiment("mismatch", s));
   std::set<std::string> ids;
   for (const auto& sc : m.parts[0].grid.scenarios) ids.insert(sc.id);
   EXPECT_TRUE(ids.count("S5-m50"));
@@ -128,9 +132,9 @@ TEST(Experiments, SweepVariantsCarryTheirLevelAndOwnSeeds) {
 
 TEST(Experiments, ExtraMethodsRunBesideThePapersOnTheSameSeeds) {
   ExperimentSettings s = tiny();
-  const ExperimentOutput plain = run_experiment("drift", s);
+  const DriftResult plain = std::get<DriftResult>(run_experiment("drift", s));
   s.extra_methods = {"kof", "kr"};  // kr is already there: not run twice
-  const ExperimentOutput more = run_experiment("drift", s);
+  const DriftResult more = std::get<DriftResult>(run_experiment("drift", s));
   std::size_t kof = 0, kr_plain = 0, kr_more = 0;
   for (const auto& r : more.parts[0].runs) {
     kof += r.method == "kof";
@@ -140,7 +144,7 @@ TEST(Experiments, ExtraMethodsRunBesideThePapersOnTheSameSeeds) {
   EXPECT_EQ(kr_more, kr_plain);
   EXPECT_EQ(kof, kr_plain);
   // The paper's rows and the table are unchanged: the same seeds and results.
-  EXPECT_EQ(more.table_md, plain.table_md);
+  EXPECT_EQ(table_md(more), table_md(plain));
   for (const auto& a : plain.parts[0].runs)
     for (const auto& b : more.parts[0].runs)
       if (a.method == b.method && a.cell == b.cell && a.scenario == b.scenario && a.trial == b.trial) {
@@ -158,7 +162,7 @@ TEST(Experiments, ASweepsBaseLevelIsTheScenarioItselfWithTheMainGridsSeeds) {
   // The noise experiment's x1 rows are then exactly the plain grid's S1 rows.
   ExperimentSettings s = tiny();
   s.cells = {builtin_cell("RW9")};
-  const ExperimentOutput x = run_experiment("noise", s);
+  const NoiseResult x = std::get<NoiseResult>(run_experiment("noise", s));
   GridConfig plain;
   plain.cells = s.cells;
   plain.scenarios = {s1};
@@ -181,7 +185,7 @@ TEST(Crosscell, EachSplitHoldsEveryMethodInGridOrderAndTheOnlineRowsAreThePlainG
   ExperimentSettings s = tiny();
   s.trials = 2;
   s.extra_methods = {"konly"};
-  const ExperimentOutput x = run_experiment("crosscell", s);
+  const CrosscellResult x = std::get<CrosscellResult>(run_experiment("crosscell", s));
   for (const ExperimentPart& p : x.parts) {
     ASSERT_EQ(p.grid.methods, (std::vector<std::string>{"kr", "kr_frozen", "konly"}));
     EXPECT_EQ(p.grid.params.frozen_w2.size(), 16u);
@@ -212,11 +216,12 @@ TEST(Crosscell, EachSplitHoldsEveryMethodInGridOrderAndTheOnlineRowsAreThePlainG
 
 TEST(Crosscell, FrozenControllerNeverTrainsAndUsesTheOfflineWeights) {
   ExperimentSettings s = tiny();
-  const ExperimentOutput x = run_experiment("crosscell", s);
+  const CrosscellResult x = std::get<CrosscellResult>(run_experiment("crosscell", s));
   ASSERT_EQ(x.parts.size(), 3u);
-  for (const auto& sp : x.extra["splits"]) {
-    EXPECT_GT(sp["pairs"].get<std::size_t>(), 0u);
-    EXPECT_EQ(sp["weights"].size(), 16u);
+  ASSERT_EQ(x.splits.size(), 3u);
+  for (const auto& sp : x.splits) {
+    EXPECT_GT(sp.pairs, 0u);
+    EXPECT_EQ(sp.weights.size(), 16u);
   }
   for (const auto& p : x.parts)
     for (const auto& r : p.runs) {
@@ -241,9 +246,9 @@ TEST(Crosscell, FrozenControllerNeverTrainsAndUsesTheOfflineWeights) {
       req.sample_sink = &pooled;
       simulate(req);
     }
-  EXPECT_EQ(pooled.size(), x.extra["splits"][0]["pairs"].get<std::size_t>());
+  EXPECT_EQ(pooled.size(), x.splits[0].pairs);
   const auto w = fit_offline_weights(pooled, KrConfig<double>{});
-  const auto used = x.extra["splits"][0]["weights"].get<std::vector<double>>();
+  const auto used = x.splits[0].weights;
   for (size_t k = 0; k < 16; ++k) EXPECT_DOUBLE_EQ(w[k], used[k]);
   // And a frozen controller with those weights keeps them through a charge.
   MethodParams<double> p;

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "krbms/report/experiment_report.hpp"
+#include "krbms/report/experiment_tables.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/methods.hpp"
 #include "krbms/sim/simulate.hpp"
@@ -425,9 +426,9 @@ int main(int argc, char** argv) {
       MpcTuning tu;
       tu.gain = es.params.mpc.gain;
       tu.rate_limit_a_per_s = es.params.mpc.rate_limit_a_per_s;
-      const ExperimentOutput out = run_experiment(e->name, es);
+      const ExperimentResult out = run_experiment(e->name, es);
       write_experiment(e->out, out, tu);
-      std::cout << "# " << out.title << "\n\n" << out.table_md;
+      std::cout << "# " << output_of(out).title << "\n\n" << experiment_table_md(out);
       return 0;
     }
     if (merge->parsed()) {

@@ -3,13 +3,16 @@
 #include <filesystem>
 
 #include "krbms/io/atomic_file.hpp"
+#include "krbms/io/experiment_json.hpp"
+#include "krbms/report/experiment_tables.hpp"
 #include "krbms/report/grid_report.hpp"
 #include "krbms/sim/error.hpp"
 
 namespace krbms {
 
-void write_experiment(const std::string& dir, const ExperimentOutput& out, const MpcTuning& tuning) {
+void write_experiment(const std::string& dir, const ExperimentResult& result, const MpcTuning& tuning) {
   namespace fs = std::filesystem;
+  const ExperimentOutput& out = output_of(result);
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) throw InputError(dir + ": cannot create output folder (" + ec.message() + ")");
@@ -17,9 +20,8 @@ void write_experiment(const std::string& dir, const ExperimentOutput& out, const
     const std::string d = p.name.empty() ? dir : dir + "/" + p.name;
     write_grid_outputs(d, grid_config_json(p.grid, tuning), p.grid, p.runs, tuning);
   }
-  nlohmann::json j = {{"version", kGridFormatVersion}, {"experiment", out.name}, {"title", out.title}, {"results", out.extra}};
-  write_file_atomic(dir + "/" + out.name + ".json", j.dump(1) + "\n");
-  write_file_atomic(dir + "/table.md", "# " + out.title + "\n\n" + out.table_md);
+  write_file_atomic(dir + "/" + out.name + ".json", experiment_json_text(result, kGridFormatVersion));
+  write_file_atomic(dir + "/table.md", "# " + out.title + "\n\n" + experiment_table_md(result));
 }
 
 }  // namespace krbms

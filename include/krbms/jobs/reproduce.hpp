@@ -1,12 +1,12 @@
 // `krbms reproduce`: the main grid, every experiment, the figures, and a
-// report whose claim verdicts are computed from the data.
+// report whose claim verdicts are computed from the data (study/claims).
 #pragma once
 #include <functional>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
+#include "krbms/report/reproduce_report.hpp"
+#include "krbms/study/claims.hpp"
 #include "krbms/study/experiments.hpp"
 
 namespace krbms {
@@ -24,12 +24,6 @@ struct ReproduceOptions {
   std::function<Progress(const std::string&)> progress;
 };
 
-/// One verdict of spec §9: "supported", "not supported", "mixed" or "not tested".
-struct Claim {
-  std::string id, claim, verdict, evidence;
-  nlohmann::json data;  ///< the numbers behind the verdict (table rows)
-};
-
 struct ReproduceResult {
   std::vector<Claim> claims;
   std::vector<std::string> figures;  ///< paths relative to out_dir
@@ -37,15 +31,5 @@ struct ReproduceResult {
 };
 
 ReproduceResult reproduce(const ReproduceOptions& opt);
-
-/// The verdicts from the main grid's paired tests and the experiments'
-/// outputs (missing experiments give "not tested"). Pure: no I/O.
-std::vector<Claim> evaluate_claims(const GridConfig& grid, const std::vector<RunRecord>& grid_runs,
-                                   const std::vector<ExperimentOutput>& experiments);
-
-/// The headline table of the report and README: per scenario, every method's
-/// mean and p95 OV and t80 relative to the oracle, with paired tests against
-/// K-R and MPC pooled over cells (needs "oracle", "kr" and "mpc" in `runs`).
-std::string headline_md(const std::vector<RunRecord>& runs);
 
 }  // namespace krbms

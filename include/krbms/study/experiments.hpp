@@ -1,70 +1,42 @@
 // The paper's further experiments (spec §8), each a function of settings
-// returning records; reporters and the reproduce command format them.
+// returning a typed result (its own header); this header gathers them and
+// runs one by name for the front ends and krbms reproduce. Reporters format
+// the results (report/experiment_tables), io serializes them
+// (io/experiment_json), the claim rules read them (study/claims).
 #pragma once
-#include <functional>
 #include <string>
+#include <variant>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
-#include "krbms/study/grid.hpp"
+#include "krbms/study/ablation.hpp"
+#include "krbms/study/crosscell.hpp"
+#include "krbms/study/experiment.hpp"
+#include "krbms/study/gating.hpp"
+#include "krbms/study/nearoracle.hpp"
+#include "krbms/study/residual.hpp"
+#include "krbms/study/sweeps.hpp"
 
 namespace krbms {
 
-struct ExperimentSettings {
-  std::vector<CellParams> cells;       ///< default: the four built-in cells
-  std::uint64_t trials = 20;
-  std::uint64_t base_seed = 0;
-  unsigned threads = 0;
-  MethodParams<double> params{};       ///< MPC as tuned by the main grid
-  double horizon_s = 0;                ///< 0: each scenario's own window
-  /// Run these methods too in every grid of every experiment (e.g. oracle,
-  /// ekf, kof): their rows are in runs.csv, summary.csv and tests.csv; the
-  /// experiment's own table keeps the paper's methods.
-  std::vector<std::string> extra_methods;
-  /// Makes a progress callback for a label (may return an empty one).
-  std::function<Progress(const std::string&)> progress;
-  /// Earlier complete grids (krbms reproduce: the main grid, then the parts
-  /// of the experiments already run): a charge an experiment would repeat
-  /// exactly is taken from them (run_grid with RunReuse; bit-identical results).
-  RunReuse reuse;
-};
+/// One experiment's result; the alternative says which experiment it is.
+using ExperimentResult =
+    std::variant<CrosscellResult, MismatchResult, NoiseResult, DriftResult, AblationResult, ResidualResult,
+                 SohSweepResult, TempSweepResult, GatingResult, NearOracleResult>;
 
-/// One grid of an experiment (most have one; crosscell has one per split).
-struct ExperimentPart {
-  std::string name;  ///< "" for the single part, "split1".. for crosscell
-  GridConfig grid;
-  std::vector<RunRecord> runs;
-};
-
-struct ExperimentOutput {
-  std::string name;
-  std::string title;
-  std::vector<ExperimentPart> parts;
-  nlohmann::json extra = nlohmann::json::object();  ///< experiment-specific numbers
-  std::string table_md;                              ///< the experiment's tables
-};
-
-/// crosscell, mismatch, noise, drift, ablation, residual, sohsweep, tempsweep.
+/// crosscell, mismatch, noise, drift, ablation, residual, sohsweep, tempsweep, gating, nearoracle.
 const std::vector<std::string>& experiment_names();
-/// Throws UsageError for an unknown name.
-ExperimentOutput run_experiment(const std::string& name, const ExperimentSettings& s);
+/// Throws UsageError for an unknown name or no cells.
+ExperimentResult run_experiment(const std::string& name, const ExperimentSettings& s);
 
-/// Variant of a scenario: `mutate` changes the fields and the id gets a
-/// suffix ("S5-m50"), so its noise seeds are its own. A mutation that leaves
-/// every field as it was (a sweep's level at the base scenario's own value:
-/// noise x1, no drift, S5's SOH, S1's ambient) gives the base scenario
-/// itself, id included: the same charges and seeds as the main grid's.
-Scenario scenario_variant(const Scenario& base, const std::string& suffix, const std::function<void(Scenario&)>& mutate);
+/// What every result has: name, title, grids.
+const ExperimentOutput& output_of(const ExperimentResult& r);
 
-/// Offline ridge fit of the reservoir read-out on pooled samples (the frozen
-/// cross-cell weights): lambda scaled by N / window so each sample is
-/// regularized as online. Returns 16 weights; throws InputError on failure.
-std::vector<double> fit_offline_weights(const std::vector<TrainingSample>& samples, const KrConfig<double>& cfg);
-
-/// The paired test of `a` vs `b` for one (cell, scenario, metric) in a part;
-/// nullptr when absent.
-const TestRow* find_test(const std::vector<TestRow>& tests, const std::string& cell, const std::string& scenario,
-                         const std::string& a, const std::string& b, const std::string& metric);
+/// The result of type T among `v` (the first), nullptr when not there.
+template <class T>
+const T* find_result(const std::vector<ExperimentResult>& v) {
+  for (const auto& r : v)
+    if (const T* t = std::get_if<T>(&r)) return t;
+  return nullptr;
+}
 
 }  // namespace krbms

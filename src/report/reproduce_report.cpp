@@ -1,0 +1,148 @@
+#include "krbms/report/reproduce_report.hpp"
+
+#include <algorithm>
+#include <fmt/format.h>
+#include <map>
+#include <tuple>
+
+#include "krbms/report/experiment_tables.hpp"
+#include "krbms/report/fault_report.hpp"
+#include "krbms/sim/methods.hpp"
+#include "krbms/sim/text.hpp"
+#include "krbms/study/stats.hpp"
+
+namespace krbms {
+
+namespace {
+
+std::string configuration_md(const ReportInputs& in) {
+  return fmt::format("- trials per (cell, scenario, method): {}{}\n- base seed: {} (seed schedule in grid/grid.json)\n"
+                     "- cells: RW9, RW3, RW20, RW13 (built-in); scenarios S1, S3, S5\n"
+                     "- MPC tuned on held-out seeds: gain {}, rate limit {} A/s\n- wall time: {:.1f} s\n\n",
+                     in.trials, in.quick ? " (--quick)" : "", in.base_seed, in.tuning.gain,
+                     in.tuning.rate_limit_a_per_s, in.seconds);
+}
+
+/// The embedded figure and its caption, when it was drawn.
+std::string figure_md(const ReportInputs& in, const std::string& stem, const std::string& caption) {
+  if (std::find(in.figures.begin(), in.figures.end(), "figures/" + stem + ".png") == in.figures.end()) return "";
+  return "![" + caption + "](figures/" + stem + ".png)\n\n*" + caption + "* (also figures/" + stem + ".svg)\n\n";
+}
+
+std::string experiments_md(const ReportInputs& in) {
+  const std::map<std::string, std::pair<std::string, std::string>> figmap = {
+      {"crosscell", {"fig1_crosscell", "Figure 1: cross-cell online vs frozen"}},
+      {"mismatch", {"fig2_mismatch", "Figure 2: OV reduction vs mismatch"}},
+      {"noise", {"fig3_noise", "Figure 3: OV reduction under 1x/2x/4x noise"}},
+      {"drift", {"fig4_drift", "Figure 4: drift test"}},
+      {"ablation", {"fig5_ablation", "Figure 5: ablation"}},
+      {"sohsweep", {"fig6_soh", "Figure 6: |R| and OV reduction vs SOH"}},
+      {"tempsweep", {"fig7_temperature", "Figure 7: |R| and OV reduction vs ambient temperature"}},
+      {"residual", {"fig8_residual_acf", "Residual autocorrelation"}},
+      {"nearoracle", {"fig9_nearoracle", "p95 overshoot of MPC, K-R, EKF and K-OF against the oracle"}}};
+  std::string r;
+  for (const auto& x : *in.experiments) {
+    const ExperimentOutput& e = output_of(x);
+    r += "## " + e.title + "\n\nData: `" + e.name + "/`.\n\n" + experiment_table_md(x) + "\n";
+    if (auto it = figmap.find(e.name); it != figmap.end()) r += figure_md(in, it->second.first, it->second.second);
+  }
+  return r;
+}
+
+std::string faults_md(const ReportInputs& in) {
+  const auto summary = summarize_faults(*in.faults);
+  const auto goals = evaluate_safety_goals(*in.faults, summary);
+  return "## Sensor faults and the safety supervisor (reduced campaign)\n\nData: `faults/` (faults.json, runs.csv, "
+         "summary.csv, fuzz.csv). Rules, thresholds and sources: docs/safety.md. This is the reduced form (one trial "
+         "per cell and scenario, 500 fuzz sequences per group); the full campaign is `krbms faults --out DIR` (20 "
+         "trials per cell and scenario, 1e5 fuzz sequences per group).\n\n" +
+         faults_table_md(*in.faults, summary, goals) + "\n" +
+         figure_md(in, "fig10_faults", "Worst true overshoot per fault class, without and with the safety supervisor");
+}
+
+}  // namespace
+
+std::string claims_md(const std::vector<Claim>& claims) {
+  std::string s = "| id | claim of the paper | verdict in our twin | evidence |\n|---|---|---|---|\n";
+  for (const auto& c : claims) {
+    std::string ev = c.evidence;
+    for (auto& ch : ev)
+      if (ch == '|') ch = '/';
+    s += "| " + c.id + " | " + c.claim + " | **" + c.verdict + "** | " + ev + " |\n";
+  }
+  std::string contra;
+  for (const auto& c : claims)
+    if (c.verdict == "not supported" || c.verdict == "mixed")
+      contra += "- " + c.id + " (" + c.claim + "): **" + c.verdict + "** in our twin.\n";
+  if (!contra.empty()) s += "\nWhere our twin does not bear the paper out:\n\n" + contra;
+  return s;
+}
+
+std::string headline_md(const std::vector<RunRecord>& runs) {
+  // Per scenario, pooled over cells: the pairs (cell, trial) share their noise
+  // across methods, so the tests are paired over all of them.
+  using Key = std::tuple<std::string, std::string, std::string, std::uint64_t>;  // scenario, method, cell, trial
+  std::map<Key, const RunRecord*> by;
+  std::vector<std::string> scen, meth;
+  for (const auto& r : runs) {
+    by[{r.scenario, r.method, r.cell, r.trial}] = &r;
+    if (std::find(scen.begin(), scen.end(), r.scenario) == scen.end()) scen.push_back(r.scenario);
+    if (std::find(meth.begin(), meth.end(), r.method) == meth.end()) meth.push_back(r.method);
+  }
+  auto series = [&](const std::string& sc, const std::string& m, bool ov) {
+    std::vector<double> v;
+    for (const auto& [k, r] : by)
+      if (std::get<0>(k) == sc && std::get<1>(k) == m) v.push_back(ov ? r->ov_mv : r->t80_s);
+    return v;  // ordered by (cell, trial): the same order for every method
+  };
+  auto cmp = [](const std::vector<double>& a, const std::vector<double>& b) {
+    if (a.size() != b.size() || a.empty()) return std::string("n/a");
+    const PairedTest t = paired_t_test(a, b);
+    return fmt::format("{:+.1f} ({})", t.mean_diff, format_p(t.p));
+  };
+  std::string s =
+      "Pooled over the four cells (n = cells x trials pairs per scenario, shared noise). OV on the true voltage; "
+      "t80 relative to the oracle's mean; differences are method − K-R and method − MPC with the paired t-test p.\n\n"
+      "| scenario | method | mean OV [mV] | p95 OV [mV] | mean t80 [s] | t80 / oracle | ΔOV vs K-R [mV] (p) | "
+      "Δt80 vs K-R [s] (p) | ΔOV vs MPC [mV] (p) | Δt80 vs MPC [s] (p) |\n"
+      "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+  for (const auto& sc : scen) {
+    const double t_or = summarize(series(sc, "oracle", false)).mean;
+    for (const auto& m : meth) {
+      const auto ov = series(sc, m, true), t80 = series(sc, m, false);
+      const bool self_kr = m == "kr", self_mpc = m == "mpc";
+      s += fmt::format("| {} | {} | {:.1f} | {:.1f} | {:.0f} | {:.3f} | {} | {} | {} | {} |\n", sc,
+                       method_info(m).label, summarize(ov).mean, quantile_nearest_rank(ov, 0.95), summarize(t80).mean,
+                       summarize(t80).mean / t_or, self_kr ? "—" : cmp(ov, series(sc, "kr", true)),
+                       self_kr ? "—" : cmp(t80, series(sc, "kr", false)), self_mpc ? "—" : cmp(ov, series(sc, "mpc", true)),
+                       self_mpc ? "—" : cmp(t80, series(sc, "mpc", false)));
+    }
+  }
+  return s;
+}
+
+std::string report_md(const ReportInputs& in) {
+  std::string r = "# krbms reproduction of Pasupuleti (2026), K-R charging control\n\n";
+  r += "Paper: R. Pasupuleti, \"Causally Consistent Residual Learning for Lithium-Ion Batteries: Aging Compensation "
+       "Without Parameter Re-Identification, Validated on Unseen NASA Randomized-Usage Cells\", Research Square, 2026, "
+       "doi:10.21203/rs.3.rs-9454069/v1.\n\n";
+  r += "Every number below was computed by `krbms reproduce` from the data in this folder; every verdict is decided by "
+       "code (`evaluate_claims`, src/jobs/reproduce.cpp) from the tables it cites. The twin's open choices are in "
+       "docs/assumptions.md.\n\n## Configuration\n\n";
+  r += configuration_md(in);
+  r += "## Headline: every method against the oracle bound\n\n" + headline_md(*in.grid_runs) + "\n";
+  r += "## Claims of the paper, tested\n\n" + claims_md(*in.claims) + "\n";
+  const std::string& table = in.grid_table_md;
+  r += "## Main grid (paper Table 3 shape)\n\n" + table.substr(table.find('\n') + 1) + "\n";
+  for (const char* sc : {"S1", "S3", "S5"})
+    r += figure_md(in, std::string("trajectory_") + sc, std::string("One charge of RW9 in ") + sc);
+  r += experiments_md(in);
+  if (in.faults) r += faults_md(in);
+  r += "## Files\n\n- `grid/`: runs.csv, summary.csv, tests.csv, grid.json, table.md\n- one folder per experiment in "
+       "the same conventions\n- `claims.json`: the verdicts with the rows behind them\n- `figures/`: PNG + SVG, "
+       "with the data and gnuplot script of each\n";
+  if (in.faults) r += "- `faults/`: the reduced sensor-fault campaign (faults.json with one record per charge)\n";
+  return r;
+}
+
+}  // namespace krbms
