@@ -5,17 +5,13 @@
 #include <fmt/format.h>
 #include <map>
 
+#include "krbms/sim/text.hpp"
+
 namespace krbms {
 
 namespace {
 
 constexpr double kStrongP = 1e-3;  // the paper's significance level for its main claims
-
-std::string p_text(double p) {
-  if (!std::isfinite(p)) return "n/a";
-  if (p < 1e-300) return "<1e-300";
-  return p < 1e-3 ? fmt::format("{:.1e}", p) : fmt::format("{:.3f}", p);
-}
 
 /// The cases of one claim as they are decided.
 struct Evidence {
@@ -89,7 +85,7 @@ Evidence survives(const SweepResult& x, double top_level, const std::string& tab
     EvidenceRow r = row_of(table, row.cell, row.scenario);
     r.ov_diff_mV = d;
     r.p = p;
-    e.add(d < 0 && p < kStrongP, fmt::format("{} {}: ΔOV {:+.1f} mV, p {}", row.cell, row.base_scenario, d, p_text(p)),
+    e.add(d < 0 && p < kStrongP, fmt::format("{} {}: ΔOV {:+.1f} mV, p {}", row.cell, row.base_scenario, d, format_p(p)),
           r);
   }
   return e;
@@ -113,7 +109,7 @@ Evidence gate_evidence(const GatingResult& g, GateArm GatingRow::*arm, const std
       r.p = p;
       e.add(d < 0 && p < kStrongP && d <= 0.5 * kr_d,
             fmt::format("{} {}: {} ΔOV {:+.1f} mV vs K-R's {:+.1f} (p {})", row.cell, row.scenario, k, d, kr_d,
-                        p_text(p)),
+                        format_p(p)),
             r);
     }
   }
@@ -143,7 +139,7 @@ Claim claim_c1(const MainGridTests& g) {
   return make_claim(
       "C1", "K-R lowers overshoot against K-only in the cold (S3) and aged (S5) scenarios with p < 1e-3",
       main_rows(g, "ov_mV", [](const PairedTest& t) { return t.mean_diff < 0 && t.p < kStrongP; },
-                [](const PairedTest& t) { return fmt::format("ΔOV {:+.1f} mV, p {}", t.mean_diff, p_text(t.p)); }),
+                [](const PairedTest& t) { return fmt::format("ΔOV {:+.1f} mV, p {}", t.mean_diff, format_p(t.p)); }),
       "K-R − K-only OV < 0 with p < 1e-3");
 }
 
@@ -152,7 +148,7 @@ Claim claim_c2(const MainGridTests& g) {
       "C2", "... at the cost of a longer t80",
       main_rows(g, "t80_s", [](const PairedTest& t) { return t.mean_diff > 0 && t.p < kStrongP; },
                 [](const PairedTest& t) {
-                  return fmt::format("Δt80 {:+.0f} s ({:+.1f} %), p {}", t.mean_diff, t.rel_change_pct, p_text(t.p));
+                  return fmt::format("Δt80 {:+.0f} s ({:+.1f} %), p {}", t.mean_diff, t.rel_change_pct, format_p(t.p));
                 }),
       "K-R − K-only t80 > 0 with p < 1e-3");
 }
@@ -173,7 +169,7 @@ Claim claim_c3(const MainGridTests& g) {
     r.ov_p = ov->t.p;
     e.add(slower && no_benefit,
           fmt::format("{} S1: Δt80 {:+.0f} s (p {}), ΔOV {:+.1f} mV of {:.1f} (p {})", cell, t80->t.mean_diff,
-                      p_text(t80->t.p), ov->t.mean_diff, ov->t.mean_b, p_text(ov->t.p)),
+                      format_p(t80->t.p), ov->t.mean_diff, ov->t.mean_b, format_p(ov->t.p)),
           r);
   }
   return make_claim("C3", "K-R over-corrects in fresh cells at moderate temperature (S1)", e,
@@ -208,7 +204,7 @@ Claim claim_c5(const AblationResult* a) {
     r.t80_diff_s = dt;
     e.add(std::fabs(d) <= std::max(2.0, 0.05 * full) && std::fabs(dt) <= 0.01 * t80,
           fmt::format("{} {}: OV full − linear {:+.2f} mV (p {}), t80 {:+.0f} s", row.cell, row.scenario, d,
-                      p_text(row.kr_vs_linear_ov_p.value_or(std::nan(""))), dt),
+                      format_p(row.kr_vs_linear_ov_p.value_or(std::nan(""))), dt),
           r);
   }
   return make_claim("C5", claim, e, "|OV difference| <= max(2 mV, 5 % of KR_full) and |t80 difference| <= 1 %");
@@ -226,7 +222,7 @@ Claim claim_c6(const CrosscellResult* x) {
       r.ov_frozen_mV = frozen;
       e.add(frozen - online <= std::max(2.0, 0.10 * online),
             fmt::format("split {} {} {}: online {:.1f}, frozen {:.1f} mV (p {})", sp.split, row.cell, row.scenario,
-                        online, frozen, p_text(row.ov_p)),
+                        online, frozen, format_p(row.ov_p)),
             r);
     }
   return make_claim("C6", claim, e, "frozen OV − online OV <= max(2 mV, 10 % of online OV)");
