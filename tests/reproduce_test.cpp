@@ -113,6 +113,25 @@ TEST(Experiments, EachWritesWellFormedOutputs) {
     fs::remove_all(d);
   }
   EXPECT_THROW(run_experiment("nope", s), UsageError);
+  // An unknown name is reported as such, with the names, whatever the settings.
+  try {
+    run_experiment("nope", ExperimentSettings{});
+    FAIL() << "no exception";
+  } catch (const UsageError& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown experiment 'nope' (experiments: crosscell, mismatch"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_THROW(run_experiment("noise", ExperimentSettings{}), UsageError);  // no cells
+  ReproduceOptions o;
+  o.only = {"nope"};
+  o.out_dir = tmpdir("only_nope");
+  try {
+    reproduce(o);
+    FAIL() << "no exception";
+  } catch (const UsageError& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown experiment 'nope'"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(o.out_dir));  // rejected before anything is written
 }
 
 TEST(Experiments, SweepVariantsCarryTheirLevelAndOwnSeeds) {
