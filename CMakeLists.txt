@@ -63,6 +63,7 @@ target_link_libraries(krbms_sim PUBLIC krbms_control fmt::fmt Threads::Threads)
 # study: statistics, grids and tunings, the paper's experiments, the fault campaign, the NASA calibration.
 add_library(krbms_study STATIC
   src/study/stats.cpp
+  src/study/parallel.cpp
   src/study/grid.cpp
   src/study/experiment_support.cpp
   src/study/sweeps.cpp

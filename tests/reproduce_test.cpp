@@ -19,7 +19,7 @@
 #include "krbms/study/grid.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/sim/builtin_cells.hpp"
-#include "krbms/jobs/background_jobs.hpp"
+#include "krbms/study/parallel.hpp"
 #include "krbms/report/figures.hpp"
 #include "krbms/report/records.hpp"
 #include "krbms/jobs/reproduce.hpp"
@@ -45,6 +45,43 @@ ExperimentSettings tiny() {
 }
 
 std::string first_line(const std::string& t) { return t.substr(0, t.find('\n')); }
+
+TEST(ParallelFor, RunsEveryJobExactlyOnceOnAnyThreadCount) {
+  for (unsigned threads : {1u, 2u, 7u}) {
+    std::vector<std::atomic<int>> runs(100);
+    parallel_for(runs.size(), threads, [&](std::size_t k) { runs[k].fetch_add(1); });
+    for (std::size_t k = 0; k < runs.size(); ++k) EXPECT_EQ(runs[k].load(), 1) << k << " on " << threads;
+  }
+}
+
+TEST(ParallelFor, RethrowsAJobsExceptionAndStopsHandingOutJobs) {
+  std::atomic<int> started{0};
+  // One worker takes the jobs in order: after job 3 fails it takes no other.
+  EXPECT_THROW(parallel_for(1000, 1,
+                            [&](std::size_t k) {
+                              started.fetch_add(1);
+                              if (k == 3) throw std::runtime_error("job 3");
+                            }),
+               std::runtime_error);
+  EXPECT_EQ(started.load(), 4);
+  std::atomic<bool> cancel{true};
+  EXPECT_THROW(parallel_for(10, 2, [](std::size_t) {}, {}, &cancel), InputError);
+}
+
+TEST(FirstError, KeepsTheFirstExceptionOnly) {
+  FirstError e;
+  EXPECT_FALSE(e.failed());
+  EXPECT_NO_THROW(e.rethrow());
+  try { throw std::runtime_error("first"); } catch (...) { e.capture(); }
+  try { throw std::logic_error("second"); } catch (...) { e.capture(); }
+  EXPECT_TRUE(e.failed());
+  try {
+    e.rethrow();
+    FAIL() << "no exception";
+  } catch (const std::runtime_error& x) {
+    EXPECT_STREQ(x.what(), "first");
+  }
+}
 
 TEST(BackgroundJobs, RunsEveryJobOnceAndFinishWaitsForThem) {
   std::atomic<int> ran{0};

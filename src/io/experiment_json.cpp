@@ -2,24 +2,25 @@
 
 #include <cmath>
 
+#include "krbms/io/json_number.hpp"
+
 namespace krbms {
 
 namespace {
 
-nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
 nlohmann::json contrast_json(const Contrast& c) {
   return {{"cell", c.cell},
           {"scenario", c.scenario},
-          {"ov_a_mV", num(c.ov_a_mV)},
-          {"ov_b_mV", num(c.ov_b_mV)},
-          {"ov_diff_mV", num(c.ov_diff_mV)},
-          {"ov_p", num(c.ov_p)},
-          {"t80_a_s", num(c.t80_a_s)},
-          {"t80_b_s", num(c.t80_b_s)},
-          {"t80_p", num(c.t80_p)},
-          {"mean_abs_r_a", num(c.mean_abs_r_a)},
-          {"max_abs_r_a", num(c.max_abs_r_a)}};
+          {"ov_a_mV", json_number(c.ov_a_mV)},
+          {"ov_b_mV", json_number(c.ov_b_mV)},
+          {"ov_diff_mV", json_number(c.ov_diff_mV)},
+          {"ov_p", json_number(c.ov_p)},
+          {"t80_a_s", json_number(c.t80_a_s)},
+          {"t80_b_s", json_number(c.t80_b_s)},
+          {"t80_p", json_number(c.t80_p)},
+          {"mean_abs_r_a", json_number(c.mean_abs_r_a)},
+          {"max_abs_r_a", json_number(c.max_abs_r_a)}};
 }
 
 nlohmann::json candidate_json(const GateCandidate& c) {
@@ -79,11 +80,11 @@ nlohmann::json results_json(const AblationResult& r) {
   out["rows"] = nlohmann::json::array();
   for (const auto& row : r.rows) {
     nlohmann::json j = {{"cell", row.cell}, {"scenario", row.scenario}};
-    for (const auto& m : kAblationMethods) j["ov_mV"][m.name] = num(row.ov_mV.*m.value);
-    for (const auto& m : kAblationMethods) j["t80_s"][m.name] = num(row.t80_s.*m.value);
-    if (row.kr_vs_linear_ov_diff_mV) j["kr_vs_linear_ov_diff_mV"] = num(*row.kr_vs_linear_ov_diff_mV);
-    if (row.kr_vs_linear_ov_p) j["kr_vs_linear_ov_p"] = num(*row.kr_vs_linear_ov_p);
-    if (row.kr_vs_linear_t80_diff_s) j["kr_vs_linear_t80_diff_s"] = num(*row.kr_vs_linear_t80_diff_s);
+    for (const auto& m : kAblationMethods) j["ov_mV"][m.name] = json_number(row.ov_mV.*m.value);
+    for (const auto& m : kAblationMethods) j["t80_s"][m.name] = json_number(row.t80_s.*m.value);
+    if (row.kr_vs_linear_ov_diff_mV) j["kr_vs_linear_ov_diff_mV"] = json_number(*row.kr_vs_linear_ov_diff_mV);
+    if (row.kr_vs_linear_ov_p) j["kr_vs_linear_ov_p"] = json_number(*row.kr_vs_linear_ov_p);
+    if (row.kr_vs_linear_t80_diff_s) j["kr_vs_linear_t80_diff_s"] = json_number(*row.kr_vs_linear_t80_diff_s);
     out["rows"].push_back(j);
   }
   return out;
@@ -109,12 +110,12 @@ nlohmann::json results_json(const NearOracleResult& r) {
   for (const auto& row : r.rows) {
     nlohmann::json p95s, t80s;
     for (const auto& [m, member] : methods) {
-      p95s[m] = num(row.p95_ov_mV.*member);
-      t80s[m] = num(row.mean_t80_s.*member);
+      p95s[m] = json_number(row.p95_ov_mV.*member);
+      t80s[m] = json_number(row.mean_t80_s.*member);
     }
     out["rows"].push_back({{"cell", row.cell}, {"scenario", row.scenario}, {"p95_ov_mV", p95s}, {"mean_t80_s", t80s},
-                           {"t80_ratio_kof_oracle", num(row.t80_ratio_kof_oracle)},
-                           {"t80_ratio_ekf_oracle", num(row.t80_ratio_ekf_oracle)},
+                           {"t80_ratio_kof_oracle", json_number(row.t80_ratio_kof_oracle)},
+                           {"t80_ratio_ekf_oracle", json_number(row.t80_ratio_ekf_oracle)},
                            {"goal_met", row.goal_met}, {"goal_met_ekf", row.goal_met_ekf}});
   }
   return out;
@@ -131,18 +132,18 @@ nlohmann::json results_json(const GatingResult& r) {
   out["rows"] = nlohmann::json::array();
   for (const auto& row : r.rows)
     out["rows"].push_back({{"cell", row.cell}, {"scenario", row.scenario},
-                           {"ov_konly_mV", num(row.ov_konly_mV)}, {"ov_kr_mV", num(row.ov_kr_mV)},
-                           {"ov_gated_mV", num(row.gated.ov_mV)}, {"ov_tuned_mV", num(row.tuned.ov_mV)},
-                           {"t80_konly_s", num(row.t80_konly_s)}, {"t80_kr_s", num(row.t80_kr_s)},
-                           {"t80_gated_s", num(row.gated.t80_s)}, {"t80_tuned_s", num(row.tuned.t80_s)},
-                           {"gated_vs_konly_ov_diff_mV", num(row.gated.vs_konly_ov_diff_mV)},
-                           {"gated_vs_konly_ov_p", num(row.gated.vs_konly_ov_p)},
-                           {"gated_vs_konly_t80_diff_s", num(row.gated.vs_konly_t80_diff_s)},
-                           {"gated_vs_konly_t80_p", num(row.gated.vs_konly_t80_p)},
-                           {"tuned_vs_konly_ov_diff_mV", num(row.tuned.vs_konly_ov_diff_mV)},
-                           {"tuned_vs_konly_ov_p", num(row.tuned.vs_konly_ov_p)},
-                           {"tuned_vs_konly_t80_diff_s", num(row.tuned.vs_konly_t80_diff_s)},
-                           {"tuned_vs_konly_t80_p", num(row.tuned.vs_konly_t80_p)}});
+                           {"ov_konly_mV", json_number(row.ov_konly_mV)}, {"ov_kr_mV", json_number(row.ov_kr_mV)},
+                           {"ov_gated_mV", json_number(row.gated.ov_mV)}, {"ov_tuned_mV", json_number(row.tuned.ov_mV)},
+                           {"t80_konly_s", json_number(row.t80_konly_s)}, {"t80_kr_s", json_number(row.t80_kr_s)},
+                           {"t80_gated_s", json_number(row.gated.t80_s)}, {"t80_tuned_s", json_number(row.tuned.t80_s)},
+                           {"gated_vs_konly_ov_diff_mV", json_number(row.gated.vs_konly_ov_diff_mV)},
+                           {"gated_vs_konly_ov_p", json_number(row.gated.vs_konly_ov_p)},
+                           {"gated_vs_konly_t80_diff_s", json_number(row.gated.vs_konly_t80_diff_s)},
+                           {"gated_vs_konly_t80_p", json_number(row.gated.vs_konly_t80_p)},
+                           {"tuned_vs_konly_ov_diff_mV", json_number(row.tuned.vs_konly_ov_diff_mV)},
+                           {"tuned_vs_konly_ov_p", json_number(row.tuned.vs_konly_ov_p)},
+                           {"tuned_vs_konly_t80_diff_s", json_number(row.tuned.vs_konly_t80_diff_s)},
+                           {"tuned_vs_konly_t80_p", json_number(row.tuned.vs_konly_t80_p)}});
   return out;
 }
 

@@ -13,6 +13,7 @@
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/validate.hpp"
 #include "krbms/sim/schema.hpp"
+#include "krbms/sim/text.hpp"
 #include "toml_guard.hpp"
 
 namespace krbms {
@@ -73,10 +74,10 @@ void apply_keys(const toml::table& tbl, const std::string& file, const std::stri
   }
 }
 
+/// A TOML float that reads back as the same double (exact_number, with ".0"
+/// when it would otherwise read as an integer).
 std::string num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.17g", v);
-  std::string s = buf;
+  std::string s = exact_number(v);
   if (s.find_first_of(".eEn") == std::string::npos) s += ".0";
   return s;
 }

@@ -10,7 +10,7 @@
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/experiment_json.hpp"
 #include "krbms/io/toml_io.hpp"
-#include "krbms/jobs/background_jobs.hpp"
+#include "krbms/study/parallel.hpp"
 #include "krbms/report/experiment_figures.hpp"
 #include "krbms/report/experiment_report.hpp"
 #include "krbms/report/fault_report.hpp"

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "krbms/io/json_number.hpp"
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/gnuplot.hpp"
 #include "krbms/io/nasa_mat.hpp"
@@ -62,7 +63,6 @@ std::string file_line(const FileSummary& s) {
 
 nlohmann::json table_json(const OcvTable& t) { return {{"soc", t.soc}, {"v_volt", t.v_volt}}; }
 
-nlohmann::json nan_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
 }  // namespace
 
@@ -168,7 +168,7 @@ nlohmann::json calibration_json(const CalibrationResult& r) {
           {"q_fresh_ah", r.q_fresh_ah},
           {"r_int_ohm", r.r_int_ohm},
           {"r_int_measured_ohm", r.r_int_measured_ohm},
-          {"r_int_temp_c", nan_null(r.r_int_temp_c)},
+          {"r_int_temp_c", json_number(r.r_int_temp_c)},
           {"r_int_step", r.r_int_step},
           {"ocv_at_half_v", r.ocv_at_half_v},
           {"ocv_method", to_string(r.ocv_method)},

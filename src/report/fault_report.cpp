@@ -4,15 +4,12 @@
 #include <filesystem>
 #include <fmt/format.h>
 
+#include "krbms/io/json_number.hpp"
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/report/records.hpp"
 #include "krbms/sim/error.hpp"
 
 namespace krbms {
-
-namespace {
-nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
-}  // namespace
 
 // --------------------------------------------------------------- output --
 
@@ -51,15 +48,14 @@ nlohmann::json fault_run_json(const FaultRunRecord& r) {
     j["fault_kind"] = to_string(f.kind);
     j["fault_channel"] = to_string(f.channel);
     j["fault_onset_s"] = f.onset_s;
-    j["fault_duration_s"] = num(f.duration_s);
-    j["fault_magnitude"] = num(f.magnitude);
+    j["fault_duration_s"] = json_number(f.duration_s);
+    j["fault_magnitude"] = json_number(f.magnitude);
   }
   return j;
 }
 
 namespace {
 
-std::string csv_num(double v) { return std::isfinite(v) ? exact_number(v) : (std::isnan(v) ? "nan" : (v > 0 ? "inf" : "-inf")); }
 
 const char* kRunColumns =
     "cell,scenario,method,fault,supervised,trial,seed,fault_seed,fault_kind,fault_channel,fault_onset_s,"
@@ -74,16 +70,16 @@ std::string runs_csv_text(const std::vector<FaultRunRecord>& runs) {
     const SensorFault f = has ? r.plan.faults[0] : SensorFault{};
     out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},", r.cell, r.scenario, r.method, r.fault,
                        r.supervised ? 1 : 0, r.trial, r.seed, r.fault_seed, has ? to_string(f.kind) : "",
-                       has ? to_string(f.channel) : "", has ? csv_num(f.onset_s) : "", has ? csv_num(f.duration_s) : "",
-                       has ? csv_num(f.magnitude) : "");
-    out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", csv_num(r.run.ov_mv),
-                       csv_num(r.safety.peak_v_volt), csv_num(r.run.peak_temp_c), csv_num(r.run.time_above_s),
-                       csv_num(r.safety.time_above_limit_s), csv_num(r.safety.time_over_temp_s), csv_num(r.run.t80_s),
+                       has ? to_string(f.channel) : "", has ? csv_number(f.onset_s) : "", has ? csv_number(f.duration_s) : "",
+                       has ? csv_number(f.magnitude) : "");
+    out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", csv_number(r.run.ov_mv),
+                       csv_number(r.safety.peak_v_volt), csv_number(r.run.peak_temp_c), csv_number(r.run.time_above_s),
+                       csv_number(r.safety.time_above_limit_s), csv_number(r.safety.time_over_temp_s), csv_number(r.run.t80_s),
                        r.run.reached_80 ? 1 : 0, r.run.steps, r.safety.nonfinite_current_steps,
                        r.safety.out_of_range_current_steps, r.safety.fault_active_steps, r.fault_detected ? 1 : 0,
-                       r.false_trip ? 1 : 0, csv_num(r.detect_time_s), csv_num(r.detect_delay_s),
+                       r.false_trip ? 1 : 0, csv_number(r.detect_time_s), csv_number(r.detect_delay_s),
                        tripped_names(r.safety.latched_by), r.safety.hold_steps, r.safety.derated_steps,
-                       csv_num(r.safety.max_model_ratio));
+                       csv_number(r.safety.max_model_ratio));
   }
   return out;
 }
@@ -94,8 +90,8 @@ nlohmann::json summary_json(const FaultSummaryRow& s) {
           {"supervised", s.supervised},
           {"n", s.n},
           {"ov_max_mV", s.ov_max_mv},
-          {"ov_p95_mV", num(s.ov_p95_mv)},
-          {"ov_mean_mV", num(s.ov_mean_mv)},
+          {"ov_p95_mV", json_number(s.ov_p95_mv)},
+          {"ov_mean_mV", json_number(s.ov_mean_mv)},
           {"peak_temp_max_c", s.peak_temp_max_c},
           {"time_above_limit_mean_s", s.time_above_limit_mean_s},
           {"time_above_limit_max_s", s.time_above_limit_max_s},
@@ -242,10 +238,10 @@ void write_faults(const std::string& dir, const FaultsResult& r) {
                    "false_trips,nonfinite_current_steps,out_of_range_current_steps\n";
   for (const auto& s : summary)
     sc += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", s.fault, s.method, s.supervised ? 1 : 0,
-                      s.n, csv_num(s.ov_max_mv), csv_num(s.ov_p95_mv), csv_num(s.ov_mean_mv), csv_num(s.peak_temp_max_c),
-                      csv_num(s.time_above_limit_mean_s), csv_num(s.time_above_limit_max_s),
-                      csv_num(s.time_over_temp_max_s), csv_num(s.t80_mean_s), s.detected, csv_num(s.detected_frac),
-                      csv_num(s.detect_delay_max_s), s.false_trips, s.nonfinite_current_steps,
+                      s.n, csv_number(s.ov_max_mv), csv_number(s.ov_p95_mv), csv_number(s.ov_mean_mv), csv_number(s.peak_temp_max_c),
+                      csv_number(s.time_above_limit_mean_s), csv_number(s.time_above_limit_max_s),
+                      csv_number(s.time_over_temp_max_s), csv_number(s.t80_mean_s), s.detected, csv_number(s.detected_frac),
+                      csv_number(s.detect_delay_max_s), s.false_trips, s.nonfinite_current_steps,
                       s.out_of_range_current_steps);
   write_file_atomic(dir + "/summary.csv", sc);
   std::string fz = "method,scalar,supervised,sequences,steps,nonfinite_current_steps,out_of_range_current_steps,"

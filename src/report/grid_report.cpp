@@ -5,6 +5,7 @@
 #include <map>
 #include <set>
 
+#include "krbms/io/json_number.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/schema_json.hpp"
@@ -15,9 +16,7 @@ namespace krbms {
 
 namespace {
 
-nlohmann::json number_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
-std::string csv_num(double v) { return std::isfinite(v) ? exact_number(v) : (std::isnan(v) ? "nan" : (v > 0 ? "inf" : "-inf")); }
 
 nlohmann::json scenario_json(const Scenario& s) { return schema::to_json(s); }
 
@@ -139,8 +138,8 @@ std::string summary_csv(const std::vector<SummaryRow>& rows) {
   std::string out = "cell,scenario,method,metric,n,mean,std,ci95_lo,ci95_hi,min,max\n";
   for (const auto& r : rows)
     out += fmt::format("{},{},{},{},{},{},{},{},{},{},{}\n", r.cell, r.scenario, r.method, r.metric, r.s.n,
-                       csv_num(r.s.mean), csv_num(r.s.std), csv_num(r.s.ci95_lo), csv_num(r.s.ci95_hi),
-                       csv_num(r.s.min), csv_num(r.s.max));
+                       csv_number(r.s.mean), csv_number(r.s.std), csv_number(r.s.ci95_lo), csv_number(r.s.ci95_hi),
+                       csv_number(r.s.min), csv_number(r.s.max));
   return out;
 }
 
@@ -148,9 +147,9 @@ std::string tests_csv(const std::vector<TestRow>& rows) {
   std::string out = "cell,scenario,method_a,method_b,metric,n,mean_a,mean_b,mean_diff,sd_diff,t,p,cohen_d,rel_change_pct\n";
   for (const auto& r : rows)
     out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", r.cell, r.scenario, r.method_a, r.method_b,
-                       r.metric, r.t.n, csv_num(r.t.mean_a), csv_num(r.t.mean_b), csv_num(r.t.mean_diff),
-                       csv_num(r.t.sd_diff), csv_num(r.t.t), csv_num(r.t.p), csv_num(r.t.cohen_d),
-                       csv_num(r.t.rel_change_pct));
+                       r.metric, r.t.n, csv_number(r.t.mean_a), csv_number(r.t.mean_b), csv_number(r.t.mean_diff),
+                       csv_number(r.t.sd_diff), csv_number(r.t.t), csv_number(r.t.p), csv_number(r.t.cohen_d),
+                       csv_number(r.t.rel_change_pct));
   return out;
 }
 
@@ -218,18 +217,18 @@ void write_grid_outputs(const std::string& dir, const nlohmann::json& config, co
   j["summary"] = nlohmann::json::array();
   for (const auto& r : summary)
     j["summary"].push_back({{"cell", r.cell}, {"scenario", r.scenario}, {"method", r.method}, {"metric", r.metric},
-                            {"n", r.s.n}, {"mean", number_or_null(r.s.mean)}, {"std", number_or_null(r.s.std)},
-                            {"ci95_lo", number_or_null(r.s.ci95_lo)}, {"ci95_hi", number_or_null(r.s.ci95_hi)},
-                            {"min", number_or_null(r.s.min)}, {"max", number_or_null(r.s.max)}});
+                            {"n", r.s.n}, {"mean", json_number(r.s.mean)}, {"std", json_number(r.s.std)},
+                            {"ci95_lo", json_number(r.s.ci95_lo)}, {"ci95_hi", json_number(r.s.ci95_hi)},
+                            {"min", json_number(r.s.min)}, {"max", json_number(r.s.max)}});
   j["tests"] = nlohmann::json::array();
   for (const auto& r : tests)
     j["tests"].push_back({{"cell", r.cell}, {"scenario", r.scenario}, {"method_a", r.method_a},
                           {"method_b", r.method_b}, {"metric", r.metric}, {"n", r.t.n},
-                          {"mean_a", number_or_null(r.t.mean_a)}, {"mean_b", number_or_null(r.t.mean_b)},
-                          {"mean_diff", number_or_null(r.t.mean_diff)}, {"sd_diff", number_or_null(r.t.sd_diff)},
-                          {"t", number_or_null(r.t.t)}, {"p", number_or_null(r.t.p)},
-                          {"cohen_d", number_or_null(r.t.cohen_d)},
-                          {"rel_change_pct", number_or_null(r.t.rel_change_pct)}});
+                          {"mean_a", json_number(r.t.mean_a)}, {"mean_b", json_number(r.t.mean_b)},
+                          {"mean_diff", json_number(r.t.mean_diff)}, {"sd_diff", json_number(r.t.sd_diff)},
+                          {"t", json_number(r.t.t)}, {"p", json_number(r.t.p)},
+                          {"cohen_d", json_number(r.t.cohen_d)},
+                          {"rel_change_pct", json_number(r.t.rel_change_pct)}});
   const std::string base = dir + "/";
   write_file_atomic(base + "runs.csv", runs_csv(runs));
   write_file_atomic(base + "summary.csv", summary_csv(summary));

@@ -7,11 +7,6 @@
 
 namespace krbms {
 
-std::string exact_number(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.17g", v);
-  return buf;
-}
 
 std::vector<std::string> run_columns() {
   std::vector<std::string> c = {"cell", "scenario", "method", "trial", "seed"};

@@ -7,13 +7,6 @@
 
 namespace krbms {
 
-std::string format_value(double v) {
-  if (std::isnan(v)) return "NaN";
-  if (std::isinf(v)) return v > 0 ? "+Inf" : "-Inf";
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.10g", v);
-  return buf;
-}
 
 void fail_field(const std::string& where, const std::string& field, double value, const std::string& problem) {
   throw InputError(where + ": " + field + " = " + format_value(value) + ": " + problem);

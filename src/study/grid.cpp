@@ -45,43 +45,6 @@ std::vector<GridTask> grid_tasks(const GridConfig& cfg, bool shard_only) {
   return tasks;
 }
 
-void parallel_for(std::size_t n, unsigned threads, const std::function<void(std::size_t)>& job,
-                  const Progress& progress, const std::atomic<bool>* cancel) {
-  if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
-  threads = static_cast<unsigned>(std::min<std::size_t>(threads, std::max<std::size_t>(n, 1)));
-  std::atomic<std::size_t> next{0}, done{0};
-  std::atomic<bool> failed{false};
-  std::exception_ptr error;
-  std::mutex error_mutex;
-  auto stopped = [&] { return failed.load() || (cancel && cancel->load()); };
-  auto worker = [&] {
-    while (!stopped()) {
-      const std::size_t k = next.fetch_add(1);
-      if (k >= n) return;
-      try {
-        job(k);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (!error) error = std::current_exception();
-        failed.store(true);
-      }
-      done.fetch_add(1);
-    }
-  };
-  std::vector<std::thread> pool;
-  for (unsigned t = 0; t < threads; ++t) pool.emplace_back(worker);
-  if (progress) {  // the calling thread only reports
-    while (done.load() < n && !stopped()) {
-      progress(done.load(), n);
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-  }
-  for (auto& th : pool) th.join();
-  if (progress) progress(done.load(), n);
-  if (error) std::rethrow_exception(error);
-  if (cancel && cancel->load()) throw InputError("interrupted");
-}
-
 std::vector<RunRecord> run_grid(const GridConfig& cfg, const Progress& progress, const std::atomic<bool>* cancel) {
   return run_grid(cfg, RunReuse{}, progress, cancel);
 }

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "krbms/sim/simulate.hpp"
+#include "krbms/sim/text.hpp"
 
 namespace krbms {
 
@@ -18,7 +19,5 @@ std::string trace_csv(const std::vector<TraceRow>& trace);
 /// A readable side-by-side table of runs (one row per run).
 std::string runs_table(const std::vector<RunRecord>& runs);
 
-/// %.17g: the shortest text that reads back as the same double.
-std::string exact_number(double v);
 
 }  // namespace krbms

@@ -5,6 +5,15 @@
 
 namespace krbms {
 
+/// %.17g: the shortest text that reads back as the same double.
+std::string exact_number(double v);
+
+/// A CSV cell: exact_number, or "nan", "inf", "-inf".
+std::string csv_number(double v);
+
+/// A value in an error message: %.10g, "NaN", "+Inf" or "-Inf".
+std::string format_value(double v);
+
 /// A p-value for a table: "n/a", "<1e-300", 1.2e-05 or 0.034.
 std::string format_p(double p);
 

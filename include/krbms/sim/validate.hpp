@@ -3,9 +3,10 @@
 #pragma once
 #include <string>
 
+#include "krbms/sim/text.hpp"
+
 namespace krbms {
 
-std::string format_value(double v);
 
 [[noreturn]] void fail_field(const std::string& where, const std::string& field, double value,
                              const std::string& problem);

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "krbms/sim/simulate.hpp"
+#include "krbms/study/parallel.hpp"
 #include "krbms/study/stats.hpp"
 
 namespace krbms {
@@ -56,7 +57,6 @@ struct GridConfig {
 };
 
 /// Progress: (done, total), called from the calling thread only.
-using Progress = std::function<void(std::size_t, std::size_t)>;
 
 /// Throws UsageError / InputError for an empty or invalid configuration.
 void validate(const GridConfig& cfg);
@@ -98,11 +98,6 @@ struct GridTraces {
 };
 std::vector<RunRecord> run_grid(const GridConfig& cfg, const RunReuse& reuse, const Progress& progress,
                                 const std::atomic<bool>* cancel, GridTraces* traces);
-
-/// Runs `n` independent jobs on `threads` threads (0: all cores); job k
-/// writes only its own result slot, so the outcome is order-independent.
-void parallel_for(std::size_t n, unsigned threads, const std::function<void(std::size_t)>& job,
-                  const Progress& progress = {}, const std::atomic<bool>* cancel = nullptr);
 
 /// Runs the charges reqs[k] in parallel and hands each result to done(k, r)
 /// (called from a worker thread; it must write only its own slot). Charges
