@@ -4,6 +4,12 @@
 #include <cmath>
 #include <stdexcept>
 
+#include <limits>
+#include <string>
+
+#include "krbms/report/grid_report.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+#include "krbms/sim/text.hpp"
 #include "krbms/study/stats.hpp"
 
 namespace krbms {
@@ -122,6 +128,48 @@ TEST(Autocorrelation, HandCheckedShortSeries) {
   EXPECT_TRUE(std::isnan(autocorrelation({2, 2, 2}, 1)[1]));
   EXPECT_THROW(autocorrelation({1, 2}, 2), std::invalid_argument);
   EXPECT_NEAR(white_noise_band(400), 0.098, 1e-12);
+}
+
+}  // namespace
+}  // namespace krbms
+
+namespace krbms {
+namespace {
+
+// One p-value text for every table (the grid's table.md used to write
+// "< 1e-300" where the report and the experiments wrote "<1e-300").
+TEST(Text, PValuesAreFormattedOneWayEverywhere) {
+  EXPECT_EQ(format_p(std::nan("")), "n/a");
+  EXPECT_EQ(format_p(std::numeric_limits<double>::infinity()), "n/a");
+  EXPECT_EQ(format_p(0.0), "<1e-300");
+  EXPECT_EQ(format_p(1e-310), "<1e-300");
+  EXPECT_EQ(format_p(1.234e-5), "1.2e-05");
+  EXPECT_EQ(format_p(0.0123), "0.012");
+  EXPECT_EQ(format_p(0.5), "0.500");
+  // A grid table with a vanishing p-value uses the same text.
+  GridConfig cfg;
+  cfg.cells = {builtin_cell("RW9")};
+  cfg.scenarios = {builtin_scenario("S5")};
+  cfg.methods = {"konly", "kr"};
+  TestRow t;
+  t.cell = "RW9";
+  t.scenario = "S5";
+  t.method_a = "kr";
+  t.method_b = "konly";
+  t.metric = "ov_mV";
+  t.t.n = 20;
+  t.t.p = 0.0;
+  const std::string md = grid_table_md(cfg, {}, {t}, MpcTuning{});
+  EXPECT_NE(md.find("<1e-300"), std::string::npos) << md;
+  EXPECT_EQ(md.find("< 1e-300"), std::string::npos) << md;
+}
+
+TEST(Text, CsvAndExactNumbersReadBack) {
+  for (double v : {0.1, 1.0 / 3.0, 4.2, -1e-300, 6.02214076e23}) EXPECT_EQ(std::stod(exact_number(v)), v) << v;
+  EXPECT_EQ(csv_number(std::nan("")), "nan");
+  EXPECT_EQ(csv_number(-std::numeric_limits<double>::infinity()), "-inf");
+  EXPECT_EQ(csv_number(2.5), "2.5");
+  EXPECT_EQ(format_value(-std::numeric_limits<double>::infinity()), "-Inf");
 }
 
 }  // namespace

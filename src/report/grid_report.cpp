@@ -31,12 +31,6 @@ std::string pm(const Summary& s, int digits) {
   return fmt::format("{:.{}f} ± {:.{}f}", s.mean, digits, s.std, digits);
 }
 
-std::string p_text(double p) {
-  if (!std::isfinite(p)) return "n/a";
-  if (p < 1e-300) return "< 1e-300";
-  if (p < 1e-3) return fmt::format("{:.1e}", p);
-  return fmt::format("{:.3f}", p);
-}
 
 }  // namespace
 
@@ -195,7 +189,7 @@ std::string grid_table_md(const GridConfig& cfg, const std::vector<SummaryRow>& 
       if (t.metric != "t80_s" && t.metric != "ov_mV" && t.metric != "rmse_mV") continue;
       any = true;
       block += fmt::format("| {} | {} | {} | {:.2f} | {:.2f} | {} | {:.2f} | {:.1f} |\n", t.cell, t.scenario,
-                           t.metric, t.t.mean_diff, t.t.t, p_text(t.t.p), t.t.cohen_d, t.t.rel_change_pct);
+                           t.metric, t.t.mean_diff, t.t.t, format_p(t.t.p), t.t.cohen_d, t.t.rel_change_pct);
     }
     if (any) out += block + "\n";
   }
