@@ -127,7 +127,7 @@ std::string report_md(const ReportInputs& in) {
        "Without Parameter Re-Identification, Validated on Unseen NASA Randomized-Usage Cells\", Research Square, 2026, "
        "doi:10.21203/rs.3.rs-9454069/v1.\n\n";
   r += "Every number below was computed by `krbms reproduce` from the data in this folder; every verdict is decided by "
-       "code (`evaluate_claims`, src/jobs/reproduce.cpp) from the tables it cites. The twin's open choices are in "
+       "code (`evaluate_claims`, src/study/claims.cpp) from the tables it cites. The twin's open choices are in "
        "docs/assumptions.md.\n\n## Configuration\n\n";
   r += configuration_md(in);
   r += "## Headline: every method against the oracle bound\n\n" + headline_md(*in.grid_runs) + "\n";
