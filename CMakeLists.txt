@@ -85,6 +85,9 @@ add_library(krbms_io STATIC
   src/io/experiment_json.cpp
   src/io/fault_toml.cpp
   src/io/atomic_file.cpp
+  src/io/grid_json.cpp
+  src/io/fault_json.cpp
+  src/io/calibration_json.cpp
   src/io/gnuplot.cpp
   src/io/nasa_mat.cpp
   src/io/nasa_mat_v73.cpp

@@ -27,18 +27,6 @@ std::string runs_csv(const std::vector<RunRecord>& runs) {
   return out;
 }
 
-nlohmann::json run_json(const RunRecord& r) {
-  nlohmann::json j;
-  j["cell"] = r.cell;
-  j["scenario"] = r.scenario;
-  j["method"] = r.method;
-  j["trial"] = r.trial;
-  j["seed"] = r.seed;
-  for (const auto& m : metric_names()) j[m] = metric_value(r, m);
-  j["reached_80"] = r.reached_80;
-  return j;
-}
-
 std::string trace_csv(const std::vector<TraceRow>& trace) {
   std::string out = "time_s,v_true_V,v_meas_V,current_A,i_k_A,r_A,ek_V,soc_true,soc_obs,temp_C\n";
   for (const auto& t : trace)

@@ -4,8 +4,7 @@
 #pragma once
 #include <string>
 
-#include <nlohmann/json.hpp>
-
+#include "krbms/io/calibration_json.hpp"
 #include "krbms/study/calibrate.hpp"
 
 namespace krbms {
@@ -16,8 +15,6 @@ CalibrationResult calibrate_nasa_file(const std::string& path, const Calibration
 /// Human-readable reports.
 std::string calibration_summary(const CalibrationResult& r);
 std::string inspect_report(const FileSummary& s);
-nlohmann::json calibration_json(const CalibrationResult& r);
-nlohmann::json inspect_json(const FileSummary& s);
 /// The cell TOML with provenance comments on top (parse_cell_toml reads it).
 std::string calibrated_cell_toml(const CalibrationResult& r);
 /// Writes ocv.dat/ocv.gp/ocv.png and soh.dat/soh.gp/soh.png into `dir`

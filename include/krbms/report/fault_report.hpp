@@ -4,8 +4,7 @@
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
+#include "krbms/io/fault_json.hpp"
 #include "krbms/study/fault_campaign.hpp"
 
 namespace krbms {
@@ -16,6 +15,5 @@ void write_faults(const std::string& dir, const FaultsResult& r);
 /// The tables of table.md (without the title line).
 std::string faults_table_md(const FaultsResult& r, const std::vector<FaultSummaryRow>& summary,
                             const std::vector<SafetyGoal>& goals);
-nlohmann::json fault_run_json(const FaultRunRecord& r);
 
 }  // namespace krbms

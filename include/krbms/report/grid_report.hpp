@@ -6,20 +6,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include "krbms/io/grid_json.hpp"
 #include "krbms/sim/text.hpp"
 #include "krbms/study/grid.hpp"
 
 namespace krbms {
-
-inline constexpr const char* kGridFormatVersion = "krbms-grid-1";
-
-/// The configuration as JSON (cells, scenarios, methods, trials, seeds and
-/// schedule, method parameters, MPC tuning, shard).
-nlohmann::json grid_config_json(const GridConfig& cfg, const MpcTuning& tuning);
-/// The names a merged grid needs to rebuild its reports (cells, scenarios,
-/// methods, compare pairs, trials); throws InputError naming `where` and the field.
-GridConfig grid_config_from_json(const nlohmann::json& j, const std::string& where);
-RunRecord run_from_json(const nlohmann::json& j, const std::string& where);
 
 std::string summary_csv(const std::vector<SummaryRow>& rows);
 std::string tests_csv(const std::vector<TestRow>& rows);

@@ -3,8 +3,7 @@
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
+#include "krbms/io/grid_json.hpp"  // run_json
 #include "krbms/sim/simulate.hpp"
 #include "krbms/sim/text.hpp"
 
@@ -13,7 +12,6 @@ namespace krbms {
 /// Column names of runs.csv: cell, scenario, method, trial, seed, then metric_names().
 std::vector<std::string> run_columns();
 std::string runs_csv(const std::vector<RunRecord>& runs);
-nlohmann::json run_json(const RunRecord& r);
 std::string trace_csv(const std::vector<TraceRow>& trace);
 
 /// A readable side-by-side table of runs (one row per run).

@@ -16,7 +16,7 @@
 #pragma once
 #include <cstddef>
 #include <map>
-#include <nlohmann/json.hpp>
+#include <memory>
 #include <string>
 #include <vector>
 

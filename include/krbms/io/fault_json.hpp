@@ -1,0 +1,18 @@
+// faults.json of the sensor-fault campaign (study/fault_campaign.hpp):
+// config, goals, summary, fuzz and one run per line.
+#pragma once
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "krbms/study/fault_campaign.hpp"
+
+namespace krbms {
+
+nlohmann::json fault_run_json(const FaultRunRecord& r);
+/// The whole faults.json text.
+std::string faults_json_text(const FaultsResult& r, const std::vector<FaultSummaryRow>& summary,
+                             const std::vector<SafetyGoal>& goals);
+
+}  // namespace krbms

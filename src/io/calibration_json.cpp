@@ -1,0 +1,79 @@
+#include "krbms/io/calibration_json.hpp"
+
+#include "krbms/io/json_number.hpp"
+#include "krbms/study/rw_data.hpp"
+
+namespace krbms {
+
+namespace {
+
+nlohmann::json table_json(const OcvTable& t) { return {{"soc", t.soc}, {"v_volt", t.v_volt}}; }
+
+}  // namespace
+
+nlohmann::json inspect_json(const FileSummary& s) {
+  nlohmann::json types = nlohmann::json::array(), groups = nlohmann::json::array();
+  for (const auto& t : s.types)
+    types.push_back({{"type", std::string(1, t.type)}, {"steps", t.count}, {"samples", t.samples},
+                     {"duration_s", t.duration_s}, {"net_charge_stored_ah", t.charge_raw_ah},
+                     {"positive_current_steps", t.positive_current}, {"negative_current_steps", t.negative_current},
+                     {"sign_factor", t.sign_factor}});
+  for (const auto& g : s.groups)
+    groups.push_back({{"type", std::string(1, g.type)}, {"comment", g.comment}, {"steps", g.count}, {"samples", g.samples},
+                      {"total_duration_s", g.total_duration_s}, {"min_duration_s", g.count ? g.min_duration_s : 0.0},
+                      {"max_duration_s", g.max_duration_s}});
+  return {{"file", s.info.path},
+          {"version", nasa::to_string(s.info.version)},
+          {"compressed", s.info.compressed},
+          {"file_size_bytes", s.info.file_size_bytes},
+          {"procedure", s.info.procedure},
+          {"description", s.info.description},
+          {"steps", s.steps},
+          {"empty_steps", s.empty_steps},
+          {"temperature_missing_steps", s.temperature_missing_steps},
+          {"largest_step_bytes", s.largest_step_bytes},
+          {"sign_convention", s.sign_convention},
+          {"types", types},
+          {"groups", groups},
+          {"warnings", s.warnings}};
+}
+
+nlohmann::json calibration_json(const CalibrationResult& r) {
+  nlohmann::json refs = nlohmann::json::array();
+  for (const auto& x : r.references)
+    refs.push_back({{"step", x.step}, {"date", x.date}, {"samples", x.samples}, {"duration_s", x.duration_s},
+                    {"capacity_ah", x.capacity_ah}, {"soh", x.soh}, {"v_start_v", x.v_start_v}, {"v_end_v", x.v_end_v}});
+  nlohmann::json by_type = nlohmann::json::object();
+  for (const auto& t : r.file.types) by_type[std::string(1, t.type)] = t.count;
+  return {{"file", r.file.info.path},
+          {"version", nasa::to_string(r.file.info.version)},
+          {"cell", r.cell.name},
+          {"q_fresh_ah", r.q_fresh_ah},
+          {"r_int_ohm", r.r_int_ohm},
+          {"r_int_measured_ohm", r.r_int_measured_ohm},
+          {"r_int_temp_c", json_number(r.r_int_temp_c)},
+          {"r_int_step", r.r_int_step},
+          {"ocv_at_half_v", r.ocv_at_half_v},
+          {"ocv_method", to_string(r.ocv_method)},
+          {"ocv", table_json(r.cell.ocv)},
+          {"ocv_paper", table_json(r.ocv_paper)},
+          {"ocv_rc", table_json(r.ocv_rc)},
+          {"paper_bias_predicted_v", r.paper_bias_predicted_v},
+          {"soh", r.soh()},
+          {"soh_min", r.cell.soh_min},
+          {"soh_max", r.cell.soh_max},
+          {"n_reference_discharges", r.references.size()},
+          {"skipped_reference_discharges", r.skipped_references},
+          {"reference_discharges", refs},
+          {"rc", {{"fitted", r.rc.fitted}, {"r1_ohm", r.cell.r1_ohm}, {"c1_farad", r.cell.c1_farad}, {"r2_ohm", r.cell.r2_ohm},
+                  {"c2_farad", r.cell.c2_farad}, {"tau1_s", r.rc.tau1_s}, {"tau2_s", r.rc.tau2_s},
+                  {"rms_residual_v", r.rc.rms_residual_v}, {"rest_step", r.rc.rest_step}, {"note", r.rc.note}}},
+          {"steps", r.file.steps},
+          {"empty_steps", r.file.empty_steps},
+          {"steps_by_type", by_type},
+          {"sign_convention", r.file.sign_convention},
+          {"source", r.cell.source},
+          {"warnings", r.warnings}};
+}
+
+}  // namespace krbms

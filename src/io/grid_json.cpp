@@ -1,0 +1,194 @@
+#include "krbms/io/grid_json.hpp"
+
+#include <cmath>
+
+#include "krbms/io/atomic_file.hpp"
+#include "krbms/io/json_number.hpp"
+#include "krbms/io/schema_json.hpp"
+#include "krbms/io/toml_io.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/methods.hpp"
+
+namespace krbms {
+
+namespace {
+
+nlohmann::json scenario_json(const Scenario& s) { return schema::to_json(s); }
+
+const nlohmann::json& field(const nlohmann::json& j, const char* key, const std::string& where) {
+  if (!j.is_object() || !j.contains(key)) throw InputError(where + ": missing field '" + key + "'");
+  return j.at(key);
+}
+
+}  // namespace
+
+nlohmann::json run_json(const RunRecord& r) {
+  nlohmann::json j;
+  j["cell"] = r.cell;
+  j["scenario"] = r.scenario;
+  j["method"] = r.method;
+  j["trial"] = r.trial;
+  j["seed"] = r.seed;
+  for (const auto& m : metric_names()) j[m] = metric_value(r, m);
+  j["reached_80"] = r.reached_80;
+  return j;
+}
+
+nlohmann::json grid_config_json(const GridConfig& cfg, const MpcTuning& tu) {
+  nlohmann::json j;
+  j["cells"] = nlohmann::json::array();
+  for (const auto& c : cfg.cells) j["cells"].push_back({{"name", c.name}, {"toml", cell_to_toml(c)}});
+  j["scenarios"] = nlohmann::json::array();
+  for (const auto& s : cfg.scenarios) j["scenarios"].push_back(scenario_json(s));
+  j["methods"] = cfg.methods;
+  j["trials"] = cfg.trials;
+  j["base_seed"] = cfg.base_seed;
+  j["seed_schedule"] =
+      "seed = trial_seed(base_seed, cell, scenario, trial): SplitMix64 chain over base_seed, FNV-1a(cell), "
+      "FNV-1a(scenario), trial; the method never enters (include/krbms/base/rng.hpp)";
+  j["shard"] = {{"index", cfg.shard_index}, {"count", cfg.shard_count}};
+  // Every method parameter, by its schema name (include/krbms/sim/schema.hpp).
+  j["params"] = schema::to_json(cfg.params);
+  nlohmann::json cmp = nlohmann::json::array();
+  for (const auto& [a, b] : cfg.compare) cmp.push_back({a, b});
+  j["compare"] = cmp;
+  nlohmann::json t = {{"tuned", tu.tuned},
+                      {"gain", tu.gain},
+                      {"rate_limit_a_per_s", tu.rate_limit_a_per_s},
+                      {"feasible", tu.feasible},
+                      {"s1_ov_mV", tu.s1_ov_mv},
+                      {"s1_t80_s", tu.s1_t80_s},
+                      {"cccv_t80_s", tu.cccv_t80_s},
+                      {"heldout_base_seed", tu.heldout_base_seed},
+                      {"heldout_trials", tu.heldout_trials}};
+  t["candidates"] = nlohmann::json::array();
+  for (const auto& c : tu.candidates)
+    t["candidates"].push_back({{"gain", c.gain}, {"rate_limit_a_per_s", c.rate}, {"s1_ov_mV", c.ov_mv}, {"s1_t80_s", c.t80_s}});
+  j["mpc_tuning"] = t;
+  return j;
+}
+
+GridConfig grid_config_from_json(const nlohmann::json& j, const std::string& where) {
+  GridConfig cfg;
+  try {
+    for (const auto& c : field(j, "cells", where)) {
+      CellParams cp;
+      cp.name = field(c, "name", where + ": cells").get<std::string>();
+      cfg.cells.push_back(cp);
+    }
+    for (const auto& s : field(j, "scenarios", where)) {
+      Scenario sc;
+      field(s, "id", where + ": scenarios");
+      field(s, "name", where + ": scenarios");
+      schema::from_json(s, sc, where + ": scenarios");
+      cfg.scenarios.push_back(sc);
+    }
+    cfg.methods = field(j, "methods", where).get<std::vector<std::string>>();
+    cfg.trials = field(j, "trials", where).get<std::uint64_t>();
+    for (const auto& p : field(j, "compare", where))
+      cfg.compare.emplace_back(p.at(0).get<std::string>(), p.at(1).get<std::string>());
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(where + ": malformed config: " + e.what());
+  }
+  for (const auto& m : cfg.methods) method_info(m);
+  return cfg;
+}
+
+RunRecord run_from_json(const nlohmann::json& j, const std::string& where) {
+  RunRecord r;
+  try {
+    r.cell = field(j, "cell", where).get<std::string>();
+    r.scenario = field(j, "scenario", where).get<std::string>();
+    r.method = field(j, "method", where).get<std::string>();
+    r.trial = field(j, "trial", where).get<std::uint64_t>();
+    r.seed = field(j, "seed", where).get<std::uint64_t>();
+    auto num = [&](const char* k) {
+      const auto& v = field(j, k, where);
+      if (!v.is_number()) throw InputError(where + ": field '" + k + "' must be a number");
+      return v.get<double>();
+    };
+    r.t80_s = num("t80_s");
+    r.reached_80 = field(j, "reached_80", where).get<bool>();
+    r.ov_mv = num("ov_mV");
+    r.rmse_mv = num("rmse_mV");
+    r.throughput_ah = num("throughput_ah");
+    r.final_soc = num("final_soc");
+    r.peak_temp_c = num("peak_temp_c");
+    r.time_above_s = num("time_above_s");
+    r.mean_abs_r_a = num("mean_abs_r_a");
+    r.max_abs_r_a = num("max_abs_r_a");
+    r.refits = static_cast<std::uint32_t>(num("refits"));
+    r.refit_failures = static_cast<std::uint32_t>(num("refit_failures"));
+    r.bad_inputs = static_cast<std::uint32_t>(num("bad_inputs"));
+    r.steps = static_cast<std::uint32_t>(num("steps"));
+    r.invalid_current_steps = static_cast<std::uint32_t>(num("invalid_current_steps"));
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(where + ": malformed run record: " + e.what());
+  }
+  return r;
+}
+
+MpcTuning mpc_tuning_from_json(const nlohmann::json& config) {
+  MpcTuning tu;
+  const auto& t = config.at("mpc_tuning");
+  tu.tuned = t.at("tuned").get<bool>();
+  tu.gain = t.at("gain").get<double>();
+  tu.rate_limit_a_per_s = t.at("rate_limit_a_per_s").get<double>();
+  tu.feasible = t.at("feasible").get<bool>();
+  tu.s1_ov_mv = t.at("s1_ov_mV").get<double>();
+  tu.s1_t80_s = t.at("s1_t80_s").get<double>();
+  tu.cccv_t80_s = t.at("cccv_t80_s").get<double>();
+  tu.heldout_trials = t.at("heldout_trials").get<std::uint64_t>();
+  return tu;
+}
+
+std::string grid_json_text(const nlohmann::json& config, const std::vector<RunRecord>& runs,
+                           const std::vector<SummaryRow>& summary, const std::vector<TestRow>& tests) {
+  nlohmann::json j;
+  j["version"] = kGridFormatVersion;
+  j["config"] = config;
+  j["runs"] = nlohmann::json::array();
+  for (const auto& r : runs) j["runs"].push_back(run_json(r));
+  j["summary"] = nlohmann::json::array();
+  for (const auto& r : summary)
+    j["summary"].push_back({{"cell", r.cell}, {"scenario", r.scenario}, {"method", r.method}, {"metric", r.metric},
+                            {"n", r.s.n}, {"mean", json_number(r.s.mean)}, {"std", json_number(r.s.std)},
+                            {"ci95_lo", json_number(r.s.ci95_lo)}, {"ci95_hi", json_number(r.s.ci95_hi)},
+                            {"min", json_number(r.s.min)}, {"max", json_number(r.s.max)}});
+  j["tests"] = nlohmann::json::array();
+  for (const auto& r : tests)
+    j["tests"].push_back({{"cell", r.cell}, {"scenario", r.scenario}, {"method_a", r.method_a},
+                          {"method_b", r.method_b}, {"metric", r.metric}, {"n", r.t.n},
+                          {"mean_a", json_number(r.t.mean_a)}, {"mean_b", json_number(r.t.mean_b)},
+                          {"mean_diff", json_number(r.t.mean_diff)}, {"sd_diff", json_number(r.t.sd_diff)},
+                          {"t", json_number(r.t.t)}, {"p", json_number(r.t.p)},
+                          {"cohen_d", json_number(r.t.cohen_d)},
+                          {"rel_change_pct", json_number(r.t.rel_change_pct)}});
+  return j.dump(1) + "\n";
+}
+
+GridFile read_grid_file(const std::string& path) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(read_text_file(path));
+  } catch (const nlohmann::json::parse_error& e) {
+    throw InputError(path + ": not valid JSON: " + e.what());
+  }
+  if (!j.is_object() || j.value("version", "") != kGridFormatVersion)
+    throw InputError(path + ": not a krbms grid file (field 'version' must be \"" + kGridFormatVersion + "\")");
+  GridFile f;
+  f.config = field(j, "config", path);
+  const nlohmann::json shard = field(f.config, "shard", path + ": config");
+  try {
+    f.shard_index = shard.at("index").get<std::size_t>();
+    f.shard_count = shard.at("count").get<std::size_t>();
+  } catch (const nlohmann::json::exception&) {
+    throw InputError(path + ": config.shard must have integer 'index' and 'count'");
+  }
+  f.config.erase("shard");
+  f.grid = grid_config_from_json(f.config, path + ": config");
+  for (const auto& r : field(j, "runs", path)) f.runs.push_back(run_from_json(r, path));
+  return f;
+}
+
+}  // namespace krbms
