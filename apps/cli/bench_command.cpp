@@ -270,21 +270,176 @@ class CpuPin {
   bool pinned_ = false;
 };
 
-int run_bench(const BenchOptions& opt) {
-  const bool quick = opt.quick;
-  const int step_reps = quick ? 2 : 15, lat_reps = quick ? 1 : 10, charge_reps = quick ? 1 : 5;
-  const int refit_reps = quick ? 3 : 15, refit_n = quick ? 200 : 2000;
-  const std::uint64_t grid_trials = quick ? 2 : 20;
+/// Repetition counts of one bench run (--quick: a few seconds).
+struct BenchReps {
+  int step, latency, charge, refit, refit_n;
+  std::uint64_t grid_trials;
+  explicit BenchReps(bool quick)
+      : step(quick ? 2 : 15), latency(quick ? 1 : 10), charge(quick ? 1 : 5), refit(quick ? 3 : 15),
+        refit_n(quick ? 200 : 2000), grid_trials(quick ? 2 : 20) {}
+};
 
-  Json j;
-  j["machine"] = {{"cpu", first_line_value("/proc/cpuinfo", "model name")},
-                  {"logical_cpus", std::thread::hardware_concurrency()},
+Json machine_json(bool quick) {
+  return {{"cpu", first_line_value("/proc/cpuinfo", "model name")},
+          {"logical_cpus", std::thread::hardware_concurrency()},
 #ifdef __VERSION__
-                  {"compiler", std::string("g++ ") + __VERSION__},
+          {"compiler", std::string("g++ ") + __VERSION__},
 #endif
-                  {"date", utc_now()},
-                  {"loadavg_before", load_average()},
-                  {"quick", quick}};
+          {"date", utc_now()},
+          {"loadavg_before", load_average()},
+          {"quick", quick}};
+}
+
+/// Per-method timings, keyed by method name (the JSON objects of the same names).
+struct MethodTimings {
+  Json step_ns, p50, p99, p999, pmax, f32_ns, f32_p99, f32_p999, capi, capi_f32, state, state_f32, charge, sim_step;
+  std::vector<std::string> skipped;
+};
+
+/// Every method's controller on the recorded stream (double, float, C API) and its whole charge.
+MethodTimings time_methods(const SimRequest& base, const Replay& rp, const std::vector<double>& frozen,
+                           const BenchReps& n, double overhead) {
+  MethodTimings m;
+  for (const auto& info : methods()) {
+    SimRequest req = base;
+    req.method = info.name;
+    if (info.name == "kr_frozen") req.params.frozen_w2 = frozen;
+    try {
+      const StepTiming d = time_steps<double>(req, rp.readings, n.step, n.latency, overhead);
+      const StepTiming f = time_steps<float>(req, rp.readings, n.step, n.latency, overhead);
+      m.step_ns[info.name] = d.mean_ns;
+      m.p50[info.name] = d.p50_ns;
+      m.p99[info.name] = d.p99_ns;
+      m.p999[info.name] = d.p999_ns;
+      m.pmax[info.name] = d.max_ns;
+      m.f32_ns[info.name] = f.mean_ns;
+      m.f32_p99[info.name] = f.p99_ns;
+      m.f32_p999[info.name] = f.p999_ns;
+      std::vector<double> ch;
+      double steps = 1;
+      for (int r = 0; r < n.charge; ++r) {
+        const auto a = Clock::now();
+        const SimResult res = simulate(req);
+        ch.push_back(ns_between(a, Clock::now()) / 1e6);
+        g_sink = g_sink + res.record.ov_mv;
+        steps = static_cast<double>(res.record.steps);
+      }
+      m.charge[info.name] = median(ch);
+      m.sim_step[info.name] = median(ch) * 1e6 / steps;  // plant + sensors + controller + metrics
+    } catch (const std::exception& e) {
+      m.skipped.push_back(info.name + ": " + e.what());
+      continue;
+    }
+    krbms_method cm;
+    if (krbms_method_from_name(info.name.c_str(), &cm) == KRBMS_OK) {
+      m.capi[info.name] = time_capi<double>(cm, req, rp.readings, frozen, n.step);
+      m.capi_f32[info.name] = time_capi<float>(cm, req, rp.readings, frozen, n.step);
+      m.state[info.name] = krbms_state_bytes(cm);
+      m.state_f32[info.name] = krbms_state_bytesf(cm);
+    }
+  }
+  return m;
+}
+
+/// The ridge refits (KR_full and KR_linear, double and float) into j.
+void time_refits(Json& j, const SimRequest& base, const Replay& rp, const BenchReps& n) {
+  const RefitTiming rf64 = time_refit<double, KrHead::kReservoir>(base, rp.readings, n.refit, n.refit_n);
+  const RefitTiming rf32 = time_refit<float, KrHead::kReservoir>(base, rp.readings, n.refit, n.refit_n);
+  const RefitTiming rl64 = time_refit<double, KrHead::kLinear>(base, rp.readings, n.refit, n.refit_n);
+  const RefitTiming rl32 = time_refit<float, KrHead::kLinear>(base, rp.readings, n.refit, n.refit_n);
+  j["refit_us"] = {{"kr_full_f64", rf64.median_us}, {"kr_full_f32", rf32.median_us},
+                   {"kr_linear_f64", rl64.median_us}, {"kr_linear_f32", rl32.median_us}};
+  j["refit_p99_us"] = {{"kr_full_f64", rf64.p99_us}, {"kr_full_f32", rf32.p99_us},
+                       {"kr_linear_f64", rl64.p99_us}, {"kr_linear_f32", rl32.p99_us}};
+  j["window_fit_us"] = {{"kr_full_f64", rf64.window_fit_us}, {"kr_full_f32", rf32.window_fit_us},
+                        {"kr_linear_f64", rl64.window_fit_us}, {"kr_linear_f32", rl32.window_fit_us}};
+}
+
+/// The main grid without MPC tuning, on every CPU, into j.
+void time_grid(Json& j, const BenchOptions& opt, std::uint64_t trials) {
+  GridConfig g;
+  for (const auto& c : builtin_cell_names()) g.cells.push_back(builtin_cell(c));
+  g.scenarios = builtin_scenarios();
+  g.methods = main_grid_methods();
+  g.trials = trials;
+  g.threads = opt.threads;
+  const auto a = Clock::now();
+  const auto runs = run_grid(g);
+  const double grid_meas = ns_between(a, Clock::now()) / 1e9;
+  j["grid_s"] = grid_meas * 20.0 / static_cast<double>(trials);
+  j["grid_measured_s"] = grid_meas;
+  j["grid_runs_measured"] = runs.size();
+  j["grid_trials_measured"] = trials;
+  j["grid_extrapolated_to_20_trials"] = trials != 20;
+  j["grid_threads"] = opt.threads == 0 ? std::thread::hardware_concurrency() : opt.threads;
+}
+
+/// The issues' targets on this machine, each with its value and whether it is met.
+Json bench_targets(const Json& j, const MethodTimings& m) {
+  auto num = [&j](const char* a1, const char* a2) {
+    return j.contains(a1) && j[a1].contains(a2) ? j[a1][a2].get<double>() : NAN;
+  };
+  double worst_p999 = 0;
+  for (const auto& [k, v] : m.p999.items()) worst_p999 = std::max(worst_p999, v.get<double>());
+  for (const auto& [k, v] : m.f32_p999.items()) worst_p999 = std::max(worst_p999, v.get<double>());
+  Json targets = Json::array();
+  auto target = [&targets](const std::string& what, double value, double limit, const std::string& unit) {
+    targets.push_back({{"what", what}, {"value", value}, {"limit", limit}, {"unit", unit}, {"ok", value <= limit}});
+  };
+  target("K-R step, refits amortized (double)", num("step_ns", "kr"), 200, "ns");
+  target("whole K-R charge, RW9 S5 (double)", num("charge_ms", "kr"), 2, "ms");
+  target("KR_full refit 60x16 (double)", num("refit_us", "kr_full_f64"), 3, "us");
+  target("KR_linear refit (double)", num("refit_us", "kr_linear_f64"), 1, "us");
+  target("worst step p99.9, any method or precision", worst_p999, 10000, "ns");
+  target("KR_full state (double)", num("state_bytes", "kr"), 8192, "B");
+  return targets;
+}
+
+/// The human-readable report of a bench run.
+void print_bench(const Json& j, const MethodTimings& m, const BenchOptions& opt, double overhead) {
+  const auto& mc = j["machine"];
+  const auto grid_trials = j["grid_trials_measured"].get<std::uint64_t>();
+  std::printf("krbms bench%s: %s, %u logical CPUs, %s, %s; load %s -> %s\n", opt.quick ? " --quick" : "",
+              mc["cpu"].get<std::string>().c_str(), mc["logical_cpus"].get<unsigned>(),
+              mc.contains("compiler") ? mc["compiler"].get<std::string>().c_str() : "unknown compiler",
+              mc["date"].get<std::string>().c_str(), mc["loadavg_before"].get<std::string>().c_str(),
+              j["loadavg_after"].get<std::string>().c_str());
+  std::printf("stream: %s; clock overhead %.0f ns subtracted from single-step samples\n",
+              j["stream"].get<std::string>().c_str(), overhead);
+  std::printf("single-thread measurements on CPU %d -> %d%s\n\n", mc["cpu_at_start"].get<int>(),
+              mc["cpu_at_end"].get<int>(), opt.cpu >= 0 ? " (pinned)" : " (not pinned: --cpu N pins them)");
+  std::printf("controller step [ns]    mean    p50    p99  p99.9     max | f32 mean  f32 p99 | C API f64  f32 | state B f64   f32 | charge ms  sim step ns\n");
+  for (const auto& [k, v] : m.step_ns.items()) {
+    auto get = [&k = k](const Json& o) { return o.contains(k) ? o[k].get<double>() : NAN; };
+    std::printf("  %-14s %9.0f %6.0f %6.0f %6.0f %7.0f | %8.0f %8.0f | %9.0f %4.0f | %11.0f %5.0f | %9.2f %12.0f\n",
+                k.c_str(), v.get<double>(), get(m.p50), get(m.p99), get(m.p999), get(m.pmax), get(m.f32_ns),
+                get(m.f32_p99), get(m.capi), get(m.capi_f32), get(m.state), get(m.state_f32), get(m.charge),
+                get(m.sim_step));
+  }
+  std::printf("\nridge refit [us]        sliding stats (median, p99)   from-scratch window fit\n");
+  for (const char* k : {"kr_full_f64", "kr_full_f32", "kr_linear_f64", "kr_linear_f32"})
+    std::printf("  %-20s %10.3f %10.3f %18.3f\n", k, j["refit_us"][k].get<double>(), j["refit_p99_us"][k].get<double>(),
+                j["window_fit_us"][k].get<double>());
+  std::printf("\nplant step %.0f ns, sensor reading %.0f ns\n", j["plant_step_ns"].get<double>(),
+              j["sensor_ns"].get<double>());
+  std::printf("main grid (4 cells x 3 scenarios x 4 methods x 20 trials, %u threads, no MPC tuning): %.2f s%s\n",
+              j["grid_threads"].get<unsigned>(), j["grid_s"].get<double>(),
+              grid_trials != 20 ? (" (extrapolated from " + std::to_string(grid_trials) + " trials)").c_str() : "");
+  std::printf("C handles: krbms_controller %zu B, krbms_controllerf %zu B\n\ntargets:\n", sizeof(krbms_controller),
+              sizeof(krbms_controllerf));
+  for (const auto& t : j["targets"])
+    std::printf("  [%s] %-44s %10.3f %s (limit %g)\n", t["ok"].get<bool>() ? "ok" : "MISS",
+                t["what"].get<std::string>().c_str(), t["value"].get<double>(), t["unit"].get<std::string>().c_str(),
+                t["limit"].get<double>());
+  for (const auto& s : m.skipped) std::printf("skipped %s\n", s.c_str());
+  std::printf("(timings on a shared machine are noisy: repeat, pin with --cpu and compare medians; make callgrind "
+              "counts instructions)\n");
+}
+
+int run_bench(const BenchOptions& opt) {
+  const BenchReps n(opt.quick);
+  Json j;
+  j["machine"] = machine_json(opt.quick);
   CpuPin pin(opt.cpu);
   j["machine"]["cpu_pinned"] = opt.cpu;
   j["machine"]["cpu_at_start"] = sched_getcpu();
@@ -300,155 +455,39 @@ int run_bench(const BenchOptions& opt) {
   j["clock_overhead_ns"] = overhead;
   j["stream"] = "sensor readings of RW9 S5 trial 0 under K-R, " + std::to_string(rp.readings.size()) + " steps";
 
-  Json step_ns, p50, p99, p999, pmax, f32_ns, f32_p99, f32_p999, capi, capi_f32, state, state_f32, charge, sim_step;
-  std::vector<std::string> skipped;
-  for (const auto& info : methods()) {
-    SimRequest req = base;
-    req.method = info.name;
-    if (info.name == "kr_frozen") req.params.frozen_w2 = frozen;
-    try {
-      const StepTiming d = time_steps<double>(req, rp.readings, step_reps, lat_reps, overhead);
-      const StepTiming f = time_steps<float>(req, rp.readings, step_reps, lat_reps, overhead);
-      step_ns[info.name] = d.mean_ns;
-      p50[info.name] = d.p50_ns;
-      p99[info.name] = d.p99_ns;
-      p999[info.name] = d.p999_ns;
-      pmax[info.name] = d.max_ns;
-      f32_ns[info.name] = f.mean_ns;
-      f32_p99[info.name] = f.p99_ns;
-      f32_p999[info.name] = f.p999_ns;
-      std::vector<double> ch;
-      double steps = 1;
-      for (int r = 0; r < charge_reps; ++r) {
-        const auto a = Clock::now();
-        const SimResult res = simulate(req);
-        ch.push_back(ns_between(a, Clock::now()) / 1e6);
-        g_sink = g_sink + res.record.ov_mv;
-        steps = static_cast<double>(res.record.steps);
-      }
-      charge[info.name] = median(ch);
-      sim_step[info.name] = median(ch) * 1e6 / steps;  // plant + sensors + controller + metrics
-    } catch (const std::exception& e) {
-      skipped.push_back(info.name + ": " + e.what());
-      continue;
-    }
-    krbms_method cm;
-    if (krbms_method_from_name(info.name.c_str(), &cm) == KRBMS_OK) {
-      capi[info.name] = time_capi<double>(cm, req, rp.readings, frozen, step_reps);
-      capi_f32[info.name] = time_capi<float>(cm, req, rp.readings, frozen, step_reps);
-      state[info.name] = krbms_state_bytes(cm);
-      state_f32[info.name] = krbms_state_bytesf(cm);
-    }
-  }
-  j["step_ns"] = step_ns;
-  j["step_p50_ns"] = p50;
-  j["step_p99_ns"] = p99;
-  j["step_p999_ns"] = p999;
-  j["step_max_ns"] = pmax;
-  j["step_f32_ns"] = f32_ns;
-  j["step_f32_p99_ns"] = f32_p99;
-  j["step_f32_p999_ns"] = f32_p999;
-  j["capi_step_ns"] = capi;
-  j["capi_step_f32_ns"] = capi_f32;
-
-  const RefitTiming rf64 = time_refit<double, KrHead::kReservoir>(base, rp.readings, refit_reps, refit_n);
-  const RefitTiming rf32 = time_refit<float, KrHead::kReservoir>(base, rp.readings, refit_reps, refit_n);
-  const RefitTiming rl64 = time_refit<double, KrHead::kLinear>(base, rp.readings, refit_reps, refit_n);
-  const RefitTiming rl32 = time_refit<float, KrHead::kLinear>(base, rp.readings, refit_reps, refit_n);
-  j["refit_us"] = {{"kr_full_f64", rf64.median_us}, {"kr_full_f32", rf32.median_us},
-                   {"kr_linear_f64", rl64.median_us}, {"kr_linear_f32", rl32.median_us}};
-  j["refit_p99_us"] = {{"kr_full_f64", rf64.p99_us}, {"kr_full_f32", rf32.p99_us},
-                       {"kr_linear_f64", rl64.p99_us}, {"kr_linear_f32", rl32.p99_us}};
-  j["window_fit_us"] = {{"kr_full_f64", rf64.window_fit_us}, {"kr_full_f32", rf32.window_fit_us},
-                        {"kr_linear_f64", rl64.window_fit_us}, {"kr_linear_f32", rl32.window_fit_us}};
-  j["plant_step_ns"] = time_plant_ns(quick ? 20000 : 200000, quick ? 3 : 9);
-  j["sensor_ns"] = time_sensor_ns(quick ? 20000 : 200000, quick ? 3 : 9);
-  j["charge_ms"] = charge;
-  j["sim_step_ns"] = sim_step;
+  const MethodTimings m = time_methods(base, rp, frozen, n, overhead);
+  j["step_ns"] = m.step_ns;
+  j["step_p50_ns"] = m.p50;
+  j["step_p99_ns"] = m.p99;
+  j["step_p999_ns"] = m.p999;
+  j["step_max_ns"] = m.pmax;
+  j["step_f32_ns"] = m.f32_ns;
+  j["step_f32_p99_ns"] = m.f32_p99;
+  j["step_f32_p999_ns"] = m.f32_p999;
+  j["capi_step_ns"] = m.capi;
+  j["capi_step_f32_ns"] = m.capi_f32;
+  time_refits(j, base, rp, n);
+  j["plant_step_ns"] = time_plant_ns(opt.quick ? 20000 : 200000, opt.quick ? 3 : 9);
+  j["sensor_ns"] = time_sensor_ns(opt.quick ? 20000 : 200000, opt.quick ? 3 : 9);
+  j["charge_ms"] = m.charge;
+  j["sim_step_ns"] = m.sim_step;
 
   j["machine"]["cpu_at_end"] = sched_getcpu();  // of the single-thread measurements
   pin.release();
-  GridConfig g;
-  for (const auto& c : builtin_cell_names()) g.cells.push_back(builtin_cell(c));
-  g.scenarios = builtin_scenarios();
-  g.methods = main_grid_methods();
-  g.trials = grid_trials;
-  g.threads = opt.threads;
-  const auto a = Clock::now();
-  const auto runs = run_grid(g);
-  const double grid_meas = ns_between(a, Clock::now()) / 1e9;
-  j["grid_s"] = grid_meas * 20.0 / static_cast<double>(grid_trials);
-  j["grid_measured_s"] = grid_meas;
-  j["grid_runs_measured"] = runs.size();
-  j["grid_trials_measured"] = grid_trials;
-  j["grid_extrapolated_to_20_trials"] = grid_trials != 20;
-  j["grid_threads"] = opt.threads == 0 ? std::thread::hardware_concurrency() : opt.threads;
-  j["state_bytes"] = state;
-  j["state_bytes_f32"] = state_f32;
+  time_grid(j, opt, n.grid_trials);
+  j["state_bytes"] = m.state;
+  j["state_bytes_f32"] = m.state_f32;
   j["handle_bytes"] = {{"krbms_controller", sizeof(krbms_controller)}, {"krbms_controllerf", sizeof(krbms_controllerf)}};
   j["loadavg_after"] = load_average();
-  if (!skipped.empty()) j["skipped"] = skipped;
-
-  // The targets on this machine.
-  auto num = [&j](const char* a1, const char* a2) {
-    return j.contains(a1) && j[a1].contains(a2) ? j[a1][a2].get<double>() : NAN;
-  };
-  double worst_p999 = 0;
-  for (const auto& [k, v] : p999.items()) worst_p999 = std::max(worst_p999, v.get<double>());
-  for (const auto& [k, v] : f32_p999.items()) worst_p999 = std::max(worst_p999, v.get<double>());
-  Json targets = Json::array();
-  auto target = [&targets](const std::string& what, double value, double limit, const std::string& unit) {
-    targets.push_back({{"what", what}, {"value", value}, {"limit", limit}, {"unit", unit}, {"ok", value <= limit}});
-  };
-  target("K-R step, refits amortized (double)", num("step_ns", "kr"), 200, "ns");
-  target("whole K-R charge, RW9 S5 (double)", num("charge_ms", "kr"), 2, "ms");
-  target("KR_full refit 60x16 (double)", num("refit_us", "kr_full_f64"), 3, "us");
-  target("KR_linear refit (double)", num("refit_us", "kr_linear_f64"), 1, "us");
-  target("worst step p99.9, any method or precision", worst_p999, 10000, "ns");
-  target("KR_full state (double)", num("state_bytes", "kr"), 8192, "B");
-  j["targets"] = targets;
+  if (!m.skipped.empty()) j["skipped"] = m.skipped;
+  j["targets"] = bench_targets(j, m);
 
   if (opt.json) {
     std::printf("%s\n", j.dump().c_str());
     return 0;
   }
-  const auto& mc = j["machine"];
-  std::printf("krbms bench%s: %s, %u logical CPUs, %s, %s; load %s -> %s\n", quick ? " --quick" : "",
-              mc["cpu"].get<std::string>().c_str(), mc["logical_cpus"].get<unsigned>(),
-              mc.contains("compiler") ? mc["compiler"].get<std::string>().c_str() : "unknown compiler",
-              mc["date"].get<std::string>().c_str(), mc["loadavg_before"].get<std::string>().c_str(),
-              j["loadavg_after"].get<std::string>().c_str());
-  std::printf("stream: %s; clock overhead %.0f ns subtracted from single-step samples\n",
-              j["stream"].get<std::string>().c_str(), overhead);
-  std::printf("single-thread measurements on CPU %d -> %d%s\n\n", mc["cpu_at_start"].get<int>(),
-              mc["cpu_at_end"].get<int>(), opt.cpu >= 0 ? " (pinned)" : " (not pinned: --cpu N pins them)");
-  std::printf("controller step [ns]    mean    p50    p99  p99.9     max | f32 mean  f32 p99 | C API f64  f32 | state B f64   f32 | charge ms  sim step ns\n");
-  for (const auto& [k, v] : step_ns.items()) {
-    auto get = [&k = k](const Json& o) { return o.contains(k) ? o[k].get<double>() : NAN; };
-    std::printf("  %-14s %9.0f %6.0f %6.0f %6.0f %7.0f | %8.0f %8.0f | %9.0f %4.0f | %11.0f %5.0f | %9.2f %12.0f\n",
-                k.c_str(), v.get<double>(), get(p50), get(p99), get(p999), get(pmax), get(f32_ns), get(f32_p99),
-                get(capi), get(capi_f32), get(state), get(state_f32), get(charge), get(sim_step));
-  }
-  std::printf("\nridge refit [us]        sliding stats (median, p99)   from-scratch window fit\n");
-  for (const char* k : {"kr_full_f64", "kr_full_f32", "kr_linear_f64", "kr_linear_f32"})
-    std::printf("  %-20s %10.3f %10.3f %18.3f\n", k, j["refit_us"][k].get<double>(), j["refit_p99_us"][k].get<double>(),
-                j["window_fit_us"][k].get<double>());
-  std::printf("\nplant step %.0f ns, sensor reading %.0f ns\n", j["plant_step_ns"].get<double>(),
-              j["sensor_ns"].get<double>());
-  std::printf("main grid (4 cells x 3 scenarios x 4 methods x 20 trials, %u threads, no MPC tuning): %.2f s%s\n",
-              j["grid_threads"].get<unsigned>(), j["grid_s"].get<double>(),
-              grid_trials != 20 ? (" (extrapolated from " + std::to_string(grid_trials) + " trials)").c_str() : "");
-  std::printf("C handles: krbms_controller %zu B, krbms_controllerf %zu B\n\ntargets:\n", sizeof(krbms_controller),
-              sizeof(krbms_controllerf));
-  for (const auto& t : targets)
-    std::printf("  [%s] %-44s %10.3f %s (limit %g)\n", t["ok"].get<bool>() ? "ok" : "MISS",
-                t["what"].get<std::string>().c_str(), t["value"].get<double>(), t["unit"].get<std::string>().c_str(),
-                t["limit"].get<double>());
-  for (const auto& s : skipped) std::printf("skipped %s\n", s.c_str());
-  std::printf("(timings on a shared machine are noisy: repeat, pin with --cpu and compare medians; make callgrind "
-              "counts instructions)\n");
+  print_bench(j, m, opt, overhead);
   return 0;
 }
-
 
 }  // namespace krbms::cli_core
