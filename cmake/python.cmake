@@ -1,5 +1,5 @@
-# Python bindings (issue 9): the module `krbms` (pybind11, one translation
-# unit, bindings/python/krbms_module.cpp) in build/python, and its pytest suite
+# Python bindings (issue 9): the module `krbms` (pybind11; bindings/python/,
+# one file per bound class or topic, listed in common.hpp) in build/python, and its pytest suite
 # (tests/python) as the ctest test python.pytest. Included at the end of the
 # top-level CMakeLists.txt; on by default when Debian's python3 and pybind11
 # are found. Use: PYTHONPATH=build/python python3 -c 'import krbms' (docs/python.md).
@@ -32,7 +32,23 @@ foreach(lib IN LISTS KRBMS_LAYER_LIBRARIES)
   target_compile_options(${lib} PRIVATE -fno-semantic-interposition)
 endforeach()
 
-pybind11_add_module(krbms_python MODULE NO_EXTRAS ${PROJECT_SOURCE_DIR}/bindings/python/krbms_module.cpp)
+set(_krbms_py_dir ${PROJECT_SOURCE_DIR}/bindings/python)
+pybind11_add_module(krbms_python MODULE NO_EXTRAS
+  ${_krbms_py_dir}/module.cpp
+  ${_krbms_py_dir}/errors.cpp
+  ${_krbms_py_dir}/convert.cpp
+  ${_krbms_py_dir}/functions.cpp
+  ${_krbms_py_dir}/cell.cpp
+  ${_krbms_py_dir}/schema.cpp
+  ${_krbms_py_dir}/params.cpp
+  ${_krbms_py_dir}/scenario.cpp
+  ${_krbms_py_dir}/model.cpp
+  ${_krbms_py_dir}/measurement.cpp
+  ${_krbms_py_dir}/simulate.cpp
+  ${_krbms_py_dir}/python_controller.cpp
+  ${_krbms_py_dir}/controller.cpp
+  ${_krbms_py_dir}/plant.cpp
+  ${_krbms_py_dir}/grid.cpp)
 set_target_properties(krbms_python PROPERTIES OUTPUT_NAME krbms LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
 target_compile_definitions(krbms_python PRIVATE KRBMS_VERSION="${PROJECT_VERSION}")
 target_link_libraries(krbms_python PRIVATE krbms krbms_warnings)

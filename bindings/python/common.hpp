@@ -1,0 +1,137 @@
+// Internal to the Python module `krbms` (bindings/python): what its files
+// share. One file per bound class or topic, each with its bind_* function;
+// module.cpp calls them in the order the names appear in the module.
+//
+//   module.cpp            PYBIND11_MODULE: the module's doc and version, then the bind_* calls
+//   errors.cpp            krbms.Error, InputError, UsageError, ControllerError; C++ -> Python translation
+//   convert.cpp           Python values -> C++ (to_number, to_u64, ...), type_name, fmt_num
+//   functions.cpp         cells(), scenarios(), methods(), method_info(), metric_names(), paired_t_test(), trial_seed()
+//   cell.cpp              krbms.Cell
+//   schema.cpp            keywords <-> schema fields (Scenario, MethodParams); krbms.schema()
+//   params.cpp            method parameters given as keywords (Tuning); krbms.method_params()
+//   scenario.cpp          krbms.Scenario
+//   model.cpp             krbms.EcmModel, krbms.ChargeContext; believed_model(), charge_context()
+//   measurement.cpp       krbms.Measurement
+//   simulate.cpp          krbms.SimResult, krbms.simulate(); the run record and trace as Python values
+//   python_controller.cpp a Python callable run inside simulate()'s loop
+//   controller.cpp        krbms.Controller (a built-in controller stepped from Python)
+//   plant.cpp             krbms.Plant
+//   grid.cpp              krbms.GridResult, krbms.grid()
+#pragma once
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/methods.hpp"
+#include "krbms/sim/scenario.hpp"
+#include "krbms/sim/simulate.hpp"
+
+namespace py = pybind11;
+
+namespace krbms_py {
+
+using krbms::CellParams;
+using krbms::ChargeContext;
+using krbms::EcmModel;
+using krbms::InputError;
+using krbms::Measurement;
+using krbms::Scenario;
+using krbms::UsageError;
+
+// ---- the bindings, in module order
+void bind_errors(py::module_& m);
+void bind_functions(py::module_& m);
+void bind_cell(py::module_& m);
+void bind_schema(py::module_& m);
+void bind_params(py::module_& m);
+void bind_scenario(py::module_& m);
+void bind_model(py::module_& m);
+void bind_measurement(py::module_& m);
+void bind_simulate(py::module_& m);
+void bind_controller(py::module_& m);
+void bind_plant(py::module_& m);
+void bind_grid(py::module_& m);
+
+// ---- errors.cpp
+/// krbms.ControllerError, created by bind_errors.
+extern PyObject* g_controller_error;
+[[noreturn]] void raise_controller_error(const std::string& msg);
+
+// ---- convert.cpp
+std::string type_name(const py::handle& h);
+std::string fmt_num(double v);
+/// A Python number as a double; TypeError naming `what` otherwise (bool and str are refused).
+double to_number(const py::handle& v, const std::string& what);
+std::string to_string(const py::handle& v, const std::string& what);
+std::vector<double> to_vector(const py::handle& v, const std::string& what);
+/// A non-negative integer below 2^64 (seeds, trials); UsageError otherwise.
+std::uint64_t to_u64(const py::handle& v, const std::string& what);
+py::array_t<double> to_array(const double* p, std::size_t n);
+std::uint64_t seed_or(const py::object& seed);
+
+// ---- cell.cpp, scenario.cpp
+std::string where_cell(const CellParams& c);
+/// A krbms.Cell or the name of a built-in cell.
+CellParams to_cell(const py::handle& h);
+/// A krbms.Scenario or the id of a built-in scenario.
+Scenario to_scenario(const py::handle& h);
+
+// ---- schema.cpp: defined there for T = Scenario and krbms::MethodParams<double>
+template <class T>
+std::string schema_fields_text();
+/// Every field as a dict, in schema order.
+template <class T>
+py::dict schema_dict(const T& x);
+/// Sets one keyword on x; false when `key` is not a field of T. Choices are
+/// kept in `choices`, to be applied by set_choice once the object's id is known.
+template <class T>
+bool set_field(T& x, const std::string& key, const py::handle& v, const std::string& fn,
+               std::vector<std::pair<std::string, std::string>>& choices);
+/// Applies a choice given by its text; InputError "<where>: <field> = \"x\": must be \"a\" or \"b\"".
+template <class T>
+void set_choice(T& x, const std::string& key, const std::string& value, const std::string& where);
+
+// ---- params.cpp
+/// Method parameters given as keywords (the schema names, as the CLI's flags
+/// and the TOML keys), plus the names older versions had: ridge_lambda,
+/// mpc_rate, cccv_gain, kr_raw_ik. None: the default.
+struct Tuning {
+  krbms::MethodParams<double> p;
+  bool mpc_given = false;  ///< mpc_gain or mpc_rate_limit_a_per_s given: the grid does not tune the MPC
+  const krbms::MethodParams<double>& params() const { return p; }
+};
+
+Tuning tuning_of(const py::kwargs& kw, const char* fn);
+
+// ---- simulate.cpp
+py::dict record_dict(const krbms::RunRecord& r);
+
+// ---- python_controller.cpp
+/// A Python callable run inside krbms::simulate's loop. step() is noexcept
+/// (the Controller interface): a Python exception or an unusable return value
+/// is stored, the remaining steps apply 0 A without calling Python, and
+/// rethrow_if_failed() raises it once simulate() has returned.
+class PythonController : public krbms::Controller<double> {
+ public:
+  virtual void rethrow_if_failed() = 0;
+};
+std::unique_ptr<PythonController> make_python_controller(py::object fn);
+
+// ---- controller.cpp
+/// The keys of a controller step's dict, interned once at import (a
+/// controller's dict is built or read every step).
+struct StepKeys {
+  PyObject *current_a, *i_k_a, *r_a, *ek_v, *soc_obs, *flags;
+};
+extern StepKeys g_keys;
+void intern_step_keys();
+
+}  // namespace krbms_py

@@ -1,0 +1,88 @@
+// krbms.Scenario: a charging scenario (krbms::Scenario), built from a
+// built-in scenario, keywords (the schema's fields) or TOML.
+#include "common.hpp"
+#include "krbms/io/toml_io.hpp"
+
+namespace krbms_py {
+
+namespace {
+
+std::string belief_text(const Scenario& s) {
+  return s.belief == krbms::BeliefReference::kFreshReference ? "fresh_reference" : "true_condition";
+}
+
+Scenario apply_scenario_fields(Scenario s, const py::kwargs& kw, const char* fn) {
+  std::vector<std::pair<std::string, std::string>> choices;
+  for (const auto& [k, v] : kw) {
+    const std::string key = py::cast<std::string>(k);
+    if (!set_field(s, key, v, fn, choices))
+      throw py::type_error(std::string(fn) + " got an unexpected keyword argument '" + key +
+                           "' (fields: " + schema_fields_text<Scenario>() + ")");
+  }
+  if (s.id.empty()) s.id = "custom";
+  const std::string where = "scenario " + s.id;
+  for (const auto& [key, value] : choices) set_choice(s, key, value, where);
+  krbms::validate(s, where);
+  return s;
+}
+
+py::dict scenario_dict(const Scenario& s) { return schema_dict(s); }
+
+}  // namespace
+
+Scenario to_scenario(const py::handle& h) {
+  if (py::isinstance<Scenario>(h)) return py::cast<Scenario>(h);
+  if (PyUnicode_Check(h.ptr())) return krbms::builtin_scenario(py::cast<std::string>(h));
+  throw py::type_error("scenario must be a krbms.Scenario or the id of a built-in scenario, got " + type_name(h));
+}
+
+void bind_scenario(py::module_& m) {
+  py::class_<Scenario>(m, "Scenario", "A charging scenario (immutable).")
+      .def(py::init([](const py::object& base, const py::kwargs& kw) {
+             Scenario s;
+             if (!base.is_none()) s = krbms::builtin_scenario(to_string(base, "Scenario(): base"));
+             return apply_scenario_fields(s, kw, "Scenario()");
+           }),
+           py::arg("base") = py::none(),
+           "Scenario(base=None, **fields)\n\n"
+           "A built-in scenario (Scenario('S5')), with fields replaced (Scenario('S5', soh=0.7), like the\n"
+           "CLI's --soh; the id stays 'S5' so the trial seeds are the CLI's), or from fields alone (id\n"
+           "'custom' unless given). Fields (the scenario TOML keys): id, name, t_amb_c, soh, mismatch, c_rate,\n"
+           "soc0, horizon_s, dt_s, noise_scale, r0_drift_frac, belief ('fresh_reference' | 'true_condition'),\n"
+           "c_rate_base ('fresh' | 'aged'). Validated: InputError 'scenario <id>: <field> = <value>: <problem>'.")
+      .def_static("from_toml", &krbms::load_scenario_toml, py::arg("path"),
+                  "A scenario from a TOML file (optional base = \"S5\"); errors name the file, line and key.")
+      .def_static("from_toml_string", &krbms::parse_scenario_toml, py::arg("text"), py::arg("file") = "<string>",
+                  "A scenario from TOML text; `file` names it in error messages.")
+      .def("to_dict", &scenario_dict, "Every field as a dict.")
+      .def("to_toml", &krbms::scenario_to_toml, "Every field as a scenario TOML file (Scenario.from_toml_string reads it back).")
+      .def("replace", [](const Scenario& s, const py::kwargs& kw) { return apply_scenario_fields(s, kw, "Scenario.replace()"); },
+           "A validated copy with the given fields replaced.")
+      .def_property_readonly("id", [](const Scenario& s) { return s.id; })
+      .def_property_readonly("name", [](const Scenario& s) { return s.name; })
+      .def_property_readonly("t_amb_c", [](const Scenario& s) { return s.t_amb_c; }, "ambient [degC]")
+      .def_property_readonly("soh", [](const Scenario& s) { return s.soh; }, "true state of health")
+      .def_property_readonly("mismatch", [](const Scenario& s) { return s.mismatch; },
+                             "believed resistances = (1 - mismatch) x true reference")
+      .def_property_readonly("c_rate", [](const Scenario& s) { return s.c_rate; }, "CC target = I_max [C]")
+      .def_property_readonly("soc0", [](const Scenario& s) { return s.soc0; })
+      .def_property_readonly("horizon_s", [](const Scenario& s) { return s.horizon_s; }, "simulated window [s]")
+      .def_property_readonly("dt_s", [](const Scenario& s) { return s.dt_s; }, "control period [s]")
+      .def_property_readonly("noise_scale", [](const Scenario& s) { return s.noise_scale; })
+      .def_property_readonly("r0_drift_frac", [](const Scenario& s) { return s.r0_drift_frac; })
+      .def_property_readonly("belief", &belief_text)
+      .def_property_readonly("c_rate_base", [](const Scenario& s) { return s.c_rate_on_fresh_capacity ? "fresh" : "aged"; })
+      .def(py::pickle([](const Scenario& sc) { return scenario_dict(sc); },
+                      [](const py::dict& d) { return apply_scenario_fields(Scenario{}, py::kwargs(d), "Scenario()"); }))
+      .def("__eq__", [](const Scenario& a, const py::object& b) {
+        return py::isinstance<Scenario>(b) && scenario_dict(a).equal(scenario_dict(py::cast<Scenario>(b)));
+      })
+      .def("__repr__", [](const Scenario& s) {
+        return "krbms.Scenario('" + s.id + "', t_amb_c=" + fmt_num(s.t_amb_c) + ", soh=" + fmt_num(s.soh) +
+               ", mismatch=" + fmt_num(s.mismatch) + ", c_rate=" + fmt_num(s.c_rate) + ", soc0=" + fmt_num(s.soc0) +
+               ", horizon_s=" + fmt_num(s.horizon_s) + ", noise_scale=" + fmt_num(s.noise_scale) +
+               ", r0_drift_frac=" + fmt_num(s.r0_drift_frac) + ")";
+      });
+}
+
+}  // namespace krbms_py
