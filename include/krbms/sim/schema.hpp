@@ -3,8 +3,8 @@
 // interface is produced from it by a visitor: equality and float/double
 // conversion (values / assign, below), validation (check_fields), TOML and
 // JSON (include/krbms/io/schema_io.hpp), the CLI options
-// (apps/krbms/schema_cli.hpp) and the Python keywords and to_dict
-// (bindings/python/krbms_module.cpp).
+// (apps/cli/schema_cli.hpp) and the Python keywords and to_dict
+// (bindings/python/schema.cpp).
 //
 // Names are the same in every interface: the TOML / JSON key, the Python
 // keyword, and -- with '_' written '-' -- the CLI flag (kr_lambda:
