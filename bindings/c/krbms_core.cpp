@@ -55,15 +55,15 @@ constexpr bool core_kinds_only() noexcept {
 }
 static_assert(c_method_count() == KRBMS_METHOD_COUNT, "kMethodTable and krbms_method disagree on the methods of the core");
 static_assert(core_kinds_only(), "a method of the C API has a controller kind the core does not compile");
-static_assert(find_c_method(KRBMS_METHOD_CCCV)->kind == ControllerKind::kCccv &&
-                  find_c_method(KRBMS_METHOD_MPC)->kind == ControllerKind::kMpc &&
-                  find_c_method(KRBMS_METHOD_KONLY)->kind == ControllerKind::kKOnly &&
-                  find_c_method(KRBMS_METHOD_KR)->kind == ControllerKind::kKrFull &&
-                  find_c_method(KRBMS_METHOD_KR_LINEAR)->kind == ControllerKind::kKrLinear &&
-                  find_c_method(KRBMS_METHOD_KR_NO_CROSS)->kr_feature_mask == kMaskNoCross &&
-                  find_c_method(KRBMS_METHOD_KR_NO_SOH)->kr_feature_mask == kMaskNoSoh &&
-                  find_c_method(KRBMS_METHOD_KR_GATED)->kr_gate && find_c_method(KRBMS_METHOD_KR_FROZEN)->kr_frozen &&
-                  find_c_method(KRBMS_METHOD_KOF)->kind == ControllerKind::kKof,
+static_assert(kMethodTable[c_method_index(KRBMS_METHOD_CCCV)].kind == ControllerKind::kCccv &&
+                  kMethodTable[c_method_index(KRBMS_METHOD_MPC)].kind == ControllerKind::kMpc &&
+                  kMethodTable[c_method_index(KRBMS_METHOD_KONLY)].kind == ControllerKind::kKOnly &&
+                  kMethodTable[c_method_index(KRBMS_METHOD_KR)].kind == ControllerKind::kKrFull &&
+                  kMethodTable[c_method_index(KRBMS_METHOD_KR_LINEAR)].kind == ControllerKind::kKrLinear &&
+                  kMethodTable[c_method_index(KRBMS_METHOD_KR_NO_CROSS)].kr_feature_mask == kMaskNoCross &&
+                  kMethodTable[c_method_index(KRBMS_METHOD_KR_NO_SOH)].kr_feature_mask == kMaskNoSoh &&
+                  kMethodTable[c_method_index(KRBMS_METHOD_KR_GATED)].kr_gate && kMethodTable[c_method_index(KRBMS_METHOD_KR_FROZEN)].kr_frozen &&
+                  kMethodTable[c_method_index(KRBMS_METHOD_KOF)].kind == ControllerKind::kKof,
               "krbms_core.h's krbms_method values name other rows of kMethodTable");
 
 /// What lives inside the caller's opaque storage.

@@ -87,19 +87,33 @@ inline constexpr bool same_name(const char* a, const char* b) noexcept {
   return *a == *b;
 }
 
+/// Index of the row of `name` in kMethodTable; -1 when there is none.
+/// (Indices, not pointers, so that the checks below stay constant
+/// expressions in a sanitized build too.)
+inline constexpr int method_index(const char* name) noexcept {
+  if (!name) return -1;
+  for (std::size_t k = 0; k < kMethodCount; ++k)
+    if (same_name(kMethodTable[k].name, name)) return static_cast<int>(k);
+  return -1;
+}
+
+/// Index of the row of C enum value `c` that is not an alias; -1 when there is none.
+inline constexpr int c_method_index(int c) noexcept {
+  for (std::size_t k = 0; k < kMethodCount; ++k)
+    if (kMethodTable[k].c_method == c && kMethodTable[k].alias_of == nullptr) return static_cast<int>(k);
+  return -1;
+}
+
 /// The row of `name`; nullptr when there is none.
-inline constexpr const MethodSpec* find_method_spec(const char* name) noexcept {
-  if (!name) return nullptr;
-  for (const MethodSpec& m : kMethodTable)
-    if (same_name(m.name, name)) return &m;
-  return nullptr;
+inline const MethodSpec* find_method_spec(const char* name) noexcept {
+  const int k = method_index(name);
+  return k < 0 ? nullptr : &kMethodTable[k];
 }
 
 /// The row of C enum value `c` that is not an alias; nullptr when there is none.
-inline constexpr const MethodSpec* find_c_method(int c) noexcept {
-  for (const MethodSpec& m : kMethodTable)
-    if (m.c_method == c && m.alias_of == nullptr) return &m;
-  return nullptr;
+inline const MethodSpec* find_c_method(int c) noexcept {
+  const int k = c_method_index(c);
+  return k < 0 ? nullptr : &kMethodTable[k];
 }
 
 /// Number of methods in the firmware core (C enum values 0..n-1, aliases not counted).
@@ -123,8 +137,10 @@ inline constexpr bool c_methods_dense() noexcept {
   for (const MethodSpec& m : kMethodTable) {
     if (m.c_method >= n) return false;
     if (m.alias_of == nullptr) continue;
-    const MethodSpec* t = find_method_spec(m.alias_of);
-    if (!t || t->alias_of != nullptr || t->c_method != m.c_method || t->kind != m.kind) return false;
+    const int k = method_index(m.alias_of);
+    if (k < 0) return false;
+    const MethodSpec& target = kMethodTable[k];
+    if (target.alias_of != nullptr || target.c_method != m.c_method || target.kind != m.kind) return false;
   }
   return true;
 }
