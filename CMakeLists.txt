@@ -83,6 +83,7 @@ target_link_libraries(krbms_study PUBLIC krbms_sim nlohmann_json::nlohmann_json 
 add_library(krbms_io STATIC
   src/io/toml_io.cpp
   src/io/experiment_json.cpp
+  src/io/tuning_json.cpp
   src/io/fault_toml.cpp
   src/io/atomic_file.cpp
   src/io/grid_json.cpp
@@ -106,8 +107,16 @@ add_library(krbms_report STATIC
   src/report/calibration_report.cpp
   src/report/figures.cpp)
 target_link_libraries(krbms_report PUBLIC krbms_io)
-# jobs: what a front end asks for as one request (krbms reproduce).
+# jobs: what a front end asks for as one request (grid, experiment, compare,
+# simulate, reproduce, tune-ekf), with the MPC tuning rule, the text forms of
+# lists, shards and compare pairs, progress and cancellation.
 add_library(krbms_jobs STATIC
+  src/jobs/parse.cpp
+  src/jobs/mpc_tuning.cpp
+  src/jobs/grid_job.cpp
+  src/jobs/charge_jobs.cpp
+  src/jobs/experiment_job.cpp
+  src/jobs/tune_ekf_job.cpp
   src/jobs/reproduce.cpp)
 target_link_libraries(krbms_jobs PUBLIC krbms_report)
 
@@ -123,7 +132,19 @@ foreach(layer base control sim study io report jobs)
 endforeach()
 add_library(krbms::krbms ALIAS krbms)
 
-add_executable(krbms_cli apps/cli/main.cpp)
+# The CLI: main.cpp registers the subcommands, one file each (apps/cli/commands.hpp).
+add_executable(krbms_cli
+  apps/cli/main.cpp
+  apps/cli/cli.cpp
+  apps/cli/list.cpp
+  apps/cli/simulate.cpp
+  apps/cli/compare.cpp
+  apps/cli/grid.cpp
+  apps/cli/reproduce.cpp
+  apps/cli/experiment.cpp
+  apps/cli/merge.cpp
+  apps/cli/tune_ekf.cpp
+  apps/cli/cell.cpp)
 set_target_properties(krbms_cli PROPERTIES OUTPUT_NAME krbms RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 target_link_libraries(krbms_cli PRIVATE krbms CLI11::CLI11 krbms_warnings)
 

@@ -3,9 +3,7 @@
 //   krbms firmware-trace --out-dir DIR ...   parameters + exact sensor readings
 //                                            of one charge, for examples/firmware
 //
-// main.cpp declares these two functions at block scope at its
-// `[core-commands: ...]` markers, so it needs no include of this header; the
-// signatures here and there must stay identical.
+// main.cpp registers them as one command group (add_*_group).
 #pragma once
 
 namespace CLI {

@@ -1,9 +1,7 @@
 // `krbms faults` (the robustness campaign) and `krbms fault-run` (one charge
 // of it, replayed exactly) (issue 8, docs/safety.md).
 //
-// main.cpp declares these two functions at block scope beside the other
-// optional command groups, so it needs no include of this header; the
-// signatures here and there must stay identical.
+// main.cpp registers them as one command group (add_*_group).
 #pragma once
 
 namespace CLI {

@@ -1,5 +1,5 @@
 // `krbms calibrate` and `krbms inspect`: NASA RW .mat files (issue 5).
-// main.cpp declares these two functions at its marker lines and calls them.
+// main.cpp registers them as one command group (add_nasa_group).
 #pragma once
 
 namespace CLI {

@@ -10,6 +10,7 @@
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/experiment_json.hpp"
 #include "krbms/io/toml_io.hpp"
+#include "krbms/jobs/mpc_tuning.hpp"
 #include "krbms/study/parallel.hpp"
 #include "krbms/report/experiment_figures.hpp"
 #include "krbms/report/experiment_report.hpp"
@@ -59,10 +60,9 @@ MainGrid run_main_grid(const ReproduceOptions& opt, std::uint64_t trials) {
   grid.trials = trials;
   grid.base_seed = opt.base_seed;
   grid.threads = opt.threads;
-  m.tuning = tune_mpc(grid.cells, opt.base_seed, opt.quick ? std::min<std::uint64_t>(2, opt.heldout_trials) : opt.heldout_trials,
-                      opt.threads, opt.progress ? opt.progress("MPC tuning") : Progress{});
-  grid.params.mpc.gain = m.tuning.gain;
-  grid.params.mpc.rate_limit_a_per_s = m.tuning.rate_limit_a_per_s;
+  MpcTuningPolicy policy;  // always tuned: the paper's protocol
+  policy.heldout_trials = opt.quick ? std::min<std::uint64_t>(2, opt.heldout_trials) : opt.heldout_trials;
+  m.tuning = choose_mpc(grid.cells, opt.base_seed, opt.threads, runs_mpc(grid.methods), policy, grid.params, opt.progress);
   // The trajectories (one charge per scenario and method: RW9, trial 0) are main-grid charges, traced.
   GridTraces traced;
   traced.want = [](const GridTask& t) { return t.cell == 0 && t.trial == 0; };

@@ -1,0 +1,91 @@
+#include "cli.hpp"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+
+#include "krbms/io/toml_io.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+#include "krbms/sim/error.hpp"
+
+namespace krbms::cli {
+
+int run_mapped(const std::function<int()>& fn) {
+  try {
+    return fn();
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "krbms: %s\n", e.what());
+    return static_cast<int>(ExitCode::kUsage);
+  } catch (const Cancelled&) {
+    std::fprintf(stderr, "krbms: interrupted: nothing written\n");
+    return static_cast<int>(ExitCode::kBadInput);
+  } catch (const InputError& e) {
+    std::fprintf(stderr, "krbms: %s\n", e.what());
+    return static_cast<int>(ExitCode::kBadInput);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "krbms: internal error: %s\n", e.what());
+    return static_cast<int>(ExitCode::kInternal);
+  }
+}
+
+void Selection::add_to(CLI::App* app) {
+  app->add_option("--cell", cell, "built-in cell (RW9, RW3, RW20, RW13)");
+  app->add_option("--cell-file", cell_file, "cell TOML file (overrides --cell)");
+  app->add_option("--scenario", scenario, "built-in scenario (S1, S3, S5)");
+  app->add_option("--scenario-file", scenario_file, "scenario TOML file (overrides --scenario)");
+  overrides.add_to(app, {{"--ambient-c", "t_amb_c", "alias of --t-amb-c"},
+                         {"--drift", "r0_drift_frac", "alias of --r0-drift-frac"}});
+}
+
+CellParams Selection::load_cell() const {
+  return cell_file.empty() ? builtin_cell(cell) : load_cell_toml(cell_file);
+}
+
+Scenario Selection::load_scenario() const {
+  Scenario s = scenario_file.empty() ? builtin_scenario(scenario) : load_scenario_toml(scenario_file);
+  overrides.apply(s);
+  validate(s, "command line");
+  return s;
+}
+
+void Tuning::add_to(CLI::App* app) {
+  options.add_to(app, {{"--lambda", "kr_lambda", "alias of --kr-lambda"},
+                       {"--mpc-rate", "mpc_rate_limit_a_per_s", "alias of --mpc-rate-limit-a-per-s"},
+                       {"--cccv-gain", "cccv_gain_a_per_v", "alias of --cccv-gain-a-per-v"},
+                       {"--kr-raw-ik", "kr_saturate_ik_first",
+                        "K-R: add R to the unsaturated I_K (the other reading of spec 5.4; = --kr-saturate-ik-first=false)",
+                        "false"}});
+}
+
+Progress progress_bar(const std::string& label) {
+  if (!::isatty(STDERR_FILENO)) return {};
+  const auto start = std::chrono::steady_clock::now();
+  return [label, start](std::size_t done, std::size_t total) {
+    const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double rate = el > 0 ? done / el : 0.0;
+    const double eta = rate > 0 ? (total - done) / rate : 0.0;
+    const int width = 30;
+    const int fill = total ? static_cast<int>(width * done / total) : width;
+    std::fprintf(stderr, "\r%-10s [%s%s] %zu/%zu  %.0f/s  ETA %.1fs ", label.c_str(), std::string(fill, '#').c_str(),
+                 std::string(width - fill, ' ').c_str(), done, total, rate, eta);
+    if (done == total) std::fprintf(stderr, "\n");
+    std::fflush(stderr);
+  };
+}
+
+StageProgress progress_bars() {
+  return [](const std::string& stage) {
+    if (stage == kStageMpcTuning) return progress_bar("MPC tuning");
+    if (stage == kStageEkfTuning) return progress_bar("EKF tuning");
+    return progress_bar(stage);
+  };
+}
+
+std::vector<CellParams> builtin_cells() {
+  std::vector<CellParams> cells;
+  for (const auto& n : builtin_cell_names()) cells.push_back(builtin_cell(n));
+  return cells;
+}
+
+}  // namespace krbms::cli

@@ -1,0 +1,59 @@
+// krbms <experiment> --out DIR: one subcommand per experiment of the paper
+// (jobs/experiment_job), written as krbms reproduce writes it.
+#include <cstdint>
+#include <iostream>
+#include <memory>
+
+#include "commands.hpp"
+#include "krbms/io/toml_io.hpp"
+#include "krbms/jobs/experiment_job.hpp"
+#include "krbms/jobs/parse.hpp"
+#include "krbms/report/experiment_report.hpp"
+#include "krbms/report/experiment_tables.hpp"
+
+namespace krbms::cli {
+
+namespace {
+
+struct ExperimentOptions {
+  std::string name, out;
+  std::uint64_t trials = 20, seed = 0;
+  unsigned threads = 0;
+  std::vector<std::string> cell_files;
+  std::string extra_methods;
+};
+
+int run_experiment_command(const ExperimentOptions& o) {
+  ExperimentRequest req;
+  req.name = o.name;
+  for (const auto& f : o.cell_files) req.cells.push_back(load_cell_toml(f));
+  req.trials = o.trials;
+  req.base_seed = o.seed;
+  req.threads = o.threads;
+  req.extra_methods = split_list(o.extra_methods);
+  req.mpc.tune = false;  // the MPC at its defaults
+  const ExperimentJobResult r = run_experiment_job(req, progress_bars());
+  write_experiment(o.out, r.result, r.mpc_tuning);
+  std::cout << "# " << output_of(r.result).title << "\n\n" << experiment_table_md(r.result);
+  return 0;
+}
+
+}  // namespace
+
+void add_experiment_commands(CLI::App& app, Commands& commands) {
+  for (const auto& name : experiment_names()) {
+    auto o = std::make_shared<ExperimentOptions>();
+    o->name = name;
+    auto* e = app.add_subcommand(name, "experiment '" + name + "' (see docs and krbms reproduce)");
+    e->add_option("--out", o->out, "output folder")->required();
+    e->add_option("--trials", o->trials, "trials")->check(CLI::PositiveNumber);
+    e->add_option("--seed", o->seed, "base seed")->check(CLI::NonNegativeNumber);
+    e->add_option("--threads", o->threads, "worker threads (0: all cores)");
+    e->add_option("--cell-file", o->cell_files, "cell TOML files (replace the built-in cells)");
+    e->add_option("--extra-methods", o->extra_methods,
+                  "also run these methods in every grid of the experiment, comma-separated (e.g. oracle,ekf,kof)");
+    commands.push_back({e, [o] { return run_experiment_command(*o); }});
+  }
+}
+
+}  // namespace krbms::cli

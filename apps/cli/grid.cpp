@@ -1,0 +1,89 @@
+// krbms grid: the Monte-Carlo grid (jobs/grid_job) written as runs.csv,
+// summary.csv, tests.csv, table.md and grid.json; Ctrl-C stops it with
+// nothing written.
+#include <atomic>
+#include <csignal>
+#include <cstdint>
+#include <iostream>
+#include <memory>
+
+#include "commands.hpp"
+#include "krbms/io/atomic_file.hpp"
+#include "krbms/io/toml_io.hpp"
+#include "krbms/jobs/grid_job.hpp"
+#include "krbms/report/grid_report.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+
+namespace krbms::cli {
+
+namespace {
+
+std::atomic<bool> g_interrupted{false};
+extern "C" void on_sigint(int) { g_interrupted.store(true); }
+
+struct GridOptions {
+  std::string cells = "RW9,RW3,RW20,RW13", scenarios = "S1,S3,S5", methods = "cccv,mpc,konly,kr", out;
+  std::vector<std::string> cell_files, compare;
+  std::uint64_t trials = 20, seed = 0, heldout = 3;
+  unsigned threads = 0;
+  std::string shard;
+  bool no_tune = false;
+  Tuning tune;
+};
+
+GridRequest grid_request(const GridOptions& o) {
+  GridRequest req;
+  for (const auto& c : split_list(o.cells)) req.cells.push_back(builtin_cell(c));
+  for (const auto& f : o.cell_files) req.cells.push_back(load_cell_toml(f));
+  for (const auto& sc : split_list(o.scenarios)) req.scenarios.push_back(builtin_scenario(sc));
+  req.methods = split_list(o.methods);
+  req.trials = o.trials;
+  req.base_seed = o.seed;
+  req.threads = o.threads;
+  req.params = o.tune.params();
+  if (!o.shard.empty()) req.shard = parse_shard(o.shard, "--shard");
+  for (const auto& c : o.compare) req.compare.push_back(parse_compare(c, "--compare"));
+  req.mpc.tune = !o.no_tune;
+  req.mpc.user_override = o.tune.mpc_given();
+  req.mpc.heldout_trials = o.heldout;
+  return req;
+}
+
+int run_grid_command(const GridOptions& o) {
+  const GridRequest req = grid_request(o);
+  grid_config(req);  // usage errors before the signal handler and any charge
+  std::signal(SIGINT, on_sigint);
+  const GridResult r = run_grid_job(req, progress_bars(), &g_interrupted);
+  write_grid_outputs(o.out, grid_config_json(r.config, r.mpc_tuning), r.config, r.runs, r.mpc_tuning);
+  if (r.config.shard_count == 1) {
+    std::cout << read_text_file(o.out + "/table.md");
+  } else {
+    std::cout << "shard " << r.config.shard_index << "/" << r.config.shard_count << ": " << r.runs.size()
+              << " runs written to " << o.out << " (combine with krbms merge)\n";
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_grid_command(CLI::App& app, Commands& commands) {
+  auto o = std::make_shared<GridOptions>();
+  auto* grid = app.add_subcommand("grid", "Monte-Carlo grid: cells x scenarios x methods x trials, paired tests");
+  grid->add_option("--cells", o->cells, "built-in cells, comma-separated");
+  grid->add_option("--cell-file", o->cell_files, "cell TOML files (added to --cells)");
+  grid->add_option("--scenarios", o->scenarios, "built-in scenarios, comma-separated");
+  grid->add_option("--methods", o->methods, "methods, comma-separated");
+  grid->add_option("--trials", o->trials, "trials per (cell, scenario, method)")->check(CLI::PositiveNumber);
+  grid->add_option("--seed", o->seed, "base seed of the trial schedule")->check(CLI::NonNegativeNumber);
+  grid->add_option("--threads", o->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  grid->add_option("--shard", o->shard, "run only shard i of N (i/N, 0-based); combine with krbms merge");
+  grid->add_option("--compare", o->compare, "extra paired test A:B (repeatable)");
+  grid->add_option("--heldout-trials", o->heldout, "held-out trials per cell for the MPC tuning")
+      ->check(CLI::PositiveNumber);
+  grid->add_flag("--no-tune", o->no_tune, "skip the MPC tuning; use --mpc-gain/--mpc-rate or the defaults");
+  grid->add_option("--out", o->out, "output folder")->required();
+  o->tune.add_to(grid);
+  commands.push_back({grid, [o] { return run_grid_command(*o); }});
+}
+
+}  // namespace krbms::cli

@@ -1,0 +1,47 @@
+// krbms reproduce: the main grid, every experiment, the figures and the
+// report with the claim verdicts (jobs/reproduce).
+#include <cstdio>
+#include <memory>
+
+#include "commands.hpp"
+#include "krbms/jobs/parse.hpp"
+#include "krbms/jobs/reproduce.hpp"
+
+namespace krbms::cli {
+
+namespace {
+
+struct ReproduceCommand {
+  ReproduceOptions rep;
+  std::string only;
+  bool no_figures = false;
+};
+
+int run_reproduce(ReproduceCommand& o) {
+  ReproduceOptions rep = o.rep;
+  rep.only = split_list(o.only);
+  rep.figures = !o.no_figures;
+  rep.progress = progress_bars();
+  const ReproduceResult r = reproduce(rep);
+  std::printf("wrote %s/report.md (%zu figures) in %.1f s\n\n", rep.out_dir.c_str(), r.figures.size(), r.seconds);
+  for (const auto& c : r.claims) std::printf("  %-4s %-14s %s\n", c.id.c_str(), c.verdict.c_str(), c.claim.c_str());
+  return 0;
+}
+
+}  // namespace
+
+void add_reproduce_command(CLI::App& app, Commands& commands) {
+  auto o = std::make_shared<ReproduceCommand>();
+  ReproduceOptions& rep = o->rep;
+  auto* repro = app.add_subcommand("reproduce", "main grid + every experiment + figures + report with claim verdicts");
+  repro->add_option("--out", rep.out_dir, "output folder (default results)");
+  repro->add_option("--trials", rep.trials, "trials per (cell, scenario, method)")->check(CLI::PositiveNumber);
+  repro->add_option("--seed", rep.base_seed, "base seed")->check(CLI::NonNegativeNumber);
+  repro->add_option("--threads", rep.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  repro->add_option("--only", o->only, "experiments to run, comma-separated (the main grid always runs)");
+  repro->add_flag("--quick", rep.quick, "3 trials: a fast look");
+  repro->add_flag("--no-figures", o->no_figures, "skip gnuplot");
+  commands.push_back({repro, [o] { return run_reproduce(*o); }});
+}
+
+}  // namespace krbms::cli

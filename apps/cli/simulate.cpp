@@ -1,0 +1,61 @@
+// krbms simulate: one charge, its metrics as a table or JSON, its trace as CSV.
+#include <cstdint>
+#include <iostream>
+#include <memory>
+#include <optional>
+
+#include "commands.hpp"
+#include "krbms/io/atomic_file.hpp"
+#include "krbms/jobs/charge_jobs.hpp"
+#include "krbms/report/records.hpp"
+
+namespace krbms::cli {
+
+namespace {
+
+struct SimulateOptions {
+  Selection sel;
+  Tuning tune;
+  std::string method = "kr", trace_path;
+  std::optional<std::uint64_t> seed;
+  std::uint64_t base_seed = 0, trial = 0;
+  bool json = false, use_float = false;
+};
+
+int run_simulate(const SimulateOptions& o) {
+  SimRequest req;
+  req.cell = o.sel.load_cell();
+  req.scenario = o.sel.load_scenario();
+  req.method = o.method;
+  req.base_seed = o.base_seed;
+  req.trial = o.trial;
+  req.noise_seed = o.seed;
+  req.scalar = o.use_float ? Scalar::kFloat : Scalar::kDouble;
+  req.params = o.tune.params();
+  req.record_trace = !o.trace_path.empty();
+  const SimResult res = run_simulate_job(req);
+  if (!o.trace_path.empty()) write_file_atomic(o.trace_path, trace_csv(res.trace));
+  if (o.json) std::cout << run_json(res.record).dump() << "\n";
+  else std::cout << runs_table({res.record});
+  return 0;
+}
+
+}  // namespace
+
+void add_simulate_command(CLI::App& app, Commands& commands) {
+  auto o = std::make_shared<SimulateOptions>();
+  auto* sim = app.add_subcommand("simulate", "run one charge and print its metrics");
+  o->sel.add_to(sim);
+  o->tune.add_to(sim);
+  sim->add_option("--method", o->method, "cccv, mpc, konly, kr, kr_linear, kr_no_cross, kr_no_soh");
+  sim->add_option("--seed", o->seed, "sensor-noise seed (the seed column of runs.csv); default: from --base-seed/--trial")
+      ->check(CLI::NonNegativeNumber);
+  sim->add_option("--base-seed", o->base_seed, "base seed of the trial schedule")->check(CLI::NonNegativeNumber);
+  sim->add_option("--trial", o->trial, "trial index of the schedule")->check(CLI::NonNegativeNumber);
+  sim->add_option("--trace", o->trace_path, "write the per-step trace to this CSV file");
+  sim->add_flag("--json", o->json, "print one JSON object instead of a table");
+  sim->add_flag("--float", o->use_float, "run the controller in single precision");
+  commands.push_back({sim, [o] { return run_simulate(*o); }});
+}
+
+}  // namespace krbms::cli

@@ -1,0 +1,60 @@
+// krbms tune-ekf: the EKF baseline's process noise chosen on held-out seeds
+// (jobs/tune_ekf_job), printed as a table and optionally written as JSON.
+#include <cstdint>
+#include <cstdio>
+#include <memory>
+
+#include "commands.hpp"
+#include "krbms/io/atomic_file.hpp"
+#include "krbms/io/tuning_json.hpp"
+#include "krbms/jobs/tune_ekf_job.hpp"
+
+namespace krbms::cli {
+
+namespace {
+
+struct TuneEkfOptions {
+  std::uint64_t trials = 2, seed = 0;
+  unsigned threads = 0;
+  std::string out;
+};
+
+void print_tuning(const EkfTuning& tu, std::uint64_t trials, bool same) {
+  std::printf("EKF tuning on held-out seeds (base %llu, %llu trial(s) per cell x scenario); CC-CV mean t80 %.1f s\n",
+              static_cast<unsigned long long>(tu.heldout_base_seed), static_cast<unsigned long long>(trials),
+              tu.cccv_t80_s);
+  std::printf("%10s %10s %10s %12s %10s\n", "q_soc", "q_v_V", "q_r0_frac", "mean OV mV", "t80 s");
+  for (const auto& c : tu.candidates)
+    std::printf("%10.0e %10.0e %10.0e %12.2f %10.1f%s\n", c.q_soc, c.q_v_volt, c.q_r0_frac, c.ov_mv, c.t80_s,
+                c.q_soc == tu.q_soc && c.q_v_volt == tu.q_v_volt && c.q_r0_frac == tu.q_r0_frac ? "  <- chosen" : "");
+  std::printf("chosen: q_soc %g, q_v_volt %g, q_r0_frac %g (%s); the built-in defaults are %s\n", tu.q_soc,
+              tu.q_v_volt, tu.q_r0_frac, tu.feasible ? "t80 within CC-CV's" : "no candidate within CC-CV's t80",
+              same ? "these values" : "DIFFERENT");
+}
+
+int run_tune_ekf(const TuneEkfOptions& o) {
+  TuneEkfRequest req;
+  req.base_seed = o.seed;
+  req.heldout_trials = o.trials;
+  req.threads = o.threads;
+  const TuneEkfResult r = run_tune_ekf_job(req, progress_bars());
+  print_tuning(r.tuning, o.trials, r.defaults_match);
+  if (!o.out.empty()) write_file_atomic(o.out, ekf_tuning_json_text(r.tuning, o.trials, r.defaults_match));
+  return 0;
+}
+
+}  // namespace
+
+void add_tune_ekf_command(CLI::App& app, Commands& commands) {
+  auto o = std::make_shared<TuneEkfOptions>();
+  auto* cmd = app.add_subcommand(
+      "tune-ekf", "choose the EKF baseline's process noise on held-out seeds (the values behind its defaults)");
+  cmd->add_option("--heldout-trials", o->trials, "held-out trials per (cell, scenario)")
+      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1000}));
+  cmd->add_option("--seed", o->seed, "evaluation base seed (the held-out seeds derive from it)");
+  cmd->add_option("--threads", o->threads, "worker threads (0: all cores)");
+  cmd->add_option("--out", o->out, "also write the candidates as JSON to this file");
+  commands.push_back({cmd, [o] { return run_tune_ekf(*o); }});
+}
+
+}  // namespace krbms::cli
