@@ -3,6 +3,7 @@
 // (tests/python/test_grid.py runs it through Python and the CLI).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdlib>
 #include <filesystem>
@@ -16,7 +17,9 @@
 #include "krbms/jobs/grid_job.hpp"
 #include "krbms/jobs/mpc_tuning.hpp"
 #include "krbms/jobs/parse.hpp"
+#include "krbms/jobs/reproduce.hpp"
 #include "krbms/jobs/tune_ekf_job.hpp"
+#include "krbms/report/experiment_report.hpp"
 #include "krbms/report/grid_report.hpp"
 #include "krbms/report/records.hpp"
 #include "krbms/sim/builtin_cells.hpp"
@@ -191,6 +194,72 @@ TEST(JobsExperiment, UnknownNamesAndExtraMethodsAreUsageErrors) {
   req.name = "drift";
   req.extra_methods = {"nope"};
   EXPECT_THROW(run_experiment_job(req), UsageError);
+}
+
+}  // namespace
+
+namespace {
+
+std::vector<std::string> files_under(const std::string& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    if (e.is_regular_file()) out.push_back(fs::relative(e.path(), dir).string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+// One experiment request through the experiment job and through reproduce:
+// the same MPC tuning and the same files (before the fix the experiment job
+// ran the MPC untuned, so every MPC row and grid.json differed).
+TEST(JobsExperiment, TheExperimentJobIsReproducesExperiment) {
+  const std::string d = tmpdir("exp");
+  ReproduceOptions o;
+  o.out_dir = d + "/repro";
+  o.trials = 1;
+  o.horizon_s = 1500;
+  o.heldout_trials = 1;
+  o.figures = false;
+  o.only = {"drift"};
+  reproduce(o);
+
+  ExperimentRequest req;
+  req.name = "drift";
+  req.trials = 1;
+  req.horizon_s = 1500;
+  req.mpc.heldout_trials = 1;
+  const ExperimentJobResult r = run_experiment_job(req);
+  ASSERT_TRUE(r.mpc_tuning.tuned);
+  write_experiment(d + "/job", r.result, r.mpc_tuning);
+  const auto grid = nlohmann::json::parse(read_text_file(d + "/repro/grid/grid.json"))["config"];
+  EXPECT_EQ(grid["mpc_tuning"]["gain"].get<double>(), r.mpc_tuning.gain);
+  EXPECT_EQ(grid["mpc_tuning"]["rate_limit_a_per_s"].get<double>(), r.mpc_tuning.rate_limit_a_per_s);
+  const auto files = files_under(d + "/job");
+  ASSERT_FALSE(files.empty());
+  EXPECT_EQ(files, files_under(d + "/repro/drift"));
+  for (const auto& f : files)
+    EXPECT_EQ(read_text_file(d + "/job/" + f), read_text_file(d + "/repro/drift/" + f)) << f;
+
+  req.mpc.tune = false;  // the old behaviour: the MPC's defaults
+  const ExperimentJobResult untuned = run_experiment_job(req);
+  EXPECT_FALSE(untuned.mpc_tuning.tuned);
+  EXPECT_EQ(untuned.mpc_tuning.gain, MethodParams<double>{}.mpc.gain);
+}
+
+// The CLI's experiment command is the experiment job.
+TEST(JobsExperiment, TheCliExperimentIsTheJob) {
+  const std::string d = tmpdir("exp_cli");
+  ASSERT_EQ(run_cli("noise --trials 1 --seed 2 --heldout-trials 1 --out " + d + "/cli", d + "/stdout.txt"), 0);
+  ExperimentRequest req;
+  req.name = "noise";
+  req.trials = 1;
+  req.base_seed = 2;
+  req.mpc.heldout_trials = 1;
+  const ExperimentJobResult r = run_experiment_job(req);
+  ASSERT_TRUE(r.mpc_tuning.tuned);
+  write_experiment(d + "/job", r.result, r.mpc_tuning);
+  const auto files = files_under(d + "/job");
+  EXPECT_EQ(files, files_under(d + "/cli"));
+  for (const auto& f : files) EXPECT_EQ(read_text_file(d + "/job/" + f), read_text_file(d + "/cli/" + f)) << f;
 }
 
 }  // namespace

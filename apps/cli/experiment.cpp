@@ -1,5 +1,7 @@
 // krbms <experiment> --out DIR: one subcommand per experiment of the paper
-// (jobs/experiment_job), written as krbms reproduce writes it.
+// (jobs/experiment_job), with the MPC tuned on held-out seeds and written as
+// krbms reproduce writes it: the same files as reproduce's <experiment>/
+// folder for the same trials and seed.
 #include <cstdint>
 #include <iostream>
 #include <memory>
@@ -17,8 +19,9 @@ namespace {
 
 struct ExperimentOptions {
   std::string name, out;
-  std::uint64_t trials = 20, seed = 0;
+  std::uint64_t trials = 20, seed = 0, heldout = 3;
   unsigned threads = 0;
+  bool no_tune = false;
   std::vector<std::string> cell_files;
   std::string extra_methods;
 };
@@ -31,7 +34,8 @@ int run_experiment_command(const ExperimentOptions& o) {
   req.base_seed = o.seed;
   req.threads = o.threads;
   req.extra_methods = split_list(o.extra_methods);
-  req.mpc.tune = false;  // the MPC at its defaults
+  req.mpc.tune = !o.no_tune;  // tuned as krbms reproduce tunes it
+  req.mpc.heldout_trials = o.heldout;
   const ExperimentJobResult r = run_experiment_job(req, progress_bars());
   write_experiment(o.out, r.result, r.mpc_tuning);
   std::cout << "# " << output_of(r.result).title << "\n\n" << experiment_table_md(r.result);
@@ -52,6 +56,9 @@ void add_experiment_commands(CLI::App& app, Commands& commands) {
     e->add_option("--cell-file", o->cell_files, "cell TOML files (replace the built-in cells)");
     e->add_option("--extra-methods", o->extra_methods,
                   "also run these methods in every grid of the experiment, comma-separated (e.g. oracle,ekf,kof)");
+    e->add_option("--heldout-trials", o->heldout, "held-out trials per cell for the MPC tuning")
+        ->check(CLI::PositiveNumber);
+    e->add_flag("--no-tune", o->no_tune, "skip the MPC tuning; run the MPC at its defaults");
     commands.push_back({e, [o] { return run_experiment_command(*o); }});
   }
 }

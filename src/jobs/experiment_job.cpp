@@ -26,7 +26,9 @@ ExperimentJobResult run_experiment_job(const ExperimentRequest& request, const S
   es.params = request.params;
   es.progress = progress;
   ExperimentJobResult r;
-  // Every experiment's grids run the MPC.
+  // Tuned whether or not this experiment runs the MPC (nearoracle does, the
+  // others only with --extra-methods mpc), as krbms reproduce tunes it before
+  // every experiment: grid.json records the values, so the files are the same.
   r.mpc_tuning = choose_mpc(es.cells, es.base_seed, es.threads, true, request.mpc, es.params, progress);
   throw_if_cancelled(cancel, "interrupted");
   r.result = run_experiment(request.name, es);

@@ -30,9 +30,11 @@ struct ExperimentJobResult {
   MpcTuning mpc_tuning;
 };
 
-/// Runs the experiment. The MPC: choose_mpc on the request's cells (every
-/// experiment's grids run it). Progress: kStageMpcTuning, then the
-/// experiment's own stage labels. `cancel` is checked between the stages.
+/// Runs the experiment. The MPC: choose_mpc on the request's cells and base
+/// seed, as krbms reproduce does, so the experiment's files equal those of
+/// reproduce's <name>/ folder for the same cells, trials, seed and held-out
+/// trials (tested). Progress: kStageMpcTuning, then the experiment's own
+/// stage labels. `cancel` is checked between the stages.
 ExperimentJobResult run_experiment_job(const ExperimentRequest& request, const StageProgress& progress = {},
                                        const std::atomic<bool>* cancel = nullptr);
 
