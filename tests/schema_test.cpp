@@ -13,10 +13,12 @@
 
 #include "krbms/sim/error.hpp"
 #include "krbms/io/schema_json.hpp"
+#include "krbms/io/fault_toml.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/report/grid_report.hpp"
 #include "krbms/sim/schema.hpp"
+#include "krbms/sim/supervisor_config.hpp"
 #include "krbms_core.h"
 #include "test_support.hpp"
 
@@ -94,6 +96,9 @@ T mutated(int only = -1) {
 static_assert(sizeof(Scenario) == 144, "Scenario changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(MethodParams<double>) == 304,
               "a method's parameters changed: describe the new field in include/krbms/sim/schema.hpp");
+static_assert(sizeof(CellParams) == 232, "CellParams changed: describe the new field in include/krbms/sim/schema.hpp");
+static_assert(sizeof(SupervisorConfig<double>) == 216,
+              "SupervisorConfig changed: describe the new field in include/krbms/sim/schema.hpp");
 #endif
 
 TEST(Schema, NamesAreUniqueAndEveryMemberIsDescribed) {
@@ -419,6 +424,258 @@ TEST(Schema, OldFlagSpellingsAreAliasesOfTheSchemaNames) {
   EXPECT_EQ(cli_code("simulate --method cccv --horizon-s 10 --t-amb-c 100"), 3);
   EXPECT_EQ(cli_code("simulate --method cccv --horizon-s 10 --belief psychic"), 2);
   EXPECT_EQ(cli_code("simulate --method cccv --horizon-s 10 --belief true_condition --c-rate-base aged"), 0);
+}
+
+}  // namespace
+}  // namespace krbms
+
+// ------------------------------------------------------------ CellParams
+
+namespace krbms {
+namespace {
+
+/// Mutator for a valid cell: the OCV table stays increasing, soh_max stays >= soh_min.
+struct CellMutator : Mutator {
+  template <class T>
+  void number(const char* n, T& m, const char* u, Range r, const char* d) {
+    if (std::string(n) != "soh_max") return Mutator::number(n, m, u, r, d);
+    if (mine()) m = m + 0.05 <= 1.2 ? m + 0.05 : m - 0.01;
+  }
+  void numbers(const char* n, std::vector<double>& m, const char*, const char*) {
+    if (!mine()) return;
+    const bool soc = std::string(n) == "ocv.soc";
+    for (std::size_t j = 0; j < m.size(); ++j) m[j] = soc ? 0.5 * m[j] + 0.25 : m[j] + 0.001 * static_cast<double>(j + 1);
+  }
+};
+
+CellParams mutated_cell(int only = -1) {
+  CellParams c = builtin_cell("RW9");
+  schema::describe(c, CellMutator{{only}});
+  return c;
+}
+
+TEST(CellSchema, EveryMemberIsDescribedAndChangingAnyOneFieldMakesIdenticalFalse) {
+  // 2 texts + 15 numbers + the two OCV arrays.
+  const auto& f = schema::fields<CellParams>();
+  ASSERT_EQ(f.size(), 19u);
+  for (std::size_t a = 0; a < f.size(); ++a)
+    for (std::size_t b = a + 1; b < f.size(); ++b) EXPECT_NE(f[a].name, f[b].name);
+  const CellParams rw9 = builtin_cell("RW9");
+  EXPECT_TRUE(identical(rw9, builtin_cell("RW9")));
+  for (int k = 0; k < static_cast<int>(f.size()); ++k) {
+    EXPECT_FALSE(identical(rw9, mutated_cell(k))) << f[k].name;
+    EXPECT_TRUE(identical(mutated_cell(k), mutated_cell(k))) << f[k].name;
+    EXPECT_NO_THROW(validate(mutated_cell(k))) << f[k].name;
+  }
+  CellParams nan = rw9;
+  nan.r1_ohm = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(identical(nan, nan));  // NaN is never equal
+}
+
+TEST(CellSchema, EveryFieldRoundTripsThroughToml) {
+  std::vector<CellParams> cells;
+  for (const char* n : {"RW9", "RW3", "RW20", "RW13"}) cells.push_back(builtin_cell(n));
+  cells.push_back(mutated_cell());
+  for (int k = 0; k < static_cast<int>(schema::fields<CellParams>().size()); ++k) cells.push_back(mutated_cell(k));
+  for (const CellParams& c : cells) {
+    const CellParams t = parse_cell_toml(cell_to_toml(c), "c.toml");
+    EXPECT_TRUE(identical(c, t)) << cell_to_toml(c) << "\n" << cell_to_toml(t);
+    EXPECT_EQ(cell_to_toml(t), cell_to_toml(c));
+  }
+  // The layout: every scalar at the top, the OCV arrays in [ocv] at the end.
+  const std::string text = cell_to_toml(builtin_cell("RW9"));
+  EXPECT_EQ(text.rfind("# krbms cell file:", 0), 0u);
+  const std::size_t ocv = text.find("\n\n[ocv]\nsoc = [");
+  ASSERT_NE(ocv, std::string::npos);
+  EXPECT_NE(text.find("\nv_volt = [", ocv), std::string::npos);
+  for (const FieldInfo& f : schema::fields<CellParams>())
+    if (f.kind != Kind::kNumbers) {
+      EXPECT_LT(text.find("\n" + f.name + " = "), ocv) << f.name;
+    }
+}
+
+/// The TOML text of `c` with the line of `field` set to `value`.
+std::string with_line(const CellParams& c, const std::string& field, const std::string& value) {
+  std::string text = cell_to_toml(c);
+  const std::size_t a = text.find("\n" + field + " = ") + 1;
+  const std::size_t b = text.find('\n', a);
+  return text.substr(0, a) + field + " = " + value + text.substr(b);
+}
+
+TEST(CellSchema, OutOfRangeIsRefusedAlikeByValidationAndTomlNamingTheField) {
+  const CellParams rw9 = builtin_cell("RW9");
+  std::size_t n = 0, refused = 0;
+  for (const Probe& p : boundary_probes<CellParams>()) {
+    CellParams c = rw9;
+    schema::describe(c, SetByName{p.field, p.value});
+    // The one rule beyond the ranges: soh_min <= soh_max.
+    const bool ok = p.accepted && c.soh_min <= c.soh_max;
+    std::string msg;
+    try {
+      validate(c, "cell");
+    } catch (const InputError& e) {
+      msg = e.what();
+    }
+    EXPECT_EQ(msg.empty(), ok) << p.field << " = " << exact(p.value) << ": " << msg;
+    std::string toml_msg;
+    try {
+      parse_cell_toml(with_line(rw9, p.field, exact(p.value)), "c.toml");
+    } catch (const InputError& e) {
+      toml_msg = e.what();
+    }
+    EXPECT_EQ(toml_msg.empty(), ok) << p.field << " = " << exact(p.value) << ": " << toml_msg;
+    if (!ok) {
+      const std::string named = p.accepted ? "soh_min = " : p.field + " = ";
+      EXPECT_EQ(msg.rfind("cell: " + named, 0), 0u) << msg;
+      EXPECT_EQ(toml_msg.rfind("c.toml:", 0), 0u) << toml_msg;
+      EXPECT_NE(toml_msg.find(": " + named), std::string::npos) << toml_msg;
+      ++refused;
+    }
+    ++n;
+  }
+  EXPECT_GT(n, 40u);
+  EXPECT_GT(refused, 15u);
+  // Text fields are strings and the OCV arrays arrays of numbers; an unknown key is named.
+  EXPECT_THROW(parse_cell_toml(with_line(rw9, "name", "3"), "c.toml"), InputError);
+  EXPECT_THROW(parse_cell_toml(cell_to_toml(rw9) + "bogus = 1\n", "c.toml"), InputError);
+  try {
+    parse_cell_toml(cell_to_toml(rw9) + "bogus = 1\n", "c.toml");
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown key 'ocv.bogus'"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace krbms
+
+// ------------------------------------------------------ SupervisorConfig
+
+namespace krbms {
+namespace {
+
+using Sup = SupervisorConfig<double>;
+
+/// A small change that keeps the defaults' order of the limits.
+struct SupMutator {
+  int only;
+  int k = 0;
+  bool mine() { return only < 0 || k++ == only; }
+  void number(const char*, double& m, const char*, Range, const char*) {
+    if (mine()) m += 0.001 * (std::fabs(m) + 1.0);
+  }
+  void integer(const char*, int& m, const char*, Range, const char*) {
+    if (mine()) m += 1;
+  }
+  void flag(const char*, bool& m, const char*) {
+    if (mine()) m = !m;
+  }
+};
+
+Sup mutated_sup(int only = -1) {
+  Sup c;
+  schema::describe(c, SupMutator{only});
+  return c;
+}
+
+/// The fields of `c` as a supervisor TOML file (only `only` when >= 0).
+struct SupToml {
+  std::string& out;
+  int only;
+  int k = 0;
+  bool mine() { return only < 0 || k++ == only; }
+  void number(const char* n, const double& m, const char*, Range, const char*) {
+    if (mine()) out += std::string(n) + " = " + exact(m) + "\n";
+  }
+  void integer(const char* n, const int& m, const char*, Range, const char*) {
+    if (mine()) out += std::string(n) + " = " + std::to_string(m) + "\n";
+  }
+  void flag(const char* n, const bool& m, const char*) {
+    if (mine()) out += std::string(n) + " = " + (m ? "true" : "false") + "\n";
+  }
+};
+
+std::string sup_toml(const Sup& c, int only = -1) {
+  std::string out;
+  schema::describe(c, SupToml{out, only});
+  return out;
+}
+
+Sup apply(const SupervisorOverrides& o) {
+  Sup c;
+  for (const auto& [k, v] : o.values) set_supervisor_field(c, k, v, o.source);
+  return c;
+}
+
+TEST(SupervisorSchema, EveryFieldIsDescribedOnceAndNamedAsTheTomlKeys) {
+  const auto& f = schema::fields<Sup>();
+  ASSERT_EQ(f.size(), 28u);  // 25 numbers, 2 debounce thresholds, frozen_check
+  std::vector<std::string> names;
+  for (const auto& x : f) names.push_back(x.name);
+  EXPECT_EQ(names, supervisor_field_names());
+  for (std::size_t a = 0; a < names.size(); ++a)
+    for (std::size_t b = a + 1; b < names.size(); ++b) EXPECT_NE(names[a], names[b]);
+  EXPECT_NO_THROW(validate(Sup{}, "defaults"));
+  EXPECT_NO_THROW(validate(mutated_sup(), "mutated"));
+  EXPECT_NO_THROW(validate(default_supervisor_config(builtin_cell("RW9"), builtin_scenario("S5")), "RW9 S5"));
+}
+
+TEST(SupervisorSchema, EveryFieldRoundTripsThroughToml) {
+  const int n = static_cast<int>(schema::fields<Sup>().size());
+  const Sup all = mutated_sup();
+  EXPECT_TRUE(schema::equal(apply(parse_supervisor_toml(sup_toml(all), "s.toml")), all)) << sup_toml(all);
+  for (int k = 0; k < n; ++k) {
+    const Sup one = mutated_sup(k);
+    const std::string text = sup_toml(one, k);
+    const SupervisorOverrides o = parse_supervisor_toml(text, "s.toml");
+    ASSERT_EQ(o.values.size(), 1u) << text;
+    EXPECT_TRUE(schema::equal(apply(o), one)) << text;
+  }
+}
+
+TEST(SupervisorSchema, ChangingAnyOneFieldChangesEqualityAndTheFloatCopy) {
+  const int n = static_cast<int>(schema::fields<Sup>().size());
+  const auto def_f = schema::values(convert_supervisor_config<float>(Sup{}));
+  for (int k = 0; k < n; ++k) {
+    const std::string& name = schema::fields<Sup>()[k].name;
+    EXPECT_FALSE(schema::equal(Sup{}, mutated_sup(k))) << name;
+    EXPECT_TRUE(schema::equal(mutated_sup(k), mutated_sup(k))) << name;
+    // convert_supervisor_config (firmware header, written out by hand) carries every field.
+    EXPECT_FALSE(schema::values(convert_supervisor_config<float>(mutated_sup(k))) == def_f) << name;
+  }
+  Sup nan;
+  nan.noise_k = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(schema::equal(nan, nan));
+}
+
+TEST(SupervisorSchema, OutOfRangeIsRefusedAlikeByValidationAndTomlNamingTheField) {
+  std::size_t n = 0, refused = 0;
+  for (const Probe& p : boundary_probes<Sup>()) {
+    const bool integer = p.field == "debounce" || p.field == "model_debounce";
+    const std::string value = integer ? std::to_string(static_cast<long long>(p.value)) : exact(p.value);
+    std::string msg, toml_msg;
+    try {
+      Sup c;
+      set_supervisor_field(c, p.field, p.value, "set");
+      validate(c, "sup");
+    } catch (const InputError& e) {
+      msg = e.what();
+    }
+    try {
+      parse_supervisor_toml(p.field + " = " + value + "\n", "s.toml");
+    } catch (const InputError& e) {
+      toml_msg = e.what();
+    }
+    EXPECT_EQ(msg.empty(), p.accepted) << p.field << " = " << value << ": " << msg;
+    EXPECT_EQ(toml_msg.empty(), p.accepted) << p.field << " = " << value << ": " << toml_msg;
+    if (!p.accepted) {
+      EXPECT_NE(msg.find(": " + p.field + " = "), std::string::npos) << msg;
+      EXPECT_EQ(toml_msg.rfind("s.toml:1: " + p.field + " = ", 0), 0u) << toml_msg;
+      ++refused;
+    }
+    ++n;
+  }
+  EXPECT_GT(n, 50u);
+  EXPECT_GT(refused, 20u);
 }
 
 }  // namespace

@@ -5,8 +5,6 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <functional>
-#include <map>
 #include <sstream>
 #include <toml++/toml.h>
 
@@ -48,30 +46,6 @@ std::vector<double> get_array(const std::string& file, const toml::node& n, cons
     ++k;
   }
   return out;
-}
-
-using NumberSetter = std::function<void(double)>;
-
-/// Applies every key of `tbl` through the setters; unknown keys are an error.
-void apply_keys(const toml::table& tbl, const std::string& file, const std::string& prefix,
-                const std::map<std::string, NumberSetter>& numbers,
-                const std::map<std::string, std::function<void(const toml::node&, const std::string&)>>& others) {
-  for (const auto& [k, node] : tbl) {
-    const std::string key = prefix + std::string(k.str());
-    const std::string bare(k.str());
-    if (auto it = numbers.find(bare); it != numbers.end()) {
-      const double v = get_number(file, node, key);
-      try {
-        it->second(v);
-      } catch (const InputError& e) {
-        throw InputError(at(file, node) + ": " + e.what());
-      }
-    } else if (auto jt = others.find(bare); jt != others.end()) {
-      jt->second(node, key);
-    } else {
-      throw InputError(at(file, node) + ": unknown key '" + key + "'");
-    }
-  }
 }
 
 /// A TOML float that reads back as the same double (exact_number, with ".0"
@@ -211,6 +185,28 @@ struct TomlWriter {
   }
 };
 
+/// TomlWriter for a cell: the OCV arrays (fields "ocv.soc", "ocv.v_volt", the last) go in the [ocv] table.
+struct CellWriter {
+  std::ostringstream& o;
+  TomlWriter w{o};
+  bool in_ocv = false;
+  template <class T>
+  void number(const char* n, const T& m, const char* u, schema::Range r, const char* d) { w.number(n, m, u, r, d); }
+  template <class T>
+  void integer(const char* n, const T& m, const char* u, schema::Range r, const char* d) { w.integer(n, m, u, r, d); }
+  void flag(const char* n, const bool& m, const char* d) { w.flag(n, m, d); }
+  template <class T, std::size_t N>
+  void choice(const char* n, const T& m, const schema::Choice<T> (&ch)[N], const char* d) { w.choice(n, m, ch, d); }
+  void text(const char* n, const std::string& m, const char* d) { w.text(n, m, d); }
+  void numbers(const char* n, const std::vector<double>& m, const char* u, const char* d) {
+    const std::string name = n;
+    if (name.rfind("ocv.", 0) != 0) return w.numbers(n, m, u, d);
+    if (!in_ocv) o << "\n[ocv]\n";
+    in_ocv = true;
+    w.numbers(name.c_str() + 4, m, u, d);
+  }
+};
+
 /// Applies every key of `tbl` but `skip` to `x` through the schema; unknown keys are an error.
 template <class T>
 void read_fields(const toml::table& tbl, const std::string& file, T& x, const char* skip) {
@@ -254,43 +250,26 @@ CellParams parse_cell_toml(const std::string& text, const std::string& file) {
   const toml::table tbl = parse_guarded_toml(text, file);
   CellParams c;
   bool have_ocv = false;
-  std::map<std::string, NumberSetter> numbers = {
-      {"q_fresh_ah", [&](double v) { c.q_fresh_ah = v; }},
-      {"r0_ohm", [&](double v) { c.r0_ohm = v; }},
-      {"r1_ohm", [&](double v) { c.r1_ohm = v; }},
-      {"c1_farad", [&](double v) { c.c1_farad = v; }},
-      {"r2_ohm", [&](double v) { c.r2_ohm = v; }},
-      {"c2_farad", [&](double v) { c.c2_farad = v; }},
-      {"mass_kg", [&](double v) { c.mass_kg = v; }},
-      {"cp_j_per_kg_k", [&](double v) { c.cp_j_per_kg_k = v; }},
-      {"ha_w_per_k", [&](double v) { c.ha_w_per_k = v; }},
-      {"ea_j_per_mol", [&](double v) { c.ea_j_per_mol = v; }},
-      {"t_ref_k", [&](double v) { c.t_ref_k = v; }},
-      {"r0_growth_at_soh80", [&](double v) { c.r0_growth_at_soh80 = v; }},
-      {"rrc_growth_at_soh80", [&](double v) { c.rrc_growth_at_soh80 = v; }},
-      {"soh_min", [&](double v) { c.soh_min = v; }},
-      {"soh_max", [&](double v) { c.soh_max = v; }},
+  // Every key through the schema; the [ocv] table's keys are its fields "ocv.soc" and "ocv.v_volt".
+  auto read = [&](const toml::node& node, const std::string& key) {
+    TomlFieldReader r{file, node, key};
+    schema::describe(c, r);
+    if (!r.found) throw InputError(at(file, node) + ": unknown key '" + key + "'");
   };
-  std::map<std::string, std::function<void(const toml::node&, const std::string&)>> others = {
-      {"name", [&](const toml::node& n, const std::string& k) { c.name = get_string(file, n, k); }},
-      {"source", [&](const toml::node& n, const std::string& k) { c.source = get_string(file, n, k); }},
-      {"ocv",
-       [&](const toml::node& n, const std::string& k) {
-         const toml::table* t = n.as_table();
-         if (!t) throw InputError(at(file, n) + ": key '" + k + "' must be a table with soc and v_volt");
-         bool soc = false, v = false;
-         for (const auto& [kk, nn] : *t) {
-           const std::string sub(kk.str());
-           if (sub == "soc") { c.ocv.soc = get_array(file, nn, "ocv.soc"); soc = true; }
-           else if (sub == "v_volt") { c.ocv.v_volt = get_array(file, nn, "ocv.v_volt"); v = true; }
-           else throw InputError(at(file, nn) + ": unknown key 'ocv." + sub + "'");
-         }
-         if (!soc) throw InputError(at(file, n) + ": missing key 'ocv.soc'");
-         if (!v) throw InputError(at(file, n) + ": missing key 'ocv.v_volt'");
-         have_ocv = true;
-       }},
-  };
-  apply_keys(tbl, file, "", numbers, others);
+  for (const auto& [k, node] : tbl) {
+    const std::string key(k.str());
+    if (key != "ocv") {
+      if (key.rfind("ocv.", 0) == 0) throw InputError(at(file, node) + ": unknown key '" + key + "'");
+      read(node, key);
+      continue;
+    }
+    const toml::table* t = node.as_table();
+    if (!t) throw InputError(at(file, node) + ": key '" + key + "' must be a table with soc and v_volt");
+    for (const auto& [kk, nn] : *t) read(nn, "ocv." + std::string(kk.str()));
+    if (!t->contains("soc")) throw InputError(at(file, node) + ": missing key 'ocv.soc'");
+    if (!t->contains("v_volt")) throw InputError(at(file, node) + ": missing key 'ocv.v_volt'");
+    have_ocv = true;
+  }
   for (const char* req : {"q_fresh_ah", "r0_ohm", "r1_ohm", "c1_farad", "r2_ohm", "c2_farad"})
     if (!tbl.contains(req)) throw InputError(file + ": missing required key '" + std::string(req) + "'");
   if (!have_ocv) throw InputError(file + ": missing required table [ocv] (soc, v_volt)");
@@ -318,32 +297,10 @@ CellParams parse_cell_toml(const std::string& text, const std::string& file) {
 CellParams load_cell_toml(const std::string& path) { return parse_cell_toml(read_text_file(path), path); }
 
 std::string cell_to_toml(const CellParams& c) {
+  // Every field in schema order, the OCV table last.
   std::ostringstream o;
   o << "# krbms cell file: units are in the key names; charge current is positive.\n";
-  o << "name = " << str(c.name) << "\n";
-  o << "source = " << str(c.source) << "\n";
-  o << "q_fresh_ah = " << num(c.q_fresh_ah) << "\n";
-  o << "r0_ohm = " << num(c.r0_ohm) << "\n";
-  o << "r1_ohm = " << num(c.r1_ohm) << "\n";
-  o << "c1_farad = " << num(c.c1_farad) << "\n";
-  o << "r2_ohm = " << num(c.r2_ohm) << "\n";
-  o << "c2_farad = " << num(c.c2_farad) << "\n";
-  o << "mass_kg = " << num(c.mass_kg) << "\n";
-  o << "cp_j_per_kg_k = " << num(c.cp_j_per_kg_k) << "\n";
-  o << "ha_w_per_k = " << num(c.ha_w_per_k) << "\n";
-  o << "ea_j_per_mol = " << num(c.ea_j_per_mol) << "\n";
-  o << "t_ref_k = " << num(c.t_ref_k) << "\n";
-  o << "r0_growth_at_soh80 = " << num(c.r0_growth_at_soh80) << "\n";
-  o << "rrc_growth_at_soh80 = " << num(c.rrc_growth_at_soh80) << "\n";
-  o << "soh_min = " << num(c.soh_min) << "\n";
-  o << "soh_max = " << num(c.soh_max) << "\n\n[ocv]\n";
-  auto arr = [&](const std::vector<double>& v) {
-    std::string s = "[";
-    for (size_t k = 0; k < v.size(); ++k) s += (k ? ", " : "") + num(v[k]);
-    return s + "]";
-  };
-  o << "soc = " << arr(c.ocv.soc) << "\n";
-  o << "v_volt = " << arr(c.ocv.v_volt) << "\n";
+  schema::describe(c, CellWriter{o});
   return o.str();
 }
 

@@ -1,10 +1,11 @@
-// Host-side supervisor configuration: field table, validation with named
+// Host-side supervisor configuration: fields (from the schema, sim/schema.hpp), validation with named
 // fields and values, and the defaults krbms derives per cell and scenario.
 #include <algorithm>
 #include <cmath>
 #include <fmt/format.h>
 
 #include "krbms/sim/error.hpp"
+#include "krbms/sim/schema.hpp"
 #include "krbms/sim/supervisor_config.hpp"
 #include "krbms/sim/validate.hpp"
 
@@ -14,53 +15,54 @@ namespace krbms {
 
 namespace {
 
-struct DoubleField {
-  const char* name;
-  double SupervisorConfig<double>::*ptr;
-};
-constexpr DoubleField kDoubleFields[] = {
-    {"v_operating_volt", &SupervisorConfig<double>::v_operating_volt},
-    {"v_recommended_volt", &SupervisorConfig<double>::v_recommended_volt},
-    {"v_maximum_volt", &SupervisorConfig<double>::v_maximum_volt},
-    {"derate_ohm", &SupervisorConfig<double>::derate_ohm},
-    {"t_min_charge_c", &SupervisorConfig<double>::t_min_charge_c},
-    {"t_max_charge_c", &SupervisorConfig<double>::t_max_charge_c},
-    {"v_min_plaus_volt", &SupervisorConfig<double>::v_min_plaus_volt},
-    {"v_max_plaus_volt", &SupervisorConfig<double>::v_max_plaus_volt},
-    {"i_abs_max_plaus_amp", &SupervisorConfig<double>::i_abs_max_plaus_amp},
-    {"t_min_plaus_c", &SupervisorConfig<double>::t_min_plaus_c},
-    {"t_max_plaus_c", &SupervisorConfig<double>::t_max_plaus_c},
-    {"soc_min_plaus", &SupervisorConfig<double>::soc_min_plaus},
-    {"soc_max_plaus", &SupervisorConfig<double>::soc_max_plaus},
-    {"r_jump_ohm", &SupervisorConfig<double>::r_jump_ohm},
-    {"dv_rate_volt_per_s", &SupervisorConfig<double>::dv_rate_volt_per_s},
-    {"dt_rate_k_per_s", &SupervisorConfig<double>::dt_rate_k_per_s},
-    {"i_tol_amp", &SupervisorConfig<double>::i_tol_amp},
-    {"soc_tol", &SupervisorConfig<double>::soc_tol},
-    {"sigma_v_volt", &SupervisorConfig<double>::sigma_v_volt},
-    {"sigma_i_amp", &SupervisorConfig<double>::sigma_i_amp},
-    {"sigma_t_c", &SupervisorConfig<double>::sigma_t_c},
-    {"sigma_soc", &SupervisorConfig<double>::sigma_soc},
-    {"noise_k", &SupervisorConfig<double>::noise_k},
-    {"model_tol_volt", &SupervisorConfig<double>::model_tol_volt},
-    {"model_r_ohm", &SupervisorConfig<double>::model_r_ohm},
-};
-
 [[noreturn]] void out_of_order(const std::string& where, const char* a, double va, const char* b, double vb,
                                const std::string& what) {
   throw InputError(fmt::format("{}: {} = {} must be below {} = {} ({})", where, a, format_value(va), b,
                                format_value(vb), what));
 }
 
+/// Sets the field `name` to `value` (schema visitor); integers must be whole
+/// numbers in their range, flags 0 or 1.
+struct FieldSetter {
+  const std::string& name;
+  double value;
+  const std::string& where;
+  bool found = false;
+  template <class T>
+  void number(const char* n, T& m, const char*, schema::Range, const char*) {
+    if (name != n) return;
+    m = static_cast<T>(value);
+    found = true;
+  }
+  template <class T>
+  void integer(const char* n, T& m, const char* unit, schema::Range r, const char*) {
+    if (name != n) return;
+    if (!r.contains(value) || value != std::floor(value))
+      fail_field(where, name, value, "must be a whole number of " + std::string(unit) + " in " +
+                                         schema::range_text(r, format_value));
+    m = static_cast<T>(value);
+    found = true;
+  }
+  void flag(const char* n, bool& m, const char*) {
+    if (name != n) return;
+    if (value != 0.0 && value != 1.0) fail_field(where, name, value, "must be true or false");
+    m = value != 0.0;
+    found = true;
+  }
+  template <class... A>
+  void choice(A&&...) {}
+  template <class... A>
+  void text(A&&...) {}
+  template <class... A>
+  void numbers(A&&...) {}
+};
+
 }  // namespace
 
 const std::vector<std::string>& supervisor_field_names() {
   static const std::vector<std::string> names = [] {
     std::vector<std::string> v;
-    for (const auto& f : kDoubleFields) v.push_back(f.name);
-    v.push_back("debounce");
-    v.push_back("model_debounce");
-    v.push_back("frozen_check");
+    for (const auto& f : schema::fields<SupervisorConfig<double>>()) v.push_back(f.name);
     return v;
   }();
   return names;
@@ -68,29 +70,20 @@ const std::vector<std::string>& supervisor_field_names() {
 
 void set_supervisor_field(SupervisorConfig<double>& c, const std::string& name, double value,
                           const std::string& where) {
-  for (const auto& f : kDoubleFields)
-    if (name == f.name) {
-      c.*f.ptr = value;
-      return;
-    }
-  if (name == "debounce" || name == "model_debounce") {
-    if (!(value >= 1.0 && value <= 65535.0) || value != std::floor(value))
-      fail_field(where, name, value, "must be a whole number of steps in [1, 65535]");
-    (name == "debounce" ? c.debounce : c.model_debounce) = static_cast<int>(value);
-    return;
-  }
-  if (name == "frozen_check") {
-    if (value != 0.0 && value != 1.0) fail_field(where, name, value, "must be true or false");
-    c.frozen_check = value != 0.0;
-    return;
-  }
+  FieldSetter set{name, value, where};
+  schema::describe(c, set);
+  if (set.found) return;
   std::string known;
   for (const auto& n : supervisor_field_names()) known += (known.empty() ? "" : ", ") + n;
   throw InputError(where + ": unknown supervisor field '" + name + "' (fields: " + known + ")");
 }
 
 void validate(const SupervisorConfig<double>& c, const std::string& where) {
-  for (const auto& f : kDoubleFields) require_finite(where, f.name, c.*f.ptr);
+  // The fields and their ranges are the schema's (include/krbms/sim/schema.hpp).
+  const auto& f = schema::fields<SupervisorConfig<double>>();
+  const std::vector<schema::Value> v = schema::values(c);
+  for (std::size_t k = 0; k < f.size(); ++k)
+    if (f[k].kind == schema::Kind::kNumber) require_finite(where, f[k].name, std::get<double>(v[k]));
   // The graded limits: operating < recommended < maximum (named in the message).
   const char* levels = "voltage levels must be ordered operating < recommended < maximum";
   if (!(c.v_operating_volt < c.v_recommended_volt))
@@ -112,17 +105,10 @@ void validate(const SupervisorConfig<double>& c, const std::string& where) {
   if (!(c.t_max_charge_c < c.t_max_plaus_c))
     out_of_order(where, "t_max_charge_c", c.t_max_charge_c, "t_max_plaus_c", c.t_max_plaus_c,
                  "the plausible range must contain the charge window");
+  // The two SOC bounds first, with the reason in the message; then every range in schema order.
   if (!(c.soc_min_plaus < 0.0)) fail_field(where, "soc_min_plaus", c.soc_min_plaus, "must be < 0 (noise around empty)");
   if (!(c.soc_max_plaus > 1.0)) fail_field(where, "soc_max_plaus", c.soc_max_plaus, "must be > 1 (noise around full)");
-  for (const char* n : {"derate_ohm", "r_jump_ohm", "dv_rate_volt_per_s", "dt_rate_k_per_s", "i_tol_amp", "soc_tol",
-                        "model_tol_volt", "i_abs_max_plaus_amp"})
-    for (const auto& f : kDoubleFields)
-      if (std::string(n) == f.name) require_positive(where, n, c.*f.ptr);
-  for (const char* n : {"model_r_ohm", "sigma_v_volt", "sigma_i_amp", "sigma_t_c", "sigma_soc", "noise_k"})
-    for (const auto& f : kDoubleFields)
-      if (std::string(n) == f.name) require_nonnegative(where, n, c.*f.ptr);
-  require_range(where, "debounce", c.debounce, 1, 65535);
-  require_range(where, "model_debounce", c.model_debounce, 1, 65535);
+  for (std::size_t k = 0; k < f.size(); ++k) schema::check_value(where, f[k], v[k]);
   const SupervisorConfigError e = check_supervisor_config(c);
   if (e != SupervisorConfigError::kOk) throw InputError(where + ": " + to_cstring(e));
 }

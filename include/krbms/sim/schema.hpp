@@ -6,6 +6,10 @@
 // (apps/cli/schema_cli.hpp) and the Python keywords and to_dict
 // (bindings/python/schema.cpp).
 //
+// Described so far: Scenario, MethodParams<S>, CellParams (equality,
+// validation, the cell TOML file) and SupervisorConfig<S> (the field names of
+// a supervisor TOML file, setting a field by name, validation).
+//
 // Names are the same in every interface: the TOML / JSON key, the Python
 // keyword, and -- with '_' written '-' -- the CLI flag (kr_lambda:
 // --kr-lambda). Method parameters carry their controller's prefix (cccv_,
@@ -29,6 +33,8 @@
 #include <variant>
 #include <vector>
 
+#include "krbms/control/supervisor.hpp"
+#include "krbms/sim/cell.hpp"
 #include "krbms/sim/methods.hpp"
 #include "krbms/sim/scenario.hpp"
 
@@ -172,6 +178,104 @@ void describe(MethodParams<S>& p, V&& v) {
 template <class S, class V>
 void describe(const MethodParams<S>& p, V&& v) {
   describe_method_params(p, v);
+}
+
+// ------------------------------------------------------------- CellParams
+
+// The OCV table is the [ocv] table of a cell file: its two arrays are named
+// "ocv.soc" and "ocv.v_volt" (the TOML reader and writer put them in that
+// table). validate(CellParams) adds the rules that tie values together: the
+// table's shape and monotonicity, soh_min <= soh_max.
+template <class C, class V>
+void describe_cell(C& c, V& v) {
+  v.text("name", c.name, "cell name, e.g. RW9 (\"custom\" when a file gives none)");
+  v.text("source", c.source, "provenance (citation or calibration file)");
+  v.number("q_fresh_ah", c.q_fresh_ah, "Ah", positive(),
+           "fresh capacity (NASA: mean of the first 3 reference discharges)");
+  v.number("r0_ohm", c.r0_ohm, "Ohm", positive(), "ohmic resistance R_int at t_ref_k, fresh");
+  v.number("r1_ohm", c.r1_ohm, "Ohm", positive(), "fast RC pair: resistance");
+  v.number("c1_farad", c.c1_farad, "F", positive(), "fast RC pair: capacitance");
+  v.number("r2_ohm", c.r2_ohm, "Ohm", positive(), "slow RC pair: resistance");
+  v.number("c2_farad", c.c2_farad, "F", positive(), "slow RC pair: capacitance");
+  v.number("mass_kg", c.mass_kg, "kg", positive(), "cell mass (18650: about 45 g)");
+  v.number("cp_j_per_kg_k", c.cp_j_per_kg_k, "J/(kg K)", positive(), "specific heat capacity (open point, docs/assumptions.md; Maleki et al. 1999)");
+  v.number("ha_w_per_k", c.ha_w_per_k, "W/K", positive(), "heat transfer to ambient, h x A");
+  v.number("ea_j_per_mol", c.ea_j_per_mol, "J/mol", closed(0.0, kInf), "Arrhenius activation energy of the resistances");
+  v.number("t_ref_k", c.t_ref_k, "K", positive(), "reference temperature of the resistances");
+  v.number("r0_growth_at_soh80", c.r0_growth_at_soh80, "", closed(0.0, 10.0),
+           "fractional increase of R_int at SOH 0.8");
+  v.number("rrc_growth_at_soh80", c.rrc_growth_at_soh80, "", closed(0.0, 10.0),
+           "fractional increase of R1, R2 at SOH 0.8");
+  v.number("soh_min", c.soh_min, "", lo_open(0.0, 1.2), "lowest SOH seen in the NASA data (information only)");
+  v.number("soh_max", c.soh_max, "", lo_open(0.0, 1.2), "highest SOH seen in the NASA data (information only)");
+  v.numbers("ocv.soc", c.ocv.soc, "", "OCV table: SOC grid in [0, 1], strictly increasing, 2 to 64 points");
+  v.numbers("ocv.v_volt", c.ocv.v_volt, "V", "OCV table: voltage at each SOC, in (0, 10], strictly increasing");
+}
+
+template <class V>
+void describe(CellParams& c, V&& v) {
+  describe_cell(c, v);
+}
+template <class V>
+void describe(const CellParams& c, V&& v) {
+  describe_cell(c, v);
+}
+
+// ------------------------------------------------------ SupervisorConfig
+
+// The supervisor itself is firmware code (control/supervisor.hpp: no heap, no
+// exceptions); its fields are described here, on the host side. The names are
+// the keys of a supervisor TOML file (io/fault_toml.hpp). validate() in
+// sim/supervisor_config.cpp adds the rules that order one field against
+// another (operating < recommended < maximum, the plausible ranges around
+// the limits and the charge window) and the core's own check.
+inline constexpr Range kBelowZero{-kInf, 0.0, false, true};
+inline constexpr Range kAboveOne{1.0, kInf, true, false};
+
+template <class C, class V>
+void describe_supervisor(C& c, V& v) {
+  v.number("v_operating_volt", c.v_operating_volt, "V", finite(),
+           "operating limit (MOL): the current is derated above it");
+  v.number("v_recommended_volt", c.v_recommended_volt, "V", finite(), "recommended limit (RSL): 0 A, not latched");
+  v.number("v_maximum_volt", c.v_maximum_volt, "V", finite(), "maximum limit (MSL): latched over-voltage fault");
+  v.number("derate_ohm", c.derate_ohm, "Ohm", positive(), "headroom resistance of the derating law");
+  v.number("t_min_charge_c", c.t_min_charge_c, "degC", finite(), "charge temperature window: lower end");
+  v.number("t_max_charge_c", c.t_max_charge_c, "degC", finite(), "charge temperature window: upper end");
+  v.number("v_min_plaus_volt", c.v_min_plaus_volt, "V", finite(), "plausible voltage: lower bound");
+  v.number("v_max_plaus_volt", c.v_max_plaus_volt, "V", finite(), "plausible voltage: upper bound");
+  v.number("i_abs_max_plaus_amp", c.i_abs_max_plaus_amp, "A", positive(),
+           "plausible current: |I| beyond this cannot come from the charger");
+  v.number("t_min_plaus_c", c.t_min_plaus_c, "degC", finite(), "plausible temperature: lower bound");
+  v.number("t_max_plaus_c", c.t_max_plaus_c, "degC", finite(), "plausible temperature: upper bound");
+  v.number("soc_min_plaus", c.soc_min_plaus, "", kBelowZero, "plausible SOC: lower bound (noise around empty)");
+  v.number("soc_max_plaus", c.soc_max_plaus, "", kAboveOne, "plausible SOC: upper bound (noise around full)");
+  v.number("r_jump_ohm", c.r_jump_ohm, "Ohm", positive(), "voltage jump check: largest plausible cell resistance");
+  v.number("dv_rate_volt_per_s", c.dv_rate_volt_per_s, "V/s", positive(),
+           "voltage jump check: change at constant current (OCV + RC relaxation)");
+  v.number("dt_rate_k_per_s", c.dt_rate_k_per_s, "K/s", positive(), "temperature jump check: largest change");
+  v.number("i_tol_amp", c.i_tol_amp, "A", positive(), "current check: charger current accuracy");
+  v.number("soc_tol", c.soc_tol, "", positive(), "SOC check: SOC estimate against coulomb counting");
+  v.number("sigma_v_volt", c.sigma_v_volt, "V", closed(0.0, kInf), "voltage sensor noise, 1 sigma");
+  v.number("sigma_i_amp", c.sigma_i_amp, "A", closed(0.0, kInf), "current sensor noise, 1 sigma");
+  v.number("sigma_t_c", c.sigma_t_c, "degC", closed(0.0, kInf), "temperature sensor noise, 1 sigma");
+  v.number("sigma_soc", c.sigma_soc, "", closed(0.0, kInf), "SOC estimate noise, 1 sigma");
+  v.number("noise_k", c.noise_k, "", closed(0.0, kInf), "noise margin of the jump checks, in sigmas");
+  v.number("model_tol_volt", c.model_tol_volt, "V", positive(), "model check: voltage tolerance");
+  v.number("model_r_ohm", c.model_r_ohm, "Ohm", closed(0.0, kInf),
+           "model check: tolerance per ampere of the applied current's envelope");
+  v.integer("debounce", c.debounce, "steps", closed(1.0, 65535.0), "failing steps before a check trips");
+  v.integer("model_debounce", c.model_debounce, "steps", closed(1.0, 65535.0),
+            "failing steps before the model check trips");
+  v.flag("frozen_check", c.frozen_check, "check for bit-identical readings (only on channels whose sigma > 0)");
+}
+
+template <class S, class V>
+void describe(SupervisorConfig<S>& c, V&& v) {
+  describe_supervisor(c, v);
+}
+template <class S, class V>
+void describe(const SupervisorConfig<S>& c, V&& v) {
+  describe_supervisor(c, v);
 }
 
 // ------------------------------------------------- generic visitors
