@@ -1,11 +1,11 @@
 // krbms.grid() and krbms.GridResult: the Monte-Carlo grid of `krbms grid`,
 // its runs, paired tests, summaries and MPC tuning as tables.
-#include <algorithm>
 #include <atomic>
 #include <optional>
 
 #include "common.hpp"
 #include "krbms/sim/builtin_cells.hpp"
+#include "krbms/jobs/grid_job.hpp"
 #include "krbms/study/grid.hpp"
 
 namespace krbms_py {
@@ -38,40 +38,38 @@ py::object table(std::vector<py::dict>& rows, const std::vector<std::string>& co
   return pd.attr("DataFrame")(l, py::arg("columns") = cols);
 }
 
-/// The grid's configuration from grid()'s arguments, checked in this order.
-krbms::GridConfig grid_config(const py::object& cells, const py::object& scenarios, const py::object& methods,
-                              const py::object& trials, const py::object& base_seed, unsigned threads,
-                              const py::object& compare, const Tuning& tuning) {
-  krbms::GridConfig cfg;
+/// The grid job's request from grid()'s arguments, checked in this order.
+krbms::GridRequest grid_request(const py::object& cells, const py::object& scenarios, const py::object& methods,
+                                const py::object& trials, const py::object& base_seed, unsigned threads,
+                                const py::object& compare, const Tuning& tuning) {
+  krbms::GridRequest req;
   auto seq = [](const py::object& o, const char* what) {
     if (PyUnicode_Check(o.ptr()) || !py::isinstance<py::iterable>(o))
       throw py::type_error(std::string(what) + " must be a list, got " + type_name(o));
     return py::reinterpret_borrow<py::iterable>(o);
   };
-  if (cells.is_none()) for (const auto& n : krbms::builtin_cell_names()) cfg.cells.push_back(krbms::builtin_cell(n));
-  else for (const py::handle h : seq(cells, "cells")) cfg.cells.push_back(to_cell(h));
-  if (scenarios.is_none()) cfg.scenarios = krbms::builtin_scenarios();
-  else for (const py::handle h : seq(scenarios, "scenarios")) cfg.scenarios.push_back(to_scenario(h));
-  if (methods.is_none()) cfg.methods = krbms::main_grid_methods();
-  else for (const py::handle h : seq(methods, "methods")) cfg.methods.push_back(to_string(h, "methods[]"));
-  cfg.trials = to_u64(trials, "trials");
-  if (cfg.trials < 1) throw UsageError("grid: trials must be >= 1");
-  cfg.base_seed = to_u64(base_seed, "base_seed");
-  cfg.threads = threads;
-  cfg.params = tuning.params();
+  if (cells.is_none()) for (const auto& n : krbms::builtin_cell_names()) req.cells.push_back(krbms::builtin_cell(n));
+  else for (const py::handle h : seq(cells, "cells")) req.cells.push_back(to_cell(h));
+  if (scenarios.is_none()) req.scenarios = krbms::builtin_scenarios();
+  else for (const py::handle h : seq(scenarios, "scenarios")) req.scenarios.push_back(to_scenario(h));
+  if (methods.is_none()) req.methods = krbms::main_grid_methods();
+  else for (const py::handle h : seq(methods, "methods")) req.methods.push_back(to_string(h, "methods[]"));
+  req.trials = to_u64(trials, "trials");
+  if (req.trials < 1) throw UsageError("grid: trials must be >= 1");
+  req.base_seed = to_u64(base_seed, "base_seed");
+  req.threads = threads;
+  req.params = tuning.params();
   for (const py::handle h : seq(compare, "compare")) {
     if (PyUnicode_Check(h.ptr())) {
-      const std::string c = py::cast<std::string>(h);
-      const auto colon = c.find(':');
-      if (colon == std::string::npos) throw UsageError("compare '" + c + "': expected A:B");
-      cfg.compare.emplace_back(c.substr(0, colon), c.substr(colon + 1));
+      req.compare.push_back(krbms::parse_compare(py::cast<std::string>(h), "compare"));
     } else {
       const auto p = py::cast<std::vector<std::string>>(h);
       if (p.size() != 2) throw UsageError("compare: each pair must be (A, B) or 'A:B'");
-      cfg.compare.emplace_back(p[0], p[1]);
+      req.compare.emplace_back(p[0], p[1]);
     }
   }
-  return cfg;
+  req.mpc.user_override = tuning.mpc_given;
+  return req;
 }
 
 std::vector<py::dict> test_rows(const std::vector<krbms::RunRecord>& runs, const krbms::GridConfig& cfg) {
@@ -156,19 +154,20 @@ PyGridResult py_grid(const py::object& cells, const py::object& scenarios, const
                      const py::object& trials, const py::object& base_seed, unsigned threads,
                      const py::object& compare, bool tune_mpc, const py::object& heldout_trials,
                      const py::object& dataframe, const py::object& progress, const Tuning& tuning) {
-  krbms::GridConfig cfg = grid_config(cells, scenarios, methods, trials, base_seed, threads, compare, tuning);
-  const std::uint64_t heldout = to_u64(heldout_trials, "heldout_trials");
-  if (heldout < 1) throw UsageError("grid: heldout_trials must be >= 1");
+  krbms::GridRequest req = grid_request(cells, scenarios, methods, trials, base_seed, threads, compare, tuning);
+  req.mpc.tune = tune_mpc;
+  req.mpc.heldout_trials = to_u64(heldout_trials, "heldout_trials");
+  if (req.mpc.heldout_trials < 1) throw UsageError("grid: heldout_trials must be >= 1");
   if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
     throw py::type_error("progress must be callable (done, total), got " + type_name(progress));
-  krbms::validate(cfg);
+  krbms::grid_config(req);  // validates
 
   // The library calls progress from this (the calling) thread while its
   // workers run: there the GIL is taken back to see Ctrl-C and to call the
   // user's progress; an error stops the grid and is raised afterwards.
   std::atomic<bool> cancel{false};
   std::optional<py::error_already_set> error;
-  auto make_progress = [&](const char* stage) -> krbms::Progress {
+  const krbms::StageProgress stages = [&](const std::string& stage) -> krbms::Progress {
     return [&, stage](std::size_t done, std::size_t total) {
       py::gil_scoped_acquire gil;
       if (error) return;
@@ -182,25 +181,15 @@ PyGridResult py_grid(const py::object& cells, const py::object& scenarios, const
     };
   };
 
-  krbms::MpcTuning tu;
-  std::vector<krbms::RunRecord> runs;
-  const bool has_mpc = std::find(cfg.methods.begin(), cfg.methods.end(), "mpc") != cfg.methods.end();
+  krbms::GridResult r;
   try {
     py::gil_scoped_release release;
-    if (has_mpc && tune_mpc && !tuning.mpc_given) {
-      tu = krbms::tune_mpc(cfg.cells, cfg.base_seed, heldout, cfg.threads, make_progress("mpc_tuning"));
-      cfg.params.mpc.gain = tu.gain;
-      cfg.params.mpc.rate_limit_a_per_s = tu.rate_limit_a_per_s;
-    } else {
-      tu.gain = cfg.params.mpc.gain;
-      tu.rate_limit_a_per_s = cfg.params.mpc.rate_limit_a_per_s;
-    }
-    if (!cancel.load()) runs = krbms::run_grid(cfg, make_progress("grid"), &cancel);
-  } catch (const InputError&) {
+    r = krbms::run_grid_job(req, stages, &cancel);
+  } catch (const InputError&) {  // Cancelled too
     if (!error) throw;
   }
   if (error) throw *error;
-  return grid_result(runs, cfg, tu, dataframe);
+  return grid_result(r.runs, r.config, r.mpc_tuning, dataframe);
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // krbms.simulate() and krbms.SimResult: one closed-loop charge with a built-in
 // method or a Python controller; the run record and the trace as Python values.
 #include "common.hpp"
+#include "krbms/jobs/charge_jobs.hpp"
 
 namespace krbms_py {
 
@@ -95,11 +96,11 @@ PyResult py_simulate(const py::object& cell, const py::object& scenario, const p
   }
   krbms::SimResult res;
   if (pyc) {
-    res = krbms::simulate(req);  // holds the GIL: the controller is Python
+    res = krbms::run_simulate_job(req);  // holds the GIL: the controller is Python
     pyc->rethrow_if_failed();
   } else {
     py::gil_scoped_release release;
-    res = krbms::simulate(req);
+    res = krbms::run_simulate_job(req);
   }
   PyResult out;
   out.metrics = record_dict(res.record);

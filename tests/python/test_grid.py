@@ -63,6 +63,27 @@ def test_grid_with_mpc_tunes_like_the_cli(tmp_path):
     assert_rows_equal(g.runs, read_csv(out / "runs.csv"))
 
 
+def test_the_jobs_grid_request_through_python_and_the_cli(tmp_path):
+    # The request of tests/jobs_test.cpp JobsGrid.TheCliGridIsTheJob (C++ job vs CLI): the three front
+    # ends give the same runs, paired tests and MPC tuning.
+    out = tmp_path / "g"
+    run_cli("grid", "--cells", "RW20,RW9", "--scenarios", "S5", "--methods", "mpc,kr,konly", "--trials", "2",
+            "--seed", "3", "--heldout-trials", "1", "--compare", "konly:mpc", "--out", out)
+    g = krbms.grid(["RW20", "RW9"], ["S5"], ["mpc", "kr", "konly"], trials=2, base_seed=3, heldout_trials=1,
+                   compare=[("konly", "mpc")], dataframe=False)
+    assert_rows_equal(g.runs, read_csv(out / "runs.csv"))
+    assert_rows_equal(g.tests, read_csv(out / "tests.csv"))
+    cfg = json.loads((out / "grid.json").read_text())["config"]
+    assert g.mpc_tuning["tuned"] is True
+    assert g.mpc_tuning["gain"] == cfg["mpc_tuning"]["gain"] == cfg["params"]["mpc_gain"]
+    assert g.mpc_tuning["rate_limit_a_per_s"] == cfg["params"]["mpc_rate_limit_a_per_s"]
+    # Given values are used as given, by both.
+    given = krbms.grid(["RW9"], ["S5"], ["mpc"], trials=1, mpc_gain=0.4, dataframe=False)
+    assert given.mpc_tuning["tuned"] is False and given.mpc_tuning["gain"] == 0.4
+    with pytest.raises(krbms.UsageError, match="^compare 'konly': expected A:B$"):
+        krbms.grid(["RW9"], ["S5"], ["konly"], trials=1, compare=["konly"])
+
+
 def test_grid_rows_equal_simulate_and_do_not_depend_on_threads():
     a = krbms.grid(["RW9"], [krbms.Scenario("S3", horizon_s=2000)], ["kr", "konly"], trials=3, threads=1,
                    dataframe=False)
