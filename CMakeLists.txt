@@ -41,6 +41,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)       # writes RW files (tests, benchmark)
 pkg_check_modules(NASA_HDF5 REQUIRED IMPORTED_TARGET hdf5)    # reads MAT 7.3 (libmatio's own dependency)
 find_package(ZLIB REQUIRED)                                   # inflates compressed MAT v5 variables
+find_package(NLopt REQUIRED)                                  # least-squares fit of R0..C2 to measured voltage (libnlopt-cxx-dev)
 
 # base: units, constants, the OCV table, RC decay, SplitMix64, the RNG. Header-only; no heap, no strings.
 add_library(krbms_base INTERFACE)
@@ -82,8 +83,10 @@ add_library(krbms_study STATIC
   src/study/fault_campaign.cpp
   src/study/rw_data.cpp
   src/study/calibrate.cpp
+  src/study/calibrate_fit.cpp
+  src/study/twin_validation.cpp
   src/study/calibrate_twin.cpp)
-target_link_libraries(krbms_study PUBLIC krbms_sim nlohmann_json::nlohmann_json Boost::headers)
+target_link_libraries(krbms_study PUBLIC krbms_sim nlohmann_json::nlohmann_json Boost::headers PRIVATE NLopt::nlopt)
 # io: files in and out (TOML, the NASA .mat reader and writer, atomic files, the gnuplot runner).
 add_library(krbms_io STATIC
   src/io/toml_io.cpp

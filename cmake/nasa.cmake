@@ -6,7 +6,8 @@ set(KRBMS_NASA_READER_SOURCES
   ${CMAKE_CURRENT_LIST_DIR}/../src/io/nasa_mat_v73.cpp
   ${CMAKE_CURRENT_LIST_DIR}/../src/study/rw_data.cpp)
 
-target_sources(krbms_cli PRIVATE ${CMAKE_CURRENT_LIST_DIR}/../apps/cli/nasa_commands.cpp)
+target_sources(krbms_cli PRIVATE ${CMAKE_CURRENT_LIST_DIR}/../apps/cli/nasa_commands.cpp
+                                 ${CMAKE_CURRENT_LIST_DIR}/../apps/cli/validate.cpp)
 
 # Read + calibrate throughput and peak memory on a generated realistic file;
 # `krbms_nasa_bench corpus DIR` writes the fuzzer's seed files.

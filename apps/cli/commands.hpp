@@ -19,5 +19,6 @@ void add_core_group(CLI::App& app, Commands& commands);
 void add_fault_group(CLI::App& app, Commands& commands);
 void add_tune_ekf_command(CLI::App& app, Commands& commands);     // tune_ekf.cpp
 void add_cell_command(CLI::App& app, Commands& commands);         // cell.cpp
+void add_validate_command(CLI::App& app, Commands& commands);     // validate.cpp (cmake/nasa.cmake)
 
 }  // namespace krbms::cli

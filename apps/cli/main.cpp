@@ -18,7 +18,7 @@ namespace krbms::cli {
 // group runs the group's dispatcher, which runs the parsed one.
 void add_nasa_group(CLI::App& app, Commands& commands) {
   add_nasa_commands(app);
-  for (const char* name : {"calibrate", "inspect"})
+  for (const char* name : {"calibrate", "inspect", "extract"})
     commands.push_back({app.get_subcommand(name), [] { return dispatch_nasa_commands(); }});
 }
 
@@ -45,7 +45,7 @@ int main(int argc, char** argv) {
   Commands commands;
   for (auto add : {add_list_command, add_simulate_command, add_compare_command, add_grid_command,
                    add_reproduce_command, add_experiment_commands, add_merge_command, add_nasa_group,
-                   add_core_group, add_fault_group, add_tune_ekf_command, add_cell_command})
+                   add_core_group, add_fault_group, add_tune_ekf_command, add_cell_command, add_validate_command})
     add(app, commands);
 
   try {

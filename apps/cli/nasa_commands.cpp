@@ -1,6 +1,7 @@
 #include "nasa_commands.hpp"
 
 #include <CLI/CLI.hpp>
+#include <filesystem>
 #include <iostream>
 #include <string>
 
@@ -8,6 +9,8 @@
 #include "krbms/sim/error.hpp"
 #include "krbms/study/calibrate.hpp"
 #include "krbms/io/atomic_file.hpp"
+#include "krbms/io/nasa_mat.hpp"
+#include "krbms/io/nasa_mat_writer.hpp"
 #include "krbms/io/toml_io.hpp"
 
 namespace {
@@ -15,7 +18,10 @@ namespace {
 struct NasaCli {
   CLI::App* calibrate = nullptr;
   CLI::App* inspect = nullptr;
-  std::string cal_file, cal_out, cal_plot, cal_method = "rc", cal_name;
+  CLI::App* extract = nullptr;
+  std::string ext_file, ext_out;
+  std::size_t ext_from = 1, ext_to = 0;
+  std::string cal_file, cal_out, cal_plot, cal_method = "auto", cal_name;
   bool cal_json = false;
   std::string insp_file;
   bool insp_json = false;
@@ -56,6 +62,33 @@ int run_inspect(NasaCli& c) {
   return 0;
 }
 
+/// Steps from..to of a file, renumbered from 1 only when from > 1 (the step
+/// numbers of an extract from step 1 are those of the source), written as a
+/// zlib-compressed MAT level 5 file with libmatio.
+int run_extract(NasaCli& c) {
+  if (c.ext_to != 0 && c.ext_to < c.ext_from) throw krbms::UsageError("extract: --to-step is before --from-step");
+  krbms::nasa::StepReader reader(c.ext_file);
+  krbms::nasa::RwFile out;
+  krbms::nasa::Step s;
+  while (reader.next(s)) {
+    if (s.number < c.ext_from) continue;
+    if (c.ext_to != 0 && s.number > c.ext_to) break;
+    out.steps.push_back(s);
+  }
+  if (out.steps.empty()) throw krbms::InputError(c.ext_file + ": no step in data.step(" + std::to_string(c.ext_from) + "..)");
+  out.procedure = reader.info().procedure;
+  out.description = reader.info().description + " [krbms extract: data.step(" + std::to_string(out.steps.front().number) + ".." +
+                    std::to_string(out.steps.back().number) + ") of " + std::filesystem::path(c.ext_file).filename().string() + "]";
+  std::size_t samples = 0;
+  for (auto& st : out.steps) samples += st.samples();
+  const std::string tmp = c.ext_out + ".tmp";
+  krbms::nasa::write_rw_mat(tmp, out, krbms::nasa::MatWriteFormat::kV5Compressed);
+  std::filesystem::rename(tmp, c.ext_out);  // atomic on one file system
+  std::cout << "wrote " << c.ext_out << ": data.step(" << out.steps.front().number << ".." << out.steps.back().number << "), "
+            << out.steps.size() << " steps, " << samples << " samples, " << std::filesystem::file_size(c.ext_out) << " bytes\n";
+  return 0;
+}
+
 }  // namespace
 
 void add_nasa_commands(CLI::App& app) {
@@ -65,18 +98,26 @@ void add_nasa_commands(CLI::App& app) {
   c.calibrate->add_option("--out", c.cal_out, "cell TOML to write (read it with --cell-file)")->required();
   c.calibrate->add_option("--plot", c.cal_plot, "folder for the OCV and SOH figures (gnuplot, PNG)");
   c.calibrate->add_option("--ocv-method", c.cal_method,
-                          "rc: ohmic + fitted RC overpotential removed (default); paper: ohmic drop only")
-      ->check(CLI::IsMember({"rc", "paper"}));
+                          "auto (default): pulse when the file has a pulsed-load test, else rc; pulse: rest-end voltages of "
+                          "the pulsed-load test; average: mean of the reference charge and discharge; rc: ohmic + RC "
+                          "overpotential removed; paper: ohmic drop only")
+      ->check(CLI::IsMember({"auto", "pulse", "average", "rc", "paper"}));
   c.calibrate->add_option("--name", c.cal_name, "cell name in the TOML (default: the file name)");
   c.calibrate->add_flag("--json", c.cal_json, "print one JSON object instead of the summary");
   c.inspect = app.add_subcommand("inspect", "list the steps of a NASA RW .mat file by type and comment");
   c.inspect->add_option("file", c.insp_file, "NASA Randomized Battery Usage .mat file")->required();
   c.inspect->add_flag("--json", c.insp_json, "print one JSON object instead of the tables");
+  c.extract = app.add_subcommand("extract", "write steps K..L of a NASA RW .mat file to a smaller one (data/nasa/README.md)");
+  c.extract->add_option("file", c.ext_file, "NASA Randomized Battery Usage .mat file")->required();
+  c.extract->add_option("--out", c.ext_out, "MAT file to write (zlib-compressed level 5)")->required();
+  c.extract->add_option("--from-step", c.ext_from, "first step (1-based)")->check(CLI::PositiveNumber);
+  c.extract->add_option("--to-step", c.ext_to, "last step (default: the last)")->check(CLI::PositiveNumber);
 }
 
 int dispatch_nasa_commands() {
   NasaCli& c = state();
   if (c.calibrate && c.calibrate->parsed()) return run_calibrate(c);
   if (c.inspect && c.inspect->parsed()) return run_inspect(c);
+  if (c.extract && c.extract->parsed()) return run_extract(c);
   return -1;
 }

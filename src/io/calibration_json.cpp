@@ -9,6 +9,40 @@ namespace {
 
 nlohmann::json table_json(const OcvTable& t) { return {{"soc", t.soc}, {"v_volt", t.v_volt}}; }
 
+nlohmann::json pulse_json(const CalibrationResult& r) {
+  nlohmann::json pts = nlohmann::json::array();
+  for (const auto& p : r.pulse.points)
+    pts.push_back({{"step", p.step}, {"soc", p.soc}, {"v_end_v", p.v_end_v}, {"v_ocv_v", p.v_ocv_v}, {"tau_s", p.tau_s},
+                   {"temp_c", json_number(p.temp_c)}});
+  return {{"first_step", r.pulse_first_step}, {"last_step", r.pulse_last_step}, {"capacity_ah", r.pulse.capacity_ah},
+          {"test_charge_ah", r.pulse.test_charge_ah}, {"rests", pts}};
+}
+
+nlohmann::json dynamic_json(const CalibrationResult& r) {
+  const TheveninFit& d = r.dynamic;
+  nlohmann::json segs = nlohmann::json::array();
+  for (std::size_t k = 0; k < r.fit_segments.size(); ++k)
+    segs.push_back({{"label", r.fit_segments[k].label},
+                    {"rmse_mv", k < d.segment_rmse_v.size() ? json_number(d.segment_rmse_v[k] * 1e3) : nlohmann::json(nullptr)}});
+  return {{"fitted", d.fitted}, {"note", d.note}, {"solver", d.solver}, {"samples", d.samples}, {"evaluations", d.evaluations},
+          {"rmse_mv", d.rmse_v * 1e3}, {"segments", segs},
+          {"at_measured_temperature", {{"temp_c", d.temp_c}, {"r0_ohm", d.r0_ohm_at_temp}, {"r1_ohm", d.r1_ohm_at_temp},
+                                       {"tau1_s", d.tau1_s_at_temp}, {"r2_ohm", d.r2_ohm_at_temp}, {"tau2_s", d.tau2_s_at_temp}}},
+          {"at_t_ref_arrhenius_extrapolated", {{"r0_ohm", d.r0_ohm}, {"r1_ohm", d.r1_ohm}, {"c1_farad", d.c1_farad},
+                                               {"r2_ohm", d.r2_ohm}, {"c2_farad", d.c2_farad}}}};
+}
+
+nlohmann::json ageing_json(const CalibrationResult& r) {
+  nlohmann::json pts = nlohmann::json::array();
+  for (const auto& p : r.pulse_resistances)
+    pts.push_back({{"step", p.step}, {"date", p.date}, {"soh", p.soh}, {"r0_measured_ohm", p.r0_measured_ohm},
+                   {"temp_c", json_number(p.temp_c)}, {"r0_t_ref_ohm", p.r0_ohm}});
+  const AgeingFit& a = r.ageing;
+  return {{"fitted", a.fitted}, {"points", pts}, {"r0_fresh_ohm", a.r0_fresh_ohm}, {"slope_ohm_per_unit_soh_loss", a.slope_ohm},
+          {"growth_at_soh80", a.growth_at_soh80}, {"paper_growth_at_soh80", 0.8}, {"soh_min", a.soh_min},
+          {"rms_residual_ohm", a.rms_residual_ohm}};
+}
+
 }  // namespace
 
 nlohmann::json inspect_json(const FileSummary& s) {
@@ -68,6 +102,15 @@ nlohmann::json calibration_json(const CalibrationResult& r) {
           {"rc", {{"fitted", r.rc.fitted}, {"r1_ohm", r.cell.r1_ohm}, {"c1_farad", r.cell.c1_farad}, {"r2_ohm", r.cell.r2_ohm},
                   {"c2_farad", r.cell.c2_farad}, {"tau1_s", r.rc.tau1_s}, {"tau2_s", r.rc.tau2_s},
                   {"rms_residual_v", r.rc.rms_residual_v}, {"rest_step", r.rc.rest_step}, {"note", r.rc.note}}},
+          {"ocv_pulse", table_json(r.ocv_pulse)},
+          {"ocv_average", table_json(r.ocv_average)},
+          {"ocv_rc_relaxation", table_json(r.ocv_rc_relaxation)},
+          {"pulse_test", pulse_json(r)},
+          {"rms_vs_pulse_mv", {{"paper", json_number(r.rms_vs_pulse_paper_v * 1e3)}, {"rc", json_number(r.rms_vs_pulse_rc_v * 1e3)},
+                               {"rc_relaxation", json_number(r.rms_vs_pulse_rc_relaxation_v * 1e3)},
+                               {"average", json_number(r.rms_vs_pulse_average_v * 1e3)}}},
+          {"dynamic_fit", dynamic_json(r)},
+          {"ageing", ageing_json(r)},
           {"steps", r.file.steps},
           {"empty_steps", r.file.empty_steps},
           {"steps_by_type", by_type},

@@ -1,8 +1,12 @@
 #include "krbms/report/calibration_report.hpp"
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
+#include <tuple>
 
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/gnuplot.hpp"
@@ -118,6 +122,30 @@ std::string calibration_summary(const CalibrationResult& r) {
     << r.cell.ocv.soc.size() << " points; paper " << printf_number("%.4f", ocv_at(r.ocv_paper, 0.5)) << " V, rc "
     << printf_number("%.4f", ocv_at(r.ocv_rc, 0.5)) << " V; predicted paper bias -" << printf_number("%.1f", r.paper_bias_predicted_v * 1e3)
     << " mV)\n";
+  if (!r.ocv_pulse.soc.empty()) {
+    o << "OCV pulse    " << r.pulse.points.size() << " rests of the pulsed-load test data.step(" << r.pulse_first_step << ".."
+      << r.pulse_last_step << "), SOC scale " << printf_number("%.4f", r.pulse.capacity_ah) << " Ah; OCV(0.5) "
+      << printf_number("%.4f", ocv_at(r.ocv_pulse, 0.5)) << " V\n";
+    auto mv = [](double v) { return std::isfinite(v) ? printf_number("%.1f", v * 1e3) + " mV" : std::string("n/a"); };
+    o << "vs pulse     RMS over SOC 0.05-0.95: paper " << mv(r.rms_vs_pulse_paper_v) << ", rc " << mv(r.rms_vs_pulse_rc_v)
+      << " (rc with the relaxation-fit RC: " << mv(r.rms_vs_pulse_rc_relaxation_v) << "), average " << mv(r.rms_vs_pulse_average_v) << "\n";
+  }
+  if (r.dynamic.fitted) {
+    const auto& d = r.dynamic;
+    o << "dynamic fit  " << d.solver << " on " << d.samples << " samples (" << r.fit_segments.size() << " segments), RMSE "
+      << printf_number("%.2f", d.rmse_v * 1e3) << " mV, " << d.evaluations << " evaluations\n";
+    o << "  at " << printf_number("%.1f", d.temp_c) << " C (measured): R0 " << printf_number("%.2f", d.r0_ohm_at_temp * 1e3) << " mOhm, R1 "
+      << printf_number("%.2f", d.r1_ohm_at_temp * 1e3) << " mOhm tau1 " << printf_number("%.1f", d.tau1_s_at_temp) << " s, R2 "
+      << printf_number("%.2f", d.r2_ohm_at_temp * 1e3) << " mOhm tau2 " << printf_number("%.0f", d.tau2_s_at_temp) << " s\n";
+    o << "  at t_ref (Arrhenius EXTRAPOLATION): R0 " << printf_number("%.2f", d.r0_ohm * 1e3) << " mOhm, R1 "
+      << printf_number("%.2f", d.r1_ohm * 1e3) << " mOhm, C1 " << printf_number("%.0f", d.c1_farad) << " F, R2 "
+      << printf_number("%.2f", d.r2_ohm * 1e3) << " mOhm, C2 " << printf_number("%.0f", d.c2_farad) << " F\n";
+  }
+  if (r.ageing.fitted)
+    o << "ageing       R0(t_ref) = " << printf_number("%.2f", r.ageing.r0_fresh_ohm * 1e3) << " mOhm + "
+      << printf_number("%.1f", r.ageing.slope_ohm * 1e3) << " mOhm x (1 - SOH) over " << r.ageing.points
+      << " pulsed-load tests (SOH down to " << printf_number("%.3f", r.ageing.soh_min) << "): +"
+      << printf_number("%.1f", r.ageing.growth_at_soh80 * 100) << " % at SOH 0.8 (the paper's law: +80 %)\n";
   for (const auto& w : r.warnings) o << "warning: " << w << "\n";
   if (r.file.warning_count > r.file.warnings.size())
     o << "(" << r.file.warning_count - r.file.warnings.size() << " more reader warnings)\n";
@@ -184,5 +212,121 @@ void write_calibration_plots(const CalibrationResult& r, const std::string& dir)
                 });
 }
 
+
+// ------------------------------------------------------------ validate
+ValidationResult validate_nasa_file(const std::string& path, const CellParams& cell, const ValidationOptions& options) {
+  StepIndex index;
+  {
+    nasa::StepReader reader(path);
+    nasa::Step step;
+    while (reader.next(step)) index.add(step);
+  }
+  std::size_t first = options.from_step, last = options.to_step;
+  if (first == 0 && last == 0) {
+    std::tie(first, last) = default_validation_window(index, options, path);
+  } else {
+    if (first == 0) throw UsageError("--to-step without --from-step");
+    if (last == 0) last = index.steps.empty() ? first : index.steps.back().number;
+  }
+  if (!(first >= 2 && first <= last && last <= index.steps.size()))
+    throw InputError(path + ": validation window data.step(" + std::to_string(first) + ".." + std::to_string(last) +
+                     ") is not within data.step(2.." + std::to_string(index.steps.size()) + ")");
+  const StepIndexEntry* rest = index.find(first - 1);
+  if (!rest || rest->type != 'R' || rest->samples == 0)
+    throw InputError(path + ": data.step(" + std::to_string(first - 1) + ") ('" + (rest ? rest->comment : std::string()) +
+                     "') before the validation window is not a rest with samples: the initial SOC is taken from a rest's voltage");
+  // SOH: the last reference discharge before the window.
+  double soh = 1.0;
+  std::size_t soh_step = 0;
+  for (const auto& e : index.steps) {
+    if (e.number >= first) break;
+    std::string c;
+    for (char ch : e.comment) c += static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+    if (e.type == 'D' && c == "reference discharge" && e.samples >= 10) {
+      soh = std::fabs(e.charge_raw_ah) / cell.q_fresh_ah;
+      soh_step = e.number;
+    }
+  }
+  soh = std::clamp(soh, 0.05, 1.2);
+  const int fd = index.sign_factor('D'), fc = index.sign_factor('C');
+  nasa::StepReader reader(path);
+  nasa::Step step;
+  std::unique_ptr<TwinValidator> v;
+  while (reader.next(step)) {
+    if (step.number < first - 1) continue;
+    if (step.number > last) break;
+    const int f = step.type == 'C' ? fc : fd;
+    for (double& i : step.current_a) i *= f;
+    if (step.number == first - 1) {
+      v = std::make_unique<TwinValidator>(cell, soh, step, options);
+      continue;
+    }
+    if (v) v->add(step);
+  }
+  if (!v) throw InputError(path + ": the validation window data.step(" + std::to_string(first) + "..) was not found");
+  ValidationResult r = v->finish();
+  r.soh_step = soh_step;
+  return r;
+}
+
+std::string validation_summary(const ValidationResult& r, const std::string& path, const std::string& cell_name) {
+  std::ostringstream o;
+  o << "validate " << cell_name << " on " << path << ": data.step(" << r.first_step << ".." << r.last_step << "), "
+    << (r.start_date.empty() ? std::string() : "from " + r.start_date + ", ") << printf_number("%.2f", r.duration_s / 3600.0)
+    << " h, " << r.samples << " samples, " << printf_number("%.3f", r.charge_out_ah) << " Ah out / "
+    << printf_number("%.3f", r.charge_in_ah) << " Ah in\n";
+  o << "start: SOC " << printf_number("%.4f", r.soc0) << " from the last voltage of rest data.step(" << r.rest_step << ") ("
+    << printf_number("%.4f", r.v_rest_v) << " V); SOH " << printf_number("%.4f", r.soh)
+    << (r.soh_step ? " (reference discharge data.step(" + std::to_string(r.soh_step) + "))" : std::string(" (no reference discharge before)"))
+    << "\n";
+  o << "rmse_mV " << printf_number("%.2f", r.rmse_v * 1e3) << "  max_abs_mV " << printf_number("%.1f", r.max_abs_v * 1e3)
+    << "  mean_mV " << printf_number("%+.2f", r.mean_v * 1e3) << "  samples " << r.samples << "  first_step " << r.first_step
+    << "  last_step " << r.last_step << "\n";
+  return o.str();
+}
+
+nlohmann::json validation_json(const ValidationResult& r, const std::string& path, const std::string& cell_name) {
+  return {{"file", path},          {"cell", cell_name},          {"rmse_mV", r.rmse_v * 1e3}, {"max_abs_mV", r.max_abs_v * 1e3},
+          {"mean_mV", r.mean_v * 1e3}, {"samples", r.samples},   {"first_step", r.first_step}, {"last_step", r.last_step},
+          {"start_date", r.start_date}, {"duration_h", r.duration_s / 3600.0}, {"soc0", r.soc0}, {"rest_step", r.rest_step},
+          {"v_rest_v", r.v_rest_v},    {"soh", r.soh},               {"soh_step", r.soh_step},
+          {"charge_out_ah", r.charge_out_ah}, {"charge_in_ah", r.charge_in_ah}};
+}
+
+void write_validation_plot(const ValidationResult& r, const std::string& dir, const std::string& title) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec || !fs::is_directory(dir)) throw InputError(dir + ": cannot create the plot folder (" + ec.message() + ")");
+  const fs::path d = fs::absolute(dir);
+  auto quote = [](const fs::path& p) {
+    std::string s = "'";
+    for (char c : p.string()) s += c == '\'' ? std::string("''") : std::string(1, c);
+    return s + "'";
+  };
+  {
+    std::ostringstream o;
+    o << "# hours_since_window_start  v_measured_v  v_simulated_v  error_mv  current_a(charge+)\n";
+    const double t0 = r.trace.t_s.empty() ? 0.0 : r.trace.t_s.front();
+    for (std::size_t k = 0; k < r.trace.t_s.size(); ++k)
+      o << (r.trace.t_s[k] - t0) / 3600.0 << " " << r.trace.v_meas_v[k] << " " << r.trace.v_sim_v[k] << " "
+        << (r.trace.v_meas_v[k] - r.trace.v_sim_v[k]) * 1e3 << " " << r.trace.i_a[k] << "\n";
+    write_file_atomic((d / "validation.dat").string(), o.str());
+  }
+  const std::string dat = quote(d / "validation.dat");
+  const std::string body =
+      "set multiplot layout 2,1 title '" + title + ": data.step(" + std::to_string(r.first_step) + ".." + std::to_string(r.last_step) +
+      "), RMSE " + printf_number("%.1f", r.rmse_v * 1e3) + " mV, max " + printf_number("%.0f", r.max_abs_v * 1e3) + " mV'\n"
+      "set lmargin 10\nset grid\nset key bottom left\nset ylabel 'terminal voltage [V]'\nset format x ''\n"
+      "plot " + dat + " using 1:2 with lines lw 1.2 lc rgb '#222222' title 'measured', \\\n"
+      "     '' using 1:3 with lines lw 1 lc rgb '#cc3311' title 'twin (measured current)'\n"
+      "set format x '%g'\nset xlabel 'hours since the start of the window'\nset ylabel 'measured - twin [mV]'\nunset key\n"
+      "plot " + dat + " using 1:4 with lines lw 1 lc rgb '#3377cc', 0 with lines lc rgb '#999999'\n"
+      "unset multiplot\n";
+  run_gnuplot((d / "validation.gp").string(), {(d / "validation.png").string()},
+              [&body, &quote](const std::vector<std::string>& out) {
+                return "set terminal pngcairo size 1100,750 enhanced\nset output " + quote(out[0]) + "\n" + body;
+              });
+}
 
 }  // namespace krbms

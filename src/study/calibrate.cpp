@@ -16,12 +16,25 @@
 
 namespace krbms {
 
-const char* to_string(OcvMethod m) { return m == OcvMethod::kPaper ? "paper" : "rc"; }
+const char* to_string(OcvMethod m) {
+  switch (m) {
+    case OcvMethod::kPaper: return "paper";
+    case OcvMethod::kRc: return "rc";
+    case OcvMethod::kPulse: return "pulse";
+    case OcvMethod::kAverage: return "average";
+    case OcvMethod::kAuto: return "auto";
+  }
+  return "?";
+}
 
 OcvMethod parse_ocv_method(const std::string& s) {
   if (s == "paper") return OcvMethod::kPaper;
   if (s == "rc") return OcvMethod::kRc;
-  throw UsageError("OCV method '" + s + "': expected 'paper' (ohmic drop only, as in the paper) or 'rc' (ohmic + fitted RC)");
+  if (s == "pulse") return OcvMethod::kPulse;
+  if (s == "average") return OcvMethod::kAverage;
+  if (s == "auto") return OcvMethod::kAuto;
+  throw UsageError("OCV method '" + s + "': expected 'pulse' (pulsed-load rests), 'average' (mean of the reference charge and "
+                   "discharge), 'rc' (ohmic + RC compensation), 'paper' (ohmic drop only, as in the paper) or 'auto'");
 }
 
 int FileSummary::sign_factor(char type) const {
@@ -63,6 +76,40 @@ std::string norm_comment(const std::string& c) {
 
 bool is_reference_discharge(const nasa::Step& s) {
   return s.type == 'D' && norm_comment(s.comment) == "reference discharge";
+}
+
+// The step comments of the RW files the calibration reads (docs/nasa.md):
+bool starts_with(const std::string& s, const char* p) { return s.rfind(p, 0) == 0; }
+/// 'pulsed load (rest)', 'pulsed load (discharge)'.
+bool is_pulsed_load(const nasa::Step& s) { return starts_with(norm_comment(s.comment), "pulsed load"); }
+/// 'rest post pulsed load': the rest that closes a pulsed-load test.
+bool is_rest_post_pulsed_load(const nasa::Step& s) {
+  return s.type == 'R' && norm_comment(s.comment) == "rest post pulsed load";
+}
+bool is_reference_power_discharge(const nasa::Step& s) {
+  return s.type == 'D' && norm_comment(s.comment) == "reference power discharge";
+}
+bool is_reference_charge(const nasa::Step& s) { return s.type == 'C' && norm_comment(s.comment) == "reference charge"; }
+/// Rests a reference discharge may follow: 'rest post reference charge'
+/// (NASA's RW9-style layout, and the twin's) or 'rest prior reference
+/// discharge' (RW26's).
+bool is_rest_before_reference(const std::string& comment) {
+  const std::string c = norm_comment(comment);
+  return c == "rest post reference charge" || c == "rest prior reference discharge";
+}
+
+/// Sign factor that makes a step of the given direction (discharge: true)
+/// carry the project's sign (charge positive), from its own stored charge.
+int own_factor(const nasa::Step& s, bool discharge) {
+  double q = 0.0;
+  for (std::size_t k = 1; k < s.samples(); ++k)
+    q += 0.5 * (s.current_a[k] + s.current_a[k - 1]) * (s.relative_time_s[k] - s.relative_time_s[k - 1]);
+  return discharge ? (q > 0 ? -1 : 1) : (q < 0 ? -1 : 1);
+}
+
+void scale_current(nasa::Step& s, int f) {
+  if (f != 1)
+    for (double& i : s.current_a) i *= f;
 }
 
 /// Trapezoidal integral of y over t.
@@ -351,6 +398,23 @@ struct Calibrator::State {
   Tail rest_before;
   int ocv_factor = 1;
   CalibrationResult part;  // OCV, R_int, RC of the OCV reference discharge
+  // Issue 16: the first pulsed-load test, reference power discharge and
+  // reference charge, kept (current normalized) for the pulse and average
+  // OCV and the dynamic fit; the OCV reference discharge itself, normalized.
+  int pulse_state = 0;     // 0 not seen, 1 collecting, 2 done
+  int pulse_factor = 1;
+  std::vector<nasa::Step> pulse_steps;
+  double pulse_capacity_ah = 0.0;
+  int power_state = 0;     // 0 not seen, 1 discharge kept (waiting for its rest), 2 done
+  std::vector<nasa::Step> power_steps;
+  int power_factor = 1;
+  bool have_ref_charge = false;
+  nasa::Step ref_charge, ocv_discharge;
+  std::string prev_prev_comment;
+  // Ageing: R0 at the first pulse of every pulsed-load test.
+  bool in_pulse_test = false;
+  std::vector<PulseResistance> pulse_r;
+  std::vector<std::size_t> pulse_r_ref;  // index into refs of the reference discharge before it (SIZE_MAX: none)
 
   void warn(const std::string& w) { warnings.push_back(source + ": " + w); }
   [[noreturn]] void fail(const std::string& w) const { throw InputError(source + ": " + w); }
@@ -358,6 +422,7 @@ struct Calibrator::State {
   void add(const nasa::Step& s);
   void process_ocv(const nasa::Step* rest);
   RcFit fit_rc(const nasa::Step& d, const nasa::Step& rest, double mean_i);
+  void collect(const nasa::Step& s);
   FileSummary summary() const;
 };
 
@@ -399,6 +464,7 @@ void Calibrator::State::add(const nasa::Step& s) {
   else if (q_ah < 0) ++ts.negative_current;
 
   if (ocv_pending) process_ocv(s.type == 'R' ? &s : nullptr);
+  if (!opt.statistics_only) collect(s);
 
   if (!opt.statistics_only && is_reference_discharge(s)) {
     RefSummary rs;
@@ -420,17 +486,21 @@ void Calibrator::State::add(const nasa::Step& s) {
     refs.push_back(rs);
     if (!ocv_done && !ocv_pending && s.samples() >= opt.min_ocv_samples) {
       if (prev.valid && prev.type == 'R') {
-        if (norm_comment(prev.comment) != "rest post reference charge")
-          warn("the rest before " + step_label(s) + " is '" + prev.comment + "', not 'rest post reference charge'");
+        if (!is_rest_before_reference(prev.comment))
+          warn("the rest before " + step_label(s) + " is '" + prev.comment +
+               "', not 'rest post reference charge' or 'rest prior reference discharge'");
         stored = s;
         rest_before = prev;
         ocv_factor = q_ah > 0 ? -1 : 1;
+        ocv_discharge = s;
+        scale_current(ocv_discharge, ocv_factor);
         ocv_pending = true;
       } else {
         warn(step_label(s) + " does not follow a rest step: not used for R_int and the OCV");
       }
     }
   }
+  prev_prev_comment = prev.valid ? prev.comment : std::string();
   prev.valid = true;
   prev.number = s.number;
   prev.type = s.type;
@@ -443,6 +513,128 @@ void Calibrator::State::add(const nasa::Step& s) {
     prev.i[k] = s.current_a[j];
   }
   prev.temp_c = s.temperature_c.back();
+}
+
+namespace {
+
+/// R0 from the voltage step between a rest's tail and the onset of the step
+/// after it (lines through kStepFitSamples samples on each side, each at its
+/// boundary sample), current normalized by f. NaN when not a discharge onset.
+double onset_resistance(const Tail& rb, const nasa::Step& d, int f) {
+  const std::size_t n = d.samples();
+  if (n < 2 || rb.n == 0) return kNaN;
+  double mean_i = 0.0;
+  for (double i : d.current_a) mean_i += f * i;
+  mean_i /= static_cast<double>(n);
+  std::size_t j0 = 0;
+  while (j0 + 1 < n && !(f * d.current_a[j0] <= 0.5 * mean_i)) ++j0;
+  const std::size_t kd = std::min(kStepFitSamples, n - j0);
+  const double v_rest = line_at(rb.t, rb.v, rb.n, rb.t[rb.n - 1]);
+  const double v_on = line_at(&d.relative_time_s[j0], &d.voltage_v[j0], kd, d.relative_time_s[j0]);
+  const double di = f * (mean_of(&d.current_a[j0], kd) - mean_of(rb.i, rb.n));
+  const double r = (v_on - v_rest) / di;
+  return di < 0 && r > 0 && r < 5 ? r : kNaN;
+}
+
+/// OCV = V - I R0(T) - V1 - V2 over a (normalized) discharge, V1 and V2
+/// propagated with the given R (at t_ref) and C; SOC 1 -> 0 by its charge.
+void rc_compensated(const nasa::Step& d, const CellParams& base, double r0, double r1, double c1, double r2, double c2,
+                    std::vector<double>& soc, std::vector<double>& ocv) {
+  const std::size_t n = d.samples();
+  soc.assign(n, 0.0);
+  ocv.assign(n, 0.0);
+  const double q_total = -trapz(d.relative_time_s, d.current_a);
+  double q = 0.0, v1 = 0.0, v2 = 0.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (k > 0) q += -0.5 * (d.current_a[k] + d.current_a[k - 1]) * (d.relative_time_s[k] - d.relative_time_s[k - 1]);
+    const double i = d.current_a[k];
+    const double arr = arrhenius(base, d.temperature_c[k]);
+    ocv[k] = d.voltage_v[k] - i * r0 * arr - v1 - v2;
+    soc[k] = 1.0 - q / q_total;
+    if (k + 1 < n) {
+      const double h = d.relative_time_s[k + 1] - d.relative_time_s[k];
+      const double R1 = r1 * arr, R2 = r2 * arr;
+      const double a1 = std::exp(-h / (R1 * c1)), a2 = std::exp(-h / (R2 * c2));
+      v1 = a1 * v1 + (1 - a1) * R1 * i;
+      v2 = a2 * v2 + (1 - a2) * R2 * i;
+    }
+  }
+}
+
+/// RMS difference of two tables over SOC 0.05-0.95 (91 points); NaN if either is empty.
+double rms_between(const OcvTable& a, const OcvTable& b) {
+  if (a.soc.empty() || b.soc.empty()) return kNaN;
+  double s = 0.0;
+  constexpr int kN = 91;
+  for (int k = 0; k < kN; ++k) {
+    const double x = 0.05 + 0.9 * k / (kN - 1);
+    const double d = ocv_at(a, x) - ocv_at(b, x);
+    s += d * d;
+  }
+  return std::sqrt(s / kN);
+}
+
+}  // namespace
+
+void Calibrator::State::collect(const nasa::Step& s) {
+  // The first pulsed-load test: from its first 'pulsed load' step to its
+  // 'rest post pulsed load' (or the first step of another kind).
+  if (pulse_state < 2) {
+    const bool pl = is_pulsed_load(s), post = is_rest_post_pulsed_load(s);
+    if (pulse_state == 0 && pl) {
+      pulse_state = 1;
+      pulse_capacity_ah = refs.empty() ? 0.0 : refs.back().r.capacity_ah;
+      pulse_factor = 0;
+    }
+    if (pulse_state == 1) {
+      if (pl || post) {
+        pulse_steps.push_back(s);
+        if (pulse_factor == 0 && s.type == 'D') pulse_factor = own_factor(s, true);
+      }
+      if (post || !(pl || post)) {
+        pulse_state = 2;
+        if (pulse_factor == 0) pulse_factor = 1;
+        for (auto& p : pulse_steps) scale_current(p, pulse_factor);
+      }
+    }
+  }
+  // Ageing: R0 at the first pulse of every pulsed-load test.
+  if (is_pulsed_load(s) && s.type == 'D') {
+    if (!in_pulse_test && prev.valid && prev.type == 'R') {
+      PulseResistance pr;
+      pr.step = s.number;
+      pr.date = s.date;
+      pr.r0_measured_ohm = onset_resistance(prev, s, own_factor(s, true));
+      pr.temp_c = std::isfinite(prev.temp_c) ? prev.temp_c : s.temperature_c.front();
+      pr.r0_ohm = pr.r0_measured_ohm / arrhenius(base, pr.temp_c);
+      if (std::isfinite(pr.r0_measured_ohm)) {
+        pulse_r.push_back(pr);
+        pulse_r_ref.push_back(refs.empty() ? std::numeric_limits<std::size_t>::max() : refs.size() - 1);
+      }
+    }
+    in_pulse_test = true;
+  } else if (!is_pulsed_load(s)) {
+    in_pulse_test = false;
+  }
+  // The first reference power discharge after a reference charge and a rest, with the rest after it.
+  if (power_state == 1) {
+    if (s.type == 'R') {
+      power_steps.push_back(s);
+      scale_current(power_steps.back(), power_factor);
+    }
+    power_state = 2;
+  } else if (power_state == 0 && is_reference_power_discharge(s) && s.samples() >= 10 && prev.valid && prev.type == 'R' &&
+             norm_comment(prev_prev_comment) == "reference charge") {
+    power_steps.push_back(s);
+    power_factor = own_factor(s, true);
+    scale_current(power_steps.back(), power_factor);
+    power_state = 1;
+  }
+  if (!have_ref_charge && is_reference_charge(s) && s.samples() >= opt.min_ocv_samples) {
+    ref_charge = s;
+    scale_current(ref_charge, own_factor(s, false));
+    have_ref_charge = true;
+  }
 }
 
 RcFit Calibrator::State::fit_rc(const nasa::Step& d, const nasa::Step& rest, double mean_i) {
@@ -703,13 +895,121 @@ CalibrationResult Calibrator::finish(FileSummary summary) {
     soh_max = std::max(soh_max, ref.soh);
   }
 
+  // Issue 16: pulse and average OCV, the dynamic fit, the rc table with the
+  // fitted R and C, the comparison with the pulse OCV, the ageing slope.
+  if (!st.pulse_steps.empty()) {
+    r.pulse_first_step = st.pulse_steps.front().number;
+    r.pulse_last_step = st.pulse_steps.back().number;
+    const std::string where = st.source + ": pulsed-load test data.step(" + std::to_string(r.pulse_first_step) + ".." +
+                              std::to_string(r.pulse_last_step) + ")";
+    try {
+      r.pulse = pulse_ocv(st.pulse_steps, st.pulse_capacity_ah, st.opt.ocv_points, where);
+      r.ocv_pulse = r.pulse.table;
+      for (const auto& w : r.pulse.warnings) st.warnings.push_back(w);
+    } catch (const InputError& e) {
+      st.warn(std::string(e.what()) + ": no pulse OCV");
+    }
+  }
+  if (st.have_ref_charge && !st.ocv_discharge.empty()) {
+    try {
+      r.ocv_average = average_ocv(st.ref_charge, st.ocv_discharge, st.opt.ocv_points,
+                                  st.source + ": average OCV of data.step(" + std::to_string(st.ref_charge.number) + ") and data.step(" +
+                                      std::to_string(st.ocv_discharge.number) + ")");
+    } catch (const InputError& e) {
+      st.warn(std::string(e.what()) + ": no average OCV");
+    }
+  }
+  if (!r.ocv_pulse.soc.empty()) {
+    CellParams fit_base = st.base;
+    fit_base.ocv = r.ocv_pulse;
+    FitSegment pulse;
+    pulse.steps = std::move(st.pulse_steps);
+    pulse.capacity_ah = r.pulse.capacity_ah;
+    pulse.label = "pulsed-load test data.step(" + std::to_string(r.pulse_first_step) + ".." + std::to_string(r.pulse_last_step) + ")";
+    r.fit_segments.push_back(std::move(pulse));
+    if (!st.power_steps.empty()) {
+      FitSegment power;
+      power.label = "reference power discharge data.step(" + std::to_string(st.power_steps.front().number) + ".." +
+                    std::to_string(st.power_steps.back().number) + ")";
+      power.steps = std::move(st.power_steps);
+      power.capacity_ah = r.pulse.capacity_ah;
+      r.fit_segments.push_back(std::move(power));
+    }
+    r.dynamic = fit_thevenin(r.fit_segments, fit_base, r.r_int_ohm);
+    if (!r.dynamic.fitted) st.warn("R0..C2 not fitted to the pulsed-load test: " + r.dynamic.note);
+  }
+  if (r.dynamic.fitted && !st.ocv_discharge.empty()) {
+    r.ocv_rc_relaxation = r.ocv_rc;
+    std::vector<double> soc, ocv;
+    rc_compensated(st.ocv_discharge, st.base, r.dynamic.r0_ohm, r.dynamic.r1_ohm, r.dynamic.c1_farad, r.dynamic.r2_ohm,
+                   r.dynamic.c2_farad, soc, ocv);
+    r.ocv_rc = resample_ocv(soc, ocv, st.opt.ocv_points, st.source + ": rc OCV from data.step(" + std::to_string(r.r_int_step) + ")");
+  }
+  r.rms_vs_pulse_paper_v = rms_between(r.ocv_paper, r.ocv_pulse);
+  r.rms_vs_pulse_rc_v = rms_between(r.ocv_rc, r.ocv_pulse);
+  r.rms_vs_pulse_rc_relaxation_v = rms_between(r.ocv_rc_relaxation, r.ocv_pulse);
+  r.rms_vs_pulse_average_v = rms_between(r.ocv_average, r.ocv_pulse);
+  if (r.ocv_method == OcvMethod::kAuto) r.ocv_method = r.ocv_pulse.soc.empty() ? OcvMethod::kRc : OcvMethod::kPulse;
+  if (r.ocv_method == OcvMethod::kPulse && r.ocv_pulse.soc.empty())
+    st.fail("--ocv-method pulse: no pulsed-load test (steps with comment 'pulsed load (rest)' / 'pulsed load (discharge)')");
+  if (r.ocv_method == OcvMethod::kAverage && r.ocv_average.soc.empty())
+    st.fail("--ocv-method average: needs a 'reference charge' step of at least " + std::to_string(st.opt.min_ocv_samples) +
+            " samples and the OCV reference discharge");
+  // Ageing: R0 (t_ref) at the first pulse of every pulsed-load test against
+  // the SOH of the reference discharge before it; R0 = a + b (1 - SOH).
+  {
+    std::vector<double> xs, ys;
+    for (std::size_t k = 0; k < st.pulse_r.size(); ++k) {
+      PulseResistance pr = st.pulse_r[k];
+      if (st.pulse_r_ref[k] >= st.refs.size()) continue;
+      pr.soh = st.refs[st.pulse_r_ref[k]].r.capacity_ah / r.q_fresh_ah;
+      r.pulse_resistances.push_back(pr);
+      xs.push_back(1.0 - pr.soh);
+      ys.push_back(pr.r0_ohm);
+    }
+    AgeingFit& a = r.ageing;
+    a.points = xs.size();
+    if (xs.size() >= 3) {
+      double mx = 0, my = 0;
+      for (std::size_t k = 0; k < xs.size(); ++k) mx += xs[k], my += ys[k];
+      mx /= static_cast<double>(xs.size());
+      my /= static_cast<double>(xs.size());
+      double sxx = 0, sxy = 0;
+      for (std::size_t k = 0; k < xs.size(); ++k) sxx += (xs[k] - mx) * (xs[k] - mx), sxy += (xs[k] - mx) * (ys[k] - my);
+      if (sxx > 0) {
+        a.fitted = true;
+        a.slope_ohm = sxy / sxx;
+        a.r0_fresh_ohm = my - a.slope_ohm * mx;
+        a.growth_at_soh80 = 0.2 * a.slope_ohm / a.r0_fresh_ohm;
+        double ss = 0;
+        for (std::size_t k = 0; k < xs.size(); ++k) {
+          const double d = ys[k] - a.r0_fresh_ohm - a.slope_ohm * xs[k];
+          ss += d * d;
+        }
+        a.rms_residual_ohm = std::sqrt(ss / static_cast<double>(xs.size()));
+        a.soh_min = 1.0 - *std::max_element(xs.begin(), xs.end());
+      }
+    }
+  }
+
   // The cell: measured fields, RC fitted (method rc) or built-in, the rest built-in.
   CellParams c = st.base;
   c.name = st.opt.cell_name.empty() ? std::filesystem::path(st.source).stem().string() : st.opt.cell_name;
   if (c.name.empty()) c.name = "calibrated";
   c.q_fresh_ah = r.q_fresh_ah;
   c.r0_ohm = r.r_int_ohm;
-  const bool use_fit = r.ocv_method == OcvMethod::kRc && r.rc.fitted;
+  const bool use_dynamic = r.ocv_method != OcvMethod::kPaper && r.dynamic.fitted;
+  const bool use_fit = r.ocv_method != OcvMethod::kPaper && r.rc.fitted && !use_dynamic;
+  if (use_dynamic) {
+    c.r0_ohm = r.dynamic.r0_ohm;
+    c.r1_ohm = r.dynamic.r1_ohm;
+    c.c1_farad = r.dynamic.c1_farad;
+    c.r2_ohm = r.dynamic.r2_ohm;
+    c.c2_farad = r.dynamic.c2_farad;
+  }
+  const bool use_ageing = r.ocv_method != OcvMethod::kPaper && r.ageing.fitted && r.ageing.growth_at_soh80 > -0.5 &&
+                          r.ageing.growth_at_soh80 < 5.0;
+  if (use_ageing) c.r0_growth_at_soh80 = r.ageing.growth_at_soh80;
   if (use_fit) {
     c.r1_ohm = r.rc.r1_ohm;
     c.c1_farad = r.rc.c1_farad;
@@ -718,7 +1018,12 @@ CalibrationResult Calibrator::finish(FileSummary summary) {
   }
   c.soh_min = std::clamp(soh_min, 1e-3, 1.2);
   c.soh_max = std::clamp(soh_max, c.soh_min, 1.2);
-  c.ocv = r.ocv_method == OcvMethod::kPaper ? r.ocv_paper : r.ocv_rc;
+  switch (r.ocv_method) {
+    case OcvMethod::kPaper: c.ocv = r.ocv_paper; break;
+    case OcvMethod::kPulse: c.ocv = r.ocv_pulse; break;
+    case OcvMethod::kAverage: c.ocv = r.ocv_average; break;
+    default: c.ocv = r.ocv_rc; break;
+  }
   const ReferenceDischarge& first = r.references.front();
   std::ostringstream src;
   src << "krbms calibrate from " << std::filesystem::path(st.source).filename().string() << " ("
@@ -726,11 +1031,30 @@ CalibrationResult Calibrator::finish(FileSummary summary) {
       << (first.date.empty() ? std::string("(no date)") : first.date) << " (data.step(" << first.step
       << ")); Q_fresh = mean of the first " << n_fresh << "; R_int from the rest-to-discharge voltage step at data.step("
       << r.r_int_step << ")" << (std::isfinite(r.r_int_temp_c) ? ", Arrhenius-scaled to t_ref" : ", no temperature")
-      << "; OCV " << (r.ocv_method == OcvMethod::kPaper ? "by ohmic-drop compensation (paper)" : "by ohmic + RC compensation (krbms rc)")
-      << " from data.step(" << r.r_int_step << "); R1, C1, R2, C2 "
-      << (use_fit ? "fitted to the relaxation of data.step(" + std::to_string(r.rc.rest_step) + ")"
-                  : std::string("built-in RW9 (docs/assumptions.md A1)"))
-      << "; thermal and ageing parameters built-in RW9";
+      << "; OCV ";
+  switch (r.ocv_method) {
+    case OcvMethod::kPaper: src << "by ohmic-drop compensation (paper) from data.step(" << r.r_int_step << ")"; break;
+    case OcvMethod::kPulse:
+      src << "from the rest-end voltages of the pulsed-load test data.step(" << r.pulse_first_step << ".." << r.pulse_last_step
+          << ") (krbms pulse)";
+      break;
+    case OcvMethod::kAverage:
+      src << "as the mean of reference charge data.step(" << st.ref_charge.number << ") and discharge data.step(" << r.r_int_step
+          << ") (krbms average)";
+      break;
+    default: src << "by ohmic + RC compensation (krbms rc) from data.step(" << r.r_int_step << ")"; break;
+  }
+  if (use_dynamic)
+    src << "; R0, R1, C1, R2, C2 fitted (" << r.dynamic.solver << ") to the measured voltage of "
+        << r.fit_segments.size() << " segment(s) at " << printf_number("%.1f", r.dynamic.temp_c)
+        << " degC, RMSE " << printf_number("%.1f", r.dynamic.rmse_v * 1e3) << " mV, EXTRAPOLATED to t_ref by Arrhenius";
+  else
+    src << "; R1, C1, R2, C2 "
+        << (use_fit ? "fitted to the relaxation of data.step(" + std::to_string(r.rc.rest_step) + ")"
+                    : std::string("built-in RW9 (docs/assumptions.md A1)"));
+  src << "; thermal parameters built-in RW9; "
+      << (use_ageing ? "R0 growth fitted to " + std::to_string(r.ageing.points) + " pulsed-load tests, R1/R2 growth built-in RW9"
+                     : std::string("ageing parameters built-in RW9"));
   c.source = src.str();
   validate(c, st.source + ": calibrated cell");
   r.cell = c;

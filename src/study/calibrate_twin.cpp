@@ -98,6 +98,7 @@ class Runner {
       ref.soc_end = soc_at_last_sample_;
       truth_.references.push_back(ref);
       run_step('R', "rest post reference discharge", 0.0, kRest, p_.rest_post_discharge_s);
+      if (p_.pulsed_load_test && truth_.references.size() == 1) pulsed_load_test();
       for (std::size_t k = 0; k < p_.random_walk_steps; ++k) random_walk_step();
     }
     truth_.steps = number_;
@@ -113,6 +114,17 @@ class Runner {
     cond.t_amb_c = p_.t_amb_c;
     plant_ = std::make_unique<TheveninPlant>(p_.cell, cond);
     decay_ = plant_->thermal_decay(p_.dt_s);
+  }
+
+  void pulsed_load_test() {
+    run_step('C', "charge (before pulsed load)", p_.ref_current_a, kCcCv, 6 * 3600.0);
+    run_step('R', "pulsed load (rest)", 0.0, kRest, p_.pulse_rest_s);
+    for (int k = 0; k < 1000; ++k) {
+      run_step('D', "pulsed load (discharge)", -p_.pulse_current_a, kCcToVmin, p_.pulse_s);
+      if (last_v_ <= p_.v_min_v) break;
+      run_step('R', "pulsed load (rest)", 0.0, kRest, p_.pulse_rest_s);
+    }
+    run_step('R', "rest post pulsed load", 0.0, kRest, p_.rest_post_pulsed_load_s);
   }
 
   void random_walk_step() {
@@ -151,6 +163,7 @@ class Runner {
       s.current_a.push_back(i);
       s.temperature_c.push_back(x_.temp_k - phys::kCelsiusToKelvin);
       soc_at_last_sample_ = x_.soc;
+      last_v_ = v;
       bool stop = false;
       if (mode == kCcToVmin && v <= p_.v_min_v) stop = true;
       if (mode == kCc && ((i > 0 && v >= p_.v_max_v) || (i < 0 && v <= p_.v_min_v))) stop = true;
@@ -193,7 +206,7 @@ class Runner {
   PlantState x_;
   double t_abs_ = 0.0;
   std::size_t number_ = 0;
-  double last_capacity_ah_ = 0.0, soc_at_last_sample_ = 0.0;
+  double last_capacity_ah_ = 0.0, soc_at_last_sample_ = 0.0, last_v_ = 0.0;
   TwinTruth truth_;
 };
 

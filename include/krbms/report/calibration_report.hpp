@@ -6,11 +6,21 @@
 
 #include "krbms/io/calibration_json.hpp"
 #include "krbms/study/calibrate.hpp"
+#include "krbms/study/twin_validation.hpp"
 
 namespace krbms {
 
 FileSummary inspect_nasa_file(const std::string& path, const CalibrationOptions& options = {});
 CalibrationResult calibrate_nasa_file(const std::string& path, const CalibrationOptions& options = {});
+
+/// `krbms validate`: the twin of `cell` driven by the file's measured current
+/// over a window of steps (study/twin_validation.hpp). Reads the file twice.
+ValidationResult validate_nasa_file(const std::string& path, const CellParams& cell, const ValidationOptions& options = {});
+std::string validation_summary(const ValidationResult& r, const std::string& path, const std::string& cell_name);
+nlohmann::json validation_json(const ValidationResult& r, const std::string& path, const std::string& cell_name);
+/// validation.dat/.gp/.png in `dir`: measured vs simulated voltage over the
+/// window, the error below.
+void write_validation_plot(const ValidationResult& r, const std::string& dir, const std::string& title);
 
 /// Human-readable reports.
 std::string calibration_summary(const CalibrationResult& r);

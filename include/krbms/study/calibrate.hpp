@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "krbms/study/calibrate_fit.hpp"
 #include "krbms/study/rw_data.hpp"
 #include "krbms/sim/cell.hpp"
 
@@ -34,13 +35,22 @@ enum class OcvMethod {
   /// discharge from R1, C1, R2, C2 fitted (two exponentials) to the rest
   /// after it, all resistances Arrhenius-scaled with the measured temperature.
   kRc,
+  /// OCV from the rest-end voltages of a pulsed-load test (each rest's
+  /// relaxation extrapolated from its own tail), SOC by coulomb counting from
+  /// full (study/calibrate_fit.hpp). Needs a pulsed-load test in the file.
+  kPulse,
+  /// Pseudo-OCV: mean of the reference charge and discharge curves at equal SOC.
+  kAverage,
+  /// Default: kPulse when the file has a pulsed-load test, else kRc
+  /// (resolved by the calibration; CalibrationResult::ocv_method says which).
+  kAuto,
 };
 const char* to_string(OcvMethod m);
-/// "paper" or "rc"; throws UsageError otherwise.
+/// "paper", "rc", "pulse", "average" or "auto"; throws UsageError otherwise.
 OcvMethod parse_ocv_method(const std::string& s);
 
 struct CalibrationOptions {
-  OcvMethod ocv_method = OcvMethod::kRc;
+  OcvMethod ocv_method = OcvMethod::kAuto;
   std::string cell_name;                  ///< default: the file name without folder and extension
   std::size_t ocv_points = 64;            ///< points of the output table (2..64: the controller's table)
   std::size_t min_reference_samples = 10; ///< shorter reference discharges are skipped (warning)
@@ -113,6 +123,27 @@ struct RcFit {
   std::string note;                      ///< why no fit, when fitted == false
 };
 
+/// R0 at the onset of the first pulse of one pulsed-load test (ageing, issue 16 item 4).
+struct PulseResistance {
+  std::size_t step = 0;                  ///< the pulse
+  std::string date;
+  double r0_measured_ohm = 0.0;          ///< rest-to-pulse voltage step / current step
+  double temp_c = 0.0;                   ///< at the onset
+  double r0_ohm = 0.0;                   ///< Arrhenius-scaled to t_ref (an extrapolation from the test temperature)
+  double soh = 0.0;                      ///< of the reference discharge before it (capacity / Q_fresh)
+};
+
+/// Resistance growth fitted to the pulse resistances: R0(SOH) = a + b (1 - SOH).
+struct AgeingFit {
+  bool fitted = false;
+  std::size_t points = 0;
+  double r0_fresh_ohm = 0.0;             ///< a (SOH 1, at t_ref)
+  double slope_ohm = 0.0;                ///< b
+  double growth_at_soh80 = 0.0;          ///< 0.2 b / a: fractional increase at SOH 0.8 (the paper: 0.8)
+  double soh_min = 1.0;                  ///< lowest SOH of the points (the fit extrapolates below it)
+  double rms_residual_ohm = 0.0;
+};
+
 struct CalibrationResult {
   FileSummary file;
   CellParams cell;                       ///< what `--out` writes
@@ -126,8 +157,20 @@ struct CalibrationResult {
   std::vector<ReferenceDischarge> references;   ///< the ones used, in file order
   std::vector<std::size_t> skipped_references;  ///< step numbers of the ones left out
   RcFit rc;
-  OcvTable ocv_paper;                    ///< both tables, whatever the method
-  OcvTable ocv_rc;
+  OcvTable ocv_paper;                    ///< every table that could be computed, whatever the method
+  OcvTable ocv_rc;                       ///< rc with the dynamic fit's R and C when there is one
+  OcvTable ocv_rc_relaxation;            ///< rc with R1..C2 of the rest after the discharge (the old default)
+  OcvTable ocv_pulse;                    ///< empty without a pulsed-load test
+  OcvTable ocv_average;                  ///< empty without a reference charge
+  PulseOcv pulse;                        ///< the pulsed-load test's rest points
+  std::size_t pulse_first_step = 0, pulse_last_step = 0;
+  /// RMS difference of each table from the pulse OCV over SOC 0.05-0.95 (NaN if absent).
+  double rms_vs_pulse_paper_v = 0.0, rms_vs_pulse_rc_v = 0.0, rms_vs_pulse_rc_relaxation_v = 0.0,
+         rms_vs_pulse_average_v = 0.0;
+  TheveninFit dynamic;                   ///< R0..C2 fitted to pulsed-load and power-discharge voltage
+  std::vector<FitSegment> fit_segments;  ///< what it was fitted to (kept for the figures; empty after reporting)
+  std::vector<PulseResistance> pulse_resistances;
+  AgeingFit ageing;
   double ocv_at_half_v = 0.0;            ///< of the selected table
   double paper_bias_predicted_v = 0.0;   ///< I (R1 + R2) at the discharge, from the RC values used
   std::vector<double> raw_soc, raw_ocv_paper_v, raw_ocv_rc_v;  ///< decimated samples (figures)

@@ -42,6 +42,11 @@ struct TwinProtocol {
   std::size_t empty_step_every = 0;          ///< insert an empty step after every k-th step (0: none)
   double sigma_v_v = 0.0, sigma_i_a = 0.0, sigma_t_c = 0.0;  ///< measurement noise
   std::uint64_t seed = 1;
+  /// Issue 16: after the first reference cycle, a CC-CV charge, then a
+  /// pulsed-load test as in RW26 ('pulsed load (rest)' / 'pulsed load
+  /// (discharge)' pairs down to v_min, then 'rest post pulsed load').
+  bool pulsed_load_test = false;
+  double pulse_current_a = 1.0, pulse_s = 600.0, pulse_rest_s = 1200.0, rest_post_pulsed_load_s = 7200.0;
 };
 
 /// What the twin knows about each reference discharge.

@@ -1,0 +1,59 @@
+// krbms validate FILE --cell-file CELL.toml: the calibrated twin driven by a
+// NASA RW file's measured current over held-out steps, against the measured
+// voltage (issue 16; report/calibration_report.hpp, study/twin_validation.hpp).
+#include <iostream>
+#include <memory>
+
+#include "commands.hpp"
+#include "krbms/io/toml_io.hpp"
+#include "krbms/report/calibration_report.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+
+namespace krbms::cli {
+
+namespace {
+
+struct ValidateOptions {
+  std::string file, cell_file, cell, plot;
+  std::size_t from_step = 0, to_step = 0;
+  bool json = false;
+};
+
+int run_validate(const ValidateOptions& o) {
+  if (o.cell_file.empty() == o.cell.empty()) throw UsageError("validate: give exactly one of --cell-file and --cell");
+  const CellParams cell = o.cell_file.empty() ? builtin_cell(o.cell) : load_cell_toml(o.cell_file);
+  ValidationOptions opt;
+  opt.from_step = o.from_step;
+  opt.to_step = o.to_step;
+  const ValidationResult r = validate_nasa_file(o.file, cell, opt);
+  if (!o.plot.empty()) write_validation_plot(r, o.plot, "twin " + cell.name + " vs " + o.file);
+  if (o.json) {
+    nlohmann::json j = validation_json(r, o.file, cell.name);
+    if (!o.plot.empty()) j["plot"] = o.plot + "/validation.png";
+    std::cout << j.dump() << "\n";
+  } else {
+    std::cout << validation_summary(r, o.file, cell.name);
+    if (!o.plot.empty()) std::cout << "figure " << o.plot << "/validation.png\n";
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_validate_command(CLI::App& app, Commands& commands) {
+  auto o = std::make_shared<ValidateOptions>();
+  auto* cmd = app.add_subcommand("validate",
+                                 "drive a calibrated twin with a NASA RW file's measured current and compare its voltage");
+  cmd->add_option("file", o->file, "NASA Randomized Battery Usage .mat file")->required();
+  cmd->add_option("--cell-file", o->cell_file, "cell TOML (e.g. from krbms calibrate)");
+  cmd->add_option("--cell", o->cell, "built-in cell instead of --cell-file");
+  cmd->add_option("--from-step", o->from_step, "first step of the window (1-based; the step before it must be a rest)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--to-step", o->to_step, "last step of the window (default: the default window, or the end of the file)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--plot", o->plot, "folder for validation.png (measured vs simulated voltage, error below)");
+  cmd->add_flag("--json", o->json, "print one JSON object");
+  commands.push_back({cmd, [o] { return run_validate(*o); }});
+}
+
+}  // namespace krbms::cli

@@ -1,0 +1,101 @@
+// Calibration from measured dynamics (issue 16), used by study/calibrate.hpp:
+//   * the pulse OCV: OCV(SOC) from the rest-end voltages of a pulsed-load test
+//     (each rest's relaxation extrapolated from its own tail; SOC by coulomb
+//     counting from full);
+//   * the pseudo-OCV "average": the mean of the reference charge and discharge
+//     curves at equal SOC;
+//   * R0, R1, C1, R2, C2 fitted by least squares (NLopt, BOBYQA) to the
+//     measured voltage of pulsed-load and reference power-discharge steps.
+// Everything here works on steps in memory (nasa::Step, current normalized to
+// the project's convention: charge positive); nothing needs a data file.
+#pragma once
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "krbms/study/rw_data.hpp"
+#include "krbms/sim/cell.hpp"
+
+namespace krbms {
+
+/// One rest of a pulsed-load test and what it says about the OCV.
+struct PulseRestPoint {
+  std::size_t step = 0;       ///< 1-based step number of the rest
+  double soc = 0.0;           ///< by coulomb counting from full (1 before the first pulse)
+  double v_end_v = 0.0;       ///< last voltage sample of the rest
+  double v_ocv_v = 0.0;       ///< v_end extrapolated to t -> infinity from the rest's tail
+  double tau_s = 0.0;         ///< time constant of the tail fit (0: not extrapolated)
+  double temp_c = 0.0;        ///< last temperature sample
+};
+
+struct PulseOcv {
+  std::vector<PulseRestPoint> points;   ///< in test order (SOC falling)
+  OcvTable table;                       ///< resampled (monotone cubic) onto the calibration grid
+  double capacity_ah = 0.0;             ///< the SOC scale used (see pulse_ocv)
+  double test_charge_ah = 0.0;          ///< charge the whole test delivered
+  std::vector<std::string> warnings;
+};
+
+/// Grid of the calibrated OCV tables: `points` (2..64) SOC values, denser at
+/// both ends, s_k = (1 - cos(pi k / (points - 1))) / 2.
+std::vector<double> ocv_grid(std::size_t points);
+
+/// OCV from a pulsed-load test: `test` holds its steps in file order (rests
+/// and discharge pulses, from the rest before the first pulse to the rest
+/// after the last), current charge-positive. SOC of a rest = 1 - (charge
+/// discharged before it) / capacity_ah; capacity_ah <= 0 means the test's
+/// own total charge (the last rest is then SOC 0). Points below SOC 0 are
+/// replaced by the linear interpolation at SOC 0; if no point reaches SOC 0,
+/// the last two are extrapolated (warning). Throws InputError (naming `where`)
+/// when the test has fewer than three rests.
+PulseOcv pulse_ocv(const std::vector<nasa::Step>& test, double capacity_ah, std::size_t points,
+                   const std::string& where);
+
+/// v(t) = E + a exp(-t / tau) fitted to the second half of a rest; returns E
+/// (tau_s set, 0 when the tail is too short or not a relaxation: then the last
+/// sample is returned). The extrapolation is limited to the voltage change
+/// over the tail (a guard against a near-linear tail).
+double extrapolate_rest(const std::vector<double>& t, const std::vector<double>& v, double* tau_s);
+
+/// The pseudo-OCV: reference charge (SOC 0 -> 1 by its own charge) and
+/// reference discharge (1 -> 0), each resampled onto the grid, averaged, made
+/// strictly increasing. Current charge-positive.
+OcvTable average_ocv(const nasa::Step& charge, const nasa::Step& discharge, std::size_t points,
+                     const std::string& where);
+
+/// A stretch of contiguous steps for the dynamic fit, with its starting SOC.
+struct FitSegment {
+  std::vector<nasa::Step> steps;   ///< current charge-positive
+  double soc0 = 1.0;
+  double capacity_ah = 0.0;        ///< SOC scale (Q of the cycle)
+  std::string label;               ///< e.g. "pulsed load, data.step(9..35)"
+};
+
+/// R0, R1, C1, R2, C2 by least squares on measured voltage.
+struct TheveninFit {
+  bool fitted = false;
+  std::string note;                ///< why not, when !fitted
+  // At the mean measured temperature of the fitted samples (what the data says):
+  double temp_c = 0.0;
+  double r0_ohm_at_temp = 0.0, r1_ohm_at_temp = 0.0, r2_ohm_at_temp = 0.0;
+  double tau1_s_at_temp = 0.0, tau2_s_at_temp = 0.0;
+  // At the cell's t_ref, EXTRAPOLATED with the cell's Arrhenius law (Ea):
+  double r0_ohm = 0.0, r1_ohm = 0.0, c1_farad = 0.0, r2_ohm = 0.0, c2_farad = 0.0;
+  double rmse_v = 0.0;             ///< over all fitted samples
+  std::vector<double> segment_rmse_v;
+  std::size_t samples = 0;
+  int evaluations = 0;
+  std::string solver;              ///< "NLopt LN_BOBYQA"
+};
+
+/// Fits the model V = OCV(SOC) + I R0(T) + V1 + V2 (the twin's, measured
+/// temperature in the Arrhenius factor of every resistance, C fixed) to the
+/// segments' voltage: bounded BOBYQA in log parameters, deterministic.
+/// `r0_guess` seeds R0 (e.g. the rest-to-discharge step).
+TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellParams& base, double r0_guess);
+
+/// Model voltage of one segment with a cell's R and C at t_ref (Arrhenius
+/// with the measured temperature), for the figures and the tests.
+std::vector<double> simulate_segment(const FitSegment& seg, const CellParams& cell);
+
+}  // namespace krbms

@@ -1,0 +1,432 @@
+#include "krbms/study/calibrate_fit.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <nlopt.hpp>
+
+#include "krbms/base/constants.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/text.hpp"
+#include "krbms/study/calibrate.hpp"
+
+namespace krbms {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kTie_v = 1e-6;
+
+double arrhenius_c(const CellParams& c, double temp_c) {
+  if (!std::isfinite(temp_c)) return 1.0;
+  return std::exp(c.ea_j_per_mol / phys::kGasConstant_j_per_mol_k *
+                  (1.0 / (temp_c + phys::kCelsiusToKelvin) - 1.0 / c.t_ref_k));
+}
+
+double trapz_range(const std::vector<double>& t, const std::vector<double>& y) {
+  double a = 0.0;
+  for (std::size_t k = 1; k < t.size(); ++k) a += 0.5 * (y[k] + y[k - 1]) * (t[k] - t[k - 1]);
+  return a;
+}
+
+/// Fritsch-Carlson monotone cubic through (x, y) (x strictly increasing), at xq.
+std::vector<double> pchip(const std::vector<double>& x, const std::vector<double>& y, const std::vector<double>& xq) {
+  const std::size_t n = x.size();
+  std::vector<double> h(n - 1), d(n - 1), m(n, 0.0);
+  for (std::size_t k = 0; k + 1 < n; ++k) {
+    h[k] = x[k + 1] - x[k];
+    d[k] = (y[k + 1] - y[k]) / h[k];
+  }
+  if (n == 2) {
+    m[0] = m[1] = d[0];
+  } else {
+    for (std::size_t k = 1; k + 1 < n; ++k) {
+      if (d[k - 1] * d[k] <= 0) m[k] = 0.0;
+      else {
+        const double w1 = 2 * h[k] + h[k - 1], w2 = h[k] + 2 * h[k - 1];
+        m[k] = (w1 + w2) / (w1 / d[k - 1] + w2 / d[k]);
+      }
+    }
+    auto end_slope = [](double h0, double h1, double d0, double d1) {
+      double s = ((2 * h0 + h1) * d0 - h0 * d1) / (h0 + h1);
+      if (s * d0 <= 0) s = 0;
+      else if (d0 * d1 <= 0 && std::fabs(s) > std::fabs(3 * d0)) s = 3 * d0;
+      return s;
+    };
+    m[0] = end_slope(h[0], h[1], d[0], d[1]);
+    m[n - 1] = end_slope(h[n - 2], h[n - 3], d[n - 2], d[n - 3]);
+  }
+  std::vector<double> out;
+  out.reserve(xq.size());
+  for (double q : xq) {
+    std::size_t k = static_cast<std::size_t>(std::upper_bound(x.begin(), x.end(), q) - x.begin());
+    k = k == 0 ? 0 : std::min(k - 1, n - 2);
+    const double t = std::clamp((q - x[k]) / h[k], 0.0, 1.0);
+    const double t2 = t * t, t3 = t2 * t;
+    out.push_back((2 * t3 - 3 * t2 + 1) * y[k] + (t3 - 2 * t2 + t) * h[k] * m[k] + (-2 * t3 + 3 * t2) * y[k + 1] +
+                  (t3 - t2) * h[k] * m[k + 1]);
+  }
+  return out;
+}
+
+void make_strictly_increasing(std::vector<double>& v) {
+  // Pool-adjacent-violators, then ties broken by kTie_v.
+  std::vector<double> bv, bw;
+  std::vector<std::size_t> bn;
+  for (double x : v) {
+    bv.push_back(x);
+    bw.push_back(1.0);
+    bn.push_back(1);
+    while (bv.size() > 1 && bv[bv.size() - 2] > bv.back()) {
+      const double w = bw[bw.size() - 2] + bw.back();
+      const double m = (bv[bv.size() - 2] * bw[bw.size() - 2] + bv.back() * bw.back()) / w;
+      const std::size_t c = bn[bn.size() - 2] + bn.back();
+      bv.pop_back(), bw.pop_back(), bn.pop_back();
+      bv.back() = m, bw.back() = w, bn.back() = c;
+    }
+  }
+  std::size_t k = 0;
+  for (std::size_t b = 0; b < bv.size(); ++b)
+    for (std::size_t j = 0; j < bn[b]; ++j, ++k) {
+      v[k] = bv[b];
+      if (k > 0) v[k] = std::max(v[k], v[k - 1] + kTie_v);
+    }
+}
+
+}  // namespace
+
+std::vector<double> ocv_grid(std::size_t points) {
+  const std::size_t m = std::clamp<std::size_t>(points, 2, 64);
+  std::vector<double> g(m);
+  for (std::size_t k = 0; k < m; ++k) g[k] = 0.5 * (1.0 - std::cos(kPi * static_cast<double>(k) / static_cast<double>(m - 1)));
+  g.front() = 0.0;
+  g.back() = 1.0;
+  return g;
+}
+
+double extrapolate_rest(const std::vector<double>& t, const std::vector<double>& v, double* tau_s) {
+  if (tau_s) *tau_s = 0.0;
+  const std::size_t n = t.size();
+  if (n == 0) return std::numeric_limits<double>::quiet_NaN();
+  const double v_end = v.back();
+  const double span = t.back() - t.front();
+  std::size_t k0 = 0;
+  while (k0 < n && t[k0] - t.front() < 0.5 * span) ++k0;
+  const std::size_t m = n - k0;
+  if (m < 6 || !(span > 0)) return v_end;
+  // Variable projection: for fixed tau, E and a are linear.
+  auto solve = [&](double tau, double* e, double* a) {
+    double s1 = 0, sf = 0, sff = 0, sy = 0, sfy = 0;
+    for (std::size_t k = k0; k < n; ++k) {
+      const double f = std::exp(-(t[k] - t.back()) / tau);  // 1 at the last sample
+      s1 += 1, sf += f, sff += f * f, sy += v[k], sfy += f * v[k];
+    }
+    const double det = s1 * sff - sf * sf;
+    if (!(std::fabs(det) > 1e-14 * s1 * s1)) return std::numeric_limits<double>::infinity();
+    *e = (sy * sff - sf * sfy) / det;
+    *a = (s1 * sfy - sf * sy) / det;
+    double sse = 0;
+    for (std::size_t k = k0; k < n; ++k) {
+      const double r = v[k] - *e - *a * std::exp(-(t[k] - t.back()) / tau);
+      sse += r * r;
+    }
+    return sse;
+  };
+  const double half = t.back() - t[k0];
+  double best = std::numeric_limits<double>::infinity(), best_tau = 0, e = v_end;
+  constexpr int kGrid = 60;
+  const double l0 = std::log(std::max(0.05 * half, 1e-3)), l1 = std::log(20.0 * half);
+  for (int g = 0; g <= kGrid; ++g) {
+    const double tau = std::exp(l0 + (l1 - l0) * g / kGrid);
+    double ee = v_end, aa = 0.0;
+    const double s = solve(tau, &ee, &aa);
+    if (s < best) best = s, best_tau = tau, e = ee;
+  }
+  // Golden-section refinement in log tau around the best grid point.
+  double lo = std::log(best_tau) - (l1 - l0) / kGrid, hi = std::log(best_tau) + (l1 - l0) / kGrid;
+  for (int it = 0; it < 40; ++it) {
+    const double m1 = hi - 0.618033988749895 * (hi - lo), m2 = lo + 0.618033988749895 * (hi - lo);
+    double e1 = 0, a1 = 0, e2 = 0, a2 = 0;
+    if (solve(std::exp(m1), &e1, &a1) < solve(std::exp(m2), &e2, &a2)) hi = m2;
+    else lo = m1;
+  }
+  {
+    double ee = v_end, aa = 0.0;
+    const double tau = std::exp(0.5 * (lo + hi));
+    if (solve(tau, &ee, &aa) <= best) best_tau = tau, e = ee;
+  }
+  // The relaxation still to come is E - v_end = -a; it must continue the
+  // tail's direction and is limited to the change over the tail.
+  const double tail_change = v_end - v[k0];
+  const double rest_to_come = e - v_end;
+  if (!std::isfinite(e) || rest_to_come * tail_change < 0) return v_end;
+  if (tau_s) *tau_s = best_tau;
+  if (std::fabs(rest_to_come) > std::fabs(tail_change)) return v_end + tail_change;
+  return e;
+}
+
+PulseOcv pulse_ocv(const std::vector<nasa::Step>& test, double capacity_ah, std::size_t points, const std::string& where) {
+  PulseOcv out;
+  // Charge discharged before each rest (trapezoid within steps, ZOH across the
+  // gap between steps with the last sample's current).
+  double q_as = 0.0;
+  std::vector<double> q_at_rest;
+  std::vector<const nasa::Step*> rests;
+  for (std::size_t s = 0; s < test.size(); ++s) {
+    const nasa::Step& st = test[s];
+    if (st.empty()) continue;
+    if (st.type == 'R') {
+      q_at_rest.push_back(q_as);
+      rests.push_back(&st);
+    }
+    q_as += -trapz_range(st.relative_time_s, st.current_a);
+    if (s + 1 < test.size() && !test[s + 1].empty() && st.type != 'R') {
+      const double gap = test[s + 1].time_s.front() - st.time_s.back();
+      if (gap > 0 && gap < 60) q_as += -st.current_a.back() * gap;
+    }
+  }
+  if (rests.size() < 3)
+    throw InputError(where + ": a pulsed-load test needs at least three rests, found " + std::to_string(rests.size()));
+  out.test_charge_ah = q_as / phys::kSecondsPerHour;
+  out.capacity_ah = capacity_ah > 0 ? capacity_ah : out.test_charge_ah;
+  for (std::size_t r = 0; r < rests.size(); ++r) {
+    const nasa::Step& st = *rests[r];
+    PulseRestPoint p;
+    p.step = st.number;
+    p.soc = 1.0 - q_at_rest[r] / phys::kSecondsPerHour / out.capacity_ah;
+    p.v_end_v = st.voltage_v.back();
+    p.v_ocv_v = extrapolate_rest(st.relative_time_s, st.voltage_v, &p.tau_s);
+    p.temp_c = st.temperature_c.back();
+    out.points.push_back(p);
+  }
+  // Ascending SOC knots; points below SOC 0 replaced by the value at SOC 0.
+  std::vector<double> x, y;
+  for (auto it = out.points.rbegin(); it != out.points.rend(); ++it) {
+    if (!x.empty() && it->soc <= x.back() + 1e-9) continue;
+    x.push_back(it->soc);
+    y.push_back(it->v_ocv_v);
+  }
+  std::size_t first_nonneg = 0;
+  while (first_nonneg < x.size() && x[first_nonneg] < 0) ++first_nonneg;
+  if (first_nonneg == x.size()) throw InputError(where + ": every rest of the pulsed-load test lies below SOC 0");
+  if (first_nonneg > 0) {
+    const std::size_t a = first_nonneg - 1, b = first_nonneg;
+    const double y0 = y[a] + (y[b] - y[a]) * (0.0 - x[a]) / (x[b] - x[a]);
+    x.erase(x.begin(), x.begin() + static_cast<std::ptrdiff_t>(b));
+    y.erase(y.begin(), y.begin() + static_cast<std::ptrdiff_t>(b));
+    if (x.front() > 1e-9) {
+      x.insert(x.begin(), 0.0);
+      y.insert(y.begin(), y0);
+    }
+  } else if (x.front() > 1e-9) {
+    const double y0 = y[0] + (y[1] - y[0]) * (0.0 - x[0]) / (x[1] - x[0]);
+    out.warnings.push_back(where + ": the pulsed-load test ends at SOC " + printf_number("%.3f", x[0]) +
+                           ": OCV at SOC 0 extrapolated linearly");
+    x.insert(x.begin(), 0.0);
+    y.insert(y.begin(), y0);
+  }
+  if (x.back() < 1.0 - 1e-9) {  // the first rest is at full by construction; guard anyway
+    x.push_back(1.0);
+    y.push_back(y.back());
+  }
+  const std::vector<double> g = ocv_grid(points);
+  std::vector<double> v = pchip(x, y, g);
+  make_strictly_increasing(v);
+  out.table.soc = g;
+  out.table.v_volt = v;
+  return out;
+}
+
+OcvTable average_ocv(const nasa::Step& charge, const nasa::Step& discharge, std::size_t points, const std::string& where) {
+  auto curve = [&](const nasa::Step& s, bool up, std::vector<double>& soc) {
+    const double q_total = std::fabs(trapz_range(s.relative_time_s, s.current_a));
+    if (!(q_total > 0)) throw InputError(where + ": data.step(" + std::to_string(s.number) + ") carries no charge");
+    soc.assign(s.samples(), 0.0);
+    double q = 0.0;
+    for (std::size_t k = 0; k < s.samples(); ++k) {
+      if (k > 0) q += 0.5 * std::fabs(s.current_a[k] + s.current_a[k - 1]) * (s.relative_time_s[k] - s.relative_time_s[k - 1]);
+      soc[k] = up ? q / q_total : 1.0 - q / q_total;
+    }
+  };
+  std::vector<double> sc, sd;
+  curve(charge, true, sc);
+  curve(discharge, false, sd);
+  const OcvTable c = resample_ocv(sc, charge.voltage_v, points, where + " (reference charge)");
+  const OcvTable d = resample_ocv(sd, discharge.voltage_v, points, where + " (reference discharge)");
+  OcvTable t;
+  t.soc = c.soc;
+  t.v_volt.resize(c.soc.size());
+  for (std::size_t k = 0; k < t.soc.size(); ++k) t.v_volt[k] = 0.5 * (c.v_volt[k] + ocv_at(d, t.soc[k]));
+  make_strictly_increasing(t.v_volt);
+  return t;
+}
+
+// ------------------------------------------------------------ the dynamic fit
+namespace {
+
+/// A segment flattened: per sample the model inputs that do not depend on
+/// the parameters (OCV from coulomb counting, current, Arrhenius factor, dt).
+struct Flat {
+  std::vector<double> ocv, i, i_hold, arr, dt, v;
+  std::vector<std::size_t> seg_end;
+};
+
+void flatten(const FitSegment& seg, const CellParams& base, const OcvTable& ocv, Flat& f) {
+  double soc = seg.soc0;
+  const nasa::Step* prev = nullptr;
+  std::size_t prev_k = 0;
+  for (const nasa::Step& s : seg.steps) {
+    for (std::size_t k = 0; k < s.samples(); ++k) {
+      if (prev) {
+        const double dt = std::max(0.0, s.time_s[k] - prev->time_s[prev_k]);
+        f.dt.back() = dt;
+        // Mean current within a step, the last sample's across a boundary (as krbms validate).
+        const double i_hold = k > 0 ? 0.5 * (s.current_a[k - 1] + s.current_a[k]) : prev->current_a[prev_k];
+        f.i_hold.back() = i_hold;
+        soc += i_hold * dt / (phys::kSecondsPerHour * seg.capacity_ah);
+      }
+      f.ocv.push_back(ocv_at(ocv, std::clamp(soc, 0.0, 1.0)));
+      f.i.push_back(s.current_a[k]);
+      f.arr.push_back(arrhenius_c(base, s.temperature_c[k]));
+      f.v.push_back(s.voltage_v[k]);
+      f.dt.push_back(0.0);
+      f.i_hold.push_back(0.0);
+      prev = &s;
+      prev_k = k;
+    }
+  }
+  f.seg_end.push_back(f.v.size());
+}
+
+/// Parameters at the reference factor arr_fit: x = log(R0, R1, tau1, R2, tau2).
+struct Model {
+  const Flat* f;
+  double arr_fit;
+  int evals = 0;
+  double sse(const double* x, std::vector<double>* per_seg = nullptr) {
+    ++evals;
+    const double r0 = std::exp(x[0]) / arr_fit, r1 = std::exp(x[1]) / arr_fit, r2 = std::exp(x[3]) / arr_fit;
+    const double c1 = std::exp(x[2]) / std::exp(x[1]), c2 = std::exp(x[4]) / std::exp(x[3]);
+    double total = 0.0, seg = 0.0;
+    std::size_t start = 0, si = 0;
+    double v1 = 0, v2 = 0;
+    for (std::size_t k = 0; k < f->v.size(); ++k) {
+      if (k == start) {
+        v1 = v2 = 0;
+      }
+      const double a = f->arr[k], i = f->i[k];
+      const double r = f->v[k] - (f->ocv[k] + i * r0 * a + v1 + v2);
+      seg += r * r;
+      const double h = f->dt[k];
+      if (h > 0) {
+        const double R1 = r1 * a, R2 = r2 * a;
+        const double e1 = std::exp(-h / (R1 * c1)), e2 = std::exp(-h / (R2 * c2));
+        v1 = e1 * v1 + (1 - e1) * R1 * f->i_hold[k];
+        v2 = e2 * v2 + (1 - e2) * R2 * f->i_hold[k];
+      }
+      if (k + 1 == f->seg_end[si]) {
+        if (per_seg) per_seg->push_back(std::sqrt(seg / static_cast<double>(f->seg_end[si] - start)));
+        total += seg;  // every sample weighs the same (equal segment weights: tried, worse on held-out data, docs/nasa.md)
+        seg = 0;
+        start = f->seg_end[si];
+        ++si;
+      }
+    }
+    return total;
+  }
+};
+
+double nlopt_cost(unsigned n, const double* x, double* grad, void* data) {
+  (void)n;
+  (void)grad;  // derivative-free
+  return static_cast<Model*>(data)->sse(x);
+}
+
+}  // namespace
+
+TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellParams& base, double r0_guess) {
+  TheveninFit fit;
+  fit.solver = "NLopt LN_BOBYQA";
+  Flat f;
+  double t_sum = 0;
+  std::size_t t_n = 0;
+  for (const auto& seg : segments) {
+    flatten(seg, base, base.ocv, f);
+    for (const auto& s : seg.steps)
+      for (double t : s.temperature_c)
+        if (std::isfinite(t)) t_sum += t, ++t_n;
+  }
+  fit.samples = f.v.size();
+  if (fit.samples < 50) {
+    fit.note = "too few samples for a dynamic fit (" + std::to_string(fit.samples) + ")";
+    return fit;
+  }
+  fit.temp_c = t_n ? t_sum / static_cast<double>(t_n) : base.t_ref_k - phys::kCelsiusToKelvin;
+  Model model{&f, arrhenius_c(base, fit.temp_c)};
+  const double r0g = r0_guess > 0 && r0_guess < 1 ? r0_guess * model.arr_fit : 0.1;
+  std::vector<double> x = {std::log(r0g), std::log(0.03), std::log(30.0), std::log(0.03), std::log(1000.0)};
+  // Bounds: resistances 0.1 mOhm-1 Ohm; tau1 1-300 s, tau2 300-50 000 s (the
+  // two pairs are kept apart so that they cannot swap).
+  const std::vector<double> lb = {std::log(1e-4), std::log(1e-4), std::log(1.0), std::log(1e-4), std::log(300.0)};
+  const std::vector<double> ub = {std::log(1.0), std::log(1.0), std::log(300.0), std::log(1.0), std::log(5e4)};
+  for (std::size_t k = 0; k < x.size(); ++k) x[k] = std::clamp(x[k], lb[k] + 1e-6, ub[k] - 1e-6);
+  double best = 0.0;
+  try {
+    nlopt::opt opt(nlopt::LN_BOBYQA, 5);
+    opt.set_lower_bounds(lb);
+    opt.set_upper_bounds(ub);
+    opt.set_min_objective(nlopt_cost, &model);
+    opt.set_xtol_rel(1e-7);
+    opt.set_ftol_rel(1e-12);
+    opt.set_maxeval(4000);
+    opt.set_initial_step(0.3);
+    opt.optimize(x, best);
+  } catch (const std::exception& e) {
+    // NLopt throws on roundoff-limited convergence with x still the best point.
+    if (!std::isfinite(model.sse(x.data()))) {
+      fit.note = std::string("NLopt failed: ") + e.what();
+      return fit;
+    }
+  }
+  model.sse(x.data(), &fit.segment_rmse_v);
+  fit.evaluations = model.evals;
+  fit.fitted = true;
+  double sse_all = 0.0;
+  for (std::size_t k = 0; k < fit.segment_rmse_v.size(); ++k) {
+    const std::size_t n = f.seg_end[k] - (k ? f.seg_end[k - 1] : 0);
+    sse_all += fit.segment_rmse_v[k] * fit.segment_rmse_v[k] * static_cast<double>(n);
+  }
+  fit.rmse_v = std::sqrt(sse_all / static_cast<double>(fit.samples));
+  fit.r0_ohm_at_temp = std::exp(x[0]);
+  fit.r1_ohm_at_temp = std::exp(x[1]);
+  fit.tau1_s_at_temp = std::exp(x[2]);
+  fit.r2_ohm_at_temp = std::exp(x[3]);
+  fit.tau2_s_at_temp = std::exp(x[4]);
+  fit.r0_ohm = fit.r0_ohm_at_temp / model.arr_fit;
+  fit.r1_ohm = fit.r1_ohm_at_temp / model.arr_fit;
+  fit.r2_ohm = fit.r2_ohm_at_temp / model.arr_fit;
+  fit.c1_farad = fit.tau1_s_at_temp / fit.r1_ohm_at_temp;
+  fit.c2_farad = fit.tau2_s_at_temp / fit.r2_ohm_at_temp;
+  return fit;
+}
+
+std::vector<double> simulate_segment(const FitSegment& seg, const CellParams& cell) {
+  Flat f;
+  flatten(seg, cell, cell.ocv, f);
+  std::vector<double> out(f.v.size());
+  double v1 = 0, v2 = 0;
+  for (std::size_t k = 0; k < f.v.size(); ++k) {
+    const double a = f.arr[k], i = f.i[k];
+    out[k] = f.ocv[k] + i * cell.r0_ohm * a + v1 + v2;
+    const double h = f.dt[k];
+    if (h > 0) {
+      const double R1 = cell.r1_ohm * a, R2 = cell.r2_ohm * a;
+      const double e1 = std::exp(-h / (R1 * cell.c1_farad)), e2 = std::exp(-h / (R2 * cell.c2_farad));
+      v1 = e1 * v1 + (1 - e1) * R1 * f.i_hold[k];
+      v2 = e2 * v2 + (1 - e2) * R2 * f.i_hold[k];
+    }
+  }
+  return out;
+}
+
+}  // namespace krbms

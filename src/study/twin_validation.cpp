@@ -1,0 +1,211 @@
+#include "krbms/study/twin_validation.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <memory>
+
+#include "krbms/base/constants.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/plant.hpp"
+
+namespace krbms {
+
+namespace {
+
+std::string norm(const std::string& c) {
+  std::string out;
+  bool space = false;
+  for (unsigned char ch : c) {
+    if (std::isspace(ch)) {
+      space = !out.empty();
+      continue;
+    }
+    if (space) out += ' ';
+    space = false;
+    out += static_cast<char>(std::tolower(ch));
+  }
+  return out;
+}
+
+bool starts_with(const std::string& s, const char* p) { return s.rfind(p, 0) == 0; }
+
+/// Steps that belong to a reference cycle or a pulsed-load test (what the
+/// calibration fits use), by comment.
+bool is_characterization(const std::string& comment) {
+  const std::string c = norm(comment);
+  return starts_with(c, "reference") || starts_with(c, "pulsed load") || c == "rest post pulsed load" ||
+         starts_with(c, "rest post reference") || starts_with(c, "rest prior reference");
+}
+
+}  // namespace
+
+void StepIndex::add(const nasa::Step& s) {
+  StepIndexEntry e;
+  e.number = s.number;
+  e.type = s.type;
+  e.comment = s.comment;
+  e.samples = s.samples();
+  if (!s.empty()) {
+    e.t_start_s = s.time_s.front();
+    e.t_end_s = s.time_s.back();
+    e.duration_s = s.duration_s();
+    double q = 0.0;
+    for (std::size_t k = 1; k < s.samples(); ++k)
+      q += 0.5 * (s.current_a[k] + s.current_a[k - 1]) * (s.relative_time_s[k] - s.relative_time_s[k - 1]);
+    e.charge_raw_ah = q / phys::kSecondsPerHour;
+  }
+  steps.push_back(std::move(e));
+}
+
+int StepIndex::sign_factor(char type) const {
+  double qd = 0.0, qc = 0.0;
+  bool d = false, c = false;
+  for (const auto& e : steps) {
+    if (e.type == 'D') qd += e.charge_raw_ah, d = true;
+    if (e.type == 'C') qc += e.charge_raw_ah, c = true;
+  }
+  const int fd = d && qd > 0 ? -1 : 1;
+  const int fc = c && qc < 0 ? -1 : 1;
+  if (type == 'C') return c ? fc : fd;
+  return d ? fd : fc;
+}
+
+const StepIndexEntry* StepIndex::find(std::size_t number) const {
+  if (number >= 1 && number <= steps.size() && steps[number - 1].number == number) return &steps[number - 1];
+  for (const auto& e : steps)
+    if (e.number == number) return &e;
+  return nullptr;
+}
+
+std::pair<std::size_t, std::size_t> default_validation_window(const StepIndex& index, const ValidationOptions& opt,
+                                                              const std::string& where) {
+  const auto& st = index.steps;
+  std::size_t anchor = st.size();
+  for (std::size_t k = 0; k < st.size(); ++k)
+    if (norm(st[k].comment) == "rest post pulsed load") {
+      anchor = k;
+      break;
+    }
+  if (anchor == st.size())
+    for (std::size_t k = 0; k < st.size(); ++k)
+      if (st[k].type == 'D' && norm(st[k].comment) == "reference discharge") {
+        anchor = k;
+        break;
+      }
+  if (anchor == st.size())
+    throw InputError(where + ": no default validation window: the file has neither a pulsed-load test nor a reference discharge "
+                             "(give --from-step and --to-step)");
+  std::size_t first = 0;
+  for (std::size_t k = anchor; k + 1 < st.size(); ++k)
+    if (st[k].type == 'R' && st[k].samples > 0 && st[k].duration_s >= opt.min_anchor_rest_s && !is_characterization(st[k + 1].comment)) {
+      first = k + 1;
+      break;
+    }
+  if (first == 0)
+    throw InputError(where + ": no default validation window: no rest of at least " + std::to_string(static_cast<int>(opt.min_anchor_rest_s)) +
+                     " s followed by random-walk steps after data.step(" + std::to_string(st[anchor].number) + ")");
+  std::size_t last = first;
+  const double t0 = st[first].t_start_s;
+  for (std::size_t k = first; k < st.size(); ++k) {
+    if (is_characterization(st[k].comment)) break;
+    if (st[k].samples > 0 && st[k].t_start_s >= t0 + opt.default_span_s) break;
+    last = k;
+  }
+  return {st[first].number, st[last].number};
+}
+
+double soc_from_ocv(const OcvTable& t, double v) {
+  const auto& x = t.soc;
+  const auto& y = t.v_volt;
+  if (v <= y.front()) return x.front();
+  if (v >= y.back()) return x.back();
+  const std::size_t k = static_cast<std::size_t>(std::upper_bound(y.begin(), y.end(), v) - y.begin());  // y[k-1] <= v < y[k]
+  const double w = (v - y[k - 1]) / (y[k] - y[k - 1]);
+  return std::clamp(x[k - 1] + w * (x[k] - x[k - 1]), 0.0, 1.0);
+}
+
+struct TwinValidator::PlantHolder {
+  TheveninPlant plant;
+  PlantState x;
+};
+
+TwinValidator::TwinValidator(const CellParams& cell, double soh, const nasa::Step& rest, const ValidationOptions& opt)
+    : cell_(cell), opt_(opt) {
+  if (rest.empty()) throw InputError("validation: the rest before the window (data.step(" + std::to_string(rest.number) + ")) has no samples");
+  r_.rest_step = rest.number;
+  // Mean of the last (up to) five samples: less noise, and the rest is relaxed there.
+  const std::size_t n = std::min<std::size_t>(5, rest.samples());
+  double v = 0.0;
+  for (std::size_t k = rest.samples() - n; k < rest.samples(); ++k) v += rest.voltage_v[k];
+  r_.v_rest_v = v / static_cast<double>(n);
+  r_.soc0 = soc_from_ocv(cell_.ocv, r_.v_rest_v);
+  r_.soh = soh;
+  PlantConditions cond;
+  cond.soh = soh;
+  const double t_last = rest.temperature_c.back();
+  cond.t_amb_c = std::isfinite(t_last) ? std::clamp(t_last, -40.0, 80.0) : cell_.t_ref_k - phys::kCelsiusToKelvin;
+  plant_ = std::make_shared<PlantHolder>(PlantHolder{TheveninPlant(cell_, cond), PlantState{}});
+  plant_->x = plant_->plant.initial_state(r_.soc0);
+}
+
+void TwinValidator::add(const nasa::Step& s) {
+  if (s.empty()) return;
+  if (r_.first_step == 0) {
+    r_.first_step = s.number;
+    r_.start_date = s.date;
+  }
+  r_.last_step = s.number;
+  const TheveninPlant& p = plant_->plant;
+  PlantState& x = plant_->x;
+  for (std::size_t k = 0; k < s.samples(); ++k) {
+    const double t = s.time_s[k], i = s.current_a[k], tc = s.temperature_c[k];
+    if (have_prev_) {
+      const double dt = t - t_prev_;
+      // Within a step the current between two samples is their mean (a
+      // CC-CV charge sampled every 60 s tapers between samples); across a
+      // step boundary the last sample's current is held (zero-order hold).
+      const double i_hold = k > 0 ? 0.5 * (i_prev_ + i) : i_prev_;
+      if (dt > 0) {
+        p.step(x, i_hold, dt);
+        r_.duration_s += dt;
+        (i_hold > 0 ? r_.charge_in_ah : r_.charge_out_ah) += std::fabs(i_hold) * dt / phys::kSecondsPerHour;
+      }
+    }
+    if (std::isfinite(tc)) x.temp_k = tc + phys::kCelsiusToKelvin;  // measured temperature drives the Arrhenius factor
+    x.soc = std::clamp(x.soc, 0.0, 1.0);
+    const double v_sim = p.terminal_voltage(x, i);
+    const double e = s.voltage_v[k] - v_sim;
+    sse_ += e * e;
+    sum_ += e;
+    r_.max_abs_v = std::max(r_.max_abs_v, std::fabs(e));
+    ++r_.samples;
+    if (seen_++ % stride_ == 0) {
+      r_.trace.t_s.push_back(t);
+      r_.trace.v_meas_v.push_back(s.voltage_v[k]);
+      r_.trace.v_sim_v.push_back(v_sim);
+      r_.trace.i_a.push_back(i);
+      if (r_.trace.t_s.size() >= std::max<std::size_t>(2, opt_.max_trace_points)) {  // decimate by 2
+        auto half = [](std::vector<double>& v) {
+          std::size_t j = 0;
+          for (std::size_t m = 0; m < v.size(); m += 2) v[j++] = v[m];
+          v.resize(j);
+        };
+        half(r_.trace.t_s), half(r_.trace.v_meas_v), half(r_.trace.v_sim_v), half(r_.trace.i_a);
+        stride_ *= 2;
+      }
+    }
+    have_prev_ = true;
+    t_prev_ = t;
+    i_prev_ = i;
+  }
+}
+
+ValidationResult TwinValidator::finish() {
+  if (r_.samples == 0) throw InputError("validation: the window has no samples");
+  r_.rmse_v = std::sqrt(sse_ / static_cast<double>(r_.samples));
+  r_.mean_v = sum_ / static_cast<double>(r_.samples);
+  return std::move(r_);
+}
+
+}  // namespace krbms

@@ -1,0 +1,301 @@
+// Real NASA data (issue 16): the pulse and average OCV, the dynamic fit of
+// R0..C2, `krbms validate`, against the digital twin (known truth) and, when
+// ../shared/data/nasa/RW26.mat exists, against the real file and its README.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "krbms/io/nasa_mat.hpp"
+#include "krbms/io/nasa_mat_writer.hpp"
+#include "krbms/io/toml_io.hpp"
+#include "krbms/report/calibration_report.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/plant.hpp"
+#include "krbms/study/calibrate.hpp"
+#include "krbms/study/calibrate_twin.hpp"
+#include "krbms/study/twin_validation.hpp"
+
+#ifndef KRBMS_CLI
+#error "KRBMS_CLI must be defined as the path of the built krbms binary"
+#endif
+#ifndef KRBMS_SOURCE_DIR
+#error "KRBMS_SOURCE_DIR must be defined as the project's source folder"
+#endif
+
+namespace {
+
+namespace fs = std::filesystem;
+using krbms::nasa::Step;
+
+/// The full RW26 file, relative to the repository root (docs/nasa.md).
+std::string rw26_path() { return (fs::path(KRBMS_SOURCE_DIR) / ".." / "shared" / "data" / "nasa" / "RW26.mat").string(); }
+bool have_rw26() { return fs::exists(rw26_path()); }
+#define SKIP_WITHOUT_RW26() \
+  if (!have_rw26()) GTEST_SKIP() << "../shared/data/nasa/RW26.mat is not present (a fresh clone): full-file test skipped"
+
+double rms_diff(const krbms::OcvTable& a, const krbms::OcvTable& b, double lo = 0.05, double hi = 0.95) {
+  double s = 0;
+  int n = 0;
+  for (int k = 0; k <= 90; ++k, ++n) {
+    const double x = lo + (hi - lo) * k / 90.0;
+    const double d = krbms::ocv_at(a, x) - krbms::ocv_at(b, x);
+    s += d * d;
+  }
+  return std::sqrt(s / n);
+}
+
+class RealDataTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string tmpl = ::testing::TempDir();
+    if (tmpl.empty() || tmpl.back() != '/') tmpl += '/';
+    tmpl += "krbms_realdata_test_XXXXXX";
+    std::vector<char> buf(tmpl.begin(), tmpl.end());
+    buf.push_back('\0');
+    ASSERT_NE(::mkdtemp(buf.data()), nullptr);
+    dir_ = buf.data();
+  }
+  void TearDown() override {
+    std::error_code ec;
+    if (!dir_.empty()) fs::remove_all(dir_, ec);
+  }
+  std::string file(const std::string& name) const { return (dir_ / name).string(); }
+
+  /// A twin file with a pulsed-load test after the first reference cycle.
+  std::string pulse_twin(double sigma_v, krbms::TwinTruth* truth = nullptr, std::uint64_t seed = 7) {
+    krbms::TwinProtocol p;
+    p.cycle_soh = {1.0, 0.99, 0.98};
+    p.random_walk_steps = 24;
+    p.pulsed_load_test = true;
+    p.sigma_v_v = sigma_v;
+    p.seed = seed;
+    krbms::nasa::RwFile f;
+    const krbms::TwinTruth t = krbms::generate_twin_steps(p, [&](const Step& s) { f.steps.push_back(s); });
+    if (truth) *truth = t;
+    const std::string path = file("pulse_twin.mat");
+    krbms::nasa::write_rw_mat(path, f, krbms::nasa::MatWriteFormat::kV5Compressed);
+    return path;
+  }
+
+  fs::path dir_;
+};
+
+struct CliRun {
+  int code = -1;
+  std::string out;
+};
+
+CliRun run_cli(const std::string& args) {
+  const std::string cmd = std::string(KRBMS_CLI) + " " + args + " 2>&1";
+  CliRun r;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  const int st = ::pclose(p);
+  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+// ============================================================== the plant takes both signs
+TEST(RealDataPlant, DischargeCurrentIsIntegratedNotClamped) {
+  const krbms::CellParams cell = krbms::twin_test_cell();
+  krbms::PlantConditions cond;
+  const krbms::TheveninPlant plant(cell, cond);
+  krbms::PlantState x = plant.initial_state(0.6);
+  const double i = -3.0, dt = 10.0;  // discharge
+  const krbms::Resistances r = plant.resistances(x.temp_k, x.time_s);
+  plant.step(x, i, dt);
+  // Closed forms: SOC falls by |I| dt / (3600 Q); V1 = R1 I (1 - exp(-dt / (R1 C1))).
+  EXPECT_NEAR(x.soc, 0.6 + i * dt / (3600.0 * cell.q_fresh_ah), 1e-12);
+  EXPECT_NEAR(x.v1_volt, r.r1_ohm * i * (1 - std::exp(-dt / (r.r1_ohm * cell.c1_farad))), 1e-12);
+  EXPECT_LT(x.v2_volt, 0.0);
+  const double v = plant.terminal_voltage(x, i);
+  EXPECT_LT(v, plant.ocv(x.soc));  // below the OCV under discharge
+}
+
+// ============================================================== pulse OCV on the twin
+TEST_F(RealDataTest, PulseOcvRecoversTheTwinsOcv) {
+  const std::string path = pulse_twin(0.001);
+  const krbms::CalibrationResult r = krbms::calibrate_nasa_file(path);
+  ASSERT_FALSE(r.ocv_pulse.soc.empty());
+  EXPECT_EQ(r.ocv_method, krbms::OcvMethod::kPulse) << "auto must pick pulse when the file has a pulsed-load test";
+  EXPECT_EQ(r.cell.ocv.v_volt, r.ocv_pulse.v_volt);
+  const krbms::OcvTable truth = krbms::twin_test_cell().ocv;
+  const double rms = rms_diff(r.ocv_pulse, truth);
+  std::printf("[ twin pulse ] %zu rests, OCV rms %.2f mV; average %.2f mV, rc %.2f mV, paper %.2f mV\n", r.pulse.points.size(),
+              rms * 1e3, rms_diff(r.ocv_average, truth) * 1e3, rms_diff(r.ocv_rc, truth) * 1e3,
+              rms_diff(r.ocv_paper, truth) * 1e3);
+  EXPECT_LT(rms, 0.003);
+  // Without the extrapolation of each rest's tail the end voltages are not yet
+  // relaxed: the raw rest-end voltages must be worse (the test sees the step).
+  double raw = 0;
+  for (const auto& p : r.pulse.points)
+    if (p.soc > 0.05 && p.soc < 0.95) raw = std::max(raw, std::fabs(p.v_end_v - krbms::ocv_at(truth, p.soc)));
+  double ext = 0;
+  for (const auto& p : r.pulse.points)
+    if (p.soc > 0.05 && p.soc < 0.95) ext = std::max(ext, std::fabs(p.v_ocv_v - krbms::ocv_at(truth, p.soc)));
+  EXPECT_LT(ext, raw);
+}
+
+TEST_F(RealDataTest, DynamicFitRecoversTheTwinsResistances) {
+  krbms::TwinTruth truth;
+  const std::string path = pulse_twin(0.001, &truth);
+  const krbms::CalibrationResult r = krbms::calibrate_nasa_file(path);
+  ASSERT_TRUE(r.dynamic.fitted) << r.dynamic.note;
+  const krbms::CellParams c = krbms::twin_test_cell();
+  std::printf("[ twin fit ] R0 %+.2f %%, R1 %+.2f %%, C1 %+.2f %%, R2 %+.2f %%, C2 %+.2f %%, RMSE %.3f mV\n",
+              100 * (r.dynamic.r0_ohm / c.r0_ohm - 1), 100 * (r.dynamic.r1_ohm / c.r1_ohm - 1),
+              100 * (r.dynamic.c1_farad / c.c1_farad - 1), 100 * (r.dynamic.r2_ohm / c.r2_ohm - 1),
+              100 * (r.dynamic.c2_farad / c.c2_farad - 1), r.dynamic.rmse_v * 1e3);
+  EXPECT_NEAR(r.dynamic.r0_ohm, c.r0_ohm, 0.03 * c.r0_ohm);
+  EXPECT_NEAR(r.dynamic.r1_ohm + r.dynamic.r2_ohm, c.r1_ohm + c.r2_ohm, 0.10 * (c.r1_ohm + c.r2_ohm));
+  EXPECT_LT(r.dynamic.rmse_v, 0.003);  // 1 mV noise plus the OCV table's error
+  EXPECT_EQ(r.cell.r0_ohm, r.dynamic.r0_ohm);
+}
+
+// ============================================================== validate on the twin
+TEST_F(RealDataTest, ValidateOnTheTwinsOwnFileIsBelowItsVoltageNoise) {
+  const double sigma = 0.002;
+  const std::string path = pulse_twin(sigma);
+  const krbms::CellParams truth = krbms::twin_test_cell();
+  const krbms::ValidationResult v = krbms::validate_nasa_file(path, truth);
+  std::printf("[ twin validate ] data.step(%zu..%zu), %zu samples, rmse %.3f mV, max %.2f mV (noise %.1f mV)\n", v.first_step,
+              v.last_step, v.samples, v.rmse_v * 1e3, v.max_abs_v * 1e3, sigma * 1e3);
+  ASSERT_GT(v.samples, 1000u);
+  EXPECT_GT(v.charge_out_ah, 0.1);
+  EXPECT_GT(v.charge_in_ah, 0.1);  // the twin's random walk charges too: both signs are driven
+  EXPECT_LT(v.rmse_v, 1.05 * sigma);
+  // A wrong twin (R0 + 30 %) is seen.
+  krbms::CellParams wrong = truth;
+  wrong.r0_ohm *= 1.3;
+  const krbms::ValidationResult w = krbms::validate_nasa_file(path, wrong);
+  EXPECT_GT(w.rmse_v, 2 * sigma);
+}
+
+TEST_F(RealDataTest, ValidateRejectsAWindowNotAfterARest) {
+  const std::string path = pulse_twin(0.0);
+  krbms::ValidationOptions o;
+  o.from_step = 4;  // data.step(3) is the reference discharge
+  o.to_step = 6;
+  try {
+    krbms::validate_nasa_file(path, krbms::twin_test_cell(), o);
+    FAIL() << "expected InputError";
+  } catch (const krbms::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("data.step(3)"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("not a rest"), std::string::npos) << e.what();
+  }
+  const CliRun run = run_cli("validate " + path + " --cell RW9 --from-step 4 --to-step 6");
+  EXPECT_EQ(run.code, 3) << run.out;
+  EXPECT_EQ(run_cli("validate " + path).code, 2);
+}
+
+// ============================================================== the real file
+TEST(RealDataRw26, ReadsWithTheCountsOfItsReadme) {
+  SKIP_WITHOUT_RW26();
+  krbms::nasa::StepReader reader(rw26_path());
+  Step s;
+  std::size_t steps = 0, samples = 0;
+  std::map<std::string, std::size_t> by_comment;
+  std::map<char, std::size_t> by_type;
+  while (reader.next(s)) {
+    ++steps;
+    samples += s.samples();
+    ++by_comment[s.comment];
+    ++by_type[s.type];
+  }
+  // ../shared/data/nasa/README.md: 16 666 steps, 697 936 samples; 14 reference
+  // charges, 14 reference discharges, 14 reference power discharges, 173
+  // pulsed-load discharge/rest pairs, 7 447 random-walk discharges with their
+  // rests, 664 charges after random-walk discharge.
+  EXPECT_EQ(steps, 16666u);
+  EXPECT_EQ(samples, 697936u);
+  EXPECT_EQ(by_comment["reference charge"], 14u);
+  EXPECT_EQ(by_comment["reference discharge"], 14u);
+  EXPECT_EQ(by_comment["reference power discharge"], 14u);
+  EXPECT_EQ(by_comment["pulsed load (discharge)"], 173u);
+  EXPECT_EQ(by_comment["pulsed load (rest)"], 173u);
+  EXPECT_EQ(by_comment["discharge (random walk)"], 7447u);
+  EXPECT_EQ(by_comment["rest (random walk)"], 7447u);
+  EXPECT_EQ(by_comment["charge (after random walk discharge)"], 664u);
+  EXPECT_EQ(by_type['C'], 14u + 664u);
+  EXPECT_EQ(by_type['D'], 14u + 14u + 173u + 7447u);
+  EXPECT_EQ(by_type['R'], steps - by_type['C'] - by_type['D']);
+}
+
+TEST(RealDataRw26, CapacitiesEqualAnIndependentTrapezoid) {
+  SKIP_WITHOUT_RW26();
+  // Independent: trapezoid of |I| over relativeTime of every reference discharge.
+  std::vector<double> caps;
+  {
+    krbms::nasa::StepReader reader(rw26_path());
+    Step s;
+    while (reader.next(s))
+      if (s.type == 'D' && s.comment == "reference discharge") {
+        double q = 0;
+        for (std::size_t k = 1; k < s.samples(); ++k)
+          q += 0.5 * (s.current_a[k] + s.current_a[k - 1]) * (s.relative_time_s[k] - s.relative_time_s[k - 1]);
+        caps.push_back(std::fabs(q) / 3600.0);
+      }
+  }
+  ASSERT_EQ(caps.size(), 14u);
+  const krbms::CalibrationResult r = krbms::calibrate_nasa_file(rw26_path());
+  ASSERT_EQ(r.references.size(), 14u);
+  for (std::size_t k = 0; k < 14; ++k) EXPECT_NEAR(r.references[k].capacity_ah, caps[k], 1e-9) << "reference discharge " << k + 1;
+  EXPECT_NEAR(r.q_fresh_ah, (caps[0] + caps[1] + caps[2]) / 3, 1e-9);
+  // Item 7: the real layout ('rest prior reference discharge') is accepted without a warning.
+  for (const auto& w : r.warnings) EXPECT_EQ(w.find("not 'rest post reference charge'"), std::string::npos) << w;
+}
+
+TEST(RealDataRw26, PulseOcvAtHalfLiesOnTheRestEndVoltages) {
+  SKIP_WITHOUT_RW26();
+  // Independent: the rest-end voltages of the first pulsed-load test, SOC by
+  // coulomb counting from full over the first reference discharge's capacity,
+  // linearly interpolated at SOC 0.5.
+  double cap = 0, q = 0;
+  std::vector<std::pair<double, double>> pts;  // (charge discharged before the rest, v_end)
+  bool in_test = false, done = false;
+  {
+    krbms::nasa::StepReader reader(rw26_path());
+    Step s;
+    while (!done && reader.next(s)) {
+      if (cap == 0 && s.comment == "reference discharge") {
+        for (std::size_t k = 1; k < s.samples(); ++k)
+          cap += 0.5 * (s.current_a[k] + s.current_a[k - 1]) * (s.relative_time_s[k] - s.relative_time_s[k - 1]) / 3600;
+      }
+      const bool pl = s.comment.rfind("pulsed load", 0) == 0;
+      if (pl) in_test = true;
+      if (!in_test) continue;
+      if (!pl && s.comment != "rest post pulsed load") break;
+      if (s.type == 'R') pts.emplace_back(q, s.voltage_v.back());
+      for (std::size_t k = 1; k < s.samples(); ++k)
+        q += 0.5 * (s.current_a[k] + s.current_a[k - 1]) * (s.relative_time_s[k] - s.relative_time_s[k - 1]) / 3600;
+      if (s.comment == "rest post pulsed load") done = true;
+    }
+  }
+  ASSERT_GE(pts.size(), 10u);
+  double v_half = NAN;
+  for (std::size_t k = 1; k < pts.size(); ++k) {
+    const double s0 = 1 - pts[k - 1].first / cap, s1 = 1 - pts[k].first / cap;
+    if (s0 >= 0.5 && s1 <= 0.5) v_half = pts[k - 1].second + (pts[k].second - pts[k - 1].second) * (s0 - 0.5) / (s0 - s1);
+  }
+  ASSERT_TRUE(std::isfinite(v_half));
+  const krbms::CalibrationResult r = krbms::calibrate_nasa_file(rw26_path());
+  ASSERT_FALSE(r.ocv_pulse.soc.empty());
+  std::printf("[ RW26 ] rest-end voltage at SOC 0.5 %.4f V, pulse OCV(0.5) %.4f V\n", v_half, krbms::ocv_at(r.ocv_pulse, 0.5));
+  EXPECT_NEAR(krbms::ocv_at(r.ocv_pulse, 0.5), v_half, 0.010);
+}
+
+}  // namespace
