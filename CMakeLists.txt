@@ -57,6 +57,7 @@ add_library(krbms_sim STATIC
   src/sim/cell.cpp
   src/sim/plant.cpp
   src/sim/builtin_cells.cpp
+  src/sim/builtin_rw26.cpp
   src/sim/sensor_faults.cpp
   src/sim/schema.cpp
   src/sim/scenario.cpp

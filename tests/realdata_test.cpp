@@ -21,8 +21,10 @@
 #include "krbms/io/toml_io.hpp"
 #include "krbms/report/calibration_report.hpp"
 #include "krbms/sim/error.hpp"
+#include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/plant.hpp"
 #include "krbms/study/calibrate.hpp"
+#include "krbms/study/calibrate_fit.hpp"
 #include "krbms/study/calibrate_twin.hpp"
 #include "krbms/study/twin_validation.hpp"
 
@@ -73,8 +75,10 @@ class RealDataTest : public ::testing::Test {
   std::string file(const std::string& name) const { return (dir_ / name).string(); }
 
   /// A twin file with a pulsed-load test after the first reference cycle.
-  std::string pulse_twin(double sigma_v, krbms::TwinTruth* truth = nullptr, std::uint64_t seed = 7) {
+  std::string pulse_twin(double sigma_v, krbms::TwinTruth* truth = nullptr, std::uint64_t seed = 7,
+                         const krbms::CellParams* cell = nullptr) {
     krbms::TwinProtocol p;
+    if (cell) p.cell = *cell;
     p.cycle_soh = {1.0, 0.99, 0.98};
     p.random_walk_steps = 24;
     p.pulsed_load_test = true;
@@ -139,39 +143,58 @@ TEST_F(RealDataTest, PulseOcvRecoversTheTwinsOcv) {
               rms * 1e3, rms_diff(r.ocv_average, truth) * 1e3, rms_diff(r.ocv_rc, truth) * 1e3,
               rms_diff(r.ocv_paper, truth) * 1e3);
   EXPECT_LT(rms, 0.003);
-  // Without the extrapolation of each rest's tail the end voltages are not yet
-  // relaxed: the raw rest-end voltages must be worse (the test sees the step).
-  double raw = 0;
-  for (const auto& p : r.pulse.points)
-    if (p.soc > 0.05 && p.soc < 0.95) raw = std::max(raw, std::fabs(p.v_end_v - krbms::ocv_at(truth, p.soc)));
-  double ext = 0;
-  for (const auto& p : r.pulse.points)
-    if (p.soc > 0.05 && p.soc < 0.95) ext = std::max(ext, std::fabs(p.v_ocv_v - krbms::ocv_at(truth, p.soc)));
-  EXPECT_LT(ext, raw);
+}
+
+TEST(RealDataPulse, RestExtrapolationFindsTheAsymptoteOfAnExponentialTail) {
+  // v = 3.8 - 20 mV exp(-t / 600 s), 20 min at 10 s: the last sample is
+  // 2.7 mV short of 3.8 V; the tail fit must land within 0.2 mV.
+  std::vector<double> t, v;
+  for (int k = 0; k <= 120; ++k) {
+    t.push_back(10.0 * k);
+    v.push_back(3.8 - 0.020 * std::exp(-t.back() / 600.0));
+  }
+  double tau = 0;
+  const double e = krbms::extrapolate_rest(t, v, &tau);
+  EXPECT_GT(3.8 - v.back(), 0.0025);
+  EXPECT_NEAR(e, 3.8, 2e-4);
+  EXPECT_NEAR(tau, 600.0, 60.0);
+  // A flat tail is left as it is.
+  std::vector<double> flat(t.size(), 3.7);
+  EXPECT_DOUBLE_EQ(krbms::extrapolate_rest(t, flat, &tau), 3.7);
 }
 
 TEST_F(RealDataTest, DynamicFitRecoversTheTwinsResistances) {
+  // The built-in RW9 (no OCV knee: the pulses end on a smooth OCV).
+  const krbms::CellParams c = krbms::builtin_cell("RW9");
   krbms::TwinTruth truth;
-  const std::string path = pulse_twin(0.001, &truth);
+  const std::string path = pulse_twin(0.001, &truth, 7, &c);
   const krbms::CalibrationResult r = krbms::calibrate_nasa_file(path);
   ASSERT_TRUE(r.dynamic.fitted) << r.dynamic.note;
-  const krbms::CellParams c = krbms::twin_test_cell();
   std::printf("[ twin fit ] R0 %+.2f %%, R1 %+.2f %%, C1 %+.2f %%, R2 %+.2f %%, C2 %+.2f %%, RMSE %.3f mV\n",
               100 * (r.dynamic.r0_ohm / c.r0_ohm - 1), 100 * (r.dynamic.r1_ohm / c.r1_ohm - 1),
               100 * (r.dynamic.c1_farad / c.c1_farad - 1), 100 * (r.dynamic.r2_ohm / c.r2_ohm - 1),
               100 * (r.dynamic.c2_farad / c.c2_farad - 1), r.dynamic.rmse_v * 1e3);
   EXPECT_NEAR(r.dynamic.r0_ohm, c.r0_ohm, 0.03 * c.r0_ohm);
   EXPECT_NEAR(r.dynamic.r1_ohm + r.dynamic.r2_ohm, c.r1_ohm + c.r2_ohm, 0.10 * (c.r1_ohm + c.r2_ohm));
-  EXPECT_LT(r.dynamic.rmse_v, 0.003);  // 1 mV noise plus the OCV table's error
-  EXPECT_EQ(r.cell.r0_ohm, r.dynamic.r0_ohm);
+  // 1 mV noise plus the pulse OCV between its 14 rests (PCHIP, 1.1 mV RMS on the knee cell, more on RW9).
+  EXPECT_LT(r.dynamic.rmse_v, 0.005);
+  // The cell holds fresh values: the fit's, divided by the twin's ageing
+  // factor at the SOH of the pulsed-load test's cycle (A2).
+  const double soh_fit = r.pulse.capacity_ah / r.q_fresh_ah;
+  EXPECT_NEAR(r.cell.r0_ohm * (1 + r.cell.r0_growth_at_soh80 * (1 - soh_fit) / 0.2), r.dynamic.r0_ohm, 1e-12);
+  EXPECT_NEAR(r.cell.r2_ohm * (1 + r.cell.rrc_growth_at_soh80 * (1 - soh_fit) / 0.2), r.dynamic.r2_ohm, 1e-12);
 }
 
 // ============================================================== validate on the twin
 TEST_F(RealDataTest, ValidateOnTheTwinsOwnFileIsBelowItsVoltageNoise) {
+  // The built-in RW9 (no OCV knee at SOC 0, where the window starts), at
+  // its known SOH 1 (a reference discharge of RW9 does not reach SOC 0).
   const double sigma = 0.002;
-  const std::string path = pulse_twin(sigma);
-  const krbms::CellParams truth = krbms::twin_test_cell();
-  const krbms::ValidationResult v = krbms::validate_nasa_file(path, truth);
+  const krbms::CellParams truth = krbms::builtin_cell("RW9");
+  const std::string path = pulse_twin(sigma, nullptr, 11, &truth);
+  krbms::ValidationOptions o;
+  o.soh = 1.0;
+  const krbms::ValidationResult v = krbms::validate_nasa_file(path, truth, o);
   std::printf("[ twin validate ] data.step(%zu..%zu), %zu samples, rmse %.3f mV, max %.2f mV (noise %.1f mV)\n", v.first_step,
               v.last_step, v.samples, v.rmse_v * 1e3, v.max_abs_v * 1e3, sigma * 1e3);
   ASSERT_GT(v.samples, 1000u);
@@ -181,7 +204,7 @@ TEST_F(RealDataTest, ValidateOnTheTwinsOwnFileIsBelowItsVoltageNoise) {
   // A wrong twin (R0 + 30 %) is seen.
   krbms::CellParams wrong = truth;
   wrong.r0_ohm *= 1.3;
-  const krbms::ValidationResult w = krbms::validate_nasa_file(path, wrong);
+  const krbms::ValidationResult w = krbms::validate_nasa_file(path, wrong, o);
   EXPECT_GT(w.rmse_v, 2 * sigma);
 }
 
@@ -296,6 +319,81 @@ TEST(RealDataRw26, PulseOcvAtHalfLiesOnTheRestEndVoltages) {
   ASSERT_FALSE(r.ocv_pulse.soc.empty());
   std::printf("[ RW26 ] rest-end voltage at SOC 0.5 %.4f V, pulse OCV(0.5) %.4f V\n", v_half, krbms::ocv_at(r.ocv_pulse, 0.5));
   EXPECT_NEAR(krbms::ocv_at(r.ocv_pulse, 0.5), v_half, 0.010);
+}
+
+// ============================================================== the built-in cell RW26 and the extract
+void expect_same_cell(const krbms::CellParams& a, const krbms::CellParams& b) {
+  EXPECT_EQ(a.name, b.name);
+  EXPECT_EQ(a.q_fresh_ah, b.q_fresh_ah);
+  EXPECT_EQ(a.r0_ohm, b.r0_ohm);
+  EXPECT_EQ(a.r1_ohm, b.r1_ohm);
+  EXPECT_EQ(a.c1_farad, b.c1_farad);
+  EXPECT_EQ(a.r2_ohm, b.r2_ohm);
+  EXPECT_EQ(a.c2_farad, b.c2_farad);
+  EXPECT_EQ(a.mass_kg, b.mass_kg);
+  EXPECT_EQ(a.cp_j_per_kg_k, b.cp_j_per_kg_k);
+  EXPECT_EQ(a.ha_w_per_k, b.ha_w_per_k);
+  EXPECT_EQ(a.ea_j_per_mol, b.ea_j_per_mol);
+  EXPECT_EQ(a.t_ref_k, b.t_ref_k);
+  EXPECT_EQ(a.r0_growth_at_soh80, b.r0_growth_at_soh80);
+  EXPECT_EQ(a.rrc_growth_at_soh80, b.rrc_growth_at_soh80);
+  EXPECT_EQ(a.soh_min, b.soh_min);
+  EXPECT_EQ(a.soh_max, b.soh_max);
+  EXPECT_EQ(a.ocv.soc, b.ocv.soc);
+  EXPECT_EQ(a.ocv.v_volt, b.ocv.v_volt);
+  EXPECT_EQ(a.source, b.source);
+}
+
+std::string repo_file(const std::string& rel) { return (fs::path(KRBMS_SOURCE_DIR) / rel).string(); }
+
+TEST(RealDataRw26, BuiltinCellIsTheCheckedInToml) {
+  expect_same_cell(krbms::builtin_cell("RW26"), krbms::load_cell_toml(repo_file("data/cells/RW26.toml")));
+}
+
+TEST(RealDataRw26, BuiltinCellRegeneratesFromTheFile) {
+  SKIP_WITHOUT_RW26();
+  // The command of docs/nasa.md: krbms calibrate ../shared/data/nasa/RW26.mat --name RW26 --out data/cells/RW26.toml ...
+  krbms::CalibrationOptions opt;
+  opt.cell_name = "RW26";
+  const krbms::CalibrationResult r = krbms::calibrate_nasa_file(rw26_path(), opt);
+  expect_same_cell(krbms::parse_cell_toml(krbms::calibrated_cell_toml(r), "regenerated"),
+                   krbms::load_cell_toml(repo_file("data/cells/RW26.toml")));
+}
+
+TEST(RealDataRw26, VendoredExtractIsTheFirstStepsOfTheFile) {
+  SKIP_WITHOUT_RW26();
+  krbms::nasa::StepReader full(rw26_path()), ext(repo_file("data/nasa/RW26_extract.mat"));
+  Step a, b;
+  std::size_t n = 0;
+  while (ext.next(b)) {
+    ASSERT_TRUE(full.next(a));
+    ++n;
+    ASSERT_EQ(a.number, b.number);
+    EXPECT_EQ(a.comment, b.comment);
+    EXPECT_EQ(a.type, b.type);
+    EXPECT_EQ(a.date, b.date);
+    EXPECT_EQ(a.relative_time_s, b.relative_time_s);
+    EXPECT_EQ(a.time_s, b.time_s);
+    EXPECT_EQ(a.voltage_v, b.voltage_v);
+    EXPECT_EQ(a.current_a, b.current_a);
+    EXPECT_EQ(a.temperature_c, b.temperature_c);
+  }
+  EXPECT_EQ(n, 273u);  // data/nasa/README.md
+}
+
+TEST(RealDataRw26, ExtractCalibratesAndValidatesWithoutTheFullFile) {
+  // What a fresh clone can run (data/nasa/README.md).
+  const std::string ext = repo_file("data/nasa/RW26_extract.mat");
+  const krbms::CalibrationResult r = krbms::calibrate_nasa_file(ext);
+  EXPECT_EQ(r.ocv_method, krbms::OcvMethod::kPulse);
+  EXPECT_EQ(r.references.size(), 1u);
+  EXPECT_TRUE(r.dynamic.fitted) << r.dynamic.note;
+  const krbms::ValidationResult v = krbms::validate_nasa_file(ext, r.cell);
+  // The default window (docs/nasa.md): after the first rest of >= 20 min
+  // following 'rest post pulsed load' (data.step(35)), to the end of the 24 h.
+  EXPECT_EQ(v.first_step, 36u);
+  EXPECT_EQ(v.last_step, 273u);
+  EXPECT_EQ(v.rest_step, 35u);
 }
 
 }  // namespace

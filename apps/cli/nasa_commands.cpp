@@ -21,7 +21,7 @@ struct NasaCli {
   CLI::App* extract = nullptr;
   std::string ext_file, ext_out;
   std::size_t ext_from = 1, ext_to = 0;
-  std::string cal_file, cal_out, cal_plot, cal_method = "auto", cal_name;
+  std::string cal_file, cal_out, cal_plot, cal_method = "auto", cal_name, cal_cxx;
   bool cal_json = false;
   std::string insp_file;
   bool insp_json = false;
@@ -40,6 +40,12 @@ int run_calibrate(NasaCli& c) {
   const std::string toml = krbms::calibrated_cell_toml(r);
   krbms::parse_cell_toml(toml, c.cal_out);  // what --cell-file will read: fail here, not later
   krbms::write_file_atomic(c.cal_out, toml);
+  if (!c.cal_cxx.empty()) {
+    std::string cmd = "krbms calibrate " + std::filesystem::path(c.cal_file).filename().string();
+    if (!c.cal_name.empty()) cmd += " --name " + c.cal_name;
+    if (c.cal_method != "auto") cmd += " --ocv-method " + c.cal_method;
+    krbms::write_file_atomic(c.cal_cxx, krbms::cell_cxx(krbms::parse_cell_toml(toml, c.cal_out), cmd + " --cxx-out ..."));
+  }
   if (!c.cal_plot.empty()) krbms::write_calibration_plots(r, c.cal_plot);
   if (c.cal_json) {
     nlohmann::json j = krbms::calibration_json(r);
@@ -103,6 +109,7 @@ void add_nasa_commands(CLI::App& app) {
                           "overpotential removed; paper: ohmic drop only")
       ->check(CLI::IsMember({"auto", "pulse", "average", "rc", "paper"}));
   c.calibrate->add_option("--name", c.cal_name, "cell name in the TOML (default: the file name)");
+  c.calibrate->add_option("--cxx-out", c.cal_cxx, "also write the cell as C++ assignments (src/sim/builtin_rw26.inc)");
   c.calibrate->add_flag("--json", c.cal_json, "print one JSON object instead of the summary");
   c.inspect = app.add_subcommand("inspect", "list the steps of a NASA RW .mat file by type and comment");
   c.inspect->add_option("file", c.insp_file, "NASA Randomized Battery Usage .mat file")->required();

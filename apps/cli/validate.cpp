@@ -16,6 +16,7 @@ namespace {
 struct ValidateOptions {
   std::string file, cell_file, cell, plot;
   std::size_t from_step = 0, to_step = 0;
+  double soh = 0.0;
   bool json = false;
 };
 
@@ -25,6 +26,7 @@ int run_validate(const ValidateOptions& o) {
   ValidationOptions opt;
   opt.from_step = o.from_step;
   opt.to_step = o.to_step;
+  opt.soh = o.soh;
   const ValidationResult r = validate_nasa_file(o.file, cell, opt);
   if (!o.plot.empty()) write_validation_plot(r, o.plot, "twin " + cell.name + " vs " + o.file);
   if (o.json) {
@@ -51,6 +53,8 @@ void add_validate_command(CLI::App& app, Commands& commands) {
       ->check(CLI::PositiveNumber);
   cmd->add_option("--to-step", o->to_step, "last step of the window (default: the default window, or the end of the file)")
       ->check(CLI::PositiveNumber);
+  cmd->add_option("--soh", o->soh, "plant SOH (default: capacity of the last reference discharge before the window / q_fresh)")
+      ->check(CLI::Range(0.05, 1.2));
   cmd->add_option("--plot", o->plot, "folder for validation.png (measured vs simulated voltage, error below)");
   cmd->add_flag("--json", o->json, "print one JSON object");
   commands.push_back({cmd, [o] { return run_validate(*o); }});

@@ -101,9 +101,10 @@ const std::vector<std::string>& builtin_cell_names() {
 CellParams builtin_cell(const std::string& name) {
   for (const auto& r : kNasa)
     if (name == r.name) return make_cell(r);
+  if (name == "RW26") return builtin_rw26_cell();  // a real cell calibrated from NASA data (builtin_rw26.cpp)
   std::string known;
   for (const auto& n : builtin_cell_names()) known += (known.empty() ? "" : ", ") + n;
-  throw UsageError("unknown cell '" + name + "' (built-in cells: " + known + ")");
+  throw UsageError("unknown cell '" + name + "' (built-in cells: " + known + ", RW26)");
 }
 
 }  // namespace krbms

@@ -925,6 +925,10 @@ CalibrationResult Calibrator::finish(FileSummary summary) {
     FitSegment pulse;
     pulse.steps = std::move(st.pulse_steps);
     pulse.capacity_ah = r.pulse.capacity_ah;
+    // Not below the last rest before the final pulse: the OCV there is extrapolated.
+    const std::size_t np = r.pulse.points.size();
+    const double soc_min = np >= 2 ? std::max(0.0, r.pulse.points[np - 2].soc) : 0.0;
+    pulse.soc_min = soc_min;
     pulse.label = "pulsed-load test data.step(" + std::to_string(r.pulse_first_step) + ".." + std::to_string(r.pulse_last_step) + ")";
     r.fit_segments.push_back(std::move(pulse));
     if (!st.power_steps.empty()) {
@@ -933,6 +937,7 @@ CalibrationResult Calibrator::finish(FileSummary summary) {
                     std::to_string(st.power_steps.back().number) + ")";
       power.steps = std::move(st.power_steps);
       power.capacity_ah = r.pulse.capacity_ah;
+      power.soc_min = soc_min;
       r.fit_segments.push_back(std::move(power));
     }
     r.dynamic = fit_thevenin(r.fit_segments, fit_base, r.r_int_ohm);
@@ -1010,6 +1015,18 @@ CalibrationResult Calibrator::finish(FileSummary summary) {
   const bool use_ageing = r.ocv_method != OcvMethod::kPaper && r.ageing.fitted && r.ageing.growth_at_soh80 > -0.5 &&
                           r.ageing.growth_at_soh80 < 5.0;
   if (use_ageing) c.r0_growth_at_soh80 = r.ageing.growth_at_soh80;
+  if (use_dynamic) {
+    // The fit sees the cell at the SOH of its reference cycle; the cell's
+    // resistances are fresh (SOH 1) values that the twin ages (A2), so divide
+    // by the ageing factor at that SOH (C unchanged: tau = R C is kept there).
+    const double soh_fit = r.pulse.capacity_ah / r.q_fresh_ah;
+    auto age = [&](double growth) { return 1.0 + growth * (1.0 - soh_fit) / (1.0 - 0.8); };  // as TheveninPlant (A2)
+    if (age(c.r0_growth_at_soh80) > 0 && age(c.rrc_growth_at_soh80) > 0) {
+      c.r0_ohm /= age(c.r0_growth_at_soh80);
+      c.r1_ohm /= age(c.rrc_growth_at_soh80);
+      c.r2_ohm /= age(c.rrc_growth_at_soh80);
+    }
+  }
   if (use_fit) {
     c.r1_ohm = r.rc.r1_ohm;
     c.c1_farad = r.rc.c1_farad;

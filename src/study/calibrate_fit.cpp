@@ -267,7 +267,7 @@ namespace {
 /// A segment flattened: per sample the model inputs that do not depend on
 /// the parameters (OCV from coulomb counting, current, Arrhenius factor, dt).
 struct Flat {
-  std::vector<double> ocv, i, i_hold, arr, dt, v;
+  std::vector<double> ocv, i, i_hold, arr, dt, v, w;
   std::vector<std::size_t> seg_end;
 };
 
@@ -286,6 +286,7 @@ void flatten(const FitSegment& seg, const CellParams& base, const OcvTable& ocv,
         soc += i_hold * dt / (phys::kSecondsPerHour * seg.capacity_ah);
       }
       f.ocv.push_back(ocv_at(ocv, std::clamp(soc, 0.0, 1.0)));
+      f.w.push_back(soc >= seg.soc_min ? 1.0 : 0.0);
       f.i.push_back(s.current_a[k]);
       f.arr.push_back(arrhenius_c(base, s.temperature_c[k]));
       f.v.push_back(s.voltage_v[k]);
@@ -316,7 +317,7 @@ struct Model {
       }
       const double a = f->arr[k], i = f->i[k];
       const double r = f->v[k] - (f->ocv[k] + i * r0 * a + v1 + v2);
-      seg += r * r;
+      seg += f->w[k] * r * r;
       const double h = f->dt[k];
       if (h > 0) {
         const double R1 = r1 * a, R2 = r2 * a;
@@ -325,7 +326,9 @@ struct Model {
         v2 = e2 * v2 + (1 - e2) * R2 * f->i_hold[k];
       }
       if (k + 1 == f->seg_end[si]) {
-        if (per_seg) per_seg->push_back(std::sqrt(seg / static_cast<double>(f->seg_end[si] - start)));
+        double n = 0;
+        for (std::size_t j = start; j < f->seg_end[si]; ++j) n += f->w[j];
+        if (per_seg) per_seg->push_back(std::sqrt(seg / std::max(1.0, n)));
         total += seg;  // every sample weighs the same (equal segment weights: tried, worse on held-out data, docs/nasa.md)
         seg = 0;
         start = f->seg_end[si];
@@ -356,7 +359,8 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
       for (double t : s.temperature_c)
         if (std::isfinite(t)) t_sum += t, ++t_n;
   }
-  fit.samples = f.v.size();
+  fit.samples = 0;
+  for (double w : f.w) fit.samples += w > 0 ? 1 : 0;
   if (fit.samples < 50) {
     fit.note = "too few samples for a dynamic fit (" + std::to_string(fit.samples) + ")";
     return fit;
@@ -393,8 +397,9 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
   fit.fitted = true;
   double sse_all = 0.0;
   for (std::size_t k = 0; k < fit.segment_rmse_v.size(); ++k) {
-    const std::size_t n = f.seg_end[k] - (k ? f.seg_end[k - 1] : 0);
-    sse_all += fit.segment_rmse_v[k] * fit.segment_rmse_v[k] * static_cast<double>(n);
+    double n = 0;
+    for (std::size_t j = k ? f.seg_end[k - 1] : 0; j < f.seg_end[k]; ++j) n += f.w[j];
+    sse_all += fit.segment_rmse_v[k] * fit.segment_rmse_v[k] * n;
   }
   fit.rmse_v = std::sqrt(sse_all / static_cast<double>(fit.samples));
   fit.r0_ohm_at_temp = std::exp(x[0]);

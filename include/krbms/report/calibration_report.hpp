@@ -27,6 +27,9 @@ std::string calibration_summary(const CalibrationResult& r);
 std::string inspect_report(const FileSummary& s);
 /// The cell TOML with provenance comments on top (parse_cell_toml reads it).
 std::string calibrated_cell_toml(const CalibrationResult& r);
+/// The cell as C++ assignments to a CellParams `c` (every double with 17
+/// significant digits, so it round-trips exactly), for a built-in cell.
+std::string cell_cxx(const CellParams& cell, const std::string& command);
 /// Writes ocv.dat/ocv.gp/ocv.png and soh.dat/soh.gp/soh.png into `dir`
 /// (created) and runs gnuplot. Throws InputError when gnuplot is missing or fails.
 void write_calibration_plots(const CalibrationResult& r, const std::string& dir);

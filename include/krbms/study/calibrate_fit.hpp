@@ -68,6 +68,9 @@ struct FitSegment {
   std::vector<nasa::Step> steps;   ///< current charge-positive
   double soc0 = 1.0;
   double capacity_ah = 0.0;        ///< SOC scale (Q of the cycle)
+  /// Samples below this SOC (coulomb counted) are simulated but not fitted:
+  /// below the lowest rest of a pulsed-load test the pulse OCV is extrapolated.
+  double soc_min = 0.0;
   std::string label;               ///< e.g. "pulsed load, data.step(9..35)"
 };
 
@@ -83,7 +86,7 @@ struct TheveninFit {
   double r0_ohm = 0.0, r1_ohm = 0.0, c1_farad = 0.0, r2_ohm = 0.0, c2_farad = 0.0;
   double rmse_v = 0.0;             ///< over all fitted samples
   std::vector<double> segment_rmse_v;
-  std::size_t samples = 0;
+  std::size_t samples = 0;         ///< fitted samples (SOC >= soc_min)
   int evaluations = 0;
   std::string solver;              ///< "NLopt LN_BOBYQA"
 };

@@ -47,6 +47,7 @@ struct ValidationOptions {
   double default_span_s = 86400.0;         ///< length of the default window
   double min_anchor_rest_s = 1200.0;       ///< the rest before the default window lasts at least this
   std::size_t max_trace_points = 200000;   ///< samples kept for the figure (decimated beyond)
+  double soh = 0.0;                        ///< > 0: the plant's SOH, instead of the last reference discharge's
 };
 
 /// The default window: a held-out stretch of random walk that no calibration
