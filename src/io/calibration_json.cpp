@@ -1,5 +1,6 @@
 #include "krbms/io/calibration_json.hpp"
 
+#include "krbms/base/constants.hpp"
 #include "krbms/io/json_number.hpp"
 #include "krbms/study/rw_data.hpp"
 
@@ -39,7 +40,7 @@ nlohmann::json ageing_json(const CalibrationResult& r) {
                    {"temp_c", json_number(p.temp_c)}, {"r0_t_ref_ohm", p.r0_ohm}});
   const AgeingFit& a = r.ageing;
   return {{"fitted", a.fitted}, {"points", pts}, {"r0_fresh_ohm", a.r0_fresh_ohm}, {"slope_ohm_per_unit_soh_loss", a.slope_ohm},
-          {"growth_at_soh80", a.growth_at_soh80}, {"paper_growth_at_soh80", 0.8}, {"soh_min", a.soh_min},
+          {"growth_at_soh80", a.growth_at_soh80}, {"paper_growth_at_soh80", paper::kR0GrowthAtSoh80}, {"soh_min", a.soh_min},
           {"rms_residual_ohm", a.rms_residual_ohm}};
 }
 
