@@ -185,6 +185,12 @@ void write_calibration_plots(const CalibrationResult& r, const std::string& dir)
     o << "\n\n# soc  ocv_paper_v  ocv_rc_v  (raw samples of the reference discharge)\n";
     for (std::size_t k = 0; k < r.raw_soc.size(); ++k)
       o << r.raw_soc[k] << " " << r.raw_ocv_paper_v[k] << " " << r.raw_ocv_rc_v[k] << "\n";
+    o << "\n\n# soc  v_rest_end_v  v_extrapolated_v  (rests of the pulsed-load test)\n";
+    for (const auto& p : r.pulse.points) o << p.soc << " " << p.v_end_v << " " << p.v_ocv_v << "\n";
+    if (r.pulse.points.empty()) o << "nan nan nan\n";
+    o << "\n\n# soc  ocv_average_v  (pseudo-OCV: mean of the reference charge and discharge)\n";
+    for (std::size_t k = 0; k < r.ocv_average.soc.size(); ++k) o << r.ocv_average.soc[k] << " " << r.ocv_average.v_volt[k] << "\n";
+    if (r.ocv_average.soc.empty()) o << "nan nan\n";
     write_file_atomic((d / "ocv.dat").string(), o.str());
   }
   {
@@ -198,7 +204,10 @@ void write_calibration_plots(const CalibrationResult& r, const std::string& dir)
       "set title 'OCV-SOC of " + r.cell.name + " from data.step(" + std::to_string(r.r_int_step) + ")'\n"
       "set xlabel 'state of charge [-]'\nset ylabel 'open-circuit voltage [V]'\nset grid\nset key bottom right\n"
       "plot " + quote(d / "ocv.dat") + " index 1 using 1:2 with lines lw 1 lc rgb '#999999' title 'paper: V - I R_{int}', \\\n"
-      "     '' index 1 using 1:3 with lines lw 1 lc rgb '#3377cc' title 'rc: V - I R_0 - V_1 - V_2', \\\n"
+      "     '' index 1 using 1:3 with lines lw 1 lc rgb '#3377cc' title 'rc: V - I R_0 - V_1 - V_2" +
+      std::string(r.dynamic.fitted ? " (RC of the rest after the discharge)" : "") + "', \\\n" +
+      (r.ocv_average.soc.empty() ? std::string() : "     '' index 3 using 1:2 with lines lw 1 dt 2 lc rgb '#33aa55' title 'average of reference charge and discharge', \\\n") +
+      (r.pulse.points.empty() ? std::string() : "     '' index 2 using 1:3 with points pt 6 ps 1.2 lc rgb '#000000' title 'pulsed-load rests (extrapolated)', \\\n") +
       "     '' index 0 using 1:2 with linespoints pt 7 ps 0.6 lc rgb '#cc3311' title 'table (" + std::string(to_string(r.ocv_method)) +
       ", " + std::to_string(r.cell.ocv.soc.size()) + " points)'\n";
   const std::string soh_body =

@@ -104,7 +104,7 @@ CellParams builtin_cell(const std::string& name) {
   if (name == "RW26") return builtin_rw26_cell();  // a real cell calibrated from NASA data (builtin_rw26.cpp)
   std::string known;
   for (const auto& n : builtin_cell_names()) known += (known.empty() ? "" : ", ") + n;
-  throw UsageError("unknown cell '" + name + "' (built-in cells: " + known + ", RW26)");
+  throw UsageError("unknown cell '" + name + "' (built-in cells: " + known + ")");
 }
 
 }  // namespace krbms
