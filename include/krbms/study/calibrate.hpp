@@ -168,7 +168,7 @@ struct CalibrationResult {
   double rms_vs_pulse_paper_v = 0.0, rms_vs_pulse_rc_v = 0.0, rms_vs_pulse_rc_relaxation_v = 0.0,
          rms_vs_pulse_average_v = 0.0;
   TheveninFit dynamic;                   ///< R0..C2 fitted to pulsed-load and power-discharge voltage
-  std::vector<FitSegment> fit_segments;  ///< what it was fitted to (kept for the figures; empty after reporting)
+  std::vector<FitSegment> fit_segments;  ///< what the dynamic fit used (the steps, current normalized)
   std::vector<PulseResistance> pulse_resistances;
   AgeingFit ageing;
   double ocv_at_half_v = 0.0;            ///< of the selected table
