@@ -26,7 +26,7 @@ nlohmann::json dynamic_json(const CalibrationResult& r) {
     segs.push_back({{"label", r.fit_segments[k].label},
                     {"rmse_mv", k < d.segment_rmse_v.size() ? json_number(d.segment_rmse_v[k] * 1e3) : nlohmann::json(nullptr)}});
   return {{"fitted", d.fitted}, {"note", d.note}, {"solver", d.solver}, {"samples", d.samples}, {"evaluations", d.evaluations},
-          {"rmse_mv", d.rmse_v * 1e3}, {"segments", segs},
+          {"rmse_mv", d.rmse_v * 1e3}, {"segments", segs}, {"ea_j_per_mol", d.ea_j_per_mol},
           {"at_measured_temperature", {{"temp_c", d.temp_c}, {"r0_ohm", d.r0_ohm_at_temp}, {"r1_ohm", d.r1_ohm_at_temp},
                                        {"tau1_s", d.tau1_s_at_temp}, {"r2_ohm", d.r2_ohm_at_temp}, {"tau2_s", d.tau2_s_at_temp}}},
           {"at_t_ref_arrhenius_extrapolated", {{"r0_ohm", d.r0_ohm}, {"r1_ohm", d.r1_ohm}, {"c1_farad", d.c1_farad},

@@ -137,7 +137,8 @@ std::string calibration_summary(const CalibrationResult& r) {
     o << "  at " << printf_number("%.1f", d.temp_c) << " C (measured): R0 " << printf_number("%.2f", d.r0_ohm_at_temp * 1e3) << " mOhm, R1 "
       << printf_number("%.2f", d.r1_ohm_at_temp * 1e3) << " mOhm tau1 " << printf_number("%.1f", d.tau1_s_at_temp) << " s, R2 "
       << printf_number("%.2f", d.r2_ohm_at_temp * 1e3) << " mOhm tau2 " << printf_number("%.0f", d.tau2_s_at_temp) << " s\n";
-    o << "  at t_ref (Arrhenius EXTRAPOLATION): R0 " << printf_number("%.2f", d.r0_ohm * 1e3) << " mOhm, R1 "
+    o << "  Ea " << printf_number("%.0f", d.ea_j_per_mol) << " J/mol (fitted; the built-in cells: 25000)\n";
+    o << "  at t_ref (Arrhenius EXTRAPOLATION with that Ea): R0 " << printf_number("%.2f", d.r0_ohm * 1e3) << " mOhm, R1 "
       << printf_number("%.2f", d.r1_ohm * 1e3) << " mOhm, C1 " << printf_number("%.0f", d.c1_farad) << " F, R2 "
       << printf_number("%.2f", d.r2_ohm * 1e3) << " mOhm, C2 " << printf_number("%.0f", d.c2_farad) << " F\n";
   }

@@ -1006,6 +1006,7 @@ CalibrationResult Calibrator::finish(FileSummary summary) {
   const bool use_dynamic = r.ocv_method != OcvMethod::kPaper && r.dynamic.fitted;
   const bool use_fit = r.ocv_method != OcvMethod::kPaper && r.rc.fitted && !use_dynamic;
   if (use_dynamic) {
+    if (r.dynamic.ea_j_per_mol > 0) c.ea_j_per_mol = r.dynamic.ea_j_per_mol;
     c.r0_ohm = r.dynamic.r0_ohm;
     c.r1_ohm = r.dynamic.r1_ohm;
     c.c1_farad = r.dynamic.c1_farad;
@@ -1064,7 +1065,8 @@ CalibrationResult Calibrator::finish(FileSummary summary) {
   if (use_dynamic)
     src << "; R0, R1, C1, R2, C2 fitted (" << r.dynamic.solver << ") to the measured voltage of "
         << r.fit_segments.size() << " segment(s) at " << printf_number("%.1f", r.dynamic.temp_c)
-        << " degC, RMSE " << printf_number("%.1f", r.dynamic.rmse_v * 1e3) << " mV, EXTRAPOLATED to t_ref by Arrhenius";
+        << " degC, RMSE " << printf_number("%.1f", r.dynamic.rmse_v * 1e3) << " mV, with Ea = "
+        << printf_number("%.0f", r.dynamic.ea_j_per_mol) << " J/mol fitted too; the t_ref values EXTRAPOLATED by Arrhenius";
   else
     src << "; R1, C1, R2, C2 "
         << (use_fit ? "fitted to the relaxation of data.step(" + std::to_string(r.rc.rest_step) + ")"

@@ -267,7 +267,7 @@ namespace {
 /// A segment flattened: per sample the model inputs that do not depend on
 /// the parameters (OCV from coulomb counting, current, Arrhenius factor, dt).
 struct Flat {
-  std::vector<double> ocv, i, i_hold, arr, dt, v, w;
+  std::vector<double> ocv, i, i_hold, arr, d, dt, v, w;
   std::vector<std::size_t> seg_end;
 };
 
@@ -289,6 +289,7 @@ void flatten(const FitSegment& seg, const CellParams& base, const OcvTable& ocv,
       f.w.push_back(soc >= seg.soc_min ? 1.0 : 0.0);
       f.i.push_back(s.current_a[k]);
       f.arr.push_back(arrhenius_c(base, s.temperature_c[k]));
+      f.d.push_back(std::isfinite(s.temperature_c[k]) ? 1.0 / (s.temperature_c[k] + phys::kCelsiusToKelvin) - 1.0 / base.t_ref_k : 0.0);
       f.v.push_back(s.voltage_v[k]);
       f.dt.push_back(0.0);
       f.i_hold.push_back(0.0);
@@ -303,10 +304,14 @@ void flatten(const FitSegment& seg, const CellParams& base, const OcvTable& ocv,
 struct Model {
   const Flat* f;
   double arr_fit;
+  double d_fit = 0.0;      // 1/T_fit - 1/T_ref
+  bool fit_ea = false;     // x[5] = log(Ea / R_gas) [K]
   int evals = 0;
   double sse(const double* x, std::vector<double>* per_seg = nullptr) {
     ++evals;
-    const double r0 = std::exp(x[0]) / arr_fit, r1 = std::exp(x[1]) / arr_fit, r2 = std::exp(x[3]) / arr_fit;
+    const double ea_r = fit_ea ? std::exp(x[5]) : 0.0;
+    const double scale = fit_ea ? 1.0 : 1.0 / arr_fit;
+    const double r0 = std::exp(x[0]) * scale, r1 = std::exp(x[1]) * scale, r2 = std::exp(x[3]) * scale;
     const double c1 = std::exp(x[2]) / std::exp(x[1]), c2 = std::exp(x[4]) / std::exp(x[3]);
     double total = 0.0, seg = 0.0;
     std::size_t start = 0, si = 0;
@@ -315,7 +320,7 @@ struct Model {
       if (k == start) {
         v1 = v2 = 0;
       }
-      const double a = f->arr[k], i = f->i[k];
+      const double a = fit_ea ? std::exp(ea_r * (f->d[k] - d_fit)) : f->arr[k], i = f->i[k];
       const double r = f->v[k] - (f->ocv[k] + i * r0 * a + v1 + v2);
       seg += f->w[k] * r * r;
       const double h = f->dt[k];
@@ -367,18 +372,29 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
   }
   fit.temp_c = t_n ? t_sum / static_cast<double>(t_n) : base.t_ref_k - phys::kCelsiusToKelvin;
   Model model{&f, arrhenius_c(base, fit.temp_c)};
+  model.d_fit = 1.0 / (fit.temp_c + phys::kCelsiusToKelvin) - 1.0 / base.t_ref_k;
+  // Ea is fitted too: the power discharge heats the cell from 38 to 57 degC,
+  // so the data holds the temperature dependence (docs/nasa.md: with the
+  // built-in 25 kJ/mol the fit RMSE is 22 mV, with Ea fitted 6 mV).
+  model.fit_ea = true;
   const double r0g = r0_guess > 0 && r0_guess < 1 ? r0_guess * model.arr_fit : 0.1;
   std::vector<double> x = {std::log(r0g), std::log(0.03), std::log(30.0), std::log(0.03), std::log(1000.0)};
   // Bounds: resistances 0.1 mOhm-1 Ohm; tau1 1-300 s, tau2 300-50 000 s (the
-  // two pairs are kept apart so that they cannot swap).
+  // two pairs are kept apart so that they cannot swap); Ea 1-100 kJ/mol.
   const std::vector<double> lb = {std::log(1e-4), std::log(1e-4), std::log(1.0), std::log(1e-4), std::log(300.0)};
   const std::vector<double> ub = {std::log(1.0), std::log(1.0), std::log(300.0), std::log(1.0), std::log(5e4)};
-  for (std::size_t k = 0; k < x.size(); ++k) x[k] = std::clamp(x[k], lb[k] + 1e-6, ub[k] - 1e-6);
+  std::vector<double> lbv = lb, ubv = ub;
+  if (model.fit_ea) {
+    x.push_back(std::log(base.ea_j_per_mol / phys::kGasConstant_j_per_mol_k));
+    lbv.push_back(std::log(1e3 / phys::kGasConstant_j_per_mol_k));
+    ubv.push_back(std::log(1e5 / phys::kGasConstant_j_per_mol_k));
+  }
+  for (std::size_t k = 0; k < x.size(); ++k) x[k] = std::clamp(x[k], lbv[k] + 1e-6, ubv[k] - 1e-6);
   double best = 0.0;
   try {
-    nlopt::opt opt(nlopt::LN_BOBYQA, 5);
-    opt.set_lower_bounds(lb);
-    opt.set_upper_bounds(ub);
+    nlopt::opt opt(nlopt::LN_BOBYQA, static_cast<unsigned>(x.size()));
+    opt.set_lower_bounds(lbv);
+    opt.set_upper_bounds(ubv);
     opt.set_min_objective(nlopt_cost, &model);
     opt.set_xtol_rel(1e-7);
     opt.set_ftol_rel(1e-12);
@@ -407,6 +423,10 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
   fit.tau1_s_at_temp = std::exp(x[2]);
   fit.r2_ohm_at_temp = std::exp(x[3]);
   fit.tau2_s_at_temp = std::exp(x[4]);
+  if (model.fit_ea) {
+    fit.ea_j_per_mol = std::exp(x[5]) * phys::kGasConstant_j_per_mol_k;
+    model.arr_fit = std::exp(std::exp(x[5]) * model.d_fit);
+  }
   fit.r0_ohm = fit.r0_ohm_at_temp / model.arr_fit;
   fit.r1_ohm = fit.r1_ohm_at_temp / model.arr_fit;
   fit.r2_ohm = fit.r2_ohm_at_temp / model.arr_fit;

@@ -82,8 +82,9 @@ struct TheveninFit {
   double temp_c = 0.0;
   double r0_ohm_at_temp = 0.0, r1_ohm_at_temp = 0.0, r2_ohm_at_temp = 0.0;
   double tau1_s_at_temp = 0.0, tau2_s_at_temp = 0.0;
-  // At the cell's t_ref, EXTRAPOLATED with the cell's Arrhenius law (Ea):
+  // At the cell's t_ref, EXTRAPOLATED with the Arrhenius law and the fitted Ea:
   double r0_ohm = 0.0, r1_ohm = 0.0, c1_farad = 0.0, r2_ohm = 0.0, c2_farad = 0.0;
+  double ea_j_per_mol = 0.0;       ///< fitted activation energy (0: the cell's was used)
   double rmse_v = 0.0;             ///< over all fitted samples
   std::vector<double> segment_rmse_v;
   std::size_t samples = 0;         ///< fitted samples (SOC >= soc_min)
@@ -93,7 +94,9 @@ struct TheveninFit {
 
 /// Fits the model V = OCV(SOC) + I R0(T) + V1 + V2 (the twin's, measured
 /// temperature in the Arrhenius factor of every resistance, C fixed) to the
-/// segments' voltage: bounded BOBYQA in log parameters, deterministic.
+/// segments' voltage: R0, R1, tau1, R2, tau2 at the mean temperature and the
+/// activation energy Ea (one for all resistances), bounded BOBYQA in log
+/// parameters, deterministic. The t_ref values use the fitted Ea.
 /// `r0_guess` seeds R0 (e.g. the rest-to-discharge step).
 TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellParams& base, double r0_guess);
 
