@@ -77,8 +77,14 @@ add_library(krbms_study STATIC
   src/study/fault_campaign.cpp
   src/study/rw_data.cpp
   src/study/calibrate.cpp
-  src/study/calibrate_twin.cpp)
-target_link_libraries(krbms_study PUBLIC krbms_sim nlohmann_json::nlohmann_json Boost::headers)
+  src/study/calibrate_twin.cpp
+  src/study/paper_results.cpp
+  src/study/protocol_study.cpp
+  src/study/fit_paper.cpp)
+include(cmake/paper_fit.cmake)
+# NLopt (Debian libnlopt-cxx-dev): BOBYQA for krbms fit-paper (study/fit_paper).
+pkg_check_modules(NLOPT REQUIRED IMPORTED_TARGET nlopt_cxx)
+target_link_libraries(krbms_study PUBLIC krbms_sim nlohmann_json::nlohmann_json Boost::headers PRIVATE PkgConfig::NLOPT)
 # io: files in and out (TOML, the NASA .mat reader and writer, atomic files, the gnuplot runner).
 add_library(krbms_io STATIC
   src/io/toml_io.cpp
@@ -92,7 +98,8 @@ add_library(krbms_io STATIC
   src/io/gnuplot.cpp
   src/io/nasa_mat.cpp
   src/io/nasa_mat_v73.cpp
-  src/io/nasa_mat_writer.cpp)
+  src/io/nasa_mat_writer.cpp
+  src/io/paper_fit_toml.cpp)
 target_link_libraries(krbms_io PUBLIC krbms_study PkgConfig::MATIO PkgConfig::NASA_HDF5 ZLIB::ZLIB
                       PRIVATE tomlplusplus::tomlplusplus)
 # report: reporters over records (CSV, JSON, Markdown tables, figures), written through io.
@@ -105,7 +112,9 @@ add_library(krbms_report STATIC
   src/report/reproduce_report.cpp
   src/report/fault_report.cpp
   src/report/calibration_report.cpp
-  src/report/figures.cpp)
+  src/report/figures.cpp
+  src/report/protocol_report.cpp
+  src/report/paper_compare.cpp)
 target_link_libraries(krbms_report PUBLIC krbms_io)
 # jobs: what a front end asks for as one request (grid, experiment, compare,
 # simulate, reproduce, tune-ekf), with the MPC tuning rule, the text forms of
@@ -144,7 +153,9 @@ add_executable(krbms_cli
   apps/cli/experiment.cpp
   apps/cli/merge.cpp
   apps/cli/tune_ekf.cpp
-  apps/cli/cell.cpp)
+  apps/cli/cell.cpp
+  apps/cli/protocol_study.cpp
+  apps/cli/fit_paper.cpp)
 set_target_properties(krbms_cli PROPERTIES OUTPUT_NAME krbms RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 target_link_libraries(krbms_cli PRIVATE krbms CLI11::CLI11 krbms_warnings)
 

@@ -232,7 +232,7 @@ void BM_PlantStep(benchmark::State& state) {
   const CellParams cell = builtin_cell("RW9");
   const Scenario sc = builtin_scenario("S5");
   const TheveninPlant p(cell, plant_conditions(sc));
-  const double i = charge_current_a(cell, sc), a_th = p.thermal_decay(sc.dt_s);
+  const double i = ceiling_current_a(cell, sc), a_th = p.thermal_decay(sc.dt_s);
   PlantState x = p.initial_state(sc.soc0);
   Resistances res = p.resistances(x.temp_k, x.time_s);
   for (auto _ : state) {

@@ -2,7 +2,7 @@
 # Installs the Debian packages krbms needs, only those that are missing.
 set -euo pipefail
 pkgs=(build-essential cmake libeigen3-dev libboost-dev libcli11-dev libtomlplusplus-dev nlohmann-json3-dev
-      libfmt-dev libgtest-dev libbenchmark-dev gnuplot-nox libmatio-dev pkg-config
+      libfmt-dev libgtest-dev libbenchmark-dev gnuplot-nox libmatio-dev libnlopt-cxx-dev pkg-config
       python3-dev pybind11-dev python3-numpy python3-pytest)  # Python module (docs/python.md); plots: python3-matplotlib
 missing=()
 for p in "${pkgs[@]}"; do

@@ -40,7 +40,7 @@ TEST(CoreFloat, KrAndKrLinearInFloatMatchDoubleOnTheMainGridScenarios) {
   parallel_for(reqs.size(), 0, [&](std::size_t k) {
     SimRequest r = reqs[k];
     out[k].label = r.cell.name + " " + r.scenario.id + " " + r.method + " trial " + std::to_string(r.trial);
-    out[k].i_max = charge_current_a(r.cell, r.scenario);
+    out[k].i_max = method_charge_context(r.cell, r.scenario, r.method).i_max_amp;
     out[k].d = simulate(r).record;
     r.scalar = Scalar::kFloat;
     out[k].f = simulate(r).record;

@@ -180,7 +180,7 @@ double time_plant_ns(int n, int reps) {
   const CellParams cell = builtin_cell("RW9");
   const Scenario sc = builtin_scenario("S5");
   const TheveninPlant plant(cell, plant_conditions(sc));
-  const double i = charge_current_a(cell, sc), a_th = plant.thermal_decay(sc.dt_s);
+  const double i = ceiling_current_a(cell, sc), a_th = plant.thermal_decay(sc.dt_s);
   std::vector<double> means;
   double acc = 0;
   for (int r = 0; r <= reps; ++r) {

@@ -29,21 +29,41 @@ int run_mapped(const std::function<int()>& fn) {
   }
 }
 
+CLI::Option* add_scenario_set_option(CLI::App* app, std::string& set) {
+  return app
+      ->add_option("--scenario-set", set,
+                   "built-in scenarios: paper (the paper's protocol: SOC 0.1, CC-CV at the CC target, every other "
+                   "controller up to 1.5 C, charge to 80 % SOC; the default) or fixed-window (krbms before it: SOC "
+                   "0.2, ceiling = CC target, a fixed 2 h / 3 h / 2 h window); docs/assumptions.md A11")
+      ->check(CLI::IsMember(scenario_set_names()));
+}
+
+CLI::Option* add_cell_set_option(CLI::App* app, std::string& set) {
+  return app
+      ->add_option("--cell-set", set,
+                   "built-in cells: paper-fit (R0, R1, C1, R2, C2, m*cp fitted to the paper's CC-CV and K-only rows, "
+                   "data/paper_fit.toml; the default) or literature (published LCO values alone); "
+                   "docs/assumptions.md A40")
+      ->check(CLI::IsMember(cell_set_names()));
+}
+
 void Selection::add_to(CLI::App* app) {
   app->add_option("--cell", cell, "built-in cell (RW9, RW3, RW20, RW13)");
   app->add_option("--cell-file", cell_file, "cell TOML file (overrides --cell)");
   app->add_option("--scenario", scenario, "built-in scenario (S1, S3, S5)");
+  add_scenario_set_option(app, scenario_set);
+  add_cell_set_option(app, cell_set);
   app->add_option("--scenario-file", scenario_file, "scenario TOML file (overrides --scenario)");
   overrides.add_to(app, {{"--ambient-c", "t_amb_c", "alias of --t-amb-c"},
                          {"--drift", "r0_drift_frac", "alias of --r0-drift-frac"}});
 }
 
 CellParams Selection::load_cell() const {
-  return cell_file.empty() ? builtin_cell(cell) : load_cell_toml(cell_file);
+  return cell_file.empty() ? builtin_cell(cell, cell_set) : load_cell_toml(cell_file);
 }
 
 Scenario Selection::load_scenario() const {
-  Scenario s = scenario_file.empty() ? builtin_scenario(scenario) : load_scenario_toml(scenario_file);
+  Scenario s = scenario_file.empty() ? builtin_scenario(scenario, scenario_set) : load_scenario_toml(scenario_file);
   overrides.apply(s);
   validate(s, "command line");
   return s;

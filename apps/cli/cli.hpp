@@ -31,11 +31,18 @@ using Commands = std::vector<Command>;
 /// written"), any other exception 4.
 int run_mapped(const std::function<int()>& fn);
 
+/// --scenario-set: which built-in S1, S3, S5 (sim/scenario.hpp, A11).
+CLI::Option* add_scenario_set_option(CLI::App* app, std::string& set);
+/// --cell-set: which built-in RW9, RW3, RW20, RW13 (sim/builtin_cells.hpp, A40).
+CLI::Option* add_cell_set_option(CLI::App* app, std::string& set);
+
 /// Cell and scenario selection shared by the subcommands.
 struct Selection {
   std::string cell = "RW9";
   std::string cell_file;
   std::string scenario = "S5";
+  std::string scenario_set = kPaperScenarioSet;
+  std::string cell_set = "paper-fit";
   std::string scenario_file;
   SchemaOptions<Scenario> overrides{"override: ", false};  // validated with the scenario (exit 3)
 

@@ -19,5 +19,7 @@ void add_core_group(CLI::App& app, Commands& commands);
 void add_fault_group(CLI::App& app, Commands& commands);
 void add_tune_ekf_command(CLI::App& app, Commands& commands);     // tune_ekf.cpp
 void add_cell_command(CLI::App& app, Commands& commands);         // cell.cpp
+void add_protocol_study_command(CLI::App& app, Commands& commands);  // protocol_study.cpp
+void add_fit_paper_command(CLI::App& app, Commands& commands);       // fit_paper.cpp
 
 }  // namespace krbms::cli

@@ -27,7 +27,7 @@ Replay replay_charge(const SimRequest& request) {
 
 std::vector<double> learned_weights(const Replay& r) {
   KrController<double, KrHead::kReservoir> c(believed_model(r.req.cell, r.req.scenario),
-                                             charge_context(r.req.cell, r.req.scenario), KrConfig<double>{});
+                                             method_charge_context(r.req.cell, r.req.scenario, r.req.method), KrConfig<double>{});
   for (const auto& m : r.readings) c.step(m);
   std::vector<double> w;
   for (int k = 0; k < c.kN; ++k) w.push_back(c.weights()[k]);

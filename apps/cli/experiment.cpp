@@ -24,6 +24,8 @@ struct ExperimentOptions {
   bool no_tune = false;
   std::vector<std::string> cell_files;
   std::string extra_methods;
+  std::string scenario_set = kPaperScenarioSet;
+  std::string cell_set = "paper-fit";
 };
 
 int run_experiment_command(const ExperimentOptions& o) {
@@ -36,6 +38,8 @@ int run_experiment_command(const ExperimentOptions& o) {
   req.extra_methods = split_list(o.extra_methods);
   req.mpc.tune = !o.no_tune;  // tuned as krbms reproduce tunes it
   req.mpc.heldout_trials = o.heldout;
+  req.scenario_set = o.scenario_set;
+  req.cell_set = o.cell_set;
   const ExperimentJobResult r = run_experiment_job(req, progress_bars());
   write_experiment(o.out, r.result, r.mpc_tuning);
   std::cout << "# " << output_of(r.result).title << "\n\n" << experiment_table_md(r.result);
@@ -59,6 +63,8 @@ void add_experiment_commands(CLI::App& app, Commands& commands) {
     e->add_option("--heldout-trials", o->heldout, "held-out trials per cell for the MPC tuning")
         ->check(CLI::PositiveNumber);
     e->add_flag("--no-tune", o->no_tune, "skip the MPC tuning; run the MPC at its defaults");
+    add_scenario_set_option(e, o->scenario_set);
+    add_cell_set_option(e, o->cell_set);
     commands.push_back({e, [o] { return run_experiment_command(*o); }});
   }
 }

@@ -10,7 +10,7 @@ namespace {
 template <class S>
 std::vector<StepResult<S>> checked_outputs(const Replay& r) {
   auto c = controller_for<S>(r.req);
-  const double i_max = charge_context(r.req.cell, r.req.scenario).i_max_amp;
+  const double i_max = method_charge_context(r.req.cell, r.req.scenario, r.req.method).i_max_amp;
   std::vector<StepResult<S>> out;
   out.reserve(r.readings.size());
   for (std::size_t n = 0; n < r.readings.size(); ++n) {
@@ -27,7 +27,7 @@ std::vector<StepResult<S>> checked_outputs(const Replay& r) {
 
 std::string params_text(const SimRequest& req) {
   const EcmModel<double> m = believed_model(req.cell, req.scenario);
-  const ChargeContext<double> c = charge_context(req.cell, req.scenario);
+  const ChargeContext<double> c = method_charge_context(req.cell, req.scenario, req.method);
   const MethodParams<double>& p = req.params;
   const KrConfig<double>& k = p.kr;
   std::ostringstream o;

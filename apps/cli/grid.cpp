@@ -26,16 +26,16 @@ struct GridOptions {
   std::vector<std::string> cell_files, compare;
   std::uint64_t trials = 20, seed = 0, heldout = 3;
   unsigned threads = 0;
-  std::string shard;
+  std::string shard, scenario_set = kPaperScenarioSet, cell_set = "paper-fit";
   bool no_tune = false;
   Tuning tune;
 };
 
 GridRequest grid_request(const GridOptions& o) {
   GridRequest req;
-  for (const auto& c : split_list(o.cells)) req.cells.push_back(builtin_cell(c));
+  for (const auto& c : split_list(o.cells)) req.cells.push_back(builtin_cell(c, o.cell_set));
   for (const auto& f : o.cell_files) req.cells.push_back(load_cell_toml(f));
-  for (const auto& sc : split_list(o.scenarios)) req.scenarios.push_back(builtin_scenario(sc));
+  for (const auto& sc : split_list(o.scenarios)) req.scenarios.push_back(builtin_scenario(sc, o.scenario_set));
   req.methods = split_list(o.methods);
   req.trials = o.trials;
   req.base_seed = o.seed;
@@ -46,6 +46,7 @@ GridRequest grid_request(const GridOptions& o) {
   req.mpc.tune = !o.no_tune;
   req.mpc.user_override = o.tune.mpc_given();
   req.mpc.heldout_trials = o.heldout;
+  req.mpc.scenario_set = o.scenario_set;
   return req;
 }
 
@@ -72,6 +73,8 @@ void add_grid_command(CLI::App& app, Commands& commands) {
   grid->add_option("--cells", o->cells, "built-in cells, comma-separated");
   grid->add_option("--cell-file", o->cell_files, "cell TOML files (added to --cells)");
   grid->add_option("--scenarios", o->scenarios, "built-in scenarios, comma-separated");
+  add_scenario_set_option(grid, o->scenario_set);
+  add_cell_set_option(grid, o->cell_set);
   grid->add_option("--methods", o->methods, "methods, comma-separated");
   grid->add_option("--trials", o->trials, "trials per (cell, scenario, method)")->check(CLI::PositiveNumber);
   grid->add_option("--seed", o->seed, "base seed of the trial schedule")->check(CLI::NonNegativeNumber);

@@ -45,7 +45,8 @@ int main(int argc, char** argv) {
   Commands commands;
   for (auto add : {add_list_command, add_simulate_command, add_compare_command, add_grid_command,
                    add_reproduce_command, add_experiment_commands, add_merge_command, add_nasa_group,
-                   add_core_group, add_fault_group, add_tune_ekf_command, add_cell_command})
+                   add_core_group, add_fault_group, add_tune_ekf_command, add_cell_command,
+                   add_protocol_study_command, add_fit_paper_command})
     add(app, commands);
 
   try {

@@ -72,7 +72,7 @@ std::unique_ptr<PyBuiltinController> make_builtin(const std::string& method, con
   krbms::validate(s, "scenario " + s.id);
   krbms::validate(c, where_cell(c));
   const EcmModel<double> model = krbms::believed_model(c, s);
-  const ChargeContext<double> ctx = krbms::charge_context(c, s);
+  const ChargeContext<double> ctx = krbms::method_charge_context(c, s, method);
   auto out = std::make_unique<PyBuiltinController>();
   out->method = method;
   out->f32 = float32;

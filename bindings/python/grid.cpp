@@ -41,7 +41,7 @@ py::object table(std::vector<py::dict>& rows, const std::vector<std::string>& co
 /// The grid job's request from grid()'s arguments, checked in this order.
 krbms::GridRequest grid_request(const py::object& cells, const py::object& scenarios, const py::object& methods,
                                 const py::object& trials, const py::object& base_seed, unsigned threads,
-                                const py::object& compare, const Tuning& tuning) {
+                                const py::object& compare, const std::string& scenario_set, const Tuning& tuning) {
   krbms::GridRequest req;
   auto seq = [](const py::object& o, const char* what) {
     if (PyUnicode_Check(o.ptr()) || !py::isinstance<py::iterable>(o))
@@ -50,14 +50,17 @@ krbms::GridRequest grid_request(const py::object& cells, const py::object& scena
   };
   if (cells.is_none()) for (const auto& n : krbms::builtin_cell_names()) req.cells.push_back(krbms::builtin_cell(n));
   else for (const py::handle h : seq(cells, "cells")) req.cells.push_back(to_cell(h));
-  if (scenarios.is_none()) req.scenarios = krbms::builtin_scenarios();
-  else for (const py::handle h : seq(scenarios, "scenarios")) req.scenarios.push_back(to_scenario(h));
+  if (scenarios.is_none()) req.scenarios = krbms::builtin_scenarios(scenario_set);
+  else for (const py::handle h : seq(scenarios, "scenarios"))
+    req.scenarios.push_back(PyUnicode_Check(h.ptr()) ? krbms::builtin_scenario(py::cast<std::string>(h), scenario_set)
+                                                     : to_scenario(h));
   if (methods.is_none()) req.methods = krbms::main_grid_methods();
   else for (const py::handle h : seq(methods, "methods")) req.methods.push_back(to_string(h, "methods[]"));
   req.trials = to_u64(trials, "trials");
   if (req.trials < 1) throw UsageError("grid: trials must be >= 1");
   req.base_seed = to_u64(base_seed, "base_seed");
   req.threads = threads;
+  req.mpc.scenario_set = scenario_set;
   req.params = tuning.params();
   for (const py::handle h : seq(compare, "compare")) {
     if (PyUnicode_Check(h.ptr())) {
@@ -153,8 +156,10 @@ PyGridResult grid_result(const std::vector<krbms::RunRecord>& runs, const krbms:
 PyGridResult py_grid(const py::object& cells, const py::object& scenarios, const py::object& methods,
                      const py::object& trials, const py::object& base_seed, unsigned threads,
                      const py::object& compare, bool tune_mpc, const py::object& heldout_trials,
-                     const py::object& dataframe, const py::object& progress, const Tuning& tuning) {
-  krbms::GridRequest req = grid_request(cells, scenarios, methods, trials, base_seed, threads, compare, tuning);
+                     const py::object& dataframe, const py::object& progress, const std::string& scenario_set,
+                     const Tuning& tuning) {
+  krbms::GridRequest req =
+      grid_request(cells, scenarios, methods, trials, base_seed, threads, compare, scenario_set, tuning);
   req.mpc.tune = tune_mpc;
   req.mpc.heldout_trials = to_u64(heldout_trials, "heldout_trials");
   if (req.mpc.heldout_trials < 1) throw UsageError("grid: heldout_trials must be >= 1");
@@ -211,18 +216,20 @@ void bind_grid(py::module_& m) {
       [](const py::object& cells, const py::object& scenarios, const py::object& methods, const py::object& trials,
          const py::object& base_seed, unsigned threads, const py::object& compare, bool tune_mpc,
          const py::object& heldout_trials, const py::object& dataframe, const py::object& progress,
-         const py::kwargs& params) {
+         const std::string& scenario_set, const py::kwargs& params) {
         return py_grid(cells, scenarios, methods, trials, base_seed, threads, compare, tune_mpc, heldout_trials,
-                       dataframe, progress, tuning_of(params, "grid()"));
+                       dataframe, progress, scenario_set, tuning_of(params, "grid()"));
       },
       py::arg("cells") = py::none(), py::arg("scenarios") = py::none(), py::arg("methods") = py::none(),
       py::kw_only(), py::arg("trials") = 20, py::arg("base_seed") = 0, py::arg("threads") = 0,
       py::arg("compare") = py::list(), py::arg("tune_mpc") = true, py::arg("heldout_trials") = 3,
       py::arg("dataframe") = py::none(), py::arg("progress") = py::none(),
+      py::arg("scenario_set") = std::string(krbms::kPaperScenarioSet),
       "grid(cells=None, scenarios=None, methods=None, *, trials=20, base_seed=0, threads=0, compare=[],\n"
-      "     tune_mpc=True, heldout_trials=3, dataframe=None, progress=None, **method_params) -> GridResult\n\n"
-      "The Monte-Carlo grid of `krbms grid` (defaults: the 4 built-in cells, S1 S3 S5, cccv mpc konly kr,\n"
-      "20 trials; base_seed is the CLI's --seed). cells / scenarios may hold names or Cell / Scenario\n"
+      "     tune_mpc=True, heldout_trials=3, dataframe=None, progress=None, scenario_set='paper',\n"
+      "     **method_params) -> GridResult\n\n"
+      "The Monte-Carlo grid of `krbms grid` (defaults: the 4 built-in cells, S1 S3 S5 of scenario_set,\n"
+      "cccv mpc konly kr, 20 trials; base_seed is the CLI's --seed). cells / scenarios may hold names or Cell / Scenario\n"
       "objects. compare: extra paired tests, ('A', 'B') or 'A:B'. The MPC is tuned on held-out seeds as in\n"
       "the CLI unless tune_mpc=False or mpc_gain / mpc_rate_limit_a_per_s is given. dataframe: None = pandas when\n"
       "importable, True = require pandas, False = lists of dicts. progress(done, total, stage) is called\n"

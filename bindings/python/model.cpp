@@ -36,9 +36,13 @@ void bind_model(py::module_& m) {
     return krbms::believed_model(to_cell(cell), to_scenario(scenario));
   }, py::arg("cell"), py::arg("scenario"),
         "The ECM every model-based built-in controller is given for this cell and scenario (mismatched).");
-  m.def("charge_context", [](const py::object& cell, const py::object& scenario) {
-    return krbms::charge_context(to_cell(cell), to_scenario(scenario));
-  }, py::arg("cell"), py::arg("scenario"), "V_target, I_max, dt and the SOH estimate of this charge.");
+  m.def("charge_context", [](const py::object& cell, const py::object& scenario, const std::string& method) {
+    const CellParams c = to_cell(cell);
+    const Scenario s = to_scenario(scenario);
+    return method.empty() ? krbms::charge_context(c, s) : krbms::method_charge_context(c, s, method);
+  }, py::arg("cell"), py::arg("scenario"), py::arg("method") = std::string(),
+        "V_target, I_max, dt and the SOH estimate of this charge. I_max is the scenario's current ceiling, or "
+        "for method='cccv' its CC target.");
 }
 
 }  // namespace krbms_py

@@ -38,18 +38,22 @@ Scenario to_scenario(const py::handle& h) {
 
 void bind_scenario(py::module_& m) {
   py::class_<Scenario>(m, "Scenario", "A charging scenario (immutable).")
-      .def(py::init([](const py::object& base, const py::kwargs& kw) {
+      .def(py::init([](const py::object& base, const std::string& scenario_set, const py::kwargs& kw) {
              Scenario s;
-             if (!base.is_none()) s = krbms::builtin_scenario(to_string(base, "Scenario(): base"));
+             if (!base.is_none()) s = krbms::builtin_scenario(to_string(base, "Scenario(): base"), scenario_set);
+             else krbms::builtin_scenarios(scenario_set);  // an unknown set is an error either way
              return apply_scenario_fields(s, kw, "Scenario()");
            }),
-           py::arg("base") = py::none(),
-           "Scenario(base=None, **fields)\n\n"
-           "A built-in scenario (Scenario('S5')), with fields replaced (Scenario('S5', soh=0.7), like the\n"
-           "CLI's --soh; the id stays 'S5' so the trial seeds are the CLI's), or from fields alone (id\n"
-           "'custom' unless given). Fields (the scenario TOML keys): id, name, t_amb_c, soh, mismatch, c_rate,\n"
-           "soc0, horizon_s, dt_s, noise_scale, r0_drift_frac, belief ('fresh_reference' | 'true_condition'),\n"
-           "c_rate_base ('fresh' | 'aged'). Validated: InputError 'scenario <id>: <field> = <value>: <problem>'.")
+           py::arg("base") = py::none(), py::kw_only(), py::arg("scenario_set") = std::string(krbms::kPaperScenarioSet),
+           "Scenario(base=None, *, scenario_set='paper', **fields)\n\n"
+           "A built-in scenario (Scenario('S5'); scenario_set='fixed-window' for krbms's earlier protocol,\n"
+           "docs/assumptions.md A11), with fields replaced (Scenario('S5', soh=0.7), like the CLI's --soh; the\n"
+           "id stays 'S5' so the trial seeds are the CLI's), or from fields alone (id 'custom' unless given).\n"
+           "Fields (the scenario TOML keys): id, name, t_amb_c, soh, mismatch, c_rate (CC-CV's CC target),\n"
+           "i_max_c_rate (every other controller's ceiling), soc0, stop ('soc' | 'horizon' | 'taper'), stop_soc,\n"
+           "stop_current_c_rate, horizon_s, dt_s, noise_scale, r0_drift_frac, belief ('fresh_reference' |\n"
+           "'true_condition'), c_rate_base ('fresh' | 'aged'). Validated: InputError 'scenario <id>: <field> =\n"
+           "<value>: <problem>'.")
       .def_static("from_toml", &krbms::load_scenario_toml, py::arg("path"),
                   "A scenario from a TOML file (optional base = \"S5\"); errors name the file, line and key.")
       .def_static("from_toml_string", &krbms::parse_scenario_toml, py::arg("text"), py::arg("file") = "<string>",
@@ -64,9 +68,13 @@ void bind_scenario(py::module_& m) {
       .def_property_readonly("soh", [](const Scenario& s) { return s.soh; }, "true state of health")
       .def_property_readonly("mismatch", [](const Scenario& s) { return s.mismatch; },
                              "believed resistances = (1 - mismatch) x true reference")
-      .def_property_readonly("c_rate", [](const Scenario& s) { return s.c_rate; }, "CC target = I_max [C]")
+      .def_property_readonly("c_rate", [](const Scenario& s) { return s.c_rate; }, "CC-CV's CC target [C]")
+      .def_property_readonly("i_max_c_rate", [](const Scenario& s) { return s.i_max_c_rate; },
+                             "current ceiling of every controller but CC-CV [C]")
+      .def_property_readonly("stop_soc", [](const Scenario& s) { return s.stop_soc; },
+                             "stop = 'soc': the true SOC that ends the charge")
       .def_property_readonly("soc0", [](const Scenario& s) { return s.soc0; })
-      .def_property_readonly("horizon_s", [](const Scenario& s) { return s.horizon_s; }, "simulated window [s]")
+      .def_property_readonly("horizon_s", [](const Scenario& s) { return s.horizon_s; }, "longest charge [s]")
       .def_property_readonly("dt_s", [](const Scenario& s) { return s.dt_s; }, "control period [s]")
       .def_property_readonly("noise_scale", [](const Scenario& s) { return s.noise_scale; })
       .def_property_readonly("r0_drift_frac", [](const Scenario& s) { return s.r0_drift_frac; })

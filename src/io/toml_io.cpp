@@ -207,12 +207,13 @@ struct CellWriter {
   }
 };
 
-/// Applies every key of `tbl` but `skip` to `x` through the schema; unknown keys are an error.
+/// Applies every key of `tbl` but `skip` and `skip2` to `x` through the schema; unknown keys are an error.
 template <class T>
-void read_fields(const toml::table& tbl, const std::string& file, T& x, const char* skip) {
+void read_fields(const toml::table& tbl, const std::string& file, T& x, const char* skip,
+                 const char* skip2 = nullptr) {
   for (const auto& [k, node] : tbl) {
     const std::string key(k.str());
-    if (skip && key == skip) continue;
+    if ((skip && key == skip) || (skip2 && key == skip2)) continue;
     TomlFieldReader r{file, node, key};
     schema::describe(x, r);
     if (!r.found) throw InputError(at(file, node) + ": unknown key '" + key + "'");
@@ -307,9 +308,27 @@ std::string cell_to_toml(const CellParams& c) {
 Scenario parse_scenario_toml(const std::string& text, const std::string& file) {
   const toml::table tbl = parse_guarded_toml(text, file);
   Scenario s;
-  if (const toml::node* b = tbl.get("base")) s = builtin_scenario(get_string(file, *b, "base"));
+  // `base` names a built-in scenario of `scenario_set` (default: the paper's protocol).
+  std::string set = kPaperScenarioSet;
+  if (const toml::node* n = tbl.get("scenario_set")) {
+    set = get_string(file, *n, "scenario_set");
+    try {
+      builtin_scenarios(set);
+    } catch (const UsageError& e) {
+      throw InputError(at(file, *n) + ": scenario_set: " + e.what());
+    }
+  }
+  if (const toml::node* b = tbl.get("base")) {
+    try {
+      s = builtin_scenario(get_string(file, *b, "base"), set);
+    } catch (const UsageError& e) {
+      throw InputError(at(file, *b) + ": base: " + e.what());
+    }
+  } else if (tbl.get("scenario_set")) {
+    throw InputError(file + ": scenario_set needs base (the built-in scenario it selects)");
+  }
   if (s.id.empty()) s.id = "custom";
-  read_fields(tbl, file, s, "base");
+  read_fields(tbl, file, s, "base", "scenario_set");
   with_key_lines(tbl, file, [&] { validate(s, file); });
   return s;
 }

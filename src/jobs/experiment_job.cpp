@@ -14,7 +14,7 @@ ExperimentJobResult run_experiment_job(const ExperimentRequest& request, const S
     run_experiment(request.name, ExperimentSettings{});  // throws the UsageError listing the names
   ExperimentSettings es;
   if (request.cells.empty()) {
-    for (const auto& n : builtin_cell_names()) es.cells.push_back(builtin_cell(n));
+    for (const auto& n : builtin_cell_names()) es.cells.push_back(builtin_cell(n, request.cell_set));
   } else {
     es.cells = request.cells;
   }
@@ -23,13 +23,16 @@ ExperimentJobResult run_experiment_job(const ExperimentRequest& request, const S
   es.threads = request.threads;
   es.extra_methods = checked_methods(request.extra_methods);
   es.horizon_s = request.horizon_s;
+  es.scenario_set = request.scenario_set;
   es.params = request.params;
   es.progress = progress;
   ExperimentJobResult r;
   // Tuned whether or not this experiment runs the MPC (nearoracle does, the
   // others only with --extra-methods mpc), as krbms reproduce tunes it before
   // every experiment: grid.json records the values, so the files are the same.
-  r.mpc_tuning = choose_mpc(es.cells, es.base_seed, es.threads, true, request.mpc, es.params, progress);
+  MpcTuningPolicy policy = request.mpc;
+  policy.scenario_set = request.scenario_set;
+  r.mpc_tuning = choose_mpc(es.cells, es.base_seed, es.threads, true, policy, es.params, progress);
   throw_if_cancelled(cancel, "interrupted");
   r.result = run_experiment(request.name, es);
   throw_if_cancelled(cancel, "interrupted");

@@ -12,7 +12,7 @@ MpcTuning choose_mpc(const std::vector<CellParams>& cells, std::uint64_t base_se
                      const MpcTuningPolicy& policy, MethodParams<double>& params, const StageProgress& progress) {
   MpcTuning tu;
   if (mpc_runs && policy.tune && !policy.user_override) {
-    tu = tune_mpc(cells, base_seed, policy.heldout_trials, threads, stage_progress(progress, kStageMpcTuning));
+    tu = tune_mpc(cells, builtin_scenario("S1", policy.scenario_set), base_seed, policy.heldout_trials, threads, stage_progress(progress, kStageMpcTuning));
     params.mpc.gain = tu.gain;
     params.mpc.rate_limit_a_per_s = tu.rate_limit_a_per_s;
   } else {

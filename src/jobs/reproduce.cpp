@@ -16,6 +16,7 @@
 #include "krbms/report/experiment_report.hpp"
 #include "krbms/report/fault_report.hpp"
 #include "krbms/report/grid_report.hpp"
+#include "krbms/report/paper_compare.hpp"
 #include "krbms/report/records.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/error.hpp"
@@ -31,9 +32,10 @@ bool wanted(const ReproduceOptions& opt, const std::string& name) {
 
 /// Throws the UsageError listing the names for an unknown --only entry.
 void check_only(const ReproduceOptions& opt) {
+  const ExperimentSettings none;  // a named object: g++ 12 warns on a temporary here (maybe-uninitialized)
   for (const auto& n : opt.only)
     if (n != "faults" && std::find(experiment_names().begin(), experiment_names().end(), n) == experiment_names().end())
-      run_experiment(n, ExperimentSettings{});
+      run_experiment(n, none);
 }
 
 /// The main grid with the oracle, EKF and K-OF rows, and the paper's MPC
@@ -49,8 +51,8 @@ struct MainGrid {
 MainGrid run_main_grid(const ReproduceOptions& opt, std::uint64_t trials) {
   MainGrid m;
   GridConfig& grid = m.grid;
-  for (const auto& n : builtin_cell_names()) grid.cells.push_back(builtin_cell(n));
-  grid.scenarios = builtin_scenarios();
+  for (const auto& n : builtin_cell_names()) grid.cells.push_back(builtin_cell(n, opt.cell_set));
+  grid.scenarios = builtin_scenarios(opt.scenario_set);
   if (opt.horizon_s > 0)
     for (auto& sc : grid.scenarios) sc.horizon_s = opt.horizon_s;
   grid.methods = main_grid_methods();
@@ -61,6 +63,7 @@ MainGrid run_main_grid(const ReproduceOptions& opt, std::uint64_t trials) {
   grid.base_seed = opt.base_seed;
   grid.threads = opt.threads;
   MpcTuningPolicy policy;  // always tuned: the paper's protocol
+  policy.scenario_set = opt.scenario_set;
   policy.heldout_trials = opt.quick ? std::min<std::uint64_t>(2, opt.heldout_trials) : opt.heldout_trials;
   m.tuning = choose_mpc(grid.cells, opt.base_seed, opt.threads, runs_mpc(grid.methods), policy, grid.params, opt.progress);
   // The trajectories (one charge per scenario and method: RW9, trial 0) are main-grid charges, traced.
@@ -87,6 +90,7 @@ ExperimentSettings experiment_settings(const ReproduceOptions& opt, const MainGr
   es.params = m.grid.params;
   es.progress = opt.progress;
   es.horizon_s = opt.horizon_s;
+  es.scenario_set = opt.scenario_set;
   // About 3 800 experiment charges repeat main-grid charges exactly (a
   // sweep's base level is the scenario itself), and 480 of nearoracle's
   // repeat charges of noise and drift (the same variants).
@@ -149,6 +153,8 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
                         trace_csv(mg.traces.at(key)));
     }});
   if (opt.figures) draw(trajectory_figures(mg.traces));
+  const std::vector<PaperComparison> paper = compare_with_paper(mg.runs, opt.cell_set == kPaperFitCellSet);
+  if (opt.figures) draw(paper_compare_figures(paper));
 
   ExperimentSettings es = experiment_settings(opt, mg);
   for (const auto& name : experiment_names()) {
@@ -183,6 +189,9 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   ri.experiments = &exps;
   ri.faults = faults ? &*faults : nullptr;
   ri.figures = res.figures;
+  ri.scenario_set = opt.scenario_set;
+  ri.cell_set = opt.cell_set;
+  ri.paper = paper;
   write_file_atomic(out + "/report.md", report_md(ri));
   return res;
 }

@@ -7,6 +7,7 @@
 
 #include "krbms/report/experiment_tables.hpp"
 #include "krbms/report/fault_report.hpp"
+#include "krbms/report/paper_compare.hpp"
 #include "krbms/sim/methods.hpp"
 #include "krbms/sim/text.hpp"
 #include "krbms/study/stats.hpp"
@@ -17,9 +18,10 @@ namespace {
 
 std::string configuration_md(const ReportInputs& in) {
   return fmt::format("- trials per (cell, scenario, method): {}{}\n- base seed: {} (seed schedule in grid/grid.json)\n"
-                     "- cells: RW9, RW3, RW20, RW13 (built-in); scenarios S1, S3, S5\n"
+                     "- cells: RW9, RW3, RW20, RW13 of the built-in cell set '{}' (A40); scenarios S1, S3, S5 of "
+                     "the scenario set '{}' (A11)\n"
                      "- MPC tuned on held-out seeds: gain {}, rate limit {} A/s\n- wall time: {:.1f} s\n\n",
-                     in.trials, in.quick ? " (--quick)" : "", in.base_seed, in.tuning.gain,
+                     in.trials, in.quick ? " (--quick)" : "", in.base_seed, in.cell_set, in.scenario_set, in.tuning.gain,
                      in.tuning.rate_limit_a_per_s, in.seconds);
 }
 
@@ -134,6 +136,15 @@ std::string report_md(const ReportInputs& in) {
   r += "## Claims of the paper, tested\n\n" + claims_md(*in.claims) + "\n";
   const std::string& table = in.grid_table_md;
   r += "## Main grid (paper Table 3 shape)\n\n" + table.substr(table.find('\n') + 1) + "\n";
+  if (!in.paper.empty()) {
+    r += "## Paper vs twin, row by row (Table 3)\n\nThe paper's mean ± std over 20 trials beside the twin's (same "
+         "cell, scenario and method); Δ = twin − paper. A row is *fitted* when the cell set's unpublished values "
+         "were fitted to it (`krbms fit-paper`), *predicted* otherwise.\n\n" +
+         paper_compare_short_md(in.paper) + "\n" +
+         figure_md(in, "paper_vs_twin_ov", "Overshoot, paper vs twin: one marker per cell x scenario, the line is twin = paper") +
+         figure_md(in, "paper_vs_twin_t80", "Time to 80 % SOC, paper vs twin: one marker per cell x scenario") +
+         "Every row:\n\n" + paper_compare_md(in.paper) + "\n";
+  }
   for (const char* sc : {"S1", "S3", "S5"})
     r += figure_md(in, std::string("trajectory_") + sc, std::string("One charge of RW9 in ") + sc);
   r += experiments_md(in);

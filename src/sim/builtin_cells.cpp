@@ -98,9 +98,57 @@ const std::vector<std::string>& builtin_cell_names() {
   return names;
 }
 
-CellParams builtin_cell(const std::string& name) {
+const std::vector<std::string>& cell_set_names() {
+  static const std::vector<std::string> names = {kPaperFitCellSet, kLiteratureCellSet};
+  return names;
+}
+
+namespace {
+
+struct FittedValue {
+  const char* cell;
+  const char* key;
+  double value;
+};
+// Generated from data/paper_fit.toml by cmake/paper_fit.cmake.
+const FittedValue kPaperFit[] = {
+#include "paper_fit_cells.inc"
+    {nullptr, nullptr, 0.0},
+};
+
+CellParams paper_fit_cell(CellParams c) {
+  int found = 0;
+  for (const FittedValue& f : kPaperFit) {
+    if (!f.cell || c.name != f.cell) continue;
+    const std::string key = f.key;
+    double* dst = key == "r0_ohm"          ? &c.r0_ohm
+                  : key == "r1_ohm"        ? &c.r1_ohm
+                  : key == "c1_farad"      ? &c.c1_farad
+                  : key == "r2_ohm"        ? &c.r2_ohm
+                  : key == "c2_farad"      ? &c.c2_farad
+                  : key == "cp_j_per_kg_k" ? &c.cp_j_per_kg_k
+                                           : nullptr;
+    if (dst) {
+      *dst = f.value;
+      ++found;
+    }
+  }
+  if (found != 6)
+    throw UsageError("cell " + c.name + ": the paper-fit set has no fitted values for it (data/paper_fit.toml; "
+                     "krbms fit-paper regenerates it) -- use the literature set");
+  c.source += "; R0, R1, C1, R2, C2 and m*cp fitted to the paper's CC-CV and K-only rows (krbms fit-paper, "
+              "data/paper_fit.toml)";
+  return c;
+}
+
+}  // namespace
+
+CellParams builtin_cell(const std::string& name, const std::string& set) {
+  if (set != kPaperFitCellSet && set != kLiteratureCellSet)
+    throw UsageError("unknown cell set '" + set + "' (built-in sets: " + std::string(kPaperFitCellSet) + ", " +
+                     kLiteratureCellSet + ")");
   for (const auto& r : kNasa)
-    if (name == r.name) return make_cell(r);
+    if (name == r.name) return set == kPaperFitCellSet ? paper_fit_cell(make_cell(r)) : make_cell(r);
   std::string known;
   for (const auto& n : builtin_cell_names()) known += (known.empty() ? "" : ", ") + n;
   throw UsageError("unknown cell '" + name + "' (built-in cells: " + known + ")");

@@ -30,6 +30,12 @@ const MethodInfo& method_info(const std::string& name) {
   throw UsageError("unknown method '" + name + "' (methods: " + known + ")");
 }
 
+bool uses_cc_target(const std::string& method) { return method_info(method).spec->kind == ControllerKind::kCccv; }
+
+ChargeContext<double> method_charge_context(const CellParams& cell, const Scenario& s, const std::string& method) {
+  return charge_context(cell, s, uses_cc_target(method));
+}
+
 std::string to_string(ConfigStatus s) {
   switch (s) {
     case ConfigStatus::kOk: return "ok";

@@ -1,31 +1,75 @@
 #include "krbms/sim/scenario.hpp"
 
+#include <algorithm>
+
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/validate.hpp"
 #include "krbms/sim/schema.hpp"
 
 namespace krbms {
 
-const std::vector<Scenario>& builtin_scenarios() {
-  // Spec §4 table: ambient, SOH, mismatch, CC target.
-  static const std::vector<Scenario> all = [] {
-    std::vector<Scenario> v(3);
-    v[0].id = "S1"; v[0].name = "standard";   v[0].t_amb_c = 25.0; v[0].soh = 1.00; v[0].mismatch = 0.15; v[0].c_rate = 1.0;
-    v[1].id = "S3"; v[1].name = "cold start"; v[1].t_amb_c = 5.0;  v[1].soh = 1.00; v[1].mismatch = 0.25; v[1].c_rate = 0.5;
-    v[2].id = "S5"; v[2].name = "aged";       v[2].t_amb_c = 25.0; v[2].soh = 0.80; v[2].mismatch = 0.35; v[2].c_rate = 1.0;
-    // OPEN A11: a fixed window per scenario, the same for every method: 2 h at
-    // 1 C, 3 h at 0.5 C (K-R at 0.5 C - 0.5 A needs about 2.4 h to 80 %).
-    v[0].horizon_s = 7200.0;
-    v[1].horizon_s = 10800.0;
-    v[2].horizon_s = 7200.0;
-    return v;
-  }();
-  return all;
+namespace {
+
+// Spec §4 table: ambient, SOH, mismatch, CC target.
+std::vector<Scenario> spec_scenarios() {
+  std::vector<Scenario> v(3);
+  v[0].id = "S1"; v[0].name = "standard";   v[0].t_amb_c = 25.0; v[0].soh = 1.00; v[0].mismatch = 0.15; v[0].c_rate = 1.0;
+  v[1].id = "S3"; v[1].name = "cold start"; v[1].t_amb_c = 5.0;  v[1].soh = 1.00; v[1].mismatch = 0.25; v[1].c_rate = 0.5;
+  v[2].id = "S5"; v[2].name = "aged";       v[2].t_amb_c = 25.0; v[2].soh = 0.80; v[2].mismatch = 0.35; v[2].c_rate = 1.0;
+  return v;
 }
 
-Scenario builtin_scenario(const std::string& id) {
+// The paper's protocol, as its Table 3 pins it down (../shared/spec/paper-results.md):
+// SOC 0.1, CC-CV at the CC target, every other controller up to 1.5 C on
+// Q_fresh; OPEN A11: the charge ends at 80 % true SOC (docs/assumptions.md
+// compares this reading with the others), with a 4 h cap no charge reaches.
+std::vector<Scenario> paper_set() {
+  std::vector<Scenario> v = spec_scenarios();
+  for (auto& s : v) {
+    s.i_max_c_rate = 1.5;
+    s.soc0 = 0.1;
+    s.stop = StopRule::kSoc;
+    s.stop_soc = 0.8;
+    s.horizon_s = 14400.0;
+  }
+  return v;
+}
+
+// krbms's protocol before the paper's was pinned down: SOC 0.2, every
+// controller's ceiling = the CC target, a fixed window per scenario, the same
+// for every method -- 2 h at 1 C, 3 h at 0.5 C.
+std::vector<Scenario> fixed_window_set() {
+  std::vector<Scenario> v = spec_scenarios();
+  for (auto& s : v) {
+    s.i_max_c_rate = s.c_rate;
+    s.soc0 = 0.2;
+    s.stop = StopRule::kHorizon;
+  }
+  v[0].horizon_s = 7200.0;
+  v[1].horizon_s = 10800.0;
+  v[2].horizon_s = 7200.0;
+  return v;
+}
+
+}  // namespace
+
+const std::vector<std::string>& scenario_set_names() {
+  static const std::vector<std::string> names = {kPaperScenarioSet, kFixedWindowScenarioSet};
+  return names;
+}
+
+const std::vector<Scenario>& builtin_scenarios(const std::string& set) {
+  static const std::vector<Scenario> paper = paper_set();
+  static const std::vector<Scenario> fixed = fixed_window_set();
+  if (set == kPaperScenarioSet) return paper;
+  if (set == kFixedWindowScenarioSet) return fixed;
+  throw UsageError("unknown scenario set '" + set + "' (built-in sets: " + std::string(kPaperScenarioSet) + ", " +
+                   kFixedWindowScenarioSet + ")");
+}
+
+Scenario builtin_scenario(const std::string& id, const std::string& set) {
   std::string known;
-  for (const auto& s : builtin_scenarios()) {
+  for (const auto& s : builtin_scenarios(set)) {
     if (s.id == id) return s;
     known += (known.empty() ? "" : ", ") + s.id;
   }
@@ -46,18 +90,28 @@ void validate(const Scenario& s, const std::string& where) {
   }
 }
 
+double nominal_charge_s(const Scenario& s) {
+  if (s.stop != StopRule::kSoc && s.stop != StopRule::kSocHard) return s.horizon_s;
+  const double t = std::max(s.stop_soc - s.soc0, 0.0) * phys::kSecondsPerHour / s.i_max_c_rate;
+  return t > 0.0 ? std::min(t, s.horizon_s) : s.horizon_s;
+}
+
 PlantConditions plant_conditions(const Scenario& s) {
   PlantConditions c;
   c.soh = s.soh;
   c.t_amb_c = s.t_amb_c;
   c.r0_drift_frac = s.r0_drift_frac;
-  c.r0_drift_ramp_s = s.horizon_s;
+  c.r0_drift_ramp_s = nominal_charge_s(s);
   return c;
 }
 
-double charge_current_a(const CellParams& cell, const Scenario& s) {
-  return s.c_rate * cell.q_fresh_ah * (s.c_rate_on_fresh_capacity ? 1.0 : s.soh);
+double one_c_a(const CellParams& cell, const Scenario& s) {
+  return cell.q_fresh_ah * (s.c_rate_on_fresh_capacity ? 1.0 : s.soh);
 }
+
+double cc_target_a(const CellParams& cell, const Scenario& s) { return s.c_rate * one_c_a(cell, s); }
+
+double ceiling_current_a(const CellParams& cell, const Scenario& s) { return s.i_max_c_rate * one_c_a(cell, s); }
 
 EcmModel<double> believed_model(const CellParams& cell, const Scenario& s) {
   double r0 = cell.r0_ohm, r1 = cell.r1_ohm, r2 = cell.r2_ohm, q = cell.q_fresh_ah;
@@ -82,10 +136,10 @@ EcmModel<double> believed_model(const CellParams& cell, const Scenario& s) {
   return m;
 }
 
-ChargeContext<double> charge_context(const CellParams& cell, const Scenario& s) {
+ChargeContext<double> charge_context(const CellParams& cell, const Scenario& s, bool cc_target) {
   ChargeContext<double> c;
   c.v_target_volt = paper::kVTarget_v;
-  c.i_max_amp = charge_current_a(cell, s);
+  c.i_max_amp = cc_target ? cc_target_a(cell, s) : ceiling_current_a(cell, s);
   c.dt_s = s.dt_s;
   c.soh_est = s.soh;
   return c;

@@ -96,7 +96,9 @@ template <class S>
 SimResult run(const SimRequest& req) {
   const Scenario& sc = req.scenario;
   const TheveninPlant plant(req.cell, plant_conditions(sc));
-  const ChargeContext<double> ctx_d = charge_context(req.cell, sc);
+  // CC-CV at its CC target, every other controller (and an external one) up to the ceiling.
+  const ChargeContext<double> ctx_d =
+      req.controller ? charge_context(req.cell, sc) : method_charge_context(req.cell, sc, req.method);
   const ChargeContext<S> ctx = convert_context<S>(ctx_d);
   MethodParams<S> params = convert_params<S>(req.params);
   if (req.sample_sink) {
@@ -138,7 +140,10 @@ SimResult run(const SimRequest& req) {
   const double dt = sc.dt_s;
   const double v_target = ctx_d.v_target_volt;
   const double i_max = ctx_d.i_max_amp;
-  const std::uint32_t steps = charge_steps(sc);
+  const std::uint32_t steps = charge_steps(sc);  // the horizon: no stop rule runs longer
+  // OPEN A11: the stop rule ends the charge after the step that meets it.
+  const double stop_i_a = sc.stop_current_c_rate * one_c_a(req.cell, sc);
+  constexpr double kTaperFromSoc = 0.5;  // the taper rule is armed from this true SOC on (A11)
   // The trial's noise: from a shared tape of the same seed, or drawn here a
   // block ahead (the same values either way).
   const double* tape = req.noise_tape && req.noise_tape->seed == rec.seed && req.noise_tape->readings() >= steps
@@ -150,14 +155,15 @@ SimResult run(const SimRequest& req) {
 
   Resistances res_x = plant.resistances(x.temp_k, x.time_s);  // of the current state x
   double ocv_x = plant.ocv(x.soc);                              // of the current state x
-  double i_prev = 0.0, peak_v = -1e300, sq_err = 0.0, sum_abs_r = 0.0;
+  double i_prev = 0.0, peak_v = -1e300, peak_s = 0.0, sq_err = 0.0, sum_abs_r = 0.0;
   rec.peak_temp_c = x.temp_k - phys::kCelsiusToKelvin;
   rec.t80_s = sc.horizon_s;
   if (x.soc >= kSocForT80) {
     rec.t80_s = 0.0;
     rec.reached_80 = true;
   }
-  for (std::uint32_t n = 0; n < steps; ++n) {
+  std::uint32_t n = 0;
+  for (; n < steps; ++n) {
     const double t = x.time_s;
     const double v_now = TheveninPlant::terminal_voltage_at(ocv_x, x, i_prev, res_x);
     const TrueReading truth{t, v_now, i_prev, x.temp_k - phys::kCelsiusToKelvin, x.soc};
@@ -177,7 +183,14 @@ SimResult run(const SimRequest& req) {
     res_x = plant.resistances(x.temp_k, x.time_s);
     ocv_x = plant.ocv(x.soc);
     const double v_end = TheveninPlant::terminal_voltage_at(ocv_x, x, i, res_x);
-    peak_v = std::max({peak_v, v_start, v_end});
+    if (v_start > peak_v) {
+      peak_v = v_start;
+      peak_s = t;
+    }
+    if (v_end > peak_v) {
+      peak_v = v_end;
+      peak_s = t + dt;
+    }
     sq_err += (v_end - v_target) * (v_end - v_target);
     if (v_end > v_target) rec.time_above_s += dt;
     if (std::max(v_start, v_end) > v_target + kSafetyMarginV) safety.time_above_limit_s += dt;
@@ -195,8 +208,18 @@ SimResult run(const SimRequest& req) {
       res.trace.push_back({t, v_now, md.v_volt, i, static_cast<double>(out.i_k_a), r, static_cast<double>(out.ek_v),
                            soc_before, static_cast<double>(out.soc_obs), truth.temp_c});
     i_prev = i;
+    const bool full = x.soc >= sc.stop_soc;
+    if ((sc.stop == StopRule::kSocHard && full) ||
+        (sc.stop == StopRule::kSoc && full && (v_end <= v_target || i < stop_i_a)) ||
+        (sc.stop == StopRule::kTaper && soc_before >= kTaperFromSoc && i < stop_i_a)) {
+      ++n;
+      break;
+    }
   }
-  rec.steps = steps;
+  const std::uint32_t done = n;  // steps simulated
+  rec.steps = done;
+  rec.end_s = x.time_s;
+  rec.peak_to_end_s = x.time_s - peak_s;
   rec.final_soc = x.soc;
   rec.ov_mv = std::max(0.0, peak_v - v_target) * kMilli;
   safety.peak_v_volt = peak_v;
@@ -213,8 +236,8 @@ SimResult run(const SimRequest& req) {
     safety.max_model_ratio = static_cast<double>(st.model_ratio_max);
     safety.max_abs_model_residual_v = static_cast<double>(st.model_residual_max_v);
   }
-  rec.rmse_mv = std::sqrt(sq_err / steps) * kMilli;
-  rec.mean_abs_r_a = sum_abs_r / steps;
+  rec.rmse_mv = std::sqrt(sq_err / done) * kMilli;
+  rec.mean_abs_r_a = sum_abs_r / done;
   const ControllerCounters c = ctrl->counters();
   rec.refits = c.refits;
   rec.refit_failures = c.refit_failures;
@@ -248,7 +271,7 @@ SimResult simulate(const SimRequest& req) {
 const std::vector<std::string>& metric_names() {
   static const std::vector<std::string> names = {
       "t80_s",        "reached_80",   "ov_mV",          "rmse_mV",      "throughput_ah",
-      "final_soc",    "peak_temp_c",  "time_above_s",   "mean_abs_r_a", "max_abs_r_a",
+      "final_soc",    "peak_temp_c",  "time_above_s",   "mean_abs_r_a", "max_abs_r_a", "end_s", "peak_to_end_s",
       "refits",       "refit_failures", "bad_inputs",   "steps",        "invalid_current_steps"};
   return names;
 }
@@ -264,6 +287,8 @@ double metric_value(const RunRecord& r, const std::string& name) {
   if (name == "time_above_s") return r.time_above_s;
   if (name == "mean_abs_r_a") return r.mean_abs_r_a;
   if (name == "max_abs_r_a") return r.max_abs_r_a;
+  if (name == "end_s") return r.end_s;
+  if (name == "peak_to_end_s") return r.peak_to_end_s;
   if (name == "refits") return r.refits;
   if (name == "refit_failures") return r.refit_failures;
   if (name == "bad_inputs") return r.bad_inputs;

@@ -338,7 +338,7 @@ OcvTable resample_ocv(const std::vector<double>& soc, const std::vector<double>&
 struct Calibrator::State {
   CalibrationOptions opt;
   std::string source;
-  CellParams base = builtin_cell("RW9");
+  CellParams base = builtin_cell("RW9", kLiteratureCellSet);
   std::map<char, StepTypeStats> types;
   std::map<std::pair<char, std::string>, StepGroupStats> groups;
   std::size_t other_groups = 0, steps = 0, empty = 0, temp_missing = 0, largest = 0;

@@ -16,7 +16,7 @@
 namespace krbms {
 
 CellParams twin_test_cell() {
-  CellParams c = builtin_cell("RW9");
+  CellParams c = builtin_cell("RW9", kLiteratureCellSet);
   c.name = "TWIN";
   c.source = "krbms digital twin for calibration tests: built-in RW9 with an OCV knee below SOC 0.003";
   // RW9's OCV from SOC 0.045 upward, stretched over 0.003-1, below it a knee.

@@ -65,9 +65,15 @@ std::pair<CrosscellSplit, ExperimentPart> run_split(const ExperimentSettings& s,
                                                     const std::vector<std::string>& train,
                                                     const std::vector<std::string>& test,
                                                     const std::vector<Scenario>& scen, std::uint64_t train_seed) {
+  // The experiment's own cells (its cell set), by name.
+  auto cell_named = [&](const std::string& n) {
+    for (const auto& c : s.cells)
+      if (c.name == n) return c;
+    return builtin_cell(n);
+  };
   std::vector<CellParams> train_cells, test_cells;
-  for (const auto& n : train) train_cells.push_back(builtin_cell(n));
-  for (const auto& n : test) test_cells.push_back(builtin_cell(n));
+  for (const auto& n : train) train_cells.push_back(cell_named(n));
+  for (const auto& n : test) test_cells.push_back(cell_named(n));
   const std::vector<TrainingSample> pooled = training_pairs(s, train_cells, scen, train_seed);
   const std::vector<double> w = fit_offline_weights(pooled, s.params.kr);
   MethodParams<double> p = s.params;

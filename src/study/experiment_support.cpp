@@ -17,7 +17,7 @@ void require_cells(const ExperimentSettings& s, const std::string& experiment) {
 
 std::vector<Scenario> paper_scenarios(const ExperimentSettings& s) {
   std::vector<Scenario> v;
-  for (const auto& sc : builtin_scenarios()) {
+  for (const auto& sc : builtin_scenarios(s.scenario_set)) {
     Scenario x = sc;
     if (s.horizon_s > 0) x.horizon_s = s.horizon_s;
     v.push_back(x);

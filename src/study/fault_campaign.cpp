@@ -155,7 +155,7 @@ SimRequest fault_run_request(const CellParams& cell, const Scenario& sc, const s
   req.params = params;
   const std::uint64_t noise = trial_seed(base_seed, cell.name, sc.id, trial);
   req.fault_seed = fault_seed_of(noise, fault_class);
-  req.faults = fault_class_plan(fault_class, req.fault_seed, sc.horizon_s, sc.dt_s, charge_current_a(cell, sc));
+  req.faults = fault_class_plan(fault_class, req.fault_seed, nominal_charge_s(sc), sc.dt_s, ceiling_current_a(cell, sc));
   if (supervised) req.supervisor = supervisor_config_for(cell, sc, overrides);
   return req;
 }
@@ -210,7 +210,7 @@ FuzzRecord fuzz_group_t(const std::string& method, bool supervised, std::uint64_
       const CellParams cell = builtin_cell(cn);
       Unit u;
       const EcmModel<S> m = convert_model<S>(believed_model(cell, sc));
-      u.ctx = convert_context<S>(charge_context(cell, sc));
+      u.ctx = convert_context<S>(method_charge_context(cell, sc, method));
       u.ctrl = make_controller<S>(method, m, u.ctx, params);
       if (supervised) {
         const SupervisorConfig<double> cd = default_supervisor_config(cell, sc);

@@ -241,8 +241,8 @@ std::pair<double, double> mean_ov_t80(const std::vector<RunRecord>& runs) {
 }
 }  // namespace
 
-MpcTuning tune_mpc(const std::vector<CellParams>& cells, std::uint64_t base_seed, std::uint64_t heldout_trials,
-                   unsigned threads, const Progress& progress) {
+MpcTuning tune_mpc(const std::vector<CellParams>& cells, const Scenario& s1, std::uint64_t base_seed,
+                   std::uint64_t heldout_trials, unsigned threads, const Progress& progress) {
   // Candidate grid (OPEN A13): gains spanning under- to over-correction of
   // the one-step error, rate limits from a slow 0.05 A/s to 1 A/s.
   static const double kGains[] = {0.25, 0.5, 0.75, 1.0, 1.25, 1.5};
@@ -255,7 +255,7 @@ MpcTuning tune_mpc(const std::vector<CellParams>& cells, std::uint64_t base_seed
   std::uint64_t x = base_seed ^ 0x484F4C444F5554ULL;  // "HOLDOUT"
   tu.heldout_base_seed = splitmix64(x);
   const CandidateRuns runs = run_candidates(
-      cells, {builtin_scenario("S1")}, heldout_trials, tu.heldout_base_seed, MethodParams<double>{}, "cccv", "mpc", 30,
+      cells, {s1}, heldout_trials, tu.heldout_base_seed, MethodParams<double>{}, "cccv", "mpc", 30,
       [](int q, MethodParams<double>& p) {
         p.mpc.gain = kGains[q / 5];
         p.mpc.rate_limit_a_per_s = kRates[q % 5];
@@ -278,8 +278,9 @@ MpcTuning tune_mpc(const std::vector<CellParams>& cells, std::uint64_t base_seed
   return tu;
 }
 
-EkfTuning tune_ekf(const std::vector<CellParams>& cells, std::uint64_t base_seed, std::uint64_t heldout_trials,
-                   unsigned threads, const Progress& progress) {
+EkfTuning tune_ekf(const std::vector<CellParams>& cells, const std::vector<Scenario>& scenarios,
+                   std::uint64_t base_seed, std::uint64_t heldout_trials, unsigned threads,
+                   const Progress& progress) {
   // Candidate grid (OPEN A39): per-step standard deviations around the
   // orders of magnitude of the model errors they stand for -- the SOC drift
   // of a capacity off by 0-25 % at 1 C (up to ~7e-5 per step), RC voltages
@@ -293,7 +294,7 @@ EkfTuning tune_ekf(const std::vector<CellParams>& cells, std::uint64_t base_seed
   std::uint64_t x = base_seed ^ 0x454B46484F4C44ULL;  // "EKFHOLD": disjoint from MPC's held-out seeds
   tu.heldout_base_seed = splitmix64(x);
   const CandidateRuns runs = run_candidates(
-      cells, builtin_scenarios(), heldout_trials, tu.heldout_base_seed, MethodParams<double>{}, "cccv", "ekf", nq,
+      cells, scenarios, heldout_trials, tu.heldout_base_seed, MethodParams<double>{}, "cccv", "ekf", nq,
       [](int q, MethodParams<double>& p) {
         p.ekf.q_soc = kQSoc[q / 12];
         p.ekf.q_v_volt = kQV[(q / 4) % 3];

@@ -49,7 +49,7 @@ SweepResult sweep(const std::string& name, const std::string& title, const Exper
 
 /// The base scenario of a single-scenario sweep, with the settings' window.
 Scenario sweep_base(const ExperimentSettings& s, const std::string& id) {
-  Scenario base = builtin_scenario(id);
+  Scenario base = builtin_scenario(id, s.scenario_set);
   if (s.horizon_s > 0) base.horizon_s = s.horizon_s;
   return base;
 }

@@ -20,7 +20,9 @@ struct ExperimentRequest {
   std::uint64_t base_seed = 0;
   unsigned threads = 0;
   std::vector<std::string> extra_methods;   ///< checked: known methods or aliases
-  double horizon_s = 0;                     ///< 0: each scenario's own window
+  double horizon_s = 0;                     ///< 0: each scenario's own horizon
+  std::string scenario_set = kPaperScenarioSet;  ///< the built-in scenarios (A11); also the MPC tuning's
+  std::string cell_set = "paper-fit";            ///< the built-in cells when `cells` is empty (A40)
   MethodParams<double> params{};
   MpcTuningPolicy mpc{};
 };

@@ -17,6 +17,7 @@ struct MpcTuningPolicy {
   bool tune = true;                   ///< false: --no-tune, tune_mpc=False
   bool user_override = false;         ///< mpc_gain or mpc_rate_limit_a_per_s was given
   std::uint64_t heldout_trials = 3;   ///< held-out trials per cell of the search
+  std::string scenario_set = kPaperScenarioSet;  ///< the search runs on this set's S1
 };
 
 /// True when `methods` has the MPC.

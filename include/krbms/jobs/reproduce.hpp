@@ -5,6 +5,8 @@
 #include <string>
 #include <vector>
 
+#include "krbms/sim/builtin_cells.hpp"
+
 #include "krbms/report/reproduce_report.hpp"
 #include "krbms/study/claims.hpp"
 #include "krbms/study/experiments.hpp"
@@ -19,7 +21,9 @@ struct ReproduceOptions {
   std::vector<std::string> only;  ///< experiments to run (empty: all); the main grid always runs
   bool quick = false;             ///< 3 trials, 2 held-out trials for the MPC tuning
   bool figures = true;
-  double horizon_s = 0;           ///< 0: the scenarios' own window (tests use short ones)
+  std::string scenario_set = kPaperScenarioSet;  ///< S1, S3, S5 of this set (A11)
+  std::string cell_set = kPaperFitCellSet;       ///< the four built-in cells of this set (A40)
+  double horizon_s = 0;           ///< 0: the scenarios' own horizon (tests use short ones)
   std::uint64_t heldout_trials = 3;  ///< MPC tuning
   std::function<Progress(const std::string&)> progress;
 };

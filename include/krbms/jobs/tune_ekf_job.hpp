@@ -13,6 +13,7 @@ struct TuneEkfRequest {
   std::vector<CellParams> cells;        ///< empty: the four built-in cells
   std::uint64_t base_seed = 0;          ///< the evaluation base seed; held-out seeds derive from it
   std::uint64_t heldout_trials = 2;     ///< per (cell, scenario)
+  std::string scenario_set = kPaperScenarioSet;  ///< the search runs on this set's S1, S3, S5
   unsigned threads = 0;
 };
 

@@ -5,6 +5,8 @@
 #include <string>
 #include <vector>
 
+#include "krbms/study/paper_results.hpp"
+
 #include "krbms/study/claims.hpp"
 #include "krbms/study/experiments.hpp"
 #include "krbms/study/fault_campaign.hpp"
@@ -33,6 +35,9 @@ struct ReportInputs {
   const std::vector<ExperimentResult>* experiments = nullptr;  ///< in run order
   const FaultsResult* faults = nullptr;            ///< nullptr: the campaign did not run
   std::vector<std::string> figures;                ///< drawn figures, "figures/<stem>.png"
+  std::string scenario_set;                        ///< the built-in scenarios' set (A11)
+  std::string cell_set;                            ///< the built-in cells' set (A40)
+  std::vector<PaperComparison> paper;              ///< Table 3 beside the main grid
 };
 std::string report_md(const ReportInputs& in);
 

@@ -8,12 +8,21 @@
 
 namespace krbms {
 
+/// The built-in cell sets (issue 15, docs/assumptions.md A40): "paper-fit",
+/// the literature cells with R0, R1, C1, R2, C2 and m*cp fitted to the
+/// paper's model-only rows (data/paper_fit.toml, `krbms fit-paper`; the
+/// default), and "literature", the values of published LCO data alone (A1,
+/// A3, A15).
+inline constexpr const char* kPaperFitCellSet = "paper-fit";
+inline constexpr const char* kLiteratureCellSet = "literature";
+const std::vector<std::string>& cell_set_names();
+
 /// Names of the built-in cells in the paper's order: RW9, RW3, RW20, RW13.
 const std::vector<std::string>& builtin_cell_names();
 
-/// A built-in cell by name (case-sensitive). Throws UsageError listing the
-/// known names when the name is unknown.
-CellParams builtin_cell(const std::string& name);
+/// A built-in cell by name (case-sensitive) of a set. Throws UsageError
+/// listing the known names (or sets) when either is unknown.
+CellParams builtin_cell(const std::string& name, const std::string& set = kPaperFitCellSet);
 
 /// LCO OCV shape of Chen & Rincon-Mora (2006), shifted so OCV(0.5) equals
 /// `ocv_at_half_v`, sampled on `points` evenly spaced SOC values in [0, 1].

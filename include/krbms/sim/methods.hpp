@@ -11,6 +11,7 @@
 #include "krbms/control/kr.hpp"
 #include "krbms/control/method_table.hpp"
 #include "krbms/control/mpc.hpp"
+#include "krbms/sim/scenario.hpp"
 
 namespace krbms {
 
@@ -29,6 +30,12 @@ const std::vector<MethodInfo>& methods();
 const std::vector<std::string>& main_grid_methods();
 /// Throws UsageError listing the known names when `name` is unknown.
 const MethodInfo& method_info(const std::string& name);
+
+/// CC-CV charges at the scenario's CC target; every other method may use up
+/// to its current ceiling (Scenario::i_max_c_rate; paper-results.md).
+bool uses_cc_target(const std::string& method);
+/// charge_context(cell, s, uses_cc_target(method)).
+ChargeContext<double> method_charge_context(const CellParams& cell, const Scenario& s, const std::string& method);
 
 /// Method parameters that experiments may override (MPC tuning, ablations).
 template <class S>

@@ -16,15 +16,31 @@ enum class BeliefReference {
   kTrueCondition,   ///< at the scenario's SOH and ambient temperature
 };
 
+/// When a charge ends (OPEN A11; the candidates are compared in docs/assumptions.md).
+/// Every rule ends the charge at horizon_s at the latest.
+enum class StopRule {
+  /// At the first step whose true SOC is >= stop_soc with the true terminal
+  /// voltage at or below V_target; a charge above V_target there goes on
+  /// until its applied current is < stop_current_c_rate (past its peak).
+  kSoc,
+  kSocHard,  ///< at the first step whose true SOC is >= stop_soc, whatever the voltage
+  kHorizon,  ///< at horizon_s: a fixed window, the same for every method
+  kTaper,    ///< at the first step, once the true SOC is >= 0.5, whose applied current is < stop_current_c_rate
+};
+
 struct Scenario {
   std::string id;                   ///< e.g. "S5"
   std::string name;                 ///< e.g. "aged"
   double t_amb_c = 25.0;            ///< ambient temperature
   double soh = 1.0;                 ///< true state of health of the plant
   double mismatch = 0.15;           ///< believed resistances = true reference x (1 - mismatch)
-  double c_rate = 1.0;              ///< CC target (and I_max) in C
-  double soc0 = 0.2;                ///< OPEN A11: initial SOC, cell at rest at ambient
-  double horizon_s = 10800.0;       ///< OPEN A11: fixed 3 h window, the same for every method
+  double c_rate = 1.0;              ///< CC-CV's CC target in C
+  double i_max_c_rate = 1.5;        ///< current ceiling of every other controller in C (paper-results.md)
+  double soc0 = 0.1;                ///< initial SOC, cell at rest at ambient (paper-results.md)
+  StopRule stop = StopRule::kSoc;   ///< OPEN A11: when the charge ends
+  double stop_soc = 0.8;            ///< StopRule::kSoc: the true SOC that ends the charge
+  double stop_current_c_rate = 0.05;  ///< StopRule::kTaper: the current that ends the charge [C]
+  double horizon_s = 14400.0;       ///< longest charge (every rule ends here at the latest)
   double dt_s = paper::kDt_s;
   double noise_scale = 1.0;         ///< multiplies every sensor sigma
   double r0_drift_frac = 0.0;       ///< plant R_int ramps to (1 + x) over the horizon
@@ -32,10 +48,19 @@ struct Scenario {
   bool c_rate_on_fresh_capacity = true;  ///< OPEN A10: 1 C = Q_fresh (nameplate) [A]
 };
 
-/// S1, S3, S5 in the paper's order.
-const std::vector<Scenario>& builtin_scenarios();
-/// Throws UsageError listing the known ids when unknown.
-Scenario builtin_scenario(const std::string& id);
+/// The built-in scenario sets (docs/assumptions.md A11): "paper", the
+/// protocol the paper's published numbers pin down (the default), and
+/// "fixed-window", krbms's protocol before it (SOC 0.2, every controller's
+/// ceiling = the CC target, a fixed 2 h / 3 h / 2 h window), kept so earlier
+/// results can be regenerated.
+inline constexpr const char* kPaperScenarioSet = "paper";
+inline constexpr const char* kFixedWindowScenarioSet = "fixed-window";
+const std::vector<std::string>& scenario_set_names();
+/// S1, S3, S5 of a set in the paper's order; throws UsageError naming the
+/// known sets when `set` is unknown.
+const std::vector<Scenario>& builtin_scenarios(const std::string& set = kPaperScenarioSet);
+/// Throws UsageError listing the known ids (or sets) when unknown.
+Scenario builtin_scenario(const std::string& id, const std::string& set = kPaperScenarioSet);
 
 /// Every field equal (exact floating-point equality; NaN is never equal).
 bool identical(const Scenario& a, const Scenario& b);
@@ -43,12 +68,25 @@ bool identical(const Scenario& a, const Scenario& b);
 /// Throws InputError naming the field and value for an impossible scenario.
 void validate(const Scenario& s, const std::string& where = "scenario");
 
+/// The length of a charge that holds the ceiling from soc0 to stop_soc on the
+/// nameplate capacity, (stop_soc - soc0) x 3600 s / i_max_c_rate, for stop =
+/// soc (capped at the horizon); the horizon for the other rules. The time
+/// scale of events within a charge: the R_int drift ramp (A19) and the fault
+/// onsets of the campaign (A34).
+double nominal_charge_s(const Scenario& s);
 PlantConditions plant_conditions(const Scenario& s);
-/// The CC target = I_max [A].
-double charge_current_a(const CellParams& cell, const Scenario& s);
+/// 1 C of this scenario [A]: Q_fresh, or the aged capacity (c_rate_base).
+double one_c_a(const CellParams& cell, const Scenario& s);
+/// CC-CV's CC target [A] (c_rate x 1 C).
+double cc_target_a(const CellParams& cell, const Scenario& s);
+/// The current ceiling of every other controller [A] (i_max_c_rate x 1 C).
+double ceiling_current_a(const CellParams& cell, const Scenario& s);
 /// The controller's (mismatched) ECM for this cell and scenario.
 EcmModel<double> believed_model(const CellParams& cell, const Scenario& s);
-ChargeContext<double> charge_context(const CellParams& cell, const Scenario& s);
+/// The charger's context of a controller: its I_max is the CC target when
+/// `cc_target` (CC-CV), the ceiling otherwise; method_charge_context
+/// (sim/methods.hpp) picks by method name.
+ChargeContext<double> charge_context(const CellParams& cell, const Scenario& s, bool cc_target = false);
 SensorNoise sensor_noise(const Scenario& s);
 
 }  // namespace krbms

@@ -81,6 +81,12 @@ inline constexpr Choice<BeliefReference> kBeliefChoices[] = {
     {"true_condition", BeliefReference::kTrueCondition},
 };
 inline constexpr Choice<bool> kCRateBaseChoices[] = {{"fresh", true}, {"aged", false}};
+inline constexpr Choice<StopRule> kStopChoices[] = {
+    {"soc", StopRule::kSoc},
+    {"soc_hard", StopRule::kSocHard},
+    {"horizon", StopRule::kHorizon},
+    {"taper", StopRule::kTaper},
+};
 
 // ------------------------------------------------------------- Scenario
 
@@ -92,10 +98,19 @@ void describe_scenario(Sc& s, V& v) {
   v.number("soh", s.soh, "", lo_open(0.0, 1.2), "true state of health of the plant");
   v.number("mismatch", s.mismatch, "", lo_open(-1.0, 1.0),
            "believed resistances = (1 - mismatch) x true reference; must be < 1");
-  v.number("c_rate", s.c_rate, "C", lo_open(0.0, 10.0), "CC target (and I_max)");
+  v.number("c_rate", s.c_rate, "C", lo_open(0.0, 10.0), "CC-CV's CC target");
+  v.number("i_max_c_rate", s.i_max_c_rate, "C", lo_open(0.0, 10.0),
+           "current ceiling of every controller but CC-CV (A10)");
   v.number("soc0", s.soc0, "", closed(0.0, 1.0), "initial SOC, cell at rest at ambient (A11)");
+  v.choice("stop", s.stop, kStopChoices,
+           "when a charge ends: soc (true SOC >= stop_soc with true V <= 4.20 V, or later once the current is "
+           "below stop_current_c_rate), soc_hard (true SOC >= stop_soc), horizon (fixed window), taper (current "
+           "below stop_current_c_rate once SOC >= 0.5); every rule ends at horizon_s at the latest (A11)");
+  v.number("stop_soc", s.stop_soc, "", lo_open(0.0, 1.0), "stop = soc: the true SOC that ends the charge (A11)");
+  v.number("stop_current_c_rate", s.stop_current_c_rate, "C", lo_open(0.0, 10.0),
+           "stop = taper, and soc above V_target: the applied current that ends the charge (A11)");
   v.number("horizon_s", s.horizon_s, "s", lo_open(0.0, 30.0 * 86400.0),
-           "simulated window, the same for every method; at least dt_s (A11)");
+           "longest charge: every stop rule ends here at the latest; at least dt_s (A11)");
   v.number("dt_s", s.dt_s, "s", lo_open(0.0, 60.0), "control period");
   v.number("noise_scale", s.noise_scale, "", closed(0.0, 100.0), "multiplies every sensor sigma");
   v.number("r0_drift_frac", s.r0_drift_frac, "", closed(-0.5, 5.0),

@@ -36,6 +36,8 @@ struct RunRecord {
   double time_above_s = 0;    ///< time with true V > 4.20 V
   double mean_abs_r_a = 0;    ///< mean |R| over the window
   double max_abs_r_a = 0;
+  double end_s = 0;           ///< when the charge ended (its stop rule, A11)
+  double peak_to_end_s = 0;   ///< end_s - the time of the true-voltage peak (0: the charge ended on its peak)
   std::uint32_t refits = 0;
   std::uint32_t refit_failures = 0;
   std::uint32_t bad_inputs = 0;

@@ -18,7 +18,8 @@ struct ExperimentSettings {
   std::uint64_t base_seed = 0;
   unsigned threads = 0;
   MethodParams<double> params{};       ///< MPC as tuned by the main grid
-  double horizon_s = 0;                ///< 0: each scenario's own window
+  std::string scenario_set = kPaperScenarioSet;  ///< the built-in S1, S3, S5 of this set (A11)
+  double horizon_s = 0;                ///< 0: each scenario's own horizon
   /// Run these methods too in every grid of every experiment (e.g. oracle,
   /// ekf, kof): their rows are in runs.csv, summary.csv and tests.csv; the
   /// experiment's own table keeps the paper's methods.

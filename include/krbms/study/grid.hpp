@@ -133,8 +133,8 @@ bool tuning_improves(bool best_feasible, double best_ov, double best_t80, bool f
 /// held-out seeds (a base seed derived from, and disjoint from, the
 /// evaluation seeds), minimizing mean S1 overshoot over the cells subject to
 /// mean t80 <= CC-CV's mean t80 on the same seeds.
-MpcTuning tune_mpc(const std::vector<CellParams>& cells, std::uint64_t base_seed, std::uint64_t heldout_trials,
-                   unsigned threads, const Progress& progress = {});
+MpcTuning tune_mpc(const std::vector<CellParams>& cells, const Scenario& s1, std::uint64_t base_seed,
+                   std::uint64_t heldout_trials, unsigned threads, const Progress& progress = {});
 
 /// The EKF's process noise (q_SOC x q_V x q_R0) by grid search on held-out
 /// seeds (a base seed derived from, and disjoint from, the evaluation seeds
@@ -142,8 +142,9 @@ MpcTuning tune_mpc(const std::vector<CellParams>& cells, std::uint64_t base_seed
 /// the mean overshoot subject to mean t80 <= CC-CV's mean t80 on the same
 /// seeds (the MPC rule of spec §5.2 over all three scenarios). The
 /// measurement noise is the sensor model's and is not tuned.
-EkfTuning tune_ekf(const std::vector<CellParams>& cells, std::uint64_t base_seed, std::uint64_t heldout_trials,
-                   unsigned threads, const Progress& progress = {});
+EkfTuning tune_ekf(const std::vector<CellParams>& cells, const std::vector<Scenario>& scenarios,
+                   std::uint64_t base_seed, std::uint64_t heldout_trials, unsigned threads,
+                   const Progress& progress = {});
 
 /// One (cell, scenario, method, metric) summary row.
 struct SummaryRow {

@@ -1,0 +1,63 @@
+// krbms fit-paper: the paper twin's unpublished cell values, fitted to the
+// model-only rows of its Table 3 (study/fit_paper, docs/assumptions.md A40).
+#include <cstdio>
+#include <iostream>
+#include <memory>
+
+#include "commands.hpp"
+#include "krbms/io/atomic_file.hpp"
+#include "krbms/io/paper_fit_toml.hpp"
+#include "krbms/jobs/parse.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+
+namespace krbms::cli {
+
+namespace {
+
+struct FitPaperOptions {
+  std::string out, cells = "RW9,RW3,RW20,RW13";
+  std::uint64_t trials = 20;
+  int max_evaluations = 400;
+  unsigned threads = 0;
+};
+
+int run_fit_paper(const FitPaperOptions& o) {
+  std::vector<CellParams> cells;
+  for (const auto& n : split_list(o.cells)) cells.push_back(builtin_cell(n, kLiteratureCellSet));
+  PaperFitOptions opt;
+  opt.trials = o.trials;
+  opt.threads = o.threads;
+  opt.max_evaluations = o.max_evaluations;
+  const PaperFit f = fit_paper(cells, opt);
+  const std::string text = paper_fit_to_toml(f, cells);
+  write_file_atomic(o.out, text);
+  for (const auto& c : f.cells) {
+    std::printf("%-5s cost %.2f over %zu residuals, %d evaluations%s\n", c.cell.c_str(), c.cost, c.residuals,
+                c.evaluations, c.at_bound.empty() ? "" : " (some values on a bound)");
+    for (int p = 0; p < kPaperFitParams; ++p) {
+      const auto i = static_cast<std::size_t>(p);
+      std::printf("      %-22s %12.5g  +- %5.1f %%  (start %.4g)\n", kPaperFitNames[i], c.value[i], 100.0 * c.rel_sigma[i],
+                  c.start[i]);
+    }
+  }
+  std::printf("written: %s\n", o.out.c_str());
+  return 0;
+}
+
+}  // namespace
+
+void add_fit_paper_command(CLI::App& app, Commands& commands) {
+  auto o = std::make_shared<FitPaperOptions>();
+  auto* cmd = app.add_subcommand(
+      "fit-paper", "fit the paper twin's unpublished R0, R1, C1, R2, C2 and m*cp per cell to its CC-CV and K-only rows");
+  cmd->add_option("--out", o->out, "the fitted set as TOML (the checked-in one is data/paper_fit.toml)")->required();
+  cmd->add_option("--cells", o->cells, "literature cells to fit, comma-separated");
+  cmd->add_option("--trials", o->trials, "trials per row at every evaluation (common random numbers)")
+      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{200}));
+  cmd->add_option("--max-evaluations", o->max_evaluations, "BOBYQA's evaluation budget per cell")
+      ->check(CLI::Range(10, 100000));
+  cmd->add_option("--threads", o->threads, "worker threads (0: all cores)");
+  commands.push_back({cmd, [o] { return run_fit_paper(*o); }});
+}
+
+}  // namespace krbms::cli

@@ -1,0 +1,42 @@
+// The paper's published main grid (Table 3: mean +- std over 20 trials of
+// t80, OV and RMSE per cell, scenario and method), as data: the report sets
+// the twin beside it and `krbms fit-paper` fits the unpublished cell values
+// to its model-only rows. Source: Pasupuleti 2026 (CC BY 4.0), Table 3, as
+// copied in ../shared/spec/paper-results.md.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "krbms/sim/simulate.hpp"
+
+namespace krbms {
+
+struct PaperStat {
+  double mean = 0, std = 0;
+};
+
+/// One row of Table 3 for one cell.
+struct PaperRow {
+  std::string scenario, method, cell;  ///< "S1", "cccv" (krbms's method name), "RW9"
+  PaperStat t80_s, ov_mv, rmse_mv;
+};
+
+/// Every row of Table 3: S1, S3, S5 x CC-CV, MPC, K-only, K-R x RW9, RW3, RW20, RW13 (48 rows).
+const std::vector<PaperRow>& paper_table3();
+/// One row of Table 3 beside the twin's mean and sample std over trials.
+struct PaperComparison {
+  PaperRow paper;
+  PaperStat t80_s, ov_mv, rmse_mv;  ///< the twin's
+  std::size_t trials = 0;           ///< 0: the twin has no such runs
+  bool fitted = false;              ///< a row the cell set was fitted to (else a prediction)
+};
+/// Every Table 3 row with the twin's statistics from `runs` (cell, scenario
+/// and method matched by name). `fitted_cells`: the cells are the paper-fit
+/// set, whose fit used the model-only rows.
+std::vector<PaperComparison> compare_with_paper(const std::vector<RunRecord>& runs, bool fitted_cells);
+
+/// Rows fixed by plant and belief alone (no learning, no tuning): CC-CV and
+/// K-only. The others (MPC, K-R) are predictions of a twin fitted to these.
+bool paper_row_is_model_only(const std::string& method);
+
+}  // namespace krbms

@@ -1,0 +1,87 @@
+#include "krbms/report/paper_compare.hpp"
+
+#include <algorithm>
+#include <fmt/format.h>
+
+#include "krbms/sim/methods.hpp"
+
+namespace krbms {
+
+namespace {
+
+const char* const kMethods[] = {"cccv", "mpc", "konly", "kr"};
+const char* const kScenarios[] = {"S1", "S3", "S5"};
+
+std::string pm(const PaperStat& s, int digits) { return fmt::format("{:.{}f} ± {:.{}f}", s.mean, digits, s.std, digits); }
+
+}  // namespace
+
+std::string paper_compare_md(const std::vector<PaperComparison>& rows) {
+  std::string o =
+      "| scenario | method | cell | row | t80 paper [s] | t80 twin | Δ | OV paper [mV] | OV twin | Δ | RMSE paper [mV] "
+      "| RMSE twin | Δ |\n|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+  for (const auto& r : rows) {
+    if (r.trials == 0) continue;
+    o += fmt::format("| {} | {} | {} | {} | {} | {} | {:+.0f} | {} | {} | {:+.1f} | {} | {} | {:+.1f} |\n", r.paper.scenario,
+                     method_info(r.paper.method).label, r.paper.cell, r.fitted ? "fitted" : "predicted",
+                     pm(r.paper.t80_s, 0), pm(r.t80_s, 0), r.t80_s.mean - r.paper.t80_s.mean, pm(r.paper.ov_mv, 1),
+                     pm(r.ov_mv, 1), r.ov_mv.mean - r.paper.ov_mv.mean, pm(r.paper.rmse_mv, 1), pm(r.rmse_mv, 1),
+                     r.rmse_mv.mean - r.paper.rmse_mv.mean);
+  }
+  return o;
+}
+
+std::string paper_compare_short_md(const std::vector<PaperComparison>& rows) {
+  std::string o = "| scenario | method | t80 [s] paper / twin | OV [mV] paper / twin | RMSE [mV] paper / twin |\n"
+                  "|---|---|---:|---:|---:|\n";
+  for (const char* sc : kScenarios)
+    for (const char* m : kMethods) {
+      double n = 0, pt = 0, tt = 0, po = 0, to = 0, pr = 0, tr = 0;
+      bool fitted = false;
+      for (const auto& r : rows)
+        if (r.trials > 0 && r.paper.scenario == sc && r.paper.method == m) {
+          ++n;
+          pt += r.paper.t80_s.mean; tt += r.t80_s.mean;
+          po += r.paper.ov_mv.mean; to += r.ov_mv.mean;
+          pr += r.paper.rmse_mv.mean; tr += r.rmse_mv.mean;
+          fitted = fitted || r.fitted;
+        }
+      if (n == 0) continue;
+      o += fmt::format("| {} | {}{} | {:.0f} / {:.0f} | {:.1f} / {:.1f} | {:.1f} / {:.1f} |\n", sc, method_info(m).label,
+                       fitted ? " (fitted)" : "", pt / n, tt / n, po / n, to / n, pr / n, tr / n);
+    }
+  return o;
+}
+
+std::vector<Figure> paper_compare_figures(const std::vector<PaperComparison>& rows) {
+  std::vector<Figure> out;
+  for (int which = 0; which < 2; ++which) {
+    const bool ov = which == 0;
+    LinePlot p;
+    p.title = ov ? "Overshoot: paper Table 3 vs twin (one marker per cell x scenario)"
+                 : "Time to 80 % SOC: paper Table 3 vs twin (one marker per cell x scenario)";
+    p.xlabel = ov ? "paper OV [mV]" : "paper t80 [s]";
+    p.ylabel = ov ? "twin OV [mV] (mean of the trials)" : "twin t80 [s] (mean of the trials)";
+    double lo = 1e300, hi = -1e300;
+    for (const char* m : kMethods) {
+      Series s{method_info(m).label, {}, {}, {}, false, "points"};
+      for (const auto& r : rows)
+        if (r.trials > 0 && r.paper.method == m) {
+          const double x = ov ? r.paper.ov_mv.mean : r.paper.t80_s.mean;
+          const double y = ov ? r.ov_mv.mean : r.t80_s.mean;
+          s.x.push_back(x);
+          s.y.push_back(y);
+          s.err.push_back(ov ? r.ov_mv.std : r.t80_s.std);
+          lo = std::min({lo, x, y});
+          hi = std::max({hi, x, y});
+        }
+      if (!s.x.empty()) p.series.push_back(s);
+    }
+    if (p.series.empty()) continue;
+    p.series.push_back(Series{"twin = paper", {lo, hi}, {lo, hi}, {}, false, "lines"});
+    out.push_back({ov ? "paper_vs_twin_ov" : "paper_vs_twin_t80", p});
+  }
+  return out;
+}
+
+}  // namespace krbms

@@ -1,0 +1,202 @@
+#include "krbms/study/fit_paper.hpp"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <nlopt.hpp>
+
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/simulate.hpp"
+#include "krbms/study/paper_results.hpp"
+#include "krbms/study/parallel.hpp"
+
+namespace krbms {
+
+const std::array<const char*, kPaperFitParams> kPaperFitNames = {"r0_ohm", "r1_ohm", "tau1_s",
+                                                                 "r2_ohm", "tau2_s", "heat_capacity_j_per_k"};
+
+namespace {
+
+// Physical bounds for an LCO 18650 (docs/assumptions.md A40): R0 from a few
+// mOhm (a new power cell) to 0.4 Ohm (NASA's RW26 measures 0.12 Ohm at
+// 38 degC); R1, R2 alike; tau1 from 1 s to 5 min and tau2 from 1 min to
+// ~3 h (the fast and slow diffusion poles of 2-RC fits, Chen & Rincon-Mora
+// 2006; Hu, Li & Peng 2012); m*cp for 45 g at 450-2000 J/(kg K) (Maleki et
+// al. 1999 measure 830-1000 for LCO cells).
+constexpr std::array<double, kPaperFitParams> kLower = {0.005, 0.001, 1.0, 0.001, 60.0, 20.0};
+constexpr std::array<double, kPaperFitParams> kUpper = {0.4, 0.4, 300.0, 0.4, 10000.0, 90.0};
+// Weights: a residual is (twin - paper) / max(paper std, floor).
+constexpr double kFloorT80S = 10.0, kFloorOvMv = 2.0, kFloorRmseMv = 2.0;
+
+struct Objective {
+  const CellParams* cell;
+  const std::vector<PaperFitTarget>* targets;
+  const PaperFitOptions* opt;
+  int evaluations = 0;
+};
+
+std::vector<double> residuals(const CellParams& cell, const std::vector<PaperFitTarget>& targets,
+                              const PaperFitOptions& opt) {
+  const std::vector<PaperFitTarget> twin = twin_rows(cell, targets, opt);
+  std::vector<double> r;
+  for (std::size_t k = 0; k < targets.size(); ++k) {
+    const PaperFitTarget& p = targets[k];
+    if (p.use_t80) r.push_back((twin[k].t80_s - p.t80_s) / std::max(p.t80_sd, kFloorT80S));
+    r.push_back((twin[k].ov_mv - p.ov_mv) / std::max(p.ov_sd, kFloorOvMv));
+    r.push_back((twin[k].rmse_mv - p.rmse_mv) / std::max(p.rmse_sd, kFloorRmseMv));
+  }
+  return r;
+}
+
+std::array<double, kPaperFitParams> from_log(const std::vector<double>& x) {
+  std::array<double, kPaperFitParams> v{};
+  for (int k = 0; k < kPaperFitParams; ++k) v[k] = std::exp(x[static_cast<std::size_t>(k)]);
+  return v;
+}
+
+double cost_of(const std::vector<double>& r) {
+  double c = 0;
+  for (double x : r) c += x * x;
+  return c;
+}
+
+double nlopt_cost(const std::vector<double>& x, std::vector<double>& /*grad: BOBYQA is derivative-free*/, void* data) {
+  auto* o = static_cast<Objective*>(data);
+  ++o->evaluations;
+  return cost_of(residuals(apply_paper_fit(*o->cell, from_log(x)), *o->targets, *o->opt));
+}
+
+}  // namespace
+
+std::vector<PaperFitTarget> paper_fit_targets(const std::string& cell) {
+  std::vector<PaperFitTarget> t;
+  for (const PaperRow& p : paper_table3())
+    if (p.cell == cell && paper_row_is_model_only(p.method)) {
+      PaperFitTarget x{p.scenario, p.method, p.t80_s.mean, p.ov_mv.mean, p.rmse_mv.mean,
+                       p.t80_s.std, p.ov_mv.std, p.rmse_mv.std, true};
+      // A11: S3 CC-CV's 3 800 s is reproduced by no reading that lets every
+      // charge reach its stop rule (0.7 SOC at 0.5 C takes 5 040 s).
+      x.use_t80 = !(p.scenario == "S3" && p.method == "cccv");
+      t.push_back(x);
+    }
+  return t;
+}
+
+CellParams apply_paper_fit(CellParams c, const std::array<double, kPaperFitParams>& v) {
+  c.r0_ohm = v[0];
+  c.r1_ohm = v[1];
+  c.c1_farad = v[2] / v[1];
+  c.r2_ohm = v[3];
+  c.c2_farad = v[4] / v[3];
+  c.cp_j_per_kg_k = v[5] / c.mass_kg;
+  return c;
+}
+
+std::array<double, kPaperFitParams> paper_fit_values(const CellParams& c) {
+  return {c.r0_ohm, c.r1_ohm, c.r1_ohm * c.c1_farad, c.r2_ohm, c.r2_ohm * c.c2_farad, c.heat_capacity_j_per_k()};
+}
+
+std::vector<PaperFitTarget> twin_rows(const CellParams& cell, const std::vector<PaperFitTarget>& rows,
+                                      const PaperFitOptions& opt) {
+  const std::size_t n = rows.size() * opt.trials;
+  std::vector<RunRecord> rec(n);
+  parallel_for(n, opt.threads, [&](std::size_t k) {
+    SimRequest req;
+    req.cell = cell;
+    req.scenario = builtin_scenario(rows[k / opt.trials].scenario);
+    req.method = rows[k / opt.trials].method;
+    req.trial = k % opt.trials;
+    req.base_seed = opt.base_seed;
+    rec[k] = simulate(req).record;
+  });
+  std::vector<PaperFitTarget> out = rows;
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    double t = 0, o = 0, m = 0;
+    for (std::size_t k = 0; k < opt.trials; ++k) {
+      const RunRecord& x = rec[r * opt.trials + k];
+      t += x.t80_s;
+      o += x.ov_mv;
+      m += x.rmse_mv;
+    }
+    const double nt = static_cast<double>(opt.trials);
+    out[r].t80_s = t / nt;
+    out[r].ov_mv = o / nt;
+    out[r].rmse_mv = m / nt;
+  }
+  return out;
+}
+
+PaperFitCell fit_cell_to_rows(const CellParams& cell, const std::vector<PaperFitTarget>& targets,
+                              const PaperFitOptions& opt, const std::array<double, kPaperFitParams>* start) {
+  if (targets.empty()) throw UsageError("fit-paper: cell " + cell.name + " has no rows to fit");
+  PaperFitCell out;
+  out.cell = cell.name;
+  out.start = start ? *start : paper_fit_values(cell);
+  out.lower = kLower;
+  out.upper = kUpper;
+  std::vector<double> x(kPaperFitParams), lb(kPaperFitParams), ub(kPaperFitParams);
+  for (int k = 0; k < kPaperFitParams; ++k) {
+    const auto i = static_cast<std::size_t>(k);
+    lb[i] = std::log(kLower[i]);
+    ub[i] = std::log(kUpper[i]);
+    x[i] = std::clamp(std::log(out.start[i]), lb[i], ub[i]);
+  }
+  Objective obj{&cell, &targets, &opt, 0};
+  nlopt::opt solver(nlopt::LN_BOBYQA, kPaperFitParams);
+  solver.set_lower_bounds(lb);
+  solver.set_upper_bounds(ub);
+  solver.set_min_objective(nlopt_cost, &obj);
+  solver.set_xtol_rel(opt.xtol_rel);
+  solver.set_maxeval(opt.max_evaluations);
+  solver.set_initial_step(std::vector<double>(kPaperFitParams, 0.3));  // ~35 % moves at first
+  double minf = 0;
+  try {
+    solver.optimize(x, minf);
+  } catch (const nlopt::roundoff_limited&) {
+    // the best point so far is in x
+  } catch (const std::exception& e) {
+    throw InputError("fit-paper: cell " + cell.name + ": NLopt BOBYQA failed: " + e.what());
+  }
+  out.value = from_log(x);
+  out.evaluations = obj.evaluations;
+  const CellParams best = apply_paper_fit(cell, out.value);
+  const std::vector<double> r0 = residuals(best, targets, opt);
+  out.cost = cost_of(r0);
+  out.residuals = r0.size();
+  // Uncertainty: central-difference Jacobian of the weighted residuals in
+  // log-parameters, cov = s^2 (J^T J)^-1 with s^2 = cost / (m - p): a 1-sigma
+  // of the log is the relative 1-sigma of the value.
+  const std::size_t m = r0.size();
+  Eigen::MatrixXd J(static_cast<Eigen::Index>(m), kPaperFitParams);
+  constexpr double h = 0.02;
+  for (int k = 0; k < kPaperFitParams; ++k) {
+    std::vector<double> xp = x, xm = x;
+    xp[static_cast<std::size_t>(k)] += h;
+    xm[static_cast<std::size_t>(k)] -= h;
+    const std::vector<double> rp = residuals(apply_paper_fit(cell, from_log(xp)), targets, opt);
+    const std::vector<double> rm = residuals(apply_paper_fit(cell, from_log(xm)), targets, opt);
+    for (std::size_t i = 0; i < m; ++i) J(static_cast<Eigen::Index>(i), k) = (rp[i] - rm[i]) / (2 * h);
+  }
+  const double s2 = m > static_cast<std::size_t>(kPaperFitParams) ? out.cost / static_cast<double>(m - kPaperFitParams) : 1.0;
+  const Eigen::MatrixXd jtj = J.transpose() * J;
+  const Eigen::MatrixXd cov = jtj.completeOrthogonalDecomposition().pseudoInverse() * std::max(s2, 1e-12);
+  for (int k = 0; k < kPaperFitParams; ++k) {
+    const auto i = static_cast<std::size_t>(k);
+    // A direction the rows do not inform has no finite uncertainty.
+    out.rel_sigma[i] = jtj(k, k) > 1e-12 ? std::sqrt(std::max(cov(k, k), 0.0)) : INFINITY;
+    if (x[i] <= lb[i] + 1e-6 || x[i] >= ub[i] - 1e-6) out.at_bound.push_back(kPaperFitNames[i]);
+  }
+  return out;
+}
+
+PaperFit fit_paper(const std::vector<CellParams>& cells, const PaperFitOptions& opt, const Progress& progress) {
+  PaperFit f;
+  f.options = opt;
+  for (std::size_t k = 0; k < cells.size(); ++k) {
+    f.cells.push_back(fit_cell_to_rows(cells[k], paper_fit_targets(cells[k].name), opt));
+    if (progress) progress(k + 1, cells.size());
+  }
+  return f;
+}
+
+}  // namespace krbms
