@@ -86,7 +86,12 @@ add_library(krbms_study STATIC
   src/study/calibrate.cpp
   src/study/calibrate_fit.cpp
   src/study/twin_validation.cpp
-  src/study/calibrate_twin.cpp)
+  src/study/calibrate_twin.cpp
+  src/study/paper_results.cpp
+  src/study/protocol_study.cpp
+  src/study/fit_paper.cpp)
+include(cmake/paper_fit.cmake)
+# NLopt: BOBYQA for the RC fit on measured voltage (study/calibrate_fit) and for krbms fit-paper (study/fit_paper).
 target_link_libraries(krbms_study PUBLIC krbms_sim nlohmann_json::nlohmann_json Boost::headers PRIVATE NLopt::nlopt)
 # io: files in and out (TOML, the NASA .mat reader and writer, atomic files, the gnuplot runner).
 add_library(krbms_io STATIC
@@ -101,7 +106,8 @@ add_library(krbms_io STATIC
   src/io/gnuplot.cpp
   src/io/nasa_mat.cpp
   src/io/nasa_mat_v73.cpp
-  src/io/nasa_mat_writer.cpp)
+  src/io/nasa_mat_writer.cpp
+  src/io/paper_fit_toml.cpp)
 target_link_libraries(krbms_io PUBLIC krbms_study PkgConfig::MATIO PkgConfig::NASA_HDF5 ZLIB::ZLIB
                       PRIVATE tomlplusplus::tomlplusplus)
 # report: reporters over records (CSV, JSON, Markdown tables, figures), written through io.
@@ -114,7 +120,9 @@ add_library(krbms_report STATIC
   src/report/reproduce_report.cpp
   src/report/fault_report.cpp
   src/report/calibration_report.cpp
-  src/report/figures.cpp)
+  src/report/figures.cpp
+  src/report/protocol_report.cpp
+  src/report/paper_compare.cpp)
 target_link_libraries(krbms_report PUBLIC krbms_io)
 # jobs: what a front end asks for as one request (grid, experiment, compare,
 # simulate, reproduce, tune-ekf), with the MPC tuning rule, the text forms of
@@ -153,7 +161,9 @@ add_executable(krbms_cli
   apps/cli/experiment.cpp
   apps/cli/merge.cpp
   apps/cli/tune_ekf.cpp
-  apps/cli/cell.cpp)
+  apps/cli/cell.cpp
+  apps/cli/protocol_study.cpp
+  apps/cli/fit_paper.cpp)
 set_target_properties(krbms_cli PROPERTIES OUTPUT_NAME krbms RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}
                                            UNITY_BUILD ${KRBMS_UNITY} UNITY_BUILD_BATCH_SIZE ${KRBMS_UNITY_BATCH})
 target_link_libraries(krbms_cli PRIVATE krbms CLI11::CLI11 krbms_warnings)
