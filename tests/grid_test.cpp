@@ -331,7 +331,7 @@ TEST(Grid, RejectsBadConfigurations) {
 }
 
 TEST(MpcTuning, PicksTheLowestOvershootAmongCandidatesAsFastAsCccv) {
-  const MpcTuning tu = tune_mpc({builtin_cell("RW9")}, 1, 1, 2);
+  const MpcTuning tu = tune_mpc({builtin_cell("RW9")}, builtin_scenario("S1"), 1, 1, 2);
   ASSERT_EQ(tu.candidates.size(), 30u);
   EXPECT_TRUE(tu.tuned);
   EXPECT_NE(tu.heldout_base_seed, 1u);  // held-out seeds are not the evaluation seeds

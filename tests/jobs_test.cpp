@@ -109,7 +109,7 @@ TEST(JobsMpcTuning, TunedValuesAreTheSearchsAndGoIntoTheParameters) {
     stages.push_back(stage);
     return Progress{};
   });
-  const MpcTuning direct = tune_mpc(cells, 4, 1, 0);
+  const MpcTuning direct = tune_mpc(cells, builtin_scenario("S1"), 4, 1, 0);
   EXPECT_TRUE(tu.tuned);
   EXPECT_EQ(tu.gain, direct.gain);
   EXPECT_EQ(tu.rate_limit_a_per_s, direct.rate_limit_a_per_s);

@@ -364,6 +364,10 @@ TEST(Reproduce, WritesEveryFigureAndTraceableVerdicts) {
   }
   const auto claims = nlohmann::json::parse(read_text_file(o.out_dir + "/claims.json"));
   ASSERT_EQ(claims.size(), 11u);  // C1-C10 and C10t (the tuned gate)
+  // The same claims on the other cell set, in its own folder and side by side in the report.
+  EXPECT_TRUE(fs::exists(o.out_dir + "/cells_literature/report.md"));
+  EXPECT_NE(report.find("| C1 | "), std::string::npos);
+  EXPECT_NE(report.find("## Claim verdicts on the two cell sets"), std::string::npos);
   const std::set<std::string> verdicts = {"supported", "not supported", "mixed", "not tested"};
   for (const auto& c : claims) {
     EXPECT_TRUE(verdicts.count(c["verdict"].get<std::string>())) << c["id"];

@@ -40,6 +40,8 @@ void add_reproduce_command(CLI::App& app, Commands& commands) {
   repro->add_option("--threads", rep.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
   add_scenario_set_option(repro, rep.scenario_set);
   add_cell_set_option(repro, rep.cell_set);
+  repro->add_flag("!--no-compare-cell-sets", rep.compare_cell_sets,
+                  "skip the second run on the other cell set (the report's verdict comparison)");
   repro->add_option("--only", o->only, "experiments to run, comma-separated (the main grid always runs)");
   repro->add_flag("--quick", rep.quick, "3 trials: a fast look");
   repro->add_flag("--no-figures", o->no_figures, "skip gnuplot");

@@ -79,14 +79,15 @@ CellParams to_cell(const py::handle& h) {
 
 void bind_cell(py::module_& m) {
   py::class_<CellParams>(m, "Cell", "A cell of the digital twin (immutable). Units are in the field names.")
-      .def(py::init([](const py::object& base, const py::kwargs& kw) {
+      .def(py::init([](const py::object& base, const std::string& cell_set, const py::kwargs& kw) {
              CellParams c;
-             if (!base.is_none()) c = krbms::builtin_cell(to_string(base, "Cell(): base"));
+             if (!base.is_none()) c = krbms::builtin_cell(to_string(base, "Cell(): base"), cell_set);
              return apply_cell_fields(c, kw, "Cell()");
            }),
-           py::arg("base") = py::none(),
-           "Cell(base=None, **fields)\n\n"
-           "A built-in cell (Cell('RW9')), optionally with fields replaced (Cell('RW9', r0_ohm=0.08)), or a\n"
+           py::arg("base") = py::none(), py::kw_only(), py::arg("cell_set") = std::string(krbms::kPaperFitCellSet),
+           "Cell(base=None, *, cell_set='paper-fit', **fields)\n\n"
+           "A built-in cell (Cell('RW9'); cell_set='literature' for published LCO values alone, docs/assumptions.md\n"
+           "A40), optionally with fields replaced (Cell('RW9', r0_ohm=0.08)), or a\n"
            "cell from fields alone (every required field then needed). Validated: InputError names the field.\n"
            "Fields: name, source, q_fresh_ah, r0_ohm, r1_ohm, c1_farad, r2_ohm, c2_farad, mass_kg,\n"
            "cp_j_per_kg_k, ha_w_per_k, ea_j_per_mol, t_ref_k, r0_growth_at_soh80, rrc_growth_at_soh80,\n"

@@ -172,6 +172,18 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   }
 
   res.claims = evaluate_claims(mg.grid, mg.runs, exps);
+  // The same claims on the other cell set (its own complete folder).
+  std::vector<Claim> other_claims;
+  ReproduceOptions other = opt;
+  other.cell_set = opt.cell_set == kPaperFitCellSet ? kLiteratureCellSet : kPaperFitCellSet;
+  other.compare_cell_sets = false;
+  other.figures = false;
+  other.out_dir = out + "/cells_" + other.cell_set;
+  other.only.clear();
+  for (const auto& name : experiment_names())
+    if (wanted(opt, name)) other.only.push_back(name);
+  const bool compare = opt.compare_cell_sets && !other.only.empty();
+  if (compare) other_claims = reproduce(other).claims;
   if (opt.figures && faults) draw({{"fig10_faults", faults_figure(*faults)}});
   side.finish();  // the report below reads grid/table.md
 
@@ -191,6 +203,10 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   ri.figures = res.figures;
   ri.scenario_set = opt.scenario_set;
   ri.cell_set = opt.cell_set;
+  if (compare) {
+    ri.other_cell_set = other.cell_set;
+    ri.other_claims = &other_claims;
+  }
   ri.paper = paper;
   write_file_atomic(out + "/report.md", report_md(ri));
   return res;

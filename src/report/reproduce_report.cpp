@@ -134,6 +134,16 @@ std::string report_md(const ReportInputs& in) {
   r += configuration_md(in);
   r += "## Headline: every method against the oracle bound\n\n" + headline_md(*in.grid_runs) + "\n";
   r += "## Claims of the paper, tested\n\n" + claims_md(*in.claims) + "\n";
+  if (in.other_claims) {
+    r += "## Claim verdicts on the two cell sets\n\nThe same claims, decided the same way, with the built-in cells of the "
+         "set '" + in.other_cell_set + "' (its complete results: `cells_" + in.other_cell_set + "/`).\n\n"
+         "| id | " + in.cell_set + " | " + in.other_cell_set + " | |\n|---|---|---|---|\n";
+    for (const Claim& c : *in.claims)
+      for (const Claim& o : *in.other_claims)
+        if (o.id == c.id)
+          r += "| " + c.id + " | " + c.verdict + " | " + o.verdict + " | " + (c.verdict == o.verdict ? "" : "differs") + " |\n";
+    r += "\n";
+  }
   const std::string& table = in.grid_table_md;
   r += "## Main grid (paper Table 3 shape)\n\n" + table.substr(table.find('\n') + 1) + "\n";
   if (!in.paper.empty()) {

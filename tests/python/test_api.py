@@ -31,13 +31,17 @@ def test_listings_equal_krbms_list():
 
 
 def test_builtin_scenarios_are_the_spec_table():
-    # spec 4 (README): ambient, SOH, mismatch, CC target; windows 2 h, 3 h, 2 h.
+    # spec 4 (README): ambient, SOH, mismatch, CC target; the paper's protocol (paper-results.md):
+    # SOC 0.1, a 1.5 C ceiling for every controller but CC-CV, a 4 h cap; the fixed-window set:
+    # SOC 0.2, ceiling = CC target, windows 2 h, 3 h, 2 h.
     want = {"S1": (25.0, 1.00, 0.15, 1.0, 7200.0), "S3": (5.0, 1.00, 0.25, 0.5, 10800.0),
             "S5": (25.0, 0.80, 0.35, 1.0, 7200.0)}
     for sid, (t, soh, mm, c, h) in want.items():
         s = krbms.Scenario(sid)
-        assert (s.id, s.t_amb_c, s.soh, s.mismatch, s.c_rate, s.horizon_s) == (sid, t, soh, mm, c, h)
-        assert (s.soc0, s.dt_s, s.noise_scale, s.r0_drift_frac) == (0.2, 1.0, 1.0, 0.0)
+        assert (s.id, s.t_amb_c, s.soh, s.mismatch, s.c_rate, s.horizon_s) == (sid, t, soh, mm, c, 14400.0)
+        assert (s.soc0, s.i_max_c_rate, s.stop_soc, s.dt_s, s.noise_scale) == (0.1, 1.5, 0.8, 1.0, 1.0)
+        f = krbms.Scenario(sid, scenario_set="fixed-window")
+        assert (f.c_rate, f.i_max_c_rate, f.horizon_s, f.soc0) == (c, c, h, 0.2)
 
 
 def test_cell_toml_round_trip_matches_the_cli(tmp_path):
@@ -74,9 +78,10 @@ def test_believed_model_and_context_follow_the_documented_rules():
         assert getattr(m, k) == pytest.approx(getattr(cell, k) * (1 - sc.mismatch), rel=1e-15)
     assert (m.c1_farad, m.c2_farad, m.q_ah) == (cell.c1_farad, cell.c2_farad, cell.q_fresh_ah)
     assert list(m.ocv_soc) == list(cell.ocv_soc) and m.ocv(0.5) == pytest.approx(cell.ocv(0.5), rel=1e-15)
-    assert (ctx.v_target_volt, ctx.i_max_amp, ctx.dt_s, ctx.soh_est) == (4.2, sc.c_rate * cell.q_fresh_ah, 1.0, 0.8)
+    assert (ctx.v_target_volt, ctx.i_max_amp, ctx.dt_s, ctx.soh_est) == (4.2, sc.i_max_c_rate * cell.q_fresh_ah, 1.0, 0.8)
+    assert krbms.charge_context(cell, sc, method="cccv").i_max_amp == sc.c_rate * cell.q_fresh_ah
     assert krbms.charge_context(cell, sc.replace(c_rate_base="aged")).i_max_amp == pytest.approx(
-        sc.c_rate * cell.q_fresh_ah * sc.soh)
+        sc.i_max_c_rate * cell.q_fresh_ah * sc.soh)
 
 
 def test_controller_steps_and_counts():

@@ -23,6 +23,10 @@ struct ReproduceOptions {
   bool figures = true;
   std::string scenario_set = kPaperScenarioSet;  ///< S1, S3, S5 of this set (A11)
   std::string cell_set = kPaperFitCellSet;       ///< the four built-in cells of this set (A40)
+  /// Also run the main grid and the experiments (no faults, no figures) on
+  /// the other cell set, into OUT/cells_<set>/, and set its claim verdicts
+  /// beside these in the report.
+  bool compare_cell_sets = true;
   double horizon_s = 0;           ///< 0: the scenarios' own horizon (tests use short ones)
   std::uint64_t heldout_trials = 3;  ///< MPC tuning
   std::function<Progress(const std::string&)> progress;

@@ -37,6 +37,8 @@ struct ReportInputs {
   std::vector<std::string> figures;                ///< drawn figures, "figures/<stem>.png"
   std::string scenario_set;                        ///< the built-in scenarios' set (A11)
   std::string cell_set;                            ///< the built-in cells' set (A40)
+  std::string other_cell_set;                      ///< the set of other_claims
+  const std::vector<Claim>* other_claims = nullptr;  ///< the same claims on the other cell set, or nullptr
   std::vector<PaperComparison> paper;              ///< Table 3 beside the main grid
 };
 std::string report_md(const ReportInputs& in);

@@ -1,0 +1,233 @@
+// The paper's protocol (issue 15): CC-CV at its target and the others at the
+// 1.5 C ceiling, the stop rule, the scenario and cell sets, and the fit of
+// the unpublished cell values to the paper's model-only rows.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <unistd.h>
+
+#include "krbms/io/toml_io.hpp"
+#include "krbms/jobs/reproduce.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/simulate.hpp"
+#include "krbms/study/fit_paper.hpp"
+#include "krbms/study/paper_results.hpp"
+
+#if defined(__SANITIZE_ADDRESS__)
+#define KRBMS_PROTOCOL_ASAN 1
+#endif
+
+namespace krbms {
+namespace {
+
+namespace fs = std::filesystem;
+
+RunRecord run(const CellParams& cell, const Scenario& sc, const std::string& method, std::uint64_t trial = 0) {
+  SimRequest r;
+  r.cell = cell;
+  r.scenario = sc;
+  r.method = method;
+  r.trial = trial;
+  return simulate(r).record;
+}
+
+TEST(Protocol, ConstantCurrentT80IsTheCoulombCountToWithinOneStep) {
+  // Independent derivation: at a constant current I from SOC 0.1, 80 % SOC is
+  // reached after 0.7 * 3600 s * Q / I, with Q the plant's capacity (SOH x
+  // Q_fresh) and I the CC target (CC-CV) or the 1.5 C ceiling (K-only), both
+  // on Q_fresh. K-only holds the ceiling until 80 % on the literature cells.
+  for (const char* name : {"RW9", "RW13"}) {
+    const CellParams cell = builtin_cell(name, kLiteratureCellSet);
+    for (const char* id : {"S1", "S5"}) {
+      const Scenario sc = builtin_scenario(id);
+      const double q_ah = cell.q_fresh_ah * sc.soh;
+      const double t_cccv = 0.7 * 3600.0 * q_ah / (sc.c_rate * cell.q_fresh_ah);
+      const double t_konly = 0.7 * 3600.0 * q_ah / (1.5 * cell.q_fresh_ah);
+      EXPECT_NEAR(run(cell, sc, "cccv").t80_s, t_cccv, sc.dt_s) << name << " " << id;
+      EXPECT_NEAR(run(cell, sc, "konly").t80_s, t_konly, sc.dt_s) << name << " " << id;
+    }
+  }
+}
+
+TEST(Protocol, CcCvChargesAtItsTargetEveryOtherMethodUpToTheCeiling) {
+  const CellParams cell = builtin_cell("RW9", kLiteratureCellSet);
+  const Scenario s3 = builtin_scenario("S3");
+  EXPECT_DOUBLE_EQ(s3.c_rate, 0.5);
+  EXPECT_DOUBLE_EQ(s3.i_max_c_rate, 1.5);
+  EXPECT_DOUBLE_EQ(s3.soc0, 0.1);
+  EXPECT_DOUBLE_EQ(method_charge_context(cell, s3, "cccv").i_max_amp, 0.5 * cell.q_fresh_ah);
+  for (const char* m : {"mpc", "konly", "kr", "kof", "ekf"})
+    EXPECT_DOUBLE_EQ(method_charge_context(cell, s3, m).i_max_amp, 1.5 * cell.q_fresh_ah) << m;
+  // The fixed-window set keeps krbms's earlier protocol.
+  const Scenario f3 = builtin_scenario("S3", kFixedWindowScenarioSet);
+  EXPECT_DOUBLE_EQ(f3.i_max_c_rate, 0.5);
+  EXPECT_DOUBLE_EQ(f3.soc0, 0.2);
+  EXPECT_EQ(f3.stop, StopRule::kHorizon);
+  EXPECT_DOUBLE_EQ(f3.horizon_s, 10800.0);
+  EXPECT_EQ(run(cell, f3, "konly").steps, 10800u);
+  EXPECT_THROW(builtin_scenario("S3", "nope"), UsageError);
+}
+
+TEST(Protocol, TheSocRuleStopsBelowTheLimitAndOtherwiseRunsPastThePeak) {
+  const CellParams cell = builtin_cell("RW9", kLiteratureCellSet);
+  const Scenario s1 = builtin_scenario("S1");
+  // CC-CV at 1 C is below 4.20 V at 80 % SOC: the charge ends there.
+  const RunRecord c = run(cell, s1, "cccv");
+  EXPECT_TRUE(c.reached_80);
+  EXPECT_NEAR(c.end_s, c.t80_s, s1.dt_s);
+  EXPECT_EQ(c.ov_mv, 0.0);
+  // K-only in the cold is above 4.20 V at 80 %: it goes on, past its peak, until its current is below C/20.
+  const Scenario s3 = builtin_scenario("S3");
+  const RunRecord k = run(cell, s3, "konly");
+  EXPECT_GT(k.ov_mv, 0.0);
+  EXPECT_GT(k.end_s, k.t80_s + 60.0);
+  EXPECT_GE(k.peak_to_end_s, 60.0);
+  Scenario hard = s3;
+  hard.stop = StopRule::kSocHard;
+  const RunRecord h = run(cell, hard, "konly");
+  EXPECT_NEAR(h.end_s, h.t80_s, s3.dt_s);
+  EXPECT_LT(h.ov_mv, k.ov_mv);  // cut before its peak
+}
+
+TEST(Protocol, ScenarioSetAndStopRuleReadFromTomlAndBadOnesNamed) {
+  const Scenario s = parse_scenario_toml("base = \"S5\"\nscenario_set = \"fixed-window\"\n", "t.toml");
+  EXPECT_TRUE(identical(s, builtin_scenario("S5", kFixedWindowScenarioSet)));
+  const Scenario t = parse_scenario_toml("base = \"S1\"\nstop = \"taper\"\nstop_current_c_rate = 0.1\n", "t.toml");
+  EXPECT_EQ(t.stop, StopRule::kTaper);
+  EXPECT_DOUBLE_EQ(t.stop_current_c_rate, 0.1);
+  try {
+    parse_scenario_toml("base = \"S1\"\nscenario_set = \"old\"\n", "t.toml");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("t.toml:2"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("old"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(parse_scenario_toml("stop = \"sometimes\"\n", "t.toml"), InputError);
+}
+
+TEST(Protocol, PaperTable3HasEveryRowOnce) {
+  const auto& rows = paper_table3();
+  ASSERT_EQ(rows.size(), 48u);  // 3 scenarios x 4 methods x 4 cells
+  // Spot values copied by hand from ../shared/spec/paper-results.md.
+  for (const auto& r : rows) {
+    if (r.scenario == "S3" && r.method == "kr" && r.cell == "RW3") {
+      EXPECT_EQ(r.t80_s.mean, 2014);
+      EXPECT_EQ(r.ov_mv.mean, 181.1);
+      EXPECT_EQ(r.rmse_mv.mean, 100.0);
+    }
+    if (r.scenario == "S5" && r.method == "cccv" && r.cell == "RW13") EXPECT_EQ(r.rmse_mv.mean, 228.1);
+  }
+}
+
+TEST(Protocol, PaperFitRecoversKnownValuesFromItsOwnRows) {
+  // Round trip with known truth: rows generated by the twin itself from
+  // known values are fitted back from a start 30 % off.
+  const CellParams base = builtin_cell("RW9", kLiteratureCellSet);
+  std::array<double, kPaperFitParams> truth = paper_fit_values(base);
+  truth[0] *= 2.0;  // R0
+  truth[1] *= 1.5;  // R1
+  const CellParams true_cell = apply_paper_fit(base, truth);
+  PaperFitOptions opt;
+  opt.trials = 2;
+  opt.max_evaluations = 300;
+  const std::vector<PaperFitTarget> rows = twin_rows(true_cell, paper_fit_targets("RW9"), opt);
+  std::array<double, kPaperFitParams> start = truth;
+  for (int k = 0; k < kPaperFitParams; ++k) start[static_cast<std::size_t>(k)] *= (k % 2 ? 0.7 : 1.3);
+  const PaperFitCell f = fit_cell_to_rows(base, rows, opt, &start);
+  // The rows are reproduced (each residual well inside its floor)...
+  EXPECT_LT(f.cost, 1.0);
+  // ...and the values that the rows inform are recovered: R0 and R1, which
+  // set every IR drop, within 10 %; the others within their own 2-sigma.
+  EXPECT_NEAR(f.value[0] / truth[0], 1.0, 0.10);
+  EXPECT_NEAR(f.value[1] / truth[1], 1.0, 0.10);
+  for (int k = 2; k < kPaperFitParams; ++k) {
+    const auto i = static_cast<std::size_t>(k);
+    EXPECT_LE(std::fabs(std::log(f.value[i] / truth[i])), std::max(0.1, 2.0 * f.rel_sigma[i])) << kPaperFitNames[i];
+  }
+}
+
+TEST(Protocol, PaperFitSetIsBuiltFromTheCheckedInFile) {
+  // data/paper_fit.toml -> cmake/paper_fit.cmake -> the built-in cells.
+  std::ifstream in(std::string(KRBMS_SOURCE_DIR) + "/data/paper_fit.toml");
+  ASSERT_TRUE(in) << "data/paper_fit.toml";
+  std::string line, cell;
+  int checked = 0;
+  while (std::getline(in, line)) {
+    if (line.size() > 2 && line.front() == '[' && line.back() == ']') cell = line.substr(1, line.size() - 2);
+    const auto eq = line.find(" = ");
+    if (cell.empty() || eq == std::string::npos || line.rfind("fit.", 0) == 0) continue;
+    const std::string key = line.substr(0, eq);
+    const double v = std::strtod(line.c_str() + eq + 3, nullptr);
+    const CellParams c = builtin_cell(cell, kPaperFitCellSet);
+    const double got = key == "r0_ohm" ? c.r0_ohm : key == "r1_ohm" ? c.r1_ohm : key == "c1_farad" ? c.c1_farad
+                     : key == "r2_ohm" ? c.r2_ohm : key == "c2_farad" ? c.c2_farad : key == "cp_j_per_kg_k" ? c.cp_j_per_kg_k
+                     : NAN;
+    if (std::isnan(got)) continue;
+    EXPECT_EQ(got, v) << cell << " " << key;
+    ++checked;
+  }
+  EXPECT_EQ(checked, 4 * 6);
+}
+
+TEST(Protocol, FitPaperCommandReproducesTheCheckedInSet) {
+#if defined(KRBMS_PROTOCOL_ASAN)
+  GTEST_SKIP() << "the full fit takes ~35 s in Release; the sanitized build checks the round trip instead";
+#else
+  const std::string out = (fs::temp_directory_path() / ("krbms_fit_" + std::to_string(::getpid()) + ".toml")).string();
+  const std::string cmd = std::string(KRBMS_CLI) + " fit-paper --max-evaluations 600 --out " + out + " > /dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  const std::string got = read_text_file(out);
+  const std::string want = read_text_file(std::string(KRBMS_SOURCE_DIR) + "/data/paper_fit.toml");
+  EXPECT_EQ(got, want) << "krbms fit-paper no longer reproduces data/paper_fit.toml: regenerate it";
+  fs::remove(out);
+#endif
+}
+
+TEST(Protocol, NoChargeOfTheReproductionEndsAboveTheLimitWhileRising) {
+  // Over the reproduce output: every charge of the main grid and of every
+  // experiment reaches its stop rule past its voltage peak.
+  ReproduceOptions o;
+  o.out_dir = (fs::temp_directory_path() / ("krbms_proto_repro_" + std::to_string(::getpid()))).string();
+  o.trials = 1;
+  o.quick = true;
+  o.figures = false;
+  o.heldout_trials = 1;
+  o.only = {"mismatch", "drift", "noise", "ablation", "nearoracle"};
+  o.compare_cell_sets = false;
+  reproduce(o);
+  int files = 0, runs = 0;
+  for (const auto& e : fs::recursive_directory_iterator(o.out_dir)) {
+    if (e.path().filename() != "runs.csv") continue;
+    ++files;
+    std::ifstream in(e.path());
+    std::string header, line;
+    std::getline(in, header);
+    std::vector<std::string> cols;
+    std::stringstream hs(header);
+    for (std::string c; std::getline(hs, c, ',');) cols.push_back(c);
+    const auto col = [&](const std::string& n) {
+      return static_cast<std::size_t>(std::find(cols.begin(), cols.end(), n) - cols.begin());
+    };
+    const std::size_t iov = col("ov_mV"), ipeak = col("peak_to_end_s");
+    ASSERT_LT(ipeak, cols.size()) << e.path();
+    while (std::getline(in, line)) {
+      std::vector<std::string> v;
+      std::stringstream ls(line);
+      for (std::string c; std::getline(ls, c, ',');) v.push_back(c);
+      ++runs;
+      const double ov = std::stod(v[iov]), peak_to_end = std::stod(v[ipeak]);
+      EXPECT_TRUE(ov == 0.0 || peak_to_end >= 60.0) << e.path() << ": " << line;
+    }
+  }
+  EXPECT_GE(files, 6);
+  EXPECT_GT(runs, 100);
+  fs::remove_all(o.out_dir);
+}
+
+}  // namespace
+}  // namespace krbms
