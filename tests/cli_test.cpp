@@ -128,7 +128,7 @@ std::vector<std::string> lines_of(const std::string& s) {
 
 /// Steps of the default window of a built-in scenario (the library's value:
 /// the window is a documented, configurable choice, OPEN A11).
-double default_steps(const char* scenario) {
+double horizon_steps(const char* scenario) {
   const krbms::Scenario s = krbms::builtin_scenario(scenario);
   return std::floor(s.horizon_s / s.dt_s + 1e-9);
 }
@@ -139,7 +139,7 @@ std::vector<std::string> list_section(const std::string& text, const std::string
   bool in = false;
   for (const auto& line : lines_of(text)) {
     if (!line.empty() && line[0] != ' ') {
-      in = (line == name + ":");
+      in = line.rfind(name + ":", 0) == 0 || line.rfind(name + " (", 0) == 0;
       continue;
     }
     if (!in) continue;
@@ -196,7 +196,10 @@ TEST_F(CliTest, SimulateJsonEchoesTheRequest) {
   EXPECT_EQ(j["scenario"], "S5");
   EXPECT_EQ(j["method"], "kr");
   expect_metrics_sane(j, krbms::builtin_scenario("S5").horizon_s);
-  EXPECT_EQ(j.value("steps", -1.0), default_steps("S5"));
+  // The charge ends at its stop rule (80 % SOC), one step per second, before the horizon.
+  EXPECT_EQ(j.value("steps", -1.0), j.value("end_s", -2.0));
+  EXPECT_LT(j.value("steps", -1.0), horizon_steps("S5"));
+  EXPECT_GE(j.value("final_soc", 0.0), 0.8);
 
   // Another request: the fields follow it (they are not fixed strings).
   const json k = simulate_json("--cell RW20 --scenario S3 --method cccv --horizon-s 600");
@@ -363,7 +366,7 @@ TEST_F(CliTest, TraceHasOneRowPerStepForTheDefaultWindow) {
   const std::string path = file("out.csv");
   const json j = simulate_json("--cell RW9 --scenario S5 --method kr --trace " + quote(path));
   ASSERT_TRUE(j.is_object());
-  const double steps = default_steps("S5");
+  const double steps = j.value("end_s", -1.0);  // dt = 1 s: one step per second of the charge
   EXPECT_EQ(j.value("steps", -1.0), steps);
   expect_trace(slurp(path), static_cast<size_t>(steps));
   for (const auto& e : fs::directory_iterator(dir_))

@@ -197,7 +197,7 @@ TEST_F(CoreExample, ReadsASimulateTraceThroughTheColumnAliases) {
   ASSERT_EQ(rows.size(), 600u);
   for (const auto& row : rows) {
     ASSERT_GE(row[2], 0.0);
-    ASSERT_LE(row[2], 2.079 + 1e-12);
+    ASSERT_LE(row[2], 1.5 * 2.079 + 1e-12);  // the 1.5 C ceiling on RW9's Q_fresh (paper protocol)
   }
 }
 

@@ -191,7 +191,7 @@ TEST(Grid, TracedChargesKeepTheirRecordsAndAreNeverReused) {
     const auto want = simulate(req).trace;
     const auto& got = traces.rows.at(t.index);
     ASSERT_EQ(got.size(), want.size());
-    ASSERT_EQ(got.size(), 1800u);
+    ASSERT_EQ(got.size(), simulate(req).record.steps);  // the charge's own length (its stop rule)
     for (std::size_t k = 0; k < got.size(); ++k) ASSERT_EQ(got[k].current_a, want[k].current_a) << k;
     EXPECT_EQ(got.back().v_true_volt, want.back().v_true_volt);
   }
@@ -260,7 +260,7 @@ TEST(Grid, MiniGridWritesEveryFileWithTheDocumentedColumns) {
   write_grid_outputs(d, grid_config_json(c, tu), c, runs, tu);
   EXPECT_EQ(first_line(read_text_file(d + "/runs.csv")),
             "cell,scenario,method,trial,seed,t80_s,reached_80,ov_mV,rmse_mV,throughput_ah,final_soc,peak_temp_c,"
-            "time_above_s,mean_abs_r_a,max_abs_r_a,refits,refit_failures,bad_inputs,steps,invalid_current_steps");
+            "time_above_s,mean_abs_r_a,max_abs_r_a,end_s,peak_to_end_s,ended_rising,refits,refit_failures,bad_inputs,steps,invalid_current_steps");
   EXPECT_EQ(first_line(read_text_file(d + "/summary.csv")), "cell,scenario,method,metric,n,mean,std,ci95_lo,ci95_hi,min,max");
   const std::string tests = read_text_file(d + "/tests.csv");
   EXPECT_EQ(first_line(tests),

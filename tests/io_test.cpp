@@ -643,12 +643,13 @@ TEST(IoScenarioToml, NoBaseStartsFromDefaults) {
   expect_same_scenario(krbms::parse_scenario_toml("soh = 0.9\n", "d.toml"), expected);
 }
 
-TEST(IoScenarioToml, UnknownBaseIsAUsageError) {
+TEST(IoScenarioToml, UnknownBaseIsAnInputErrorNamingFileAndLine) {
   try {
     krbms::parse_scenario_toml("base = \"S9\"\n", "sc.toml");
     ADD_FAILURE() << "no exception for an unknown base";
-  } catch (const UsageError& e) {
+  } catch (const InputError& e) {
     EXPECT_CONTAINS(std::string(e.what()), "S9");
+    EXPECT_CONTAINS(std::string(e.what()), "sc.toml:1");
   } catch (const std::exception& e) {
     ADD_FAILURE() << "expected UsageError, got: " << e.what();
   }

@@ -819,7 +819,7 @@ TEST_F(NasaTest, PaperMethodSelectedByFlag) {
   const Recovery x = calibrate_twin(file("rw.mat"), recovery_protocol(), MatWriteFormat::kV5, krbms::OcvMethod::kPaper);
   expect_recovery(x);
   EXPECT_EQ(x.r.cell.ocv.v_volt, x.r.ocv_paper.v_volt);
-  const krbms::CellParams rw9 = krbms::builtin_cell("RW9");
+  const krbms::CellParams rw9 = krbms::builtin_cell("RW9", krbms::kLiteratureCellSet);
   EXPECT_EQ(x.r.cell.r1_ohm, rw9.r1_ohm);  // the paper's calibration does not measure RC pairs
   EXPECT_EQ(x.r.cell.c2_farad, rw9.c2_farad);
   EXPECT_CONTAINS(x.r.cell.source, "R1, C1, R2, C2 built-in RW9");
@@ -890,7 +890,7 @@ TEST_F(NasaTest, RestMissingAfterTheDischargeFallsBackToBuiltInRc) {
   const CalibrationResult r = krbms::calibrate_nasa_file(file("short_rest.mat"));
   EXPECT_FALSE(r.rc.fitted);
   EXPECT_CONTAINS(r.rc.note, "too short for a relaxation fit");
-  EXPECT_EQ(r.cell.r1_ohm, krbms::builtin_cell("RW9").r1_ohm);
+  EXPECT_EQ(r.cell.r1_ohm, krbms::builtin_cell("RW9", krbms::kLiteratureCellSet).r1_ohm);
   EXPECT_CONTAINS(r.cell.source, "built-in RW9");
 }
 
@@ -910,7 +910,7 @@ TEST_F(NasaTest, ResampledOcvIsAtMost64StrictlyIncreasingPoints) {
     EXPECT_GT(t.soc[k], t.soc[k - 1]);
     EXPECT_GT(t.v_volt[k], t.v_volt[k - 1]);
   }
-  krbms::CellParams c = krbms::builtin_cell("RW9");
+  krbms::CellParams c = krbms::builtin_cell("RW9", krbms::kLiteratureCellSet);
   c.ocv = t;
   EXPECT_NO_THROW(krbms::validate(c, "test"));
   // Exact on a straight line; never more than 64 points.

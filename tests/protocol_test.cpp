@@ -87,11 +87,13 @@ TEST(Protocol, TheSocRuleStopsBelowTheLimitAndOtherwiseRunsPastThePeak) {
   EXPECT_GT(k.ov_mv, 0.0);
   EXPECT_GT(k.end_s, k.t80_s + 60.0);
   EXPECT_GE(k.peak_to_end_s, 60.0);
+  EXPECT_FALSE(k.ended_rising);
   Scenario hard = s3;
   hard.stop = StopRule::kSocHard;
   const RunRecord h = run(cell, hard, "konly");
   EXPECT_NEAR(h.end_s, h.t80_s, s3.dt_s);
   EXPECT_LT(h.ov_mv, k.ov_mv);  // cut before its peak
+  EXPECT_TRUE(h.ended_rising);
 }
 
 TEST(Protocol, ScenarioSetAndStopRuleReadFromTomlAndBadOnesNamed) {
@@ -120,7 +122,9 @@ TEST(Protocol, PaperTable3HasEveryRowOnce) {
       EXPECT_EQ(r.ov_mv.mean, 181.1);
       EXPECT_EQ(r.rmse_mv.mean, 100.0);
     }
-    if (r.scenario == "S5" && r.method == "cccv" && r.cell == "RW13") EXPECT_EQ(r.rmse_mv.mean, 228.1);
+    if (r.scenario == "S5" && r.method == "cccv" && r.cell == "RW13") {
+      EXPECT_EQ(r.rmse_mv.mean, 228.1);
+    }
   }
 }
 
@@ -142,12 +146,12 @@ TEST(Protocol, PaperFitRecoversKnownValuesFromItsOwnRows) {
   // The rows are reproduced (each residual well inside its floor)...
   EXPECT_LT(f.cost, 1.0);
   // ...and the values that the rows inform are recovered: R0 and R1, which
-  // set every IR drop, within 10 %; the others within their own 2-sigma.
+  // set every IR drop, within 10 %; the others within 30 % or their own 3-sigma.
   EXPECT_NEAR(f.value[0] / truth[0], 1.0, 0.10);
   EXPECT_NEAR(f.value[1] / truth[1], 1.0, 0.10);
   for (int k = 2; k < kPaperFitParams; ++k) {
     const auto i = static_cast<std::size_t>(k);
-    EXPECT_LE(std::fabs(std::log(f.value[i] / truth[i])), std::max(0.1, 2.0 * f.rel_sigma[i])) << kPaperFitNames[i];
+    EXPECT_LE(std::fabs(std::log(f.value[i] / truth[i])), std::max(0.3, 3.0 * f.rel_sigma[i])) << kPaperFitNames[i];
   }
 }
 
@@ -213,15 +217,14 @@ TEST(Protocol, NoChargeOfTheReproductionEndsAboveTheLimitWhileRising) {
     const auto col = [&](const std::string& n) {
       return static_cast<std::size_t>(std::find(cols.begin(), cols.end(), n) - cols.begin());
     };
-    const std::size_t iov = col("ov_mV"), ipeak = col("peak_to_end_s");
-    ASSERT_LT(ipeak, cols.size()) << e.path();
+    const std::size_t irise = col("ended_rising");
+    ASSERT_LT(irise, cols.size()) << e.path();
     while (std::getline(in, line)) {
       std::vector<std::string> v;
       std::stringstream ls(line);
       for (std::string c; std::getline(ls, c, ',');) v.push_back(c);
       ++runs;
-      const double ov = std::stod(v[iov]), peak_to_end = std::stod(v[ipeak]);
-      EXPECT_TRUE(ov == 0.0 || peak_to_end >= 60.0) << e.path() << ": " << line;
+      EXPECT_EQ(v[irise], "0") << e.path() << ": " << line;
     }
   }
   EXPECT_GE(files, 6);

@@ -165,7 +165,7 @@ TEST(RealDataPulse, RestExtrapolationFindsTheAsymptoteOfAnExponentialTail) {
 
 TEST_F(RealDataTest, DynamicFitRecoversTheTwinsResistances) {
   // The built-in RW9 (no OCV knee: the pulses end on a smooth OCV).
-  const krbms::CellParams c = krbms::builtin_cell("RW9");
+  const krbms::CellParams c = krbms::builtin_cell("RW9", krbms::kLiteratureCellSet);
   krbms::TwinTruth truth;
   const std::string path = pulse_twin(0.001, &truth, 7, &c);
   const krbms::CalibrationResult r = krbms::calibrate_nasa_file(path);
@@ -190,7 +190,7 @@ TEST_F(RealDataTest, ValidateOnTheTwinsOwnFileIsBelowItsVoltageNoise) {
   // The built-in RW9 (no OCV knee at SOC 0, where the window starts), at
   // its known SOH 1 (a reference discharge of RW9 does not reach SOC 0).
   const double sigma = 0.002;
-  const krbms::CellParams truth = krbms::builtin_cell("RW9");
+  const krbms::CellParams truth = krbms::builtin_cell("RW9", krbms::kLiteratureCellSet);
   const std::string path = pulse_twin(sigma, nullptr, 11, &truth);
   krbms::ValidationOptions o;
   o.soh = 1.0;

@@ -151,14 +151,15 @@ TEST(Experiments, EachWritesWellFormedOutputs) {
   }
   EXPECT_THROW(run_experiment("nope", s), UsageError);
   // An unknown name is reported as such, with the names, whatever the settings.
+  const ExperimentSettings defaults;  // named: g++ 12 warns (maybe-uninitialized) on a temporary
   try {
-    run_experiment("nope", ExperimentSettings{});
+    run_experiment("nope", defaults);
     FAIL() << "no exception";
   } catch (const UsageError& e) {
     EXPECT_NE(std::string(e.what()).find("unknown experiment 'nope' (experiments: crosscell, mismatch"), std::string::npos)
         << e.what();
   }
-  EXPECT_THROW(run_experiment("noise", ExperimentSettings{}), UsageError);  // no cells
+  EXPECT_THROW(run_experiment("noise", defaults), UsageError);  // no cells
   ReproduceOptions o;
   o.only = {"nope"};
   o.out_dir = tmpdir("only_nope");

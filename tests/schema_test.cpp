@@ -93,7 +93,7 @@ T mutated(int only = -1) {
 // The schema replaces the sizeof guards that identical() had: a new member
 // must be described in schema.hpp, and this is the one place that says so.
 #if defined(__x86_64__) && defined(__GLIBCXX__)
-static_assert(sizeof(Scenario) == 144, "Scenario changed: describe the new field in include/krbms/sim/schema.hpp");
+static_assert(sizeof(Scenario) == 176, "Scenario changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(MethodParams<double>) == 304,
               "a method's parameters changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(CellParams) == 232, "CellParams changed: describe the new field in include/krbms/sim/schema.hpp");
@@ -102,7 +102,7 @@ static_assert(sizeof(SupervisorConfig<double>) == 216,
 #endif
 
 TEST(Schema, NamesAreUniqueAndEveryMemberIsDescribed) {
-  EXPECT_EQ(schema::fields<Scenario>().size(), 13u);
+  EXPECT_EQ(schema::fields<Scenario>().size(), 17u);
   // 1 CC-CV + 2 MPC + 18 K-R (gate included) + 1 frozen weights + 5 K-OF + 10 EKF.
   EXPECT_EQ(schema::fields<MethodParams<double>>().size(), 37u);
   std::vector<std::string> names;

@@ -42,9 +42,11 @@ TEST(Simulate, SameSeedGivesABitIdenticalTrace) {
 
 TEST(Simulate, MethodsInTheSameTrialReadIdenticalNoise) {
   const SimResult a = simulate(request("kr")), b = simulate(request("cccv"));
-  ASSERT_EQ(a.trace.size(), b.trace.size());
+  // Each charge ends at its own stop rule: the common steps read the same noise.
+  const size_t common = std::min(a.trace.size(), b.trace.size());
+  ASSERT_GT(common, 1000u);
   bool any_different_truth = false;
-  for (size_t n = 0; n < a.trace.size(); ++n) {
+  for (size_t n = 0; n < common; ++n) {
     EXPECT_NEAR(a.trace[n].v_meas_volt - a.trace[n].v_true_volt, b.trace[n].v_meas_volt - b.trace[n].v_true_volt,
                 1e-12)
         << n;
@@ -75,6 +77,7 @@ TEST(Simulate, SeedScheduleDependsOnCellScenarioAndTrialOnly) {
 
 TEST(Simulate, MetricsAreConsistentWithTheTrace) {
   SimRequest r = request("konly", "S5", 7200);
+  r.scenario.stop = StopRule::kHorizon;  // the whole window, past 80 % and the overshoot
   const SimResult res = simulate(r);
   const auto& tr = res.trace;
   ASSERT_EQ(tr.size(), 7200u);

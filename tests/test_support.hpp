@@ -8,11 +8,12 @@
 
 namespace krbms::test {
 
+// The literature cells: the fixtures' numbers were derived for their values.
 inline EcmModel<double> model(const char* cell = "RW9", const char* scen = "S5") {
-  return believed_model(builtin_cell(cell), builtin_scenario(scen));
+  return believed_model(builtin_cell(cell, kLiteratureCellSet), builtin_scenario(scen));
 }
 inline ChargeContext<double> context(const char* cell = "RW9", const char* scen = "S5") {
-  return charge_context(builtin_cell(cell), builtin_scenario(scen));
+  return charge_context(builtin_cell(cell, kLiteratureCellSet), builtin_scenario(scen));
 }
 
 /// Default parameters, plus the offline weights kr_frozen needs (a fixed,

@@ -119,6 +119,7 @@ RunRecord run_from_json(const nlohmann::json& j, const std::string& where) {
     r.max_abs_r_a = num("max_abs_r_a");
     r.end_s = num("end_s");
     r.peak_to_end_s = num("peak_to_end_s");
+    r.ended_rising = num("ended_rising") != 0.0;
     r.refits = static_cast<std::uint32_t>(num("refits"));
     r.refit_failures = static_cast<std::uint32_t>(num("refit_failures"));
     r.bad_inputs = static_cast<std::uint32_t>(num("bad_inputs"));

@@ -131,6 +131,11 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   if (ec) throw InputError(out + ": cannot create output folder (" + ec.message() + ")");
 
   const MainGrid mg = run_main_grid(opt, trials);
+  // On a real cell (issue 16): the main grid's methods on RW26, calibrated
+  // from NASA's measurements, with the main grid's tuned parameters.
+  GridConfig real = mg.grid;
+  real.cells = {builtin_cell("RW26")};
+  const std::vector<RunRecord> real_runs = run_grid(real, RunReuse{}, opt.progress ? opt.progress("real cell") : Progress{});
   std::vector<ExperimentResult> exps;
   exps.reserve(experiment_names().size());  // es.reuse and the side jobs point into it
   std::optional<FaultsResult> faults;
@@ -155,6 +160,7 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   if (opt.figures) draw(trajectory_figures(mg.traces));
   const std::vector<PaperComparison> paper = compare_with_paper(mg.runs, opt.cell_set == kPaperFitCellSet);
   if (opt.figures) draw(paper_compare_figures(paper));
+  side.push({[&] { write_grid_outputs(out + "/realcell", grid_config_json(real, mg.tuning), real, real_runs, mg.tuning); }});
 
   ExperimentSettings es = experiment_settings(opt, mg);
   for (const auto& name : experiment_names()) {
@@ -197,6 +203,7 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   ri.seconds = res.seconds;
   ri.grid_runs = &mg.runs;
   ri.grid_table_md = read_text_file(out + "/grid/table.md");
+  ri.real_cell_table_md = read_text_file(out + "/realcell/table.md");
   ri.claims = &res.claims;
   ri.experiments = &exps;
   ri.faults = faults ? &*faults : nullptr;

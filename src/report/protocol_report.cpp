@@ -20,8 +20,8 @@ std::string protocol_study_md(const ProtocolStudy& s, std::uint64_t trials) {
   std::string o;
   o += "Candidate readings of the stop rule and metric window, CC-CV and K-only on the four cells, " +
        std::to_string(trials) + " trial(s) each (`krbms protocol-study`). RMSE error: RMS over the 24 model-only "
-       "rows of Table 3 of (twin - paper) / paper. Ends rising: charges that ended above 4.20 V within 60 s of "
-       "their voltage peak (cut off before their peak).\n\n";
+       "rows of Table 3 of (twin - paper) / paper. Ends rising: charges that ended above 4.20 V with their true "
+       "voltage still rising over their last step (cut off before their peak).\n\n";
   o += "| candidate | rule | CC-CV largest mean OV [mV] (paper 0.0) | RMSE error | ends rising |\n";
   o += "|---|---|---:|---:|---:|\n";
   for (std::size_t k = 0; k < s.scores.size(); ++k) {

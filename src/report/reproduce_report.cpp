@@ -157,9 +157,17 @@ std::string report_md(const ReportInputs& in) {
   }
   for (const char* sc : {"S1", "S3", "S5"})
     r += figure_md(in, std::string("trajectory_") + sc, std::string("One charge of RW9 in ") + sc);
+  if (!in.real_cell_table_md.empty()) {
+    const std::string& t = in.real_cell_table_md;
+    r += "## On a real cell: RW26\n\nThe main grid's methods, parameters and seeds on the built-in cell RW26, calibrated "
+         "from NASA's measured RW26 file (a sibling of the paper's cells, run at 40 degC; docs/nasa.md: its twin is "
+         "validated against held-out measured voltage). The controllers' belief is that cell's own calibration, "
+         "mismatched as every scenario says. Data: `realcell/`.\n\n" +
+         t.substr(t.find('\n') + 1) + "\n";
+  }
   r += experiments_md(in);
   if (in.faults) r += faults_md(in);
-  r += "## Files\n\n- `grid/`: runs.csv, summary.csv, tests.csv, grid.json, table.md\n- one folder per experiment in "
+  r += "## Files\n\n- `grid/`: runs.csv, summary.csv, tests.csv, grid.json, table.md\n- `realcell/`: the same for RW26\n- one folder per experiment in "
        "the same conventions\n- `claims.json`: the verdicts with the rows behind them\n- `figures/`: PNG + SVG, "
        "with the data and gnuplot script of each\n";
   if (in.faults) r += "- `faults/`: the reduced sensor-fault campaign (faults.json with one record per charge)\n";

@@ -156,6 +156,7 @@ SimResult run(const SimRequest& req) {
   Resistances res_x = plant.resistances(x.temp_k, x.time_s);  // of the current state x
   double ocv_x = plant.ocv(x.soc);                              // of the current state x
   double i_prev = 0.0, peak_v = -1e300, peak_s = 0.0, sq_err = 0.0, sum_abs_r = 0.0;
+  double v_end_last = -1e300, v_end_before = -1e300;  // the true V at the ends of the last two steps
   rec.peak_temp_c = x.temp_k - phys::kCelsiusToKelvin;
   rec.t80_s = sc.horizon_s;
   if (x.soc >= kSocForT80) {
@@ -183,6 +184,8 @@ SimResult run(const SimRequest& req) {
     res_x = plant.resistances(x.temp_k, x.time_s);
     ocv_x = plant.ocv(x.soc);
     const double v_end = TheveninPlant::terminal_voltage_at(ocv_x, x, i, res_x);
+    v_end_before = v_end_last;
+    v_end_last = v_end;
     if (v_start > peak_v) {
       peak_v = v_start;
       peak_s = t;
@@ -220,6 +223,7 @@ SimResult run(const SimRequest& req) {
   rec.steps = done;
   rec.end_s = x.time_s;
   rec.peak_to_end_s = x.time_s - peak_s;
+  rec.ended_rising = v_end_last > v_target && v_end_last > v_end_before;
   rec.final_soc = x.soc;
   rec.ov_mv = std::max(0.0, peak_v - v_target) * kMilli;
   safety.peak_v_volt = peak_v;
@@ -271,7 +275,7 @@ SimResult simulate(const SimRequest& req) {
 const std::vector<std::string>& metric_names() {
   static const std::vector<std::string> names = {
       "t80_s",        "reached_80",   "ov_mV",          "rmse_mV",      "throughput_ah",
-      "final_soc",    "peak_temp_c",  "time_above_s",   "mean_abs_r_a", "max_abs_r_a", "end_s", "peak_to_end_s",
+      "final_soc",    "peak_temp_c",  "time_above_s",   "mean_abs_r_a", "max_abs_r_a", "end_s", "peak_to_end_s", "ended_rising",
       "refits",       "refit_failures", "bad_inputs",   "steps",        "invalid_current_steps"};
   return names;
 }
@@ -289,6 +293,7 @@ double metric_value(const RunRecord& r, const std::string& name) {
   if (name == "max_abs_r_a") return r.max_abs_r_a;
   if (name == "end_s") return r.end_s;
   if (name == "peak_to_end_s") return r.peak_to_end_s;
+  if (name == "ended_rising") return r.ended_rising ? 1.0 : 0.0;
   if (name == "refits") return r.refits;
   if (name == "refit_failures") return r.refit_failures;
   if (name == "bad_inputs") return r.bad_inputs;

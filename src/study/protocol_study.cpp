@@ -9,9 +9,6 @@ namespace krbms {
 
 namespace {
 
-/// A charge "ends rising" when it ends above V_target within this long of its peak.
-constexpr double kRisingWindowS = 60.0;
-
 }  // namespace
 
 const std::vector<ProtocolCandidate>& protocol_candidates() {
@@ -69,7 +66,7 @@ ProtocolStudy run_protocol_study(const std::vector<CellParams>& cells, std::uint
               ov += r.ov_mv;
               rmse += r.rmse_mv;
               ++k;
-              if (r.ov_mv > 0 && r.peak_to_end_s < kRisingWindowS) ++row.ended_rising;
+              if (r.ended_rising) ++row.ended_rising;
             }
           if (k == 0) continue;
           row.ov_mv += ov;

@@ -31,6 +31,7 @@ struct ReportInputs {
   double seconds = 0;                              ///< wall time so far
   const std::vector<RunRecord>* grid_runs = nullptr;
   std::string grid_table_md;                       ///< grid/table.md as written
+  std::string real_cell_table_md;                  ///< realcell/table.md (RW26), empty: not run
   const std::vector<Claim>* claims = nullptr;
   const std::vector<ExperimentResult>* experiments = nullptr;  ///< in run order
   const FaultsResult* faults = nullptr;            ///< nullptr: the campaign did not run

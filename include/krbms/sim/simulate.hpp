@@ -38,6 +38,7 @@ struct RunRecord {
   double max_abs_r_a = 0;
   double end_s = 0;           ///< when the charge ended (its stop rule, A11)
   double peak_to_end_s = 0;   ///< end_s - the time of the true-voltage peak (0: the charge ended on its peak)
+  bool ended_rising = false;  ///< the charge ended above V_target with its true voltage still rising (its last step)
   std::uint32_t refits = 0;
   std::uint32_t refit_failures = 0;
   std::uint32_t bad_inputs = 0;

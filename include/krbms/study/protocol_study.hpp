@@ -29,7 +29,7 @@ struct ProtocolStudyRow {
   std::string candidate, scenario, method;
   double t80_s = 0, ov_mv = 0, ov_max_mv = 0, rmse_mv = 0, rmse_min_mv = 0, rmse_max_mv = 0;
   double paper_t80_s = 0, paper_ov_mv = 0, paper_rmse_mv = 0;
-  std::uint32_t ended_rising = 0;  ///< charges that ended above 4.20 V within 60 s of their peak
+  std::uint32_t ended_rising = 0;  ///< charges that ended above 4.20 V with their voltage still rising
 };
 
 struct ProtocolStudy {
