@@ -47,6 +47,7 @@ target_link_libraries(krbms_control INTERFACE krbms_base Eigen3::Eigen)
 # sim: cells, the plant, sensors and sensor faults, scenarios, the method registry, one closed-loop charge.
 add_library(krbms_sim STATIC
   src/sim/validate.cpp
+  src/sim/limits.cpp
   src/sim/text.cpp
   src/sim/cell.cpp
   src/sim/plant.cpp

@@ -161,11 +161,12 @@ TEST_F(CliTest, ListShowsEveryCellScenarioAndMethod) {
   EXPECT_EQ(list_section(r.out, "scenarios"), (std::vector<std::string>{"S1", "S3", "S5"}));
   EXPECT_EQ(list_section(r.out, "methods"),
             (std::vector<std::string>{"cccv", "mpc", "konly", "kr", "kr_linear", "kr_no_cross", "kr_no_soh", "kr_gated",
-                                      "kr_frozen", "kof", "ekf", "oracle", "recommended"}));
+                                      "kof", "ekf", "oracle", "recommended"}));
   // And the library's registries agree with what the tool prints.
   EXPECT_EQ(list_section(r.out, "cells"), krbms::builtin_cell_names());
   std::vector<std::string> methods;
-  for (const auto& m : krbms::methods()) methods.push_back(m.name);
+  for (const auto& m : krbms::methods())
+    if (m.name != "kr_frozen") methods.push_back(m.name);  // needs offline weights: crosscell only (issue 19)
   EXPECT_EQ(list_section(r.out, "methods"), methods);
 }
 

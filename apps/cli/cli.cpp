@@ -2,16 +2,22 @@
 
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <cstdio>
 
+#include "krbms/io/atomic_file.hpp"
 #include "krbms/io/toml_io.hpp"
+#include "krbms/sim/limits.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/error.hpp"
 
 namespace krbms::cli {
 
 int run_mapped(const std::function<int()>& fn) {
+  const InputScope inputs;  // the command's input files are never overwritten (io/atomic_file.hpp)
   try {
     return fn();
   } catch (const UsageError& e) {
@@ -80,6 +86,76 @@ StageProgress progress_bars() {
     if (stage == kStageEkfTuning) return progress_bar("EKF tuning");
     return progress_bar(stage);
   };
+}
+
+namespace {
+
+/// Integers in [0, 2^64) written in decimal digits only: "-1", "1e3",
+/// "18446744073709551616" and "0x10" are refused.
+std::string uint64_error(const std::string& v) {
+  if (v.empty() || v.find_first_not_of("0123456789") != std::string::npos)
+    return "'" + v + "' is not an integer in [0, 2^64) (decimal digits only)";
+  errno = 0;
+  (void)std::strtoull(v.c_str(), nullptr, 10);
+  if (errno == ERANGE) return "'" + v + "' is not an integer in [0, 2^64): larger than 18446744073709551615";
+  return {};
+}
+
+/// A value that reads as a non-finite number ("nan", "-inf", "Infinity").
+bool non_finite_text(const std::string& v) {
+  char* end = nullptr;
+  const double x = std::strtod(v.c_str(), &end);
+  return end != v.c_str() && *end == '\0' && !std::isfinite(x);
+}
+
+CLI::Validator count_check(std::uint64_t limit, const char* why) {
+  return CLI::Validator(
+      [limit, why](std::string& v) -> std::string {
+        if (std::string e = uint64_error(v); !e.empty()) return e;
+        const std::uint64_t n = std::strtoull(v.c_str(), nullptr, 10);
+        if (n < 1) return "must be >= 1, not " + v;
+        if (n > limit)
+          return v + " is more than the limit of " + std::to_string(limit) + " (" + why +
+                 "; include/krbms/sim/limits.hpp)";
+        return {};
+      },
+      "1.." + std::to_string(limit), "count_limit");
+}
+
+}  // namespace
+
+void harden_options(CLI::App& app) {
+  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) {
+    harden_options(*sub);
+    for (CLI::Option* opt : sub->get_options()) {
+      if (opt->get_expected_max() == 0) continue;  // a flag
+      auto has = [&](const char* n) { return opt->check_name(n); };
+      if (has("--trials")) opt->transform(count_check(limits::kMaxTrials, "trials"));
+      if (has("--heldout-trials")) opt->transform(count_check(limits::kMaxHeldoutTrials, "held-out trials"));
+      if (has("--seed") || has("--base-seed") || has("--trial"))
+        opt->transform(CLI::Validator([](std::string& v) { return uint64_error(v); }, "UINT64", "uint64"));
+      if (has("--out") || has("--out-dir") || has("--trace") || has("--plot"))
+        opt->transform(CLI::Validator(
+            [](std::string& v) -> std::string {
+              try {
+                check_output_path(v, "path");
+              } catch (const std::exception& e) {
+                return e.what();
+              }
+              return {};
+            },
+            "PATH", "output_path"));
+      opt->transform(CLI::Validator(
+          [](std::string& v) -> std::string {
+            if (v.empty()) return "an empty value is not accepted";
+            if (non_finite_text(v)) return "'" + v + "': NaN and infinities are not accepted";
+            for (const char ch : v)
+              if (static_cast<unsigned char>(ch) < 0x20 || ch == 0x7f) return "control characters are not accepted";
+            return {};
+          },
+          "", "hostile"));
+    }
+  }
 }
 
 std::vector<CellParams> builtin_cells() {

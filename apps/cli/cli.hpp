@@ -60,6 +60,13 @@ Progress progress_bar(const std::string& label);
 /// "MPC tuning", "EKF tuning"; other labels as they are).
 StageProgress progress_bars();
 
+/// Hostile-input checks added to every subcommand's options by name, run
+/// before any other check of the option (issue 19): no option takes an
+/// empty value or a NaN / Inf; --out, --out-dir, --trace and --plot are not
+/// the filesystem root; --seed, --base-seed and --trial are integers in
+/// [0, 2^64); --trials and --heldout-trials are within include/krbms/sim/limits.hpp.
+void harden_options(CLI::App& app);
+
 /// The four built-in cells, in builtin_cell_names() order.
 std::vector<CellParams> builtin_cells();
 

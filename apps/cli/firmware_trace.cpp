@@ -105,6 +105,7 @@ int run_firmware_trace(const TraceOptions& t) {
             g17(r.sim.trace[n].v_true_volt) + "," + g17(r.sim.trace[n].current_a) + "\n";
   }
   const std::string dir = t.out_dir;
+  check_output_path(dir, "--out-dir");
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) throw InputError("--out-dir " + dir + ": " + ec.message());

@@ -4,6 +4,7 @@
 // job and hands the records to reporters; exit codes: 0 ok, 2 usage, 3 bad
 // input file or value, 4 internal error.
 #include <CLI/CLI.hpp>
+#include <cstdio>
 #include <string>
 
 #include "commands.hpp"
@@ -47,7 +48,15 @@ int main(int argc, char** argv) {
                    add_reproduce_command, add_experiment_commands, add_merge_command, add_nasa_group,
                    add_core_group, add_fault_group, add_tune_ekf_command, add_cell_command})
     add(app, commands);
+  harden_options(app);
 
+  // An unknown first word is named (CLI11 would only say a subcommand is required).
+  if (argc > 1 && argv[1][0] != '-' && !app.get_subcommands([&](CLI::App* s) { return s->check_name(argv[1]); }).size()) {
+    std::string known;
+    for (const CLI::App* s : app.get_subcommands([](CLI::App*) { return true; })) known += (known.empty() ? "" : ", ") + s->get_name();
+    std::fprintf(stderr, "krbms: unknown command '%s' (commands: %s; krbms --help)\n", argv[1], known.c_str());
+    return static_cast<int>(krbms::ExitCode::kUsage);
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

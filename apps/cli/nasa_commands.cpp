@@ -33,8 +33,10 @@ int run_calibrate(NasaCli& c) {
   const krbms::CalibrationResult r = krbms::calibrate_nasa_file(c.cal_file, opt);
   const std::string toml = krbms::calibrated_cell_toml(r);
   krbms::parse_cell_toml(toml, c.cal_out);  // what --cell-file will read: fail here, not later
-  krbms::write_file_atomic(c.cal_out, toml);
+  // The figures before the TOML, so that a --plot that fails leaves nothing written (issue 19).
+  krbms::check_output_file(c.cal_out);
   if (!c.cal_plot.empty()) krbms::write_calibration_plots(r, c.cal_plot);
+  krbms::write_file_atomic(c.cal_out, toml);
   if (c.cal_json) {
     nlohmann::json j = krbms::calibration_json(r);
     j["out"] = c.cal_out;

@@ -78,7 +78,7 @@ CellParams to_cell(const py::handle& h) {
 }
 
 void bind_cell(py::module_& m) {
-  py::class_<CellParams>(m, "Cell", "A cell of the digital twin (immutable). Units are in the field names.")
+  py::class_<CellParams>(m, "Cell", guarded_metaclass(), "A cell of the digital twin (immutable). Units are in the field names.")
       .def(py::init([](const py::object& base, const py::kwargs& kw) {
              CellParams c;
              if (!base.is_none()) c = krbms::builtin_cell(to_string(base, "Cell(): base"));
@@ -123,8 +123,11 @@ void bind_cell(py::module_& m) {
                              "OCV table voltages [V] (a copy)")
       .def("ocv", [](const CellParams& c, double soc) { return krbms::ocv_at(c.ocv, soc); }, py::arg("soc"),
            "The plant's OCV(SOC) [V]: linear interpolation, end segments extrapolated.")
-      .def(py::pickle([](const CellParams& c) { return cell_dict(c); },
-                      [](const py::dict& d) { return apply_cell_fields(CellParams{}, py::kwargs(d), "Cell()"); }))
+      // Pickled at every protocol as functools.partial(Cell, **fields)(): the
+      // fields are validated again on loading (issue 19; protocols 0 and 1
+      // cannot rebuild a pybind11 object from __getstate__).
+      .def("__reduce_ex__", [](const py::object& self, int) { return reduce_by_fields(self, cell_dict(py::cast<CellParams>(self))); })
+      .def("__reduce__", [](const py::object& self) { return reduce_by_fields(self, cell_dict(py::cast<CellParams>(self))); })
       .def("__eq__", [](const CellParams& a, const py::object& b) {
         return py::isinstance<CellParams>(b) && cell_dict(a).equal(cell_dict(py::cast<CellParams>(b)));
       })

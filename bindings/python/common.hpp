@@ -75,6 +75,16 @@ std::vector<double> to_vector(const py::handle& v, const std::string& what);
 /// A non-negative integer below 2^64 (seeds, trials); UsageError otherwise.
 std::uint64_t to_u64(const py::handle& v, const std::string& what);
 py::array_t<double> to_array(const double* p, std::size_t n);
+/// (functools.partial(type(self), **fields), ()): a pickle reduction that
+/// works at every protocol and validates the fields when loaded (issue 19).
+py::tuple reduce_by_fields(const py::object& self, const py::dict& fields);
+/// The metaclass of every krbms class (issue 19): with guard_new(), an object
+/// exists only through a constructor call (or as a return value); Cls.__new__(Cls)
+/// raises TypeError instead of giving an object whose C++ value was never
+/// constructed (its methods read uninitialised memory).
+py::metaclass guarded_metaclass();
+/// Installs the guarded __new__ on a class made with guarded_metaclass().
+void guard_new(const py::handle& cls);
 std::uint64_t seed_or(const py::object& seed);
 
 // ---- cell.cpp, scenario.cpp

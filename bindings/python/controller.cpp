@@ -71,6 +71,7 @@ std::unique_ptr<PyBuiltinController> make_builtin(const std::string& method, con
   const Scenario s = to_scenario(scenario);
   krbms::validate(s, "scenario " + s.id);
   krbms::validate(c, where_cell(c));
+  krbms::validate_pair(c, s, "scenario " + s.id);
   const EcmModel<double> model = krbms::believed_model(c, s);
   const ChargeContext<double> ctx = krbms::charge_context(c, s);
   auto out = std::make_unique<PyBuiltinController>();
@@ -87,7 +88,7 @@ std::unique_ptr<PyBuiltinController> make_builtin(const std::string& method, con
 }  // namespace
 
 void bind_controller(py::module_& m) {
-  py::class_<PyBuiltinController>(m, "Controller",
+  py::class_<PyBuiltinController>(m, "Controller", guarded_metaclass(),
                                   "A built-in controller to step from Python (its own loop or a Plant).\n"
                                   "Calling it is step(): usable as simulate(..., controller=krbms.Controller(...)).")
       .def(py::init([](const std::string& method, const py::object& cell, const py::object& scenario, bool float32,

@@ -59,4 +59,56 @@ py::array_t<double> to_array(const double* p, std::size_t n) {
 
 std::uint64_t seed_or(const py::object& seed) { return seed.is_none() ? 0 : to_u64(seed, "seed"); }
 
+py::tuple reduce_by_fields(const py::object& self, const py::dict& fields) {
+  const py::object partial = py::module_::import("functools").attr("partial");
+  return py::make_tuple(partial(self.get_type(), **fields), py::tuple());
+}
+
+namespace {
+
+thread_local bool t_constructing = false;  ///< set by the metaclass's __call__, taken by __new__
+
+extern "C" PyObject* guarded_meta_call(PyObject* type, PyObject* args, PyObject* kwargs) {
+  PyTypeObject* base = py::detail::get_internals().default_metaclass;
+  const bool saved = t_constructing;
+  t_constructing = true;
+  PyObject* r = base->tp_call(type, args, kwargs);
+  t_constructing = saved;
+  return r;
+}
+
+extern "C" PyObject* guarded_new(PyTypeObject* type, PyObject* args, PyObject* kwargs) {
+  if (!t_constructing) {
+    const std::string n = type->tp_name;  // "krbms.Cell"
+    const std::string msg = n + " objects are made by calling " + n + "(...), not " + n.substr(n.rfind('.') + 1) +
+                            ".__new__() (it would leave the C++ value unconstructed)";
+    PyErr_SetString(PyExc_TypeError, msg.c_str());
+    return nullptr;
+  }
+  t_constructing = false;
+  return py::detail::pybind11_object_new(type, args, kwargs);
+}
+
+}  // namespace
+
+py::metaclass guarded_metaclass() {
+  static PyObject* meta = [] {
+    PyTypeObject* base = py::detail::get_internals().default_metaclass;
+    static PyType_Slot slots[] = {{Py_tp_call, reinterpret_cast<void*>(&guarded_meta_call)}, {0, nullptr}};
+    static PyType_Spec spec = {"krbms._GuardedType", 0, 0, Py_TPFLAGS_DEFAULT, slots};
+    PyObject* bases = PyTuple_Pack(1, reinterpret_cast<PyObject*>(base));
+    PyObject* t = PyType_FromSpecWithBases(&spec, bases);
+    Py_DECREF(bases);
+    if (!t) throw py::error_already_set();
+    return t;  // kept for the life of the interpreter
+  }();
+  return py::metaclass(py::handle(meta));
+}
+
+void guard_new(const py::handle& cls) {
+  auto* t = reinterpret_cast<PyTypeObject*>(cls.ptr());
+  t->tp_new = &guarded_new;
+  PyType_Modified(t);
+}
+
 }  // namespace krbms_py

@@ -195,7 +195,7 @@ PyGridResult py_grid(const py::object& cells, const py::object& scenarios, const
 }  // namespace
 
 void bind_grid(py::module_& m) {
-  py::class_<PyGridResult>(m, "GridResult",
+  py::class_<PyGridResult>(m, "GridResult", guarded_metaclass(),
                            "A grid: runs, tests and summary (pandas DataFrames when pandas is importable, else\n"
                            "lists of dicts) and the MPC tuning (dict).")
       .def_readonly("runs", &PyGridResult::runs, "one row per run, the columns of runs.csv")

@@ -13,7 +13,7 @@ std::string repr_measurement(const Measurement<double>& m) {
 }  // namespace
 
 void bind_measurement(py::module_& m) {
-  py::class_<Measurement<double>>(m, "Measurement",
+  py::class_<Measurement<double>>(m, "Measurement", guarded_metaclass(),
                                   "One step's sensor readings (immutable): what a controller sees. At step n,\n"
                                   "time_s = n dt; v_volt, i_amp, temp_c are read while the previous step's current\n"
                                   "still flows; soc is the BMS's noisy SOC estimate.")

@@ -5,7 +5,7 @@
 namespace krbms_py {
 
 void bind_model(py::module_& m) {
-  py::class_<EcmModel<double>>(m, "EcmModel", "The controller's (mismatched) 2-RC model of the cell (immutable).")
+  py::class_<EcmModel<double>>(m, "EcmModel", guarded_metaclass(), "The controller's (mismatched) 2-RC model of the cell (immutable).")
       .def_property_readonly("r0_ohm", [](const EcmModel<double>& e) { return e.r0_ohm; }, "believed R_int [Ohm]")
       .def_property_readonly("r1_ohm", [](const EcmModel<double>& e) { return e.r1_ohm; })
       .def_property_readonly("c1_farad", [](const EcmModel<double>& e) { return e.c1_farad; })
@@ -22,7 +22,7 @@ void bind_model(py::module_& m) {
                fmt_num(e.c1_farad) + ", r2_ohm=" + fmt_num(e.r2_ohm) + ", c2_farad=" + fmt_num(e.c2_farad) +
                ", q_ah=" + fmt_num(e.q_ah) + ", " + std::to_string(e.ocv.n) + " OCV points)";
       });
-  py::class_<ChargeContext<double>>(m, "ChargeContext", "Fixed facts of one charge every controller is given (immutable).")
+  py::class_<ChargeContext<double>>(m, "ChargeContext", guarded_metaclass(), "Fixed facts of one charge every controller is given (immutable).")
       .def_property_readonly("v_target_volt", [](const ChargeContext<double>& c) { return c.v_target_volt; })
       .def_property_readonly("i_max_amp", [](const ChargeContext<double>& c) { return c.i_max_amp; },
                              "charger limit = CC target [A]")

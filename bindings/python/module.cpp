@@ -40,4 +40,7 @@ PYBIND11_MODULE(krbms, m) {
   krbms_py::bind_controller(m);
   krbms_py::bind_plant(m);
   krbms_py::bind_grid(m);
+  for (const char* cls : {"Cell", "Scenario", "EcmModel", "ChargeContext", "Measurement", "SimResult", "Controller",
+                          "Plant", "GridResult"})
+    krbms_py::guard_new(m.attr(cls));
 }

@@ -18,7 +18,7 @@ namespace {
 class PyPlant {
  public:
   PyPlant(const CellParams& cell, const Scenario& sc)
-      : cell_(cell), sc_(validated(sc)), plant_(cell_, krbms::plant_conditions(sc_)),
+      : cell_(cell), sc_(validated(cell, sc)), plant_(cell_, krbms::plant_conditions(sc_)),
         ctx_(krbms::charge_context(cell_, sc_)), noise_(krbms::sensor_noise(sc_)),
         a_th_(plant_.thermal_decay(sc_.dt_s)), rng_(0) {}
 
@@ -65,8 +65,9 @@ class PyPlant {
   krbms::Resistances resistances() const { return rx_; }
 
  private:
-  static Scenario validated(const Scenario& s) {
+  static Scenario validated(const CellParams& c, const Scenario& s) {
     krbms::validate(s, "scenario " + s.id);
+    krbms::validate_pair(c, s, "scenario " + s.id);
     return s;
   }
   Measurement<double> read() {
@@ -94,7 +95,7 @@ class PyPlant {
 }  // namespace
 
 void bind_plant(py::module_& m) {
-  py::class_<PyPlant>(m, "Plant",
+  py::class_<PyPlant>(m, "Plant", guarded_metaclass(),
                       "The digital twin with its charger clamp and sensors, stepped from Python. The same\n"
                       "operations in the same order as simulate(): a loop\n"
                       "    m = plant.reset(seed)\n"

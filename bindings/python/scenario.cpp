@@ -37,7 +37,7 @@ Scenario to_scenario(const py::handle& h) {
 }
 
 void bind_scenario(py::module_& m) {
-  py::class_<Scenario>(m, "Scenario", "A charging scenario (immutable).")
+  py::class_<Scenario>(m, "Scenario", guarded_metaclass(), "A charging scenario (immutable).")
       .def(py::init([](const py::object& base, const py::kwargs& kw) {
              Scenario s;
              if (!base.is_none()) s = krbms::builtin_scenario(to_string(base, "Scenario(): base"));
@@ -72,8 +72,9 @@ void bind_scenario(py::module_& m) {
       .def_property_readonly("r0_drift_frac", [](const Scenario& s) { return s.r0_drift_frac; })
       .def_property_readonly("belief", &belief_text)
       .def_property_readonly("c_rate_base", [](const Scenario& s) { return s.c_rate_on_fresh_capacity ? "fresh" : "aged"; })
-      .def(py::pickle([](const Scenario& sc) { return scenario_dict(sc); },
-                      [](const py::dict& d) { return apply_scenario_fields(Scenario{}, py::kwargs(d), "Scenario()"); }))
+      // Pickled at every protocol as functools.partial(Scenario, **fields)() (issue 19).
+      .def("__reduce_ex__", [](const py::object& self, int) { return reduce_by_fields(self, scenario_dict(py::cast<Scenario>(self))); })
+      .def("__reduce__", [](const py::object& self) { return reduce_by_fields(self, scenario_dict(py::cast<Scenario>(self))); })
       .def("__eq__", [](const Scenario& a, const py::object& b) {
         return py::isinstance<Scenario>(b) && scenario_dict(a).equal(scenario_dict(py::cast<Scenario>(b)));
       })

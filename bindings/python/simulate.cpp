@@ -1,5 +1,7 @@
 // krbms.simulate() and krbms.SimResult: one closed-loop charge with a built-in
 // method or a Python controller; the run record and the trace as Python values.
+#include <optional>
+
 #include "common.hpp"
 #include "krbms/jobs/charge_jobs.hpp"
 
@@ -94,14 +96,29 @@ PyResult py_simulate(const py::object& cell, const py::object& scenario, const p
     if (!label.is_none()) throw py::type_error("label= names a Python controller's runs; the built-in methods have theirs");
     req.method = py::cast<std::string>(method);
   }
+  // Ctrl-C: every 4096 steps the GIL is taken back to run Python's signal
+  // handlers; a KeyboardInterrupt (or any error they raise) stops the charge
+  // and is raised here (issue 19).
+  std::optional<py::error_already_set> signal_error;
+  req.interrupted = [&signal_error]() {
+    py::gil_scoped_acquire gil;
+    if (PyErr_CheckSignals() == 0) return false;
+    signal_error.emplace();
+    return true;
+  };
   krbms::SimResult res;
-  if (pyc) {
-    res = krbms::run_simulate_job(req);  // holds the GIL: the controller is Python
-    pyc->rethrow_if_failed();
-  } else {
-    py::gil_scoped_release release;
-    res = krbms::run_simulate_job(req);
+  try {
+    if (pyc) {
+      res = krbms::run_simulate_job(req);  // holds the GIL: the controller is Python
+      pyc->rethrow_if_failed();
+    } else {
+      py::gil_scoped_release release;
+      res = krbms::run_simulate_job(req);
+    }
+  } catch (const InputError&) {
+    if (!signal_error) throw;
   }
+  if (signal_error) throw *signal_error;
   PyResult out;
   out.metrics = record_dict(res.record);
   out.trace = trace ? py::object(trace_dict(res.trace)) : py::object(py::none());
@@ -111,7 +128,7 @@ PyResult py_simulate(const py::object& cell, const py::object& scenario, const p
 }  // namespace
 
 void bind_simulate(py::module_& m) {
-  py::class_<PyResult>(m, "SimResult", "One charge: metrics (dict) and trace (dict of NumPy arrays, or None).")
+  py::class_<PyResult>(m, "SimResult", guarded_metaclass(), "One charge: metrics (dict) and trace (dict of NumPy arrays, or None).")
       .def_readonly("metrics", &PyResult::metrics,
                     "The run record, the keys and values of `krbms simulate --json`: cell, scenario, method, trial,\n"
                     "seed, t80_s, reached_80, ov_mV, rmse_mV, throughput_ah, final_soc, peak_temp_c, time_above_s,\n"

@@ -7,6 +7,7 @@
 #include "krbms/io/schema_json.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/sim/error.hpp"
+#include "krbms/sim/limits.hpp"
 #include "krbms/sim/methods.hpp"
 
 namespace krbms {
@@ -18,6 +19,14 @@ nlohmann::json scenario_json(const Scenario& s) { return schema::to_json(s); }
 const nlohmann::json& field(const nlohmann::json& j, const char* key, const std::string& where) {
   if (!j.is_object() || !j.contains(key)) throw InputError(where + ": missing field '" + key + "'");
   return j.at(key);
+}
+
+/// A non-negative integer field: 1e30, 0.5, -1 and "3" are refused (issue 19).
+std::uint64_t uint_field(const nlohmann::json& j, const char* key, const std::string& where) {
+  const nlohmann::json& v = field(j, key, where);
+  if (!v.is_number_unsigned() && !(v.is_number_integer() && v.get<std::int64_t>() >= 0))
+    throw InputError(where + ": field '" + key + "' = " + v.dump() + ": must be an integer in [0, 2^64)");
+  return v.get<std::uint64_t>();
 }
 
 }  // namespace
@@ -84,7 +93,7 @@ GridConfig grid_config_from_json(const nlohmann::json& j, const std::string& whe
       cfg.scenarios.push_back(sc);
     }
     cfg.methods = field(j, "methods", where).get<std::vector<std::string>>();
-    cfg.trials = field(j, "trials", where).get<std::uint64_t>();
+    cfg.trials = uint_field(j, "trials", where);
     for (const auto& p : field(j, "compare", where))
       cfg.compare.emplace_back(p.at(0).get<std::string>(), p.at(1).get<std::string>());
   } catch (const nlohmann::json::exception& e) {
@@ -100,8 +109,8 @@ RunRecord run_from_json(const nlohmann::json& j, const std::string& where) {
     r.cell = field(j, "cell", where).get<std::string>();
     r.scenario = field(j, "scenario", where).get<std::string>();
     r.method = field(j, "method", where).get<std::string>();
-    r.trial = field(j, "trial", where).get<std::uint64_t>();
-    r.seed = field(j, "seed", where).get<std::uint64_t>();
+    r.trial = uint_field(j, "trial", where);
+    r.seed = uint_field(j, "seed", where);
     auto num = [&](const char* k) {
       const auto& v = field(j, k, where);
       if (!v.is_number()) throw InputError(where + ": field '" + k + "' must be a number");
@@ -170,11 +179,12 @@ std::string grid_json_text(const nlohmann::json& config, const std::vector<RunRe
 GridFile read_grid_file(const std::string& path) {
   nlohmann::json j;
   try {
-    j = nlohmann::json::parse(read_text_file(path));
+    j = nlohmann::json::parse(read_text_file(path, limits::kMaxJsonBytes));
   } catch (const nlohmann::json::parse_error& e) {
     throw InputError(path + ": not valid JSON: " + e.what());
   }
-  if (!j.is_object() || j.value("version", "") != kGridFormatVersion)
+  if (!j.is_object() || !j.contains("version") || !j["version"].is_string() ||
+      j["version"].get<std::string>() != kGridFormatVersion)
     throw InputError(path + ": not a krbms grid file (field 'version' must be \"" + kGridFormatVersion + "\")");
   GridFile f;
   f.config = field(j, "config", path);
@@ -187,7 +197,11 @@ GridFile read_grid_file(const std::string& path) {
   }
   f.config.erase("shard");
   f.grid = grid_config_from_json(f.config, path + ": config");
-  for (const auto& r : field(j, "runs", path)) f.runs.push_back(run_from_json(r, path));
+  try {
+    for (const auto& r : field(j, "runs", path)) f.runs.push_back(run_from_json(r, path));
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(path + ": runs: " + e.what());
+  }
   return f;
 }
 

@@ -3,6 +3,8 @@
 // nasa_mat_v73.cpp. Layout reference: MathWorks, "MATLAB MAT-File Format"
 // (R2018a and earlier editions), chapter 1 "Level 5 MAT-File Format".
 #include "krbms/io/nasa_mat.hpp"
+#include "krbms/io/atomic_file.hpp"
+#include "krbms/sim/limits.hpp"
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -242,11 +244,21 @@ class InflateSource final : public Source {
     }
     const std::size_t got = want - z_.avail_out;
     pos_ += got;
+    if (pos_ > inflate_cap())
+      throw InputError(im_.at("the compressed variable " + var_ + " inflates to more than " + std::to_string(inflate_cap()) +
+                              " bytes, " + std::to_string(limits::kMaxMatInflateRatio) +
+                              " times the file size (a zip bomb?; include/krbms/sim/limits.hpp)"));
     return got;
   }
   std::uint64_t plausible_remaining() const override {
     if (done_) return 0;
-    return (left_ + z_.avail_in) * kMaxInflateRatio + 2 * kIoChunk;
+    const std::uint64_t by_zlib = (left_ + z_.avail_in) * kMaxInflateRatio + 2 * kIoChunk;
+    const std::uint64_t cap = inflate_cap();
+    return std::min(by_zlib, cap > pos_ ? cap - pos_ : 0);
+  }
+  /// Decompressed bytes one variable may reach: a multiple of the file size (issue 19).
+  std::uint64_t inflate_cap() const {
+    return im_.info.file_size_bytes * limits::kMaxMatInflateRatio + limits::kMatInflateSlackBytes;
   }
   /// Compressed bytes of the element not yet taken from the parent.
   std::uint64_t compressed_left() const { return left_; }
@@ -829,13 +841,16 @@ StepReader::StepReader(const std::string& path, ReaderLimits limits) : impl_(std
   Impl& im = *impl_;
   im.limits = limits;
   im.info.path = path;
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  // O_NONBLOCK: a FIFO is refused below instead of blocking the open (issue 19).
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
   if (fd < 0) throw InputError(im.at(std::string("cannot open (") + std::strerror(errno) + ")"));
   struct stat st {};
   if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
     ::close(fd);
     throw InputError(im.at("not a regular file"));
   }
+  ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL) & ~O_NONBLOCK);
+  note_input_fd(fd);
   im.info.file_size_bytes = static_cast<std::uint64_t>(st.st_size);
   auto file = std::make_unique<FileSource>(fd, im.info.file_size_bytes);
   std::uint8_t h[kHeaderBytes];

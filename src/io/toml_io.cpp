@@ -1,4 +1,6 @@
 #include "krbms/io/toml_io.hpp"
+#include "krbms/io/atomic_file.hpp"
+#include "krbms/sim/limits.hpp"
 
 #include <cmath>
 #include <cstdint>
@@ -235,15 +237,8 @@ void with_key_lines(const toml::table& tbl, const std::string& file, F&& check) 
 
 }  // namespace
 
-std::string read_text_file(const std::string& path) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) throw InputError(path + ": is a directory, not a file");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path + ": cannot open file for reading");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw InputError(path + ": read error");
-  return ss.str();
+std::string read_text_file(const std::string& path, unsigned long long max_bytes) {
+  return read_regular_file(path, max_bytes, max_bytes == limits::kMaxTomlBytes ? "TOML file" : "file");
 }
 
 CellParams parse_cell_toml(const std::string& text, const std::string& file) {
@@ -307,7 +302,13 @@ std::string cell_to_toml(const CellParams& c) {
 Scenario parse_scenario_toml(const std::string& text, const std::string& file) {
   const toml::table tbl = parse_guarded_toml(text, file);
   Scenario s;
-  if (const toml::node* b = tbl.get("base")) s = builtin_scenario(get_string(file, *b, "base"));
+  if (const toml::node* b = tbl.get("base")) {
+    try {
+      s = builtin_scenario(get_string(file, *b, "base"));
+    } catch (const UsageError& e) {  // a bad file, not a bad command line: exit 3 with the file and line
+      throw InputError(at(file, *b) + ": base: " + e.what());
+    }
+  }
   if (s.id.empty()) s.id = "custom";
   read_fields(tbl, file, s, "base");
   with_key_lines(tbl, file, [&] { validate(s, file); });

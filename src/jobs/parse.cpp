@@ -32,6 +32,7 @@ Shard parse_shard(const std::string& text, const std::string& what) {
   Shard s;
   try {
     if (slash == std::string::npos) throw std::invalid_argument("no slash");
+    if (text.find_first_not_of("0123456789/") != std::string::npos) throw std::invalid_argument("sign");
     std::size_t used = 0;
     s.index = std::stoul(text.substr(0, slash), &used);
     if (used != slash) throw std::invalid_argument("index");

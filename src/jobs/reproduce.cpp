@@ -19,6 +19,7 @@
 #include "krbms/report/records.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/error.hpp"
+#include "krbms/sim/limits.hpp"
 #include "krbms/study/fault_campaign.hpp"
 
 namespace krbms {
@@ -31,9 +32,34 @@ bool wanted(const ReproduceOptions& opt, const std::string& name) {
 
 /// Throws the UsageError listing the names for an unknown --only entry.
 void check_only(const ReproduceOptions& opt) {
-  for (const auto& n : opt.only)
-    if (n != "faults" && std::find(experiment_names().begin(), experiment_names().end(), n) == experiment_names().end())
-      run_experiment(n, ExperimentSettings{});
+  const auto& names = experiment_names();
+  for (std::size_t k = 0; k < opt.only.size(); ++k) {
+    const std::string& n = opt.only[k];
+    if (n != "faults" && std::find(names.begin(), names.end(), n) == names.end()) {
+      std::string known;
+      for (const auto& e : names) known += e + ", ";
+      throw UsageError("--only: unknown experiment '" + n + "' (experiments: " + known + "faults)");
+    }
+    if (std::find(opt.only.begin(), opt.only.begin() + static_cast<long>(k), n) != opt.only.begin() + static_cast<long>(k))
+      throw UsageError("--only: experiment '" + n + "' given twice");
+  }
+}
+
+/// With --only, the folders of experiments not run this time are removed
+/// after the run succeeded, so the folder holds only what report.md
+/// describes (issue 19). Only a folder krbms wrote (it holds table.md) goes.
+void remove_stale_experiments(const ReproduceOptions& opt, const std::string& out) {
+  namespace fs = std::filesystem;
+  if (opt.only.empty()) return;
+  std::vector<std::string> all = experiment_names();
+  all.push_back("faults");
+  for (const auto& n : all) {
+    if (wanted(opt, n)) continue;
+    const fs::path dir = fs::path(out) / n;
+    std::error_code ec;
+    if (fs::is_directory(fs::symlink_status(dir, ec)) && fs::is_regular_file(dir / "table.md", ec))
+      fs::remove_all(dir, ec);
+  }
 }
 
 /// The main grid with the oracle, EKF and K-OF rows, and the paper's MPC
@@ -119,7 +145,11 @@ std::vector<std::function<void()>> render_jobs(const std::string& dir, std::vect
 ReproduceResult reproduce(const ReproduceOptions& opt) {
   namespace fs = std::filesystem;
   const auto t0 = std::chrono::steady_clock::now();
+  check_output_path(opt.out_dir, "--out");
   check_only(opt);
+  if (opt.trials < 1) throw UsageError("--trials must be >= 1");
+  limits::check_limit("--trials", opt.trials, limits::kMaxTrials, "trials per cell, scenario and method");
+  limits::check_limit("--heldout-trials", opt.heldout_trials, limits::kMaxHeldoutTrials, "held-out trials per cell");
   const std::uint64_t trials = opt.quick ? std::min<std::uint64_t>(opt.trials, 3) : opt.trials;
   const std::string out = opt.out_dir;
   std::error_code ec;
@@ -183,6 +213,7 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   ri.experiments = &exps;
   ri.faults = faults ? &*faults : nullptr;
   ri.figures = res.figures;
+  remove_stale_experiments(opt, out);
   write_file_atomic(out + "/report.md", report_md(ri));
   return res;
 }

@@ -141,6 +141,7 @@ std::string calibrated_cell_toml(const CalibrationResult& r) {
 
 void write_calibration_plots(const CalibrationResult& r, const std::string& dir) {
   namespace fs = std::filesystem;
+  check_output_path(dir, "--plot");
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec || !fs::is_directory(dir)) throw InputError(dir + ": cannot create the plot folder (" + ec.message() + ")");

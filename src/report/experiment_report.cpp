@@ -13,6 +13,7 @@ namespace krbms {
 void write_experiment(const std::string& dir, const ExperimentResult& result, const MpcTuning& tuning) {
   namespace fs = std::filesystem;
   const ExperimentOutput& out = output_of(result);
+  check_output_path(dir, "output folder");
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) throw InputError(dir + ": cannot create output folder (" + ec.message() + ")");

@@ -27,7 +27,7 @@ std::string runs_csv_text(const std::vector<FaultRunRecord>& runs) {
   for (const auto& r : runs) {
     const bool has = !r.plan.faults.empty();
     const SensorFault f = has ? r.plan.faults[0] : SensorFault{};
-    out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},", r.cell, r.scenario, r.method, r.fault,
+    out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},", csv_text(r.cell), csv_text(r.scenario), r.method, r.fault,
                        r.supervised ? 1 : 0, r.trial, r.seed, r.fault_seed, has ? to_string(f.kind) : "",
                        has ? to_string(f.channel) : "", has ? csv_number(f.onset_s) : "", has ? csv_number(f.duration_s) : "",
                        has ? csv_number(f.magnitude) : "");
@@ -116,6 +116,7 @@ std::string faults_table_md(const FaultsResult& r, const std::vector<FaultSummar
 
 void write_faults(const std::string& dir, const FaultsResult& r) {
   namespace fs = std::filesystem;
+  check_output_path(dir, "output folder");
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) throw InputError(dir + ": cannot create output folder (" + ec.message() + ")");

@@ -29,7 +29,7 @@ std::string pm(const Summary& s, int digits) {
 std::string summary_csv(const std::vector<SummaryRow>& rows) {
   std::string out = "cell,scenario,method,metric,n,mean,std,ci95_lo,ci95_hi,min,max\n";
   for (const auto& r : rows)
-    out += fmt::format("{},{},{},{},{},{},{},{},{},{},{}\n", r.cell, r.scenario, r.method, r.metric, r.s.n,
+    out += fmt::format("{},{},{},{},{},{},{},{},{},{},{}\n", csv_text(r.cell), csv_text(r.scenario), csv_text(r.method), r.metric, r.s.n,
                        csv_number(r.s.mean), csv_number(r.s.std), csv_number(r.s.ci95_lo), csv_number(r.s.ci95_hi),
                        csv_number(r.s.min), csv_number(r.s.max));
   return out;
@@ -38,7 +38,7 @@ std::string summary_csv(const std::vector<SummaryRow>& rows) {
 std::string tests_csv(const std::vector<TestRow>& rows) {
   std::string out = "cell,scenario,method_a,method_b,metric,n,mean_a,mean_b,mean_diff,sd_diff,t,p,cohen_d,rel_change_pct\n";
   for (const auto& r : rows)
-    out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", r.cell, r.scenario, r.method_a, r.method_b,
+    out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", csv_text(r.cell), csv_text(r.scenario), r.method_a, r.method_b,
                        r.metric, r.t.n, csv_number(r.t.mean_a), csv_number(r.t.mean_b), csv_number(r.t.mean_diff),
                        csv_number(r.t.sd_diff), csv_number(r.t.t), csv_number(r.t.p), csv_number(r.t.cohen_d),
                        csv_number(r.t.rel_change_pct));
@@ -57,10 +57,11 @@ std::string grid_table_md(const GridConfig& cfg, const std::vector<SummaryRow>& 
         tu.heldout_trials, tu.gain, tu.rate_limit_a_per_s, tu.s1_ov_mv, tu.s1_t80_s, tu.cccv_t80_s,
         tu.feasible ? "" : "; no candidate met t80 <= CC-CV, the fastest was taken");
   for (const auto& sc : cfg.scenarios) {
-    out += fmt::format("## {}{}\n\n| method |", sc.id, sc.name.empty() ? "" : " (" + sc.name + ")");
+    out += fmt::format("## {}{}\n\n| method |", md_text(sc.id), sc.name.empty() ? "" : " (" + md_text(sc.name) + ")");
     std::string rule = "|---|";
     for (const auto& c : cfg.cells) {
-      out += fmt::format(" {} t80 [s] | {} OV [mV] | {} RMSE [mV] |", c.name, c.name, c.name);
+      const std::string n = md_text(c.name);
+      out += fmt::format(" {} t80 [s] | {} OV [mV] | {} RMSE [mV] |", n, n, n);
       rule += "---:|---:|---:|";
     }
     out += "\n" + rule + "\n";
@@ -86,7 +87,7 @@ std::string grid_table_md(const GridConfig& cfg, const std::vector<SummaryRow>& 
       if (t.method_a != "kr" || t.method_b != other) continue;
       if (t.metric != "t80_s" && t.metric != "ov_mV" && t.metric != "rmse_mV") continue;
       any = true;
-      block += fmt::format("| {} | {} | {} | {:.2f} | {:.2f} | {} | {:.2f} | {:.1f} |\n", t.cell, t.scenario,
+      block += fmt::format("| {} | {} | {} | {:.2f} | {:.2f} | {} | {:.2f} | {:.1f} |\n", md_text(t.cell), md_text(t.scenario),
                            t.metric, t.t.mean_diff, t.t.t, format_p(t.t.p), t.t.cohen_d, t.t.rel_change_pct);
     }
     if (any) out += block + "\n";
@@ -96,6 +97,7 @@ std::string grid_table_md(const GridConfig& cfg, const std::vector<SummaryRow>& 
 
 void write_grid_outputs(const std::string& dir, const nlohmann::json& config, const GridConfig& cfg,
                         const std::vector<RunRecord>& runs, const MpcTuning& tuning) {
+  check_output_path(dir, "output folder");
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec || !std::filesystem::is_directory(dir)) throw InputError(dir + ": cannot create output folder (" + ec.message() + ")");

@@ -20,7 +20,8 @@ std::string runs_csv(const std::vector<RunRecord>& runs) {
   for (size_t k = 0; k < cols.size(); ++k) out += (k ? "," : "") + cols[k];
   out += "\n";
   for (const auto& r : runs) {
-    out += r.cell + "," + r.scenario + "," + r.method + "," + std::to_string(r.trial) + "," + std::to_string(r.seed);
+    out += csv_text(r.cell) + "," + csv_text(r.scenario) + "," + csv_text(r.method) + "," + std::to_string(r.trial) + "," +
+           std::to_string(r.seed);
     for (const auto& m : metric_names()) out += "," + exact_number(metric_value(r, m));
     out += "\n";
   }

@@ -51,8 +51,9 @@ std::unique_ptr<Controller<S>> make_controller(const std::string& method, const 
         return std::make_unique<Kr>(model, ctx, cfg);
       }
       if (p.frozen_w2.size() != static_cast<size_t>(Kr::kN))
-        throw InputError("method " + method + ": needs " + std::to_string(Kr::kN) + " offline weights, got " +
-                         std::to_string(p.frozen_w2.size()));
+        throw UsageError("method " + method + ": needs " + std::to_string(Kr::kN) + " offline weights, got " +
+                         std::to_string(p.frozen_w2.size()) +
+                         " (kr_frozen runs in `krbms crosscell` (or reproduce), which trains them on the other cells)");
       detail::require_ok(Kr::check(model, ctx, cfg), method);
       auto c = std::make_unique<Kr>(model, ctx, cfg);
       typename Kr::Hidden w;

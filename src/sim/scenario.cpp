@@ -1,6 +1,7 @@
 #include "krbms/sim/scenario.hpp"
 
 #include "krbms/sim/error.hpp"
+#include "krbms/sim/limits.hpp"
 #include "krbms/sim/validate.hpp"
 #include "krbms/sim/schema.hpp"
 
@@ -44,6 +45,13 @@ void validate(const Scenario& s, const std::string& where) {
     if (f[k].name == "dt_s" && s.horizon_s < s.dt_s)
       fail_field(where, "horizon_s", s.horizon_s, "must be at least one step (dt_s)");
   }
+  require_printable(where, "id", s.id);
+  require_printable(where, "name", s.name);
+  // Bounded before any work (issue 19): horizon_s / dt_s steps a charge.
+  if (limits::steps_of(s.horizon_s, s.dt_s) > limits::kMaxStepsPerCharge)
+    fail_field(where, "dt_s", s.dt_s,
+               "horizon_s / dt_s = " + format_value(s.horizon_s / s.dt_s) + " steps a charge, more than the limit of " +
+                   std::to_string(limits::kMaxStepsPerCharge) + " (include/krbms/sim/limits.hpp)");
 }
 
 PlantConditions plant_conditions(const Scenario& s) {

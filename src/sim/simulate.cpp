@@ -158,6 +158,8 @@ SimResult run(const SimRequest& req) {
     rec.reached_80 = true;
   }
   for (std::uint32_t n = 0; n < steps; ++n) {
+    if (req.interrupted && (n & 4095u) == 4095u && req.interrupted())  // issue 19: Ctrl-C in Python
+      throw InputError("simulate: interrupted after " + std::to_string(n) + " steps");
     const double t = x.time_s;
     const double v_now = TheveninPlant::terminal_voltage_at(ocv_x, x, i_prev, res_x);
     const TrueReading truth{t, v_now, i_prev, x.temp_k - phys::kCelsiusToKelvin, x.soc};
@@ -234,13 +236,14 @@ std::uint32_t charge_steps(const Scenario& sc) {
 
 SimResult simulate(const SimRequest& req) {
   validate(req.scenario, "scenario " + req.scenario.id);
+  validate_pair(req.cell, req.scenario, "scenario " + req.scenario.id);
   if (req.controller) {
     if (req.scalar != Scalar::kDouble) throw UsageError("an external controller runs in double precision only");
     return run<double>(req);
   }
   method_info(req.method);
   for (std::size_t k = 0; k < req.faults.faults.size(); ++k) validate(req.faults.faults[k], "fault " + std::to_string(k + 1));
-  if (req.supervisor) validate(*req.supervisor, "supervisor");
+  if (req.supervisor) validate(*req.supervisor, req.cell, "supervisor");
   // The oracle reads the plant itself, in double, whatever the controller scalar.
   return req.scalar == Scalar::kFloat && !method_info(req.method).needs_plant ? run<float>(req) : run<double>(req);
 }

@@ -113,6 +113,14 @@ void validate(const SupervisorConfig<double>& c, const std::string& where) {
   if (e != SupervisorConfigError::kOk) throw InputError(where + ": " + to_cstring(e));
 }
 
+void validate(const SupervisorConfig<double>& c, const CellParams& cell, const std::string& where) {
+  validate(c, where);
+  if (!(c.derate_ohm >= 0.5 * cell.r0_ohm))
+    fail_field(where, "derate_ohm", c.derate_ohm,
+               "must be >= R0 / 2 = " + format_value(0.5 * cell.r0_ohm) + " Ohm (cell " + cell.name +
+                   "'s r0_ohm / 2: below it the derating does not converge, docs/safety.md)");
+}
+
 SupervisorConfig<double> default_supervisor_config(const CellParams& cell, const Scenario& s) {
   const SensorNoise n = sensor_noise(s);
   return supervisor_defaults(believed_model(cell, s), charge_context(cell, s), n.scale * n.sigma_v_volt,
@@ -127,7 +135,7 @@ SupervisorConfig<double> supervisor_config_for(const CellParams& cell, const Sce
     where = ov->source + " (" + cell.name + " " + s.id + ")";
     for (const auto& [k, v] : ov->values) set_supervisor_field(c, k, v, ov->source);
   }
-  validate(c, where);
+  validate(c, cell, where);
   return c;
 }
 

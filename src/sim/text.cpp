@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <fmt/format.h>
 
+#include "krbms/sim/error.hpp"
+
 namespace krbms {
 
 std::string exact_number(double v) {
@@ -34,6 +36,42 @@ std::string printf_number(const char* format, double v) {
   char buf[64];
   std::snprintf(buf, sizeof buf, format, v);
   return buf;
+}
+
+}  // namespace krbms
+
+namespace krbms {
+
+std::string csv_text(const std::string& s) {
+  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
+  std::string out = "\"";
+  for (const char c : s) {
+    if (c == '"') out += '"';
+    out += c;
+  }
+  return out + "\"";
+}
+
+std::string md_text(const std::string& s) {
+  std::string out;
+  for (const char c : s) {
+    const auto u = static_cast<unsigned char>(c);
+    if (c == '|' || c == '\\') out += '\\';
+    out += (u < 0x20 || u == 0x7f) ? ' ' : c;
+  }
+  return out;
+}
+
+void require_printable(const std::string& where, const std::string& field, const std::string& text) {
+  for (std::size_t k = 0; k < text.size(); ++k) {
+    const auto u = static_cast<unsigned char>(text[k]);
+    if (u < 0x20 || u == 0x7f) {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "0x%02X", u);
+      throw InputError(where + ": " + field + " holds the control character " + hex + " at byte " +
+                       std::to_string(k + 1) + " (names are one line of printable text)");
+    }
+  }
 }
 
 }  // namespace krbms

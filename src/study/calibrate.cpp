@@ -716,7 +716,7 @@ CalibrationResult Calibrator::finish(FileSummary summary) {
     c.r2_ohm = r.rc.r2_ohm;
     c.c2_farad = r.rc.c2_farad;
   }
-  c.soh_min = std::clamp(soh_min, 1e-3, 1.2);
+  c.soh_min = std::clamp(soh_min, 0.1, 1.2);  // the schema's physical range (issue 19)
   c.soh_max = std::clamp(soh_max, c.soh_min, 1.2);
   c.ocv = r.ocv_method == OcvMethod::kPaper ? r.ocv_paper : r.ocv_rc;
   const ReferenceDischarge& first = r.references.front();

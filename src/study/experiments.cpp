@@ -1,4 +1,5 @@
 #include "krbms/study/experiments.hpp"
+#include "krbms/sim/limits.hpp"
 
 #include <algorithm>
 
@@ -51,6 +52,7 @@ ExperimentResult run_experiment(const std::string& name, const ExperimentSetting
     throw UsageError("unknown experiment '" + name + "' (experiments: " + known + ")");
   }
   if (s.cells.empty()) throw UsageError("experiment " + name + ": no cells");
+  limits::check_limit("--trials", s.trials, limits::kMaxTrials, "trials per cell, scenario and method");
   return it->second(s);
 }
 

@@ -1,4 +1,5 @@
 #include "krbms/study/fault_campaign.hpp"
+#include "krbms/sim/limits.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -127,7 +128,8 @@ void validate(const FaultsConfig& cfg) {
   if (cfg.scenarios.empty()) throw UsageError("faults: no scenarios");
   if (cfg.methods.empty()) throw UsageError("faults: no methods");
   if (cfg.faults.empty()) throw UsageError("faults: no fault classes");
-  if (cfg.trials < 1 || cfg.trials > 100000) throw UsageError("faults: --trials must be in [1, 100000]");
+  if (cfg.trials < 1) throw UsageError("faults: --trials must be >= 1");
+  limits::check_limit("faults: --trials", cfg.trials, limits::kMaxTrials, "trials per cell and scenario");
   if (cfg.fuzz_sequences > 100000000ULL) throw UsageError("faults: --fuzz-sequences must be <= 1e8");
   if (cfg.fuzz_steps < 1 || cfg.fuzz_steps > 100000) throw UsageError("faults: --fuzz-steps must be in [1, 100000]");
   for (const auto& m : cfg.methods) method_info(m);
@@ -136,6 +138,8 @@ void validate(const FaultsConfig& cfg) {
   for (const auto& f : cfg.faults) fault_class_plan(f, 0, 100.0, 1.0, 1.0);  // throws for unknown names
   for (const auto& c : cfg.cells) validate(c, "cell " + c.name);
   for (const auto& s : cfg.scenarios) validate(s, "scenario " + s.id);
+  for (const auto& c : cfg.cells)
+    for (const auto& s : cfg.scenarios) validate_pair(c, s, "scenario " + s.id + " with cell " + c.name);
   for (const auto& c : cfg.cells)
     for (const auto& s : cfg.scenarios) supervisor_config_for(c, s, cfg.supervisor);  // load-time check
 }

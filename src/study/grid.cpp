@@ -10,6 +10,7 @@
 #include <unordered_map>
 
 #include "krbms/sim/error.hpp"
+#include "krbms/sim/limits.hpp"
 #include "krbms/base/rng.hpp"
 
 namespace krbms {
@@ -22,15 +23,36 @@ void validate(const GridConfig& cfg) {
   if (cfg.shard_count < 1 || cfg.shard_index >= cfg.shard_count)
     throw UsageError("grid: shard " + std::to_string(cfg.shard_index) + "/" + std::to_string(cfg.shard_count) +
                      " is not a valid shard (need 0 <= i < N)");
-  for (const auto& m : cfg.methods) method_info(m);
+  limits::check_limit("--trials", cfg.trials, limits::kMaxTrials, "trials per cell, scenario and method");
+  for (const auto& m : cfg.methods)
+    if (method_info(m).name == "kr_frozen" && cfg.params.frozen_w2.size() != 16)
+      throw UsageError("grid: method kr_frozen needs 16 offline weights, got " + std::to_string(cfg.params.frozen_w2.size()) +
+                       " (it runs in `krbms crosscell` (or reproduce), which trains them on the other cells)");
+  for (size_t a = 0; a < cfg.methods.size(); ++a)
+    for (size_t b = a + 1; b < cfg.methods.size(); ++b)
+      if (cfg.methods[a] == cfg.methods[b]) throw UsageError("grid: method '" + cfg.methods[a] + "' given twice");
+  for (size_t a = 0; a < cfg.scenarios.size(); ++a)
+    for (size_t b = a + 1; b < cfg.scenarios.size(); ++b)
+      if (cfg.scenarios[a].id == cfg.scenarios[b].id)
+        throw UsageError("grid: scenario '" + cfg.scenarios[a].id + "' given twice");
+  const double charges = static_cast<double>(cfg.cells.size()) * static_cast<double>(cfg.scenarios.size()) *
+                         static_cast<double>(cfg.methods.size()) * static_cast<double>(cfg.trials);
+  if (charges > static_cast<double>(limits::kMaxChargesPerRun))
+    limits::check_limit("grid: charges (cells x scenarios x methods x trials)", static_cast<std::uint64_t>(std::min(charges, 1.8e19)),
+                        limits::kMaxChargesPerRun);
   for (size_t a = 0; a < cfg.cells.size(); ++a)
     for (size_t b = a + 1; b < cfg.cells.size(); ++b)
       if (cfg.cells[a].name == cfg.cells[b].name) throw UsageError("grid: cell '" + cfg.cells[a].name + "' given twice");
   for (const auto& c : cfg.cells) validate(c, "cell " + c.name);
   for (const auto& s : cfg.scenarios) validate(s, "scenario " + s.id);
+  for (const auto& c : cfg.cells)
+    for (const auto& s : cfg.scenarios) validate_pair(c, s, "scenario " + s.id + " with cell " + c.name);
   for (const auto& [a, b] : cfg.compare) {
     method_info(a);
     method_info(b);
+    for (const std::string& m : {a, b})
+      if (std::find(cfg.methods.begin(), cfg.methods.end(), m) == cfg.methods.end())
+        throw UsageError("grid: --compare " + a + ":" + b + " names method '" + m + "', which the grid does not run");
   }
 }
 
@@ -243,6 +265,7 @@ std::pair<double, double> mean_ov_t80(const std::vector<RunRecord>& runs) {
 
 MpcTuning tune_mpc(const std::vector<CellParams>& cells, std::uint64_t base_seed, std::uint64_t heldout_trials,
                    unsigned threads, const Progress& progress) {
+  limits::check_limit("--heldout-trials", heldout_trials, limits::kMaxHeldoutTrials, "held-out trials per cell");
   // Candidate grid (OPEN A13): gains spanning under- to over-correction of
   // the one-step error, rate limits from a slow 0.05 A/s to 1 A/s.
   static const double kGains[] = {0.25, 0.5, 0.75, 1.0, 1.25, 1.5};
@@ -280,6 +303,7 @@ MpcTuning tune_mpc(const std::vector<CellParams>& cells, std::uint64_t base_seed
 
 EkfTuning tune_ekf(const std::vector<CellParams>& cells, std::uint64_t base_seed, std::uint64_t heldout_trials,
                    unsigned threads, const Progress& progress) {
+  limits::check_limit("--heldout-trials", heldout_trials, limits::kMaxHeldoutTrials, "held-out trials per cell");
   // Candidate grid (OPEN A39): per-step standard deviations around the
   // orders of magnitude of the model errors they stand for -- the SOC drift
   // of a capacity off by 0-25 % at 1 C (up to ~7e-5 per step), RC voltages

@@ -5,6 +5,7 @@
 #include "krbms/sim/methods.hpp"
 #include "krbms/sim/scenario.hpp"
 #include "krbms/sim/cell.hpp"
+#include "krbms/sim/limits.hpp"
 
 namespace krbms {
 
@@ -32,7 +33,8 @@ MethodParams<double> parse_method_params_toml(const std::string& text, const std
 /// Every method parameter as TOML that parse_method_params_toml reads back exactly.
 std::string method_params_to_toml(const MethodParams<double>& p);
 
-/// Reads a whole file; throws InputError "<path>: cannot open ..." when it cannot.
-std::string read_text_file(const std::string& path);
+/// Reads a whole regular file of at most `max_bytes` (io/atomic_file.hpp
+/// read_regular_file); throws InputError "<path>: ..." when it cannot.
+std::string read_text_file(const std::string& path, unsigned long long max_bytes = limits::kMaxTomlBytes);
 
 }  // namespace krbms

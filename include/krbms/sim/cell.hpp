@@ -47,6 +47,12 @@ struct CellParams {
 /// SOC grid, NaN anywhere. `where` prefixes the message (e.g. a file name).
 void validate(const CellParams& cell, const std::string& where = "cell");
 
+struct Scenario;
+/// The rules between a cell and the scenario it runs in (issue 19): the
+/// scenario's SOH within [soh_min, max(soh_max, 1)]. Throws InputError
+/// "<where>: soh = ...".
+void validate_pair(const CellParams& cell, const Scenario& s, const std::string& where);
+
 /// OCV(SOC) by linear interpolation; the end segments are extrapolated outside
 /// the table. `inv_spacing` = even_inv_spacing(soc grid) (controllers/lut.hpp)
 /// finds the segment in O(1) on an evenly spaced grid; 0 bisects. Either way

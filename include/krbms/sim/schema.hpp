@@ -186,30 +186,38 @@ void describe(const MethodParams<S>& p, V&& v) {
 // "ocv.soc" and "ocv.v_volt" (the TOML reader and writer put them in that
 // table). validate(CellParams) adds the rules that tie values together: the
 // table's shape and monotonicity, soh_min <= soh_max.
+//
+// Physical ranges (issue 19): every size within about three orders of
+// magnitude of an 18650 cell (2-3.5 Ah, R0 20-100 mOhm, 45 g, h A ~ 0.05
+// W/K; Samsung SDI ICR18650-26C datasheet, Chen & Rincon-Mora 2006),
+// material constants within their physical span (cp of solids and liquids
+// 100-1e4 J/(kg K), activation energies up to 200 kJ/mol), t_ref within
+// -73..127 degC, SOH 0.1-1.2, OCV 1-5 V (every Li-ion chemistry, LTO to
+// LCO). docs/assumptions.md "Physical ranges of a cell".
 template <class C, class V>
 void describe_cell(C& c, V& v) {
   v.text("name", c.name, "cell name, e.g. RW9 (\"custom\" when a file gives none)");
   v.text("source", c.source, "provenance (citation or calibration file)");
-  v.number("q_fresh_ah", c.q_fresh_ah, "Ah", positive(),
+  v.number("q_fresh_ah", c.q_fresh_ah, "Ah", closed(1e-3, 1e4),
            "fresh capacity (NASA: mean of the first 3 reference discharges)");
-  v.number("r0_ohm", c.r0_ohm, "Ohm", positive(), "ohmic resistance R_int at t_ref_k, fresh");
-  v.number("r1_ohm", c.r1_ohm, "Ohm", positive(), "fast RC pair: resistance");
-  v.number("c1_farad", c.c1_farad, "F", positive(), "fast RC pair: capacitance");
-  v.number("r2_ohm", c.r2_ohm, "Ohm", positive(), "slow RC pair: resistance");
-  v.number("c2_farad", c.c2_farad, "F", positive(), "slow RC pair: capacitance");
-  v.number("mass_kg", c.mass_kg, "kg", positive(), "cell mass (18650: about 45 g)");
-  v.number("cp_j_per_kg_k", c.cp_j_per_kg_k, "J/(kg K)", positive(), "specific heat capacity (open point, docs/assumptions.md; Maleki et al. 1999)");
-  v.number("ha_w_per_k", c.ha_w_per_k, "W/K", positive(), "heat transfer to ambient, h x A");
-  v.number("ea_j_per_mol", c.ea_j_per_mol, "J/mol", closed(0.0, kInf), "Arrhenius activation energy of the resistances");
-  v.number("t_ref_k", c.t_ref_k, "K", positive(), "reference temperature of the resistances");
+  v.number("r0_ohm", c.r0_ohm, "Ohm", closed(1e-5, 10.0), "ohmic resistance R_int at t_ref_k, fresh");
+  v.number("r1_ohm", c.r1_ohm, "Ohm", closed(1e-6, 10.0), "fast RC pair: resistance");
+  v.number("c1_farad", c.c1_farad, "F", closed(0.1, 1e8), "fast RC pair: capacitance");
+  v.number("r2_ohm", c.r2_ohm, "Ohm", closed(1e-6, 10.0), "slow RC pair: resistance");
+  v.number("c2_farad", c.c2_farad, "F", closed(0.1, 1e8), "slow RC pair: capacitance");
+  v.number("mass_kg", c.mass_kg, "kg", closed(1e-3, 100.0), "cell mass (18650: about 45 g)");
+  v.number("cp_j_per_kg_k", c.cp_j_per_kg_k, "J/(kg K)", closed(100.0, 1e4), "specific heat capacity (open point, docs/assumptions.md; Maleki et al. 1999)");
+  v.number("ha_w_per_k", c.ha_w_per_k, "W/K", closed(1e-5, 1e3), "heat transfer to ambient, h x A");
+  v.number("ea_j_per_mol", c.ea_j_per_mol, "J/mol", closed(0.0, 2e5), "Arrhenius activation energy of the resistances");
+  v.number("t_ref_k", c.t_ref_k, "K", closed(200.0, 400.0), "reference temperature of the resistances");
   v.number("r0_growth_at_soh80", c.r0_growth_at_soh80, "", closed(0.0, 10.0),
            "fractional increase of R_int at SOH 0.8");
   v.number("rrc_growth_at_soh80", c.rrc_growth_at_soh80, "", closed(0.0, 10.0),
            "fractional increase of R1, R2 at SOH 0.8");
-  v.number("soh_min", c.soh_min, "", lo_open(0.0, 1.2), "lowest SOH seen in the NASA data (information only)");
-  v.number("soh_max", c.soh_max, "", lo_open(0.0, 1.2), "highest SOH seen in the NASA data (information only)");
-  v.numbers("ocv.soc", c.ocv.soc, "", "OCV table: SOC grid in [0, 1], strictly increasing, 2 to 64 points");
-  v.numbers("ocv.v_volt", c.ocv.v_volt, "V", "OCV table: voltage at each SOC, in (0, 10], strictly increasing");
+  v.number("soh_min", c.soh_min, "", closed(0.1, 1.2), "lowest SOH seen in the NASA data (information only)");
+  v.number("soh_max", c.soh_max, "", closed(0.1, 1.2), "highest SOH seen in the NASA data (information only)");
+  v.numbers("ocv.soc", c.ocv.soc, "", "OCV table: SOC grid from 0 to 1, strictly increasing, 2 to 64 points");
+  v.numbers("ocv.v_volt", c.ocv.v_volt, "V", "OCV table: voltage at each SOC, in [1, 5], strictly increasing");
 }
 
 template <class V>

@@ -9,6 +9,7 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -90,6 +91,9 @@ struct SimRequest {
   /// When set, the controller runs inside the safety supervisor with this
   /// configuration (validated; see supervisor.hpp).
   std::optional<SupervisorConfig<double>> supervisor;
+  /// When set, asked every 4096 steps; true stops the charge with InputError
+  /// "simulate: interrupted" (the Python bindings: a pending KeyboardInterrupt).
+  std::function<bool()> interrupted;
 };
 
 /// Safety metrics of one charge (krbms faults), beside its RunRecord.

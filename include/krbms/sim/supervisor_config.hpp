@@ -15,6 +15,9 @@ namespace krbms {
 /// Host-side check of a supervisor configuration: InputError naming `where`,
 /// the fields and their values (e.g. the two voltage levels out of order).
 void validate(const SupervisorConfig<double>& c, const std::string& where);
+/// validate() and the rule that needs the cell (issue 19, docs/safety.md): the
+/// derating converges only for derate_ohm >= R0 / 2, R0 = the cell's r0_ohm.
+void validate(const SupervisorConfig<double>& c, const CellParams& cell, const std::string& where);
 
 /// The configuration krbms uses for a cell and scenario: supervisor_defaults()
 /// on the believed model, the charge, and the scenario's sensor noise.

@@ -21,3 +21,19 @@ std::string format_p(double p);
 std::string printf_number(const char* format, double v);
 
 }  // namespace krbms
+
+namespace krbms {
+
+/// A text CSV cell (RFC 4180): as it is, or in double quotes (with inner
+/// quotes doubled) when it holds a comma, a quote, CR or LF.
+std::string csv_text(const std::string& s);
+
+/// A text Markdown table cell: '|' and '\' escaped with '\', newlines and
+/// other control characters as spaces (issue 19).
+std::string md_text(const std::string& s);
+
+/// Throws InputError "<where>: <field> '<text>': ... control character ..."
+/// when `text` holds a byte below 0x20 or 0x7F (names are one printable line).
+void require_printable(const std::string& where, const std::string& field, const std::string& text);
+
+}  // namespace krbms

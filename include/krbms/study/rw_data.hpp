@@ -2,6 +2,7 @@
 // Bole, Kulkarni & Daigle 2014): what the reader (io/nasa_mat.hpp) returns
 // and what the calibration (study/calibrate.hpp) consumes, one step at a time.
 #pragma once
+#include "krbms/sim/limits.hpp"
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -46,7 +47,7 @@ struct MatFileInfo {
 /// Reader limits: a file stating more than this is rejected before any
 /// allocation (a real RW step holds at most a few 10^4 samples).
 struct ReaderLimits {
-  std::uint64_t max_samples_per_step = 20'000'000;
+  std::uint64_t max_samples_per_step = limits::kMaxMatSamplesPerStep;  ///< 80 MB a step
   std::size_t max_string_chars = 1 << 16;
   std::size_t max_warnings = 20;     ///< further warnings are counted, not stored
 };

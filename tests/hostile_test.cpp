@@ -1,0 +1,293 @@
+// The hostile-input probe suite (issue 19): a table of probes over every
+// subcommand and loader -- malformed and absurd values, device files, FIFOs,
+// huge sizes, empty and root paths, symlinks -- each run as the built binary
+// (KRBMS_CLI) under a 60 s timeout. Each probe asserts its exit code, that
+// stderr names the offending flag or file, that it did not crash or hang,
+// and its peak memory (ru_maxrss of the child). docs/safety.md "Hostile
+// input" has the table. Runs in the ASan build too (make test).
+#include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "krbms/io/toml_io.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+#include "krbms/sim/limits.hpp"
+
+#ifndef KRBMS_CLI
+#error "KRBMS_CLI must be defined as the path of the built krbms binary"
+#endif
+
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+void spit(const std::string& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+}
+
+std::string quote(const std::string& s) {
+  std::string r = "'";
+  for (char c : s) {
+    if (c == '\'') r += "'\\''";
+    else r += c;
+  }
+  return r + "'";
+}
+
+struct Outcome {
+  int code = -1;        ///< exit code; 128 + signal when killed; 124 timeout
+  std::string err;
+  long peak_kb = 0;     ///< ru_maxrss of the child
+};
+
+/// A fresh folder with every hostile file the probes name.
+class HostileTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string tmpl = ::testing::TempDir();
+    if (tmpl.empty() || tmpl.back() != '/') tmpl += '/';
+    tmpl += "krbms_hostile_XXXXXX";
+    std::vector<char> buf(tmpl.begin(), tmpl.end());
+    buf.push_back('\0');
+    ASSERT_NE(::mkdtemp(buf.data()), nullptr);
+    dir_ = buf.data();
+    fs::create_directories(dir_ / "cwd");
+    const std::string rw9 = krbms::cell_to_toml(krbms::builtin_cell("RW9"));
+    spit(f("cell.toml"), rw9);
+    spit(f("target.toml"), rw9);
+    fs::create_symlink(f("target.toml"), f("link.toml"));
+    fs::create_symlink(f("missing.toml"), f("dangling.toml"));
+    ASSERT_EQ(::mkfifo(f("fifo").c_str(), 0600), 0);
+    spit(f("big.toml"), std::string(krbms::limits::kMaxTomlBytes + 1, '#'));
+    spit(f("dt.toml"), "base = \"S5\"\ndt_s = 1e-9\n");
+    spit(f("month.toml"), "base = \"S5\"\nhorizon_s = 2592000\ndt_s = 0.001\n");
+    spit(f("s9.toml"), "base = \"S9\"\n");
+    spit(f("soh.toml"), "base = \"S5\"\nsoh = 1e-300\n");
+    spit(f("ocv.toml"), with_line(rw9, "ocv", "[ocv]\nsoc = [0.4, 0.5, 0.6]\nv_volt = [3.7, 3.75, 3.8]\n"));
+    spit(f("ha.toml"), replace_key(rw9, "ha_w_per_k", "ha_w_per_k = 1e-300"));
+    spit(f("nul.toml"), replace_key(rw9, "name", "name = \"a\\u0000b\""));
+    spit(f("sup.toml"), "derate_ohm = 1e-300\n");
+    fs::create_directories(dir_ / "ver");
+    spit(f("ver/grid.json"), "{\"version\": 3}\n");
+    spit(f("mat.mat"), "MATLAB 5.0 MAT-file");
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+
+  std::string f(const std::string& name) const { return (dir_ / name).string(); }
+
+  /// The cell TOML with the line of `key` replaced (or the [ocv] table when key is "ocv").
+  static std::string replace_key(const std::string& toml, const std::string& key, const std::string& line) {
+    std::istringstream in(toml);
+    std::string l, out;
+    while (std::getline(in, l)) out += (l.rfind(key + " =", 0) == 0 ? line : l) + "\n";
+    return out;
+  }
+  static std::string with_line(const std::string& toml, const std::string&, const std::string& ocv) {
+    return toml.substr(0, toml.find("[ocv]")) + ocv;
+  }
+
+  /// `krbms <args>` in dir/cwd under `timeout 60`, stdin from /dev/null.
+  Outcome run(const std::string& args) {
+    const std::string err = f("stderr.txt");
+    const std::string cmd = "cd " + quote(f("cwd")) + " && exec timeout -s KILL 60 " + quote(KRBMS_CLI) + " " + args +
+                            " >/dev/null 2>" + quote(err) + " </dev/null";
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    int status = 0;
+    struct rusage ru {};
+    ::wait4(pid, &status, 0, &ru);
+    Outcome o;
+    o.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    o.err = slurp(err);
+    o.peak_kb = ru.ru_maxrss;
+    return o;
+  }
+
+  fs::path dir_;
+};
+
+struct Probe {
+  std::string args;   ///< "@" is replaced by the probe folder
+  int code;
+  std::string names;  ///< stderr must contain this (the flag, file or field)
+};
+
+TEST_F(HostileTest, EveryProbeFailsCleanlyNamingTheCulprit) {
+  const std::string D = dir_.string();
+  auto at = [&](std::string s) {
+    for (std::size_t p; (p = s.find('@')) != std::string::npos;) s.replace(p, 1, D);
+    return s;
+  };
+  const std::vector<Probe> probes = {
+      // Output paths: empty and root, everywhere (nothing is created).
+      {"reproduce --quick --only residual --no-figures --out ''", 2, "--out"},
+      {"reproduce --quick --only residual --no-figures --out /", 2, "--out"},
+      {"reproduce --quick --only residual --no-figures --out /./..//", 2, "--out"},
+      {"grid --out ''", 2, "--out"},
+      {"grid --out /", 2, "--out"},
+      {"faults --out /", 2, "--out"},
+      {"residual --out ''", 2, "--out"},
+      {"merge @/ver --out /", 2, "--out"},
+      {"cell RW9 --out ''", 2, "--out"},
+      {"tune-ekf --out /", 2, "--out"},
+      {"simulate --trace ''", 2, "--trace"},
+      {"fault-run --trace /", 2, "--trace"},
+      {"firmware-trace --out-dir ''", 2, "--out-dir"},
+      {"calibrate @/mat.mat --out ''", 2, "--out"},
+      // The atomic writer: devices, symlinks, directories.
+      {"cell RW9 --out /dev/full", 3, "/dev/full: is not a regular file"},
+      {"cell RW9 --out /dev/null", 3, "/dev/null: is not a regular file"},
+      {"cell RW9 --out @", 3, "is a directory"},
+      {"cell RW9 --out @/dangling.toml", 3, "dangling.toml: is a symlink whose target cannot be resolved"},
+      {"cell RW9 --out @/fifo", 3, "fifo: is not a regular file"},
+      // Reads: devices, FIFOs, folders, huge files, the size caps.
+      {"simulate --cell-file /dev/zero", 3, "/dev/zero: not a regular file"},
+      {"simulate --cell-file @/fifo", 3, "fifo: not a regular file"},
+      {"simulate --scenario-file @/fifo", 3, "fifo: not a regular file"},
+      {"simulate --cell-file @", 3, "is a directory"},
+      {"simulate --cell-file @/big.toml", 3, "more than the limit of 4194304"},
+      {"inspect @/fifo", 3, "not a regular file"},
+      {"calibrate @/fifo --out @/x.toml", 3, "not a regular file"},
+      {"inspect /dev/zero", 3, "not a regular file"},
+      {"merge @/fifo --out @/m", 3, "fifo"},
+      {"faults --out @/f --supervisor-file @/fifo", 3, "fifo: not a regular file"},
+      {"fault-run --fault-file /dev/zero", 3, "/dev/zero: not a regular file"},
+      // Bounded jobs: trials, held-out trials, steps a charge.
+      {"grid --trials 100000000 --out @/g", 2, "--trials"},
+      {"grid --heldout-trials 100000000 --out @/g", 2, "--heldout-trials"},
+      {"reproduce --trials 100000000 --out @/r", 2, "--trials"},
+      {"residual --trials 100000000 --out @/r", 2, "--trials"},
+      {"residual --heldout-trials 100000000 --out @/r", 2, "--heldout-trials"},
+      {"faults --trials 100000000 --out @/f", 2, "--trials"},
+      {"tune-ekf --heldout-trials 100000000", 2, "--heldout-trials"},
+      {"grid --trials 0 --out @/g", 2, "must be >= 1"},
+      {"simulate --scenario-file @/dt.toml", 3, "dt_s = 1e-09"},
+      {"simulate --scenario-file @/month.toml", 3, "more than the limit of 10000000"},
+      {"simulate --dt-s 1e-9", 3, "dt_s"},
+      // Physical ranges, NaN and Inf.
+      {"simulate --scenario-file @/soh.toml", 3, "soh = 1e-300"},
+      {"simulate --soh 1e-300", 3, "soh = 1e-300"},
+      {"simulate --soh ''", 2, "--soh"},
+      {"simulate --soh nan", 2, "--soh"},
+      {"simulate --t-amb-c inf", 2, "--t-amb-c"},
+      {"simulate --cell-file @/ocv.toml", 3, "ocv.soc[0] = 0.4"},
+      {"simulate --cell-file @/ha.toml", 3, "ha_w_per_k = 1e-300"},
+      {"simulate --cell-file @/nul.toml", 3, "control character 0x00"},
+      {"fault-run --supervisor-file @/sup.toml", 3, "derate_ohm = 1e-300"},
+      {"faults --out @/f --mpc-gain nan", 2, "--mpc-gain"},
+      {"fault-run --mpc-gain nan", 2, "--mpc-gain"},
+      // Exit codes and messages.
+      {"merge @/ver --out @/m", 3, "ver/grid.json: not a krbms grid file"},
+      {"simulate --scenario-file @/s9.toml", 3, "s9.toml:1: base"},
+      {"nosuchcmd", 2, "unknown command 'nosuchcmd'"},
+      {"reproduce --only foo --out @/r", 2, "unknown experiment 'foo'"},
+      {"reproduce --only residual,residual --out @/r", 2, "given twice"},
+      // Seeds: integers in [0, 2^64).
+      {"simulate --seed 18446744073709551616", 2, "--seed"},
+      {"simulate --seed -1", 2, "--seed"},
+      {"faults --seed -1 --out @/f", 2, "--seed"},
+      {"fault-run --trial -1", 2, "--trial"},
+      {"tune-ekf --seed -1", 2, "--seed"},
+      {"grid --seed 1e3 --out @/g", 2, "--seed"},
+      {"grid --shard -1/2 --out @/g", 2, "--shard '-1/2'"},
+      // Duplicates and dropped arguments.
+      {"grid --methods kr,kr --no-tune --out @/g", 2, "method 'kr' given twice"},
+      {"grid --scenarios S1,S1 --no-tune --out @/g", 2, "scenario 'S1' given twice"},
+      {"grid --methods kr,konly --compare ekf:kr --no-tune --out @/g", 2, "names method 'ekf'"},
+      {"grid --methods kr_frozen --no-tune --out @/g", 2, "kr_frozen needs 16 offline weights"},
+      {"simulate --method kr_frozen", 2, "kr_frozen"},
+  };
+  long worst_kb = 0;
+  for (const Probe& p : probes) {
+    const Outcome o = run(at(p.args));
+    SCOPED_TRACE("krbms " + at(p.args));
+    EXPECT_EQ(o.code, p.code) << "stderr: " << o.err;
+    EXPECT_NE(o.err.find(at(p.names)), std::string::npos) << "stderr does not name '" << at(p.names) << "': " << o.err;
+    EXPECT_EQ(o.err.find("internal error"), std::string::npos) << o.err;
+    EXPECT_LT(o.peak_kb, 256L * 1024) << "peak memory " << o.peak_kb << " KB";
+    worst_kb = std::max(worst_kb, o.peak_kb);
+  }
+  // Nothing was written into the working folder by any probe.
+  EXPECT_TRUE(fs::is_empty(dir_ / "cwd"));
+  // The device nodes and the symlink's target are what they were.
+  struct stat st {};
+  ASSERT_EQ(::stat("/dev/null", &st), 0);
+  EXPECT_TRUE(S_ISCHR(st.st_mode));
+  ASSERT_EQ(::stat("/dev/full", &st), 0);
+  EXPECT_TRUE(S_ISCHR(st.st_mode));
+  std::printf("[probe] %zu probes, peak memory of the worst %ld KB\n", probes.size(), worst_kb);
+}
+
+TEST_F(HostileTest, SymlinkIsWrittenThroughToItsTarget) {
+  const Outcome o = run("cell RW3 --out " + quote(f("link.toml")));
+  ASSERT_EQ(o.code, 0) << o.err;
+  EXPECT_TRUE(fs::is_symlink(f("link.toml")));  // the link stays a link
+  EXPECT_EQ(slurp(f("target.toml")), krbms::cell_to_toml(krbms::builtin_cell("RW3")));
+}
+
+TEST_F(HostileTest, CommandNeverOverwritesItsOwnInput) {
+  const std::string before = slurp(f("cell.toml"));
+  // compare reads the cell file, then would write the trace over it.
+  const Outcome o = run("simulate --cell-file " + quote(f("cell.toml")) + " --trace " + quote(f("cell.toml")));
+  EXPECT_EQ(o.code, 3) << o.err;
+  EXPECT_NE(o.err.find("cell.toml: is an input of this command"), std::string::npos) << o.err;
+  EXPECT_EQ(slurp(f("cell.toml")), before);
+  // Through a symlink to it, too.
+  const Outcome l = run("simulate --cell-file " + quote(f("target.toml")) + " --trace " + quote(f("link.toml")));
+  EXPECT_EQ(l.code, 3) << l.err;
+  EXPECT_NE(l.err.find("is an input of this command"), std::string::npos) << l.err;
+}
+
+TEST_F(HostileTest, StaleTemporariesOfDeadProcessesAreRemoved) {
+  // A pid that is not running: a child that has exited and been reaped.
+  const pid_t dead = ::fork();
+  if (dead == 0) ::_exit(0);
+  ::waitpid(dead, nullptr, 0);
+  const std::string stale = f("out.toml") + ".tmp." + std::to_string(dead);
+  const std::string alive = f("out.toml") + ".tmp." + std::to_string(::getpid());  // this test runs: kept
+  spit(stale, "half");
+  spit(alive, "half");
+  const Outcome o = run("cell RW9 --out " + quote(f("out.toml")));
+  ASSERT_EQ(o.code, 0) << o.err;
+  EXPECT_FALSE(fs::exists(stale));
+  EXPECT_TRUE(fs::exists(alive));
+}
+
+TEST_F(HostileTest, ChargeBeyondTheStepLimitIsRefusedBeforeAnyWork) {
+  // 30 days at 0.25 s = 10 368 000 steps, just above the limit: refused at once.
+  spit(f("limit.toml"), "base = \"S5\"\nhorizon_s = 2592000\ndt_s = 0.25\n");
+  const auto t0 = std::chrono::steady_clock::now();
+  const Outcome o = run("simulate --scenario-file " + quote(f("limit.toml")));
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(o.code, 3) << o.err;
+  EXPECT_NE(o.err.find("horizon_s / dt_s = 10368000 steps a charge, more than the limit of 10000000"), std::string::npos) << o.err;
+  EXPECT_LT(s, 5.0);
+}
+
+}  // namespace
