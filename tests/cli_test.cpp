@@ -312,8 +312,12 @@ TEST_F(CliTest, ImpossibleOverridesExitWithBadInputCode) {
   EXPECT_EQ(r.code, 3);
   EXPECT_CONTAINS(r.err, "mismatch");
 
-  // The boundary value is accepted.
+  // Within the schema's (0, 1.2] but above RW9's SOH range (issue 19) ...
   r = cli("simulate --soh 1.2 --horizon-s 10 --json");
+  EXPECT_EQ(r.code, 3);
+  EXPECT_CONTAINS(r.err, "soh = 1.2: must be within cell RW9's SOH range [0.36, 1.01]");
+  // ... whose boundary is accepted.
+  r = cli("simulate --soh 1.01 --horizon-s 10 --json");
   EXPECT_EQ(r.code, 0) << r.err;
 }
 

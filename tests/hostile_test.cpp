@@ -23,6 +23,7 @@
 
 #include "krbms/io/toml_io.hpp"
 #include "krbms/sim/builtin_cells.hpp"
+#include "krbms/sim/error.hpp"
 #include "krbms/sim/limits.hpp"
 
 #ifndef KRBMS_CLI
@@ -288,6 +289,91 @@ TEST_F(HostileTest, ChargeBeyondTheStepLimitIsRefusedBeforeAnyWork) {
   EXPECT_EQ(o.code, 3) << o.err;
   EXPECT_NE(o.err.find("horizon_s / dt_s = 10368000 steps a charge, more than the limit of 10000000"), std::string::npos) << o.err;
   EXPECT_LT(s, 5.0);
+}
+
+}  // namespace
+
+#include "krbms/jobs/reproduce.hpp"
+
+namespace {
+
+TEST_F(HostileTest, ReproduceOnlyLeavesNoStaleExperimentFolders) {
+  // A results folder from an earlier full run: an experiment folder krbms
+  // wrote (it holds table.md), and a folder of the user's.
+  fs::create_directories(dir_ / "res" / "ablation");
+  spit(f("res/ablation/table.md"), "# stale\n");
+  fs::create_directories(dir_ / "res" / "mine");
+  spit(f("res/mine/notes.txt"), "keep\n");
+  krbms::ReproduceOptions o;
+  o.out_dir = f("res");
+  o.quick = true;
+  o.trials = 1;
+  o.only = {"residual"};
+  o.figures = false;
+  o.horizon_s = 300;  // a short window: the folders, not the numbers, are tested
+  o.threads = 2;
+  krbms::reproduce(o);
+  EXPECT_FALSE(fs::exists(dir_ / "res" / "ablation"));
+  EXPECT_TRUE(fs::exists(dir_ / "res" / "residual" / "table.md"));
+  EXPECT_TRUE(fs::exists(dir_ / "res" / "mine" / "notes.txt"));
+  EXPECT_TRUE(fs::exists(dir_ / "res" / "report.md"));
+}
+
+TEST_F(HostileTest, ReproduceRefusesEmptyAndRootOutBeforeAnyWork) {
+  for (const char* out : {"", "/", "//.", "/.."}) {
+    krbms::ReproduceOptions o;
+    o.out_dir = out;
+    o.figures = false;
+    EXPECT_THROW(krbms::reproduce(o), krbms::UsageError) << out;
+  }
+  krbms::ReproduceOptions o;
+  o.out_dir = f("r");
+  o.trials = krbms::limits::kMaxTrials + 1;
+  EXPECT_THROW(krbms::reproduce(o), krbms::UsageError);
+  EXPECT_FALSE(fs::exists(dir_ / "r"));  // nothing created
+}
+
+}  // namespace
+
+#include "krbms/io/nasa_mat_writer.hpp"
+
+namespace {
+
+/// One step of n constant samples (time 0, 0, ...: monotonic), compressed.
+void write_constant_rw(const std::string& path, std::size_t n, std::size_t steps) {
+  krbms::nasa::RwFile rw;
+  for (std::size_t k = 0; k < steps; ++k) {
+    krbms::nasa::Step s;
+    s.comment = "rest";
+    s.type = 'R';
+    s.date = "06-Jan-2014 15:23:00";
+    s.relative_time_s.assign(n, 0.0);
+    s.time_s.assign(n, 0.0);
+    s.voltage_v.assign(n, 3.7);
+    s.current_a.assign(n, 0.0);
+    s.temperature_c.assign(n, 25.0);
+    rw.steps.push_back(std::move(s));
+  }
+  krbms::nasa::write_rw_mat(path, rw, krbms::nasa::MatWriteFormat::kV5Compressed);
+}
+
+TEST_F(HostileTest, CompressedMatBombsStayUnder256MB) {
+  // 1.9 M samples a step (just under the 2 M limit): ~76 MB of channels
+  // from a file of a few hundred KB; 4 such steps; and one step above the limit.
+  write_constant_rw(f("near.mat"), 1'900'000, 4);
+  write_constant_rw(f("over.mat"), 2'100'000, 1);
+  const auto size = fs::file_size(f("near.mat"));
+  EXPECT_LT(size, 2u << 20) << "the bomb is not small";
+  const Outcome near = run("inspect " + quote(f("near.mat")));
+  EXPECT_NE(near.code, 124) << "hang";
+  EXPECT_LT(near.code, 4) << near.err;
+  EXPECT_LT(near.peak_kb, 256L * 1024);
+  const Outcome over = run("inspect " + quote(f("over.mat")));
+  EXPECT_EQ(over.code, 3) << over.err;
+  EXPECT_NE(over.err.find("more than the limit of 2000000"), std::string::npos) << over.err;
+  EXPECT_LT(over.peak_kb, 256L * 1024);
+  std::printf("[bomb] %ju-byte file: inspect exit %d, peak %ld KB; over the limit: peak %ld KB\n",
+              static_cast<std::uintmax_t>(size), near.code, near.peak_kb, over.peak_kb);
 }
 
 }  // namespace

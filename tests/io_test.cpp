@@ -192,16 +192,17 @@ TEST(IoCellToml, AwkwardValuesAndStringsRoundTripExactly) {
   c.name = "my \"odd\" cell \\ #1 [x] = y";
   c.source = "path\\to\\file \"quoted\" # not a comment";
   c.q_fresh_ah = 1.0 / 3.0;
-  c.r0_ohm = 1e-300;             // tiny, far below any printed fixed-point precision
+  // Awkward but physical (the ranges of issue 19, schema.hpp).
+  c.r0_ohm = 1.0000000000000001e-05;  // the smallest R0, far below any printed fixed-point precision
   c.r1_ohm = 0.1;                // not representable exactly in binary
-  c.c1_farad = 1.7976931348623157e308;  // the largest double
+  c.c1_farad = 99999999.999999985;  // just below the largest C, 1e8
   c.r2_ohm = 3.0;                // integral value: must still read back as a float
-  c.c2_farad = 12345678901234567.0;
+  c.c2_farad = 12345678.901234567;
   c.ea_j_per_mol = 0.0;          // allowed (>= 0)
-  c.soh_min = 5e-324;            // smallest subnormal, > 0
+  c.soh_min = 0.1;               // the lowest SOH
   c.soh_max = 1.2;
   c.ocv.soc = {0.0, 1e-17, 0.1, 2.0 / 3.0, 1.0};
-  c.ocv.v_volt = {1e-9, 2.9999999999999996, 3.0, 3.0000000000000004, 10.0};
+  c.ocv.v_volt = {1.0, 2.9999999999999996, 3.0, 3.0000000000000004, 5.0};
   ASSERT_NO_THROW(krbms::validate(c));
   const CellParams back = krbms::parse_cell_toml(krbms::cell_to_toml(c), "odd.toml");
   expect_same_cell(back, c);
@@ -339,9 +340,11 @@ TEST(IoCellValidate, NaNInAnyNumericFieldIsRejectedNamingIt) {
 
 TEST(IoCellValidate, SohRangeBoundariesAreInclusiveAtTheTop) {
   CellParams c = krbms::builtin_cell("RW9");
-  c.soh_min = 1e-9;
+  c.soh_min = 0.1;  // the physical range's ends (issue 19)
   c.soh_max = 1.2;
   EXPECT_NO_THROW(krbms::validate(c));
+  c.soh_min = 0.09999999999999999;
+  EXPECT_CONTAINS(input_error([&] { krbms::validate(c); }), "soh_min");
   c.soh_min = 1.1;
   c.soh_max = 1.0;  // min > max
   const std::string msg = input_error([&] { krbms::validate(c); });
@@ -643,15 +646,10 @@ TEST(IoScenarioToml, NoBaseStartsFromDefaults) {
   expect_same_scenario(krbms::parse_scenario_toml("soh = 0.9\n", "d.toml"), expected);
 }
 
-TEST(IoScenarioToml, UnknownBaseIsAUsageError) {
-  try {
-    krbms::parse_scenario_toml("base = \"S9\"\n", "sc.toml");
-    ADD_FAILURE() << "no exception for an unknown base";
-  } catch (const UsageError& e) {
-    EXPECT_CONTAINS(std::string(e.what()), "S9");
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "expected UsageError, got: " << e.what();
-  }
+TEST(IoScenarioToml, UnknownBaseIsABadFileNamingFileAndLine) {
+  // A bad value in a file (exit 3) with its file and line, not a usage error (issue 19).
+  const std::string msg = input_error([] { krbms::parse_scenario_toml("id = \"x\"\nbase = \"S9\"\n", "sc.toml"); });
+  EXPECT_CONTAINS(msg, "sc.toml:2: base: unknown scenario 'S9'");
 }
 
 TEST(IoScenarioToml, InvalidBeliefIsRejectedNamingTheKey) {

@@ -36,10 +36,12 @@ TEST(RcPair, ZeroOrderHoldIsExactForAnyStep) {
 }
 
 TEST(Plant, OneStepOfOneSecondEqualsTenOfATenthUnderConstantCurrent) {
-  // Thermal feedback changes R within the step; make the heat capacity huge so
-  // the temperature (hence every R) is constant and the ZOH is exact.
+  // Thermal feedback changes R within the step; with Ea = 0 no R depends on
+  // the temperature, so the ZOH is exact (the largest physical mass, 100 kg,
+  // keeps the temperature near constant too).
   CellParams c = cell();
-  c.mass_kg = 1e9;
+  c.ea_j_per_mol = 0.0;
+  c.mass_kg = 100.0;
   const TheveninPlant p(c, PlantConditions{});
   PlantState a = p.initial_state(0.3), b = a;
   a.v1_volt = b.v1_volt = 0.01;
@@ -95,20 +97,25 @@ TEST(Plant, ResistancesScaleWithTemperatureAgeAndDrift) {
 }
 
 TEST(Plant, TemperatureApproachesSteadyStateWithThermalTimeConstant) {
-  // Q_gen constant: make the RC pairs negligible so Q = I^2 R0 exactly, and
-  // Ea = 0 so R0 does not change with temperature.
+  // Q_gen constant: make the RC pairs small (the smallest physical R, 1e-6
+  // Ohm: tau = R C well below a step, settled within the first), so Q = I^2
+  // (R0 + R1 + R2), and Ea = 0 so no R changes with temperature.
   CellParams c = cell();
   c.ea_j_per_mol = 0.0;
-  c.r1_ohm = c.r2_ohm = 1e-12;
+  c.r1_ohm = c.r2_ohm = 1e-6;
   const TheveninPlant p(c, PlantConditions{});
   PlantState x = p.initial_state(0.5);
-  const double i = 2.0, q = i * i * c.r0_ohm;
+  const double i = 2.0, q = i * i * (c.r0_ohm + c.r1_ohm + c.r2_ohm);
   const double t_inf = 298.15 + q / c.ha_w_per_k;
   const double tau = c.mass_kg * c.cp_j_per_kg_k / c.ha_w_per_k;
+  // The RC pairs start at 0 V: their heat I^2 (R1 + R2) is missing for at
+  // most the first 1 s step, so the temperature lags by at most that energy
+  // over the heat capacity (1.8e-7 K here), and never more as it decays.
+  const double tol = i * i * (c.r1_ohm + c.r2_ohm) * 1.0 / (c.mass_kg * c.cp_j_per_kg_k) + 1e-9;
   for (int n = 1; n <= 900; ++n) {
     p.step(x, i, 1.0);
     if (n % 100 == 0) {
-      EXPECT_NEAR(x.temp_k, t_inf + (298.15 - t_inf) * std::exp(-n / tau), 1e-9) << "t = " << n;
+      EXPECT_NEAR(x.temp_k, t_inf + (298.15 - t_inf) * std::exp(-n / tau), tol) << "t = " << n;
     }
   }
 }

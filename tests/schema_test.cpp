@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "krbms/sim/limits.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/io/schema_json.hpp"
 #include "krbms/io/fault_toml.hpp"
@@ -232,8 +233,10 @@ TEST(Schema, OutOfRangeIsRefusedAlikeByValidationAndToml) {
   std::size_t n = 0;
   for (const Probe& p : boundary_probes<Scenario>()) {
     Scenario s = builtin_scenario("S3");
-    // The two rules beyond the ranges (validate()): horizon_s >= dt_s, mismatch < 1.
-    if ((p.field == "horizon_s" && p.value < s.dt_s) || (p.field == "mismatch" && p.value == 1.0)) {
+    // The rules beyond the ranges (validate()): horizon_s >= dt_s, mismatch < 1,
+    // and at most limits::kMaxStepsPerCharge steps (a tiny dt_s; issue 19).
+    if ((p.field == "horizon_s" && p.value < s.dt_s) || (p.field == "mismatch" && p.value == 1.0) ||
+        (p.field == "dt_s" && krbms::limits::steps_of(s.horizon_s, p.value) > krbms::limits::kMaxStepsPerCharge)) {
       EXPECT_FALSE(toml_accepts<Scenario>("base = \"S3\"\n" + p.field + " = " + exact(p.value) + "\n"));
       continue;
     }
@@ -444,7 +447,7 @@ struct CellMutator : Mutator {
   void numbers(const char* n, std::vector<double>& m, const char*, const char*) {
     if (!mine()) return;
     const bool soc = std::string(n) == "ocv.soc";
-    for (std::size_t j = 0; j < m.size(); ++j) m[j] = soc ? 0.5 * m[j] + 0.25 : m[j] + 0.001 * static_cast<double>(j + 1);
+    for (std::size_t j = 0; j < m.size(); ++j) m[j] = soc ? m[j] * m[j] : m[j] + 0.001 * static_cast<double>(j + 1);  // SOC still 0 to 1
   }
 };
 

@@ -133,9 +133,9 @@ void harden_options(CLI::App& app) {
       if (has("--trials")) opt->transform(count_check(limits::kMaxTrials, "trials"));
       if (has("--heldout-trials")) opt->transform(count_check(limits::kMaxHeldoutTrials, "held-out trials"));
       if (has("--seed") || has("--base-seed") || has("--trial"))
-        opt->transform(CLI::Validator([](std::string& v) { return uint64_error(v); }, "UINT64", "uint64"));
+        opt->check(CLI::Validator([](std::string& v) { return uint64_error(v); }, "UINT64", "uint64"));
       if (has("--out") || has("--out-dir") || has("--trace") || has("--plot"))
-        opt->transform(CLI::Validator(
+        opt->check(CLI::Validator(
             [](std::string& v) -> std::string {
               try {
                 check_output_path(v, "path");
@@ -145,7 +145,8 @@ void harden_options(CLI::App& app) {
               return {};
             },
             "PATH", "output_path"));
-      opt->transform(CLI::Validator(
+      // Appended: an option's own check (a schema range) speaks first.
+      opt->check(CLI::Validator(
           [](std::string& v) -> std::string {
             if (v.empty()) return "an empty value is not accepted";
             if (non_finite_text(v)) return "'" + v + "': NaN and infinities are not accepted";

@@ -60,8 +60,8 @@ Progress progress_bar(const std::string& label);
 /// "MPC tuning", "EKF tuning"; other labels as they are).
 StageProgress progress_bars();
 
-/// Hostile-input checks added to every subcommand's options by name, run
-/// before any other check of the option (issue 19): no option takes an
+/// Hostile-input checks added to every subcommand's options by name, after
+/// the option's own checks (the count limits before them, issue 19): no option takes an
 /// empty value or a NaN / Inf; --out, --out-dir, --trace and --plot are not
 /// the filesystem root; --seed, --base-seed and --trial are integers in
 /// [0, 2^64); --trials and --heldout-trials are within include/krbms/sim/limits.hpp.

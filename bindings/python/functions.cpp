@@ -17,9 +17,11 @@ void bind_functions(py::module_& m) {
   }, "Ids of the built-in scenarios: ['S1', 'S3', 'S5'].");
   m.def("methods", [] {
     std::vector<std::string> v;
-    for (const auto& i : krbms::methods()) v.push_back(i.name);
+    for (const auto& i : krbms::methods())
+      if (i.name != "kr_frozen") v.push_back(i.name);  // needs offline weights: crosscell only (issue 19)
     return v;
-  }, "Names of the built-in methods (controllers) in table order, as `krbms list` prints them.");
+  }, "Names of the built-in methods (controllers) in table order, as `krbms list` prints them\n"
+     "(kr_frozen, which needs offline weights, runs only in the crosscell experiment).");
   m.def("method_info", [](const std::string& name) {
     const auto& i = krbms::method_info(name);
     py::dict d;

@@ -77,7 +77,7 @@ def test_missing_file():
     with pytest.raises(krbms.InputError) as e:
         krbms.Cell.from_toml("/nonexistent/cell.toml")
     check_same(e, code, msg)
-    assert msg == "/nonexistent/cell.toml: cannot open file for reading"
+    assert msg == "/nonexistent/cell.toml: cannot open file for reading (No such file or directory)"
 
 
 def test_scenario_keywords_name_the_field_and_value():
@@ -90,7 +90,7 @@ def test_scenario_keywords_name_the_field_and_value():
         krbms.Scenario("S1").replace(horizon_s=0.5)
     with pytest.raises(krbms.InputError, match=re.escape('scenario S5: belief = "x": must be "fresh_reference" or')):
         krbms.Scenario("S5", belief="x")
-    with pytest.raises(krbms.InputError, match=re.escape("cell RW9: r0_ohm = -1: must be > 0")):
+    with pytest.raises(krbms.InputError, match=re.escape("cell RW9: r0_ohm = -1: must be in [1e-05, 10]")):
         krbms.Cell("RW9", r0_ohm=-1)
     with pytest.raises(krbms.InputError, match=re.escape("cell RW9: ocv.soc has 2 points but ocv.v_volt has 51")):
         krbms.Cell("RW9").replace(ocv_soc=[0, 1])
