@@ -21,10 +21,10 @@ int run_list() {
                 s.id.c_str(), s.name.c_str(), s.t_amb_c, s.soh, s.mismatch * 100, s.c_rate, s.soc0, s.horizon_s);
   std::printf("methods:\n");
   // kr_frozen is not listed: it needs offline weights, which only the
-  // crosscell experiment trains (issue 19); every other method runs everywhere.
+  // crosscell experiment trains (issue 19; README "Commands"); every other
+  // method runs everywhere.
   for (const auto& m : methods())
     if (m.name != "kr_frozen") std::printf("  %-12s %-12s %s\n", m.name.c_str(), m.label.c_str(), m.description.c_str());
-  std::printf("(kr_frozen, K-R with frozen offline weights, runs in `krbms crosscell` (or reproduce) only)\n");
   return 0;
 }
 
