@@ -255,6 +255,7 @@ TEST(Crosscell, EachSplitHoldsEveryMethodInGridOrderAndTheOnlineRowsAreThePlainG
     }
     GridConfig plain = p.grid;
     plain.methods = {"kr", "konly"};
+    plain.compare.clear();  // kr_frozen:kr names a method the plain grid does not run (refused, issue 19)
     plain.params = s.params;
     const auto want = run_grid(plain);
     std::vector<RunRecord> got;
