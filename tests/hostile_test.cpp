@@ -55,6 +55,14 @@ std::string quote(const std::string& s) {
   return r + "'";
 }
 
+/// Peak memory a probe may use: 256 MB (issue 19), 1 GB under ASan, whose
+/// shadow memory and quarantine inflate every allocation.
+#if defined(__SANITIZE_ADDRESS__)
+constexpr long kPeakLimitKb = 1024L * 1024;
+#else
+constexpr long kPeakLimitKb = 256L * 1024;
+#endif
+
 struct Outcome {
   int code = -1;        ///< exit code; 128 + signal when killed; 124 timeout
   std::string err;
@@ -231,7 +239,7 @@ TEST_F(HostileTest, EveryProbeFailsCleanlyNamingTheCulprit) {
     EXPECT_EQ(o.code, p.code) << "stderr: " << o.err;
     EXPECT_NE(o.err.find(at(p.names)), std::string::npos) << "stderr does not name '" << at(p.names) << "': " << o.err;
     EXPECT_EQ(o.err.find("internal error"), std::string::npos) << o.err;
-    EXPECT_LT(o.peak_kb, 256L * 1024) << "peak memory " << o.peak_kb << " KB";
+    EXPECT_LT(o.peak_kb, kPeakLimitKb) << "peak memory " << o.peak_kb << " KB";
     worst_kb = std::max(worst_kb, o.peak_kb);
   }
   // Nothing was written into the working folder by any probe.
@@ -367,11 +375,11 @@ TEST_F(HostileTest, CompressedMatBombsStayUnder256MB) {
   const Outcome near = run("inspect " + quote(f("near.mat")));
   EXPECT_NE(near.code, 124) << "hang";
   EXPECT_LT(near.code, 4) << near.err;
-  EXPECT_LT(near.peak_kb, 256L * 1024);
+  EXPECT_LT(near.peak_kb, kPeakLimitKb);
   const Outcome over = run("inspect " + quote(f("over.mat")));
   EXPECT_EQ(over.code, 3) << over.err;
   EXPECT_NE(over.err.find("more than the limit of 2000000"), std::string::npos) << over.err;
-  EXPECT_LT(over.peak_kb, 256L * 1024);
+  EXPECT_LT(over.peak_kb, kPeakLimitKb);
   std::printf("[bomb] %ju-byte file: inspect exit %d, peak %ld KB; over the limit: peak %ld KB\n",
               static_cast<std::uintmax_t>(size), near.code, near.peak_kb, over.peak_kb);
 }
