@@ -385,3 +385,50 @@ TEST_F(HostileTest, CompressedMatBombsStayUnder256MB) {
 }
 
 }  // namespace
+
+#include "krbms/report/records.hpp"
+#include "krbms/sim/text.hpp"
+
+namespace {
+
+TEST(HostileText, NamesAreQuotedInCsvAndEscapedInMarkdown) {
+  // RFC 4180: a field with a comma, quote, CR or LF is quoted, quotes doubled.
+  EXPECT_EQ(krbms::csv_text("RW9"), "RW9");
+  EXPECT_EQ(krbms::csv_text("a,b\"c"), "\"a,b\"\"c\"");
+  EXPECT_EQ(krbms::csv_text("x\ny"), "\"x\ny\"");
+  EXPECT_EQ(krbms::md_text("a|b\\c"), "a\\|b\\\\c");
+  krbms::RunRecord r;
+  r.cell = "a,b\"c";
+  r.scenario = "S1";
+  r.method = "kr";
+  const std::string csv = krbms::runs_csv({r});
+  const std::string row = csv.substr(csv.find('\n') + 1);
+  EXPECT_EQ(row.rfind("\"a,b\"\"c\",S1,kr,0,", 0), 0u) << row;
+  // Every row has as many fields as the header, counted outside quotes.
+  auto fields = [](const std::string& line) {
+    int n = 1;
+    bool q = false;
+    for (char c : line) {
+      if (c == '"') q = !q;
+      else if (c == ',' && !q) ++n;
+    }
+    return n;
+  };
+  EXPECT_EQ(fields(row.substr(0, row.find('\n'))), fields(csv.substr(0, csv.find('\n'))));
+}
+
+TEST(HostileText, ControlCharactersInNamesAreRefusedEverywhere) {
+  krbms::CellParams c = krbms::builtin_cell("RW9");
+  c.name = std::string("a\0b", 3);
+  try {
+    krbms::validate(c, "cell");
+    ADD_FAILURE() << "a NUL in a name was accepted";
+  } catch (const krbms::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("name holds the control character 0x00 at byte 2"), std::string::npos) << e.what();
+  }
+  krbms::Scenario s = krbms::builtin_scenario("S5");
+  s.name = "two\nlines";
+  EXPECT_THROW(krbms::validate(s, "scenario"), krbms::InputError);
+}
+
+}  // namespace
