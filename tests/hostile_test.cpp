@@ -194,6 +194,7 @@ TEST_F(HostileTest, EveryProbeFailsCleanlyNamingTheCulprit) {
       {"residual --trials 100000000 --out @/r", 2, "--trials"},
       {"residual --heldout-trials 100000000 --out @/r", 2, "--heldout-trials"},
       {"faults --trials 100000000 --out @/f", 2, "--trials"},
+      {"faults --trials 10000 --out @/f", 2, "faults: charges"},
       {"tune-ekf --heldout-trials 100000000", 2, "--heldout-trials"},
       {"grid --trials 0 --out @/g", 2, "must be >= 1"},
       {"simulate --scenario-file @/dt.toml", 3, "dt_s = 1e-09"},

@@ -130,6 +130,14 @@ void validate(const FaultsConfig& cfg) {
   if (cfg.faults.empty()) throw UsageError("faults: no fault classes");
   if (cfg.trials < 1) throw UsageError("faults: --trials must be >= 1");
   limits::check_limit("faults: --trials", cfg.trials, limits::kMaxTrials, "trials per cell and scenario");
+  {  // every (cell, scenario, method, class, trial), bare and supervised
+    const double charges = 2.0 * static_cast<double>(cfg.cells.size()) * static_cast<double>(cfg.scenarios.size()) *
+                           static_cast<double>(cfg.methods.size()) * static_cast<double>(cfg.faults.size()) *
+                           static_cast<double>(cfg.trials);
+    if (charges > static_cast<double>(limits::kMaxChargesPerRun))
+      limits::check_limit("faults: charges (2 modes x cells x scenarios x methods x classes x trials)",
+                          static_cast<std::uint64_t>(std::min(charges, 1.8e19)), limits::kMaxChargesPerRun);
+  }
   if (cfg.fuzz_sequences > 100000000ULL) throw UsageError("faults: --fuzz-sequences must be <= 1e8");
   if (cfg.fuzz_steps < 1 || cfg.fuzz_steps > 100000) throw UsageError("faults: --fuzz-steps must be in [1, 100000]");
   for (const auto& m : cfg.methods) method_info(m);
