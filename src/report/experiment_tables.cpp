@@ -13,8 +13,8 @@ std::string table_md(const SweepResult& r) {
                               "t80 K-only [s] | t80 K-R [s] | mean abs R [A] |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
                               r.field_label);
   for (const auto& c : r.rows)
-    s += fmt::format("| {} | {} | {} | {:.1f} | {:.1f} | {:.1f} | {} | {:.0f} | {:.0f} | {:.3f} |\n", c.cell,
-                     c.base_scenario, c.level, c.ov_b_mV, c.ov_a_mV, c.ov_diff_mV, format_p(c.ov_p), c.t80_b_s,
+    s += fmt::format("| {} | {} | {} | {:.1f} | {:.1f} | {:.1f} | {} | {:.0f} | {:.0f} | {:.3f} |\n", md_text(c.cell),
+                     md_text(c.base_scenario), c.level, c.ov_b_mV, c.ov_a_mV, c.ov_diff_mV, format_p(c.ov_p), c.t80_b_s,
                      c.t80_a_s, c.mean_abs_r_a);
   return s;
 }
@@ -25,7 +25,8 @@ std::string table_md(const CrosscellResult& r) {
   for (const auto& sp : r.splits)
     for (const auto& c : sp.rows)
       s += fmt::format("| {}→{} | {} | {} | {} | {:.1f} | {:.1f} | {:.1f} | {} | {:.0f} |\n",
-                       sp.train[0] + "+" + sp.train[1], sp.test[0] + "+" + sp.test[1], c.cell, c.scenario, sp.pairs,
+                       md_text(sp.train[0] + "+" + sp.train[1]), md_text(sp.test[0] + "+" + sp.test[1]), md_text(c.cell),
+                       md_text(c.scenario), sp.pairs,
                        c.ov_b_mV, c.ov_a_mV, c.ov_diff_mV, format_p(c.ov_p), c.frozen_refits);
   return s;
 }
@@ -34,7 +35,7 @@ std::string table_md(const ResidualResult& r) {
   std::string s = "| cell | scenario | lag-1 ACF | lag-60 ACF | white-noise band ±1.96/√N | lags outside band (of 60) |\n"
                   "|---|---|---:|---:|---:|---:|\n";
   for (const auto& row : r.rows)
-    s += fmt::format("| {} | {} | {:.3f} | {:.3f} | {:.4f} | {} |\n", row.cell, row.scenario, row.acf[1],
+    s += fmt::format("| {} | {} | {:.3f} | {:.3f} | {:.4f} | {} |\n", md_text(row.cell), md_text(row.scenario), row.acf[1],
                      row.acf[kResidualMaxLag], row.band, row.lags_outside_band);
   return s;
 }
@@ -47,7 +48,7 @@ std::string table_md(const AblationResult& r) {
   for (std::size_t k = 0; k < 2 * kAblationMethods.size(); ++k) s += "---:|";
   s += "\n";
   for (const auto& row : r.rows) {
-    s += "| " + row.cell + " | " + row.scenario + " |";
+    s += "| " + md_text(row.cell) + " | " + md_text(row.scenario) + " |";
     for (const auto& m : kAblationMethods) s += fmt::format(" {:.1f} |", row.ov_mV.*m.value);
     for (const auto& m : kAblationMethods) s += fmt::format(" {:.0f} |", row.t80_s.*m.value);
     s += "\n";
@@ -65,7 +66,7 @@ std::string table_md(const NearOracleResult& r) {
     s += fmt::format(
         "| {} | {} | {:.1f} | {:.1f} | {:.1f} | {:.1f} | {:.1f} | {:.4f} | {:.4f} | {:+.1f} ({}) | {:+.1f} ({}) | "
         "{:+.1f} ({}) | {:+.1f} ({}) | {} | {} |\n",
-        row.cell, row.scenario, p95.oracle, p95.mpc, p95.kr, p95.ekf, p95.kof, row.t80_ratio_kof_oracle,
+        md_text(row.cell), md_text(row.scenario), p95.oracle, p95.mpc, p95.kr, p95.ekf, p95.kof, row.t80_ratio_kof_oracle,
         row.t80_ratio_ekf_oracle, row.kof_vs_kr_ov_diff_mV, format_p(row.kof_vs_kr_ov_p), row.kof_vs_mpc_ov_diff_mV,
         format_p(row.kof_vs_mpc_ov_p), row.kof_vs_mpc_t80_diff_s, format_p(row.kof_vs_mpc_t80_p),
         row.kof_vs_ekf_ov_diff_mV, format_p(row.kof_vs_ekf_ov_p), row.goal_met ? "yes" : "**no**",
@@ -84,7 +85,7 @@ std::string table_md(const GatingResult& r) {
   for (const auto& row : r.rows)
     s += fmt::format(
         "| {} | {} | {:.1f} | {:.1f} | {:.1f} | {:.1f} | {:.0f} | {:.0f} | {:.0f} | {:.0f} | {:+.1f} ({}) | {:+.1f} ({}) |\n",
-        row.cell, row.scenario, row.ov_konly_mV, row.ov_kr_mV, row.gated.ov_mV, row.tuned.ov_mV, row.t80_konly_s,
+        md_text(row.cell), md_text(row.scenario), row.ov_konly_mV, row.ov_kr_mV, row.gated.ov_mV, row.tuned.ov_mV, row.t80_konly_s,
         row.t80_kr_s, row.gated.t80_s, row.tuned.t80_s, row.gated.vs_konly_ov_diff_mV, format_p(row.gated.vs_konly_ov_p),
         row.tuned.vs_konly_ov_diff_mV, format_p(row.tuned.vs_konly_ov_p));
   return s;
