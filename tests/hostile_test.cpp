@@ -433,3 +433,31 @@ TEST(HostileText, ControlCharactersInNamesAreRefusedEverywhere) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST_F(HostileTest, MergeRefusesNonIntegerTrialsAndSeeds) {
+  const Outcome g = run("grid --cells RW9 --scenarios S1 --methods cccv --trials 1 --no-tune --out " + quote(f("s")));
+  ASSERT_EQ(g.code, 0) << g.err;
+  const std::string text = slurp(f("s/grid.json"));
+  for (const char* bad : {"0.5", "1e30", "-1", "\"0\""}) {
+    std::string t = text;
+    const std::size_t at = t.find("\"trial\": 0");
+    ASSERT_NE(at, std::string::npos);
+    t.replace(at, 10, std::string("\"trial\": ") + bad);
+    fs::create_directories(dir_ / "b");
+    spit(f("b/grid.json"), t);
+    const Outcome m = run("merge " + quote(f("b")) + " --out " + quote(f("m")));
+    EXPECT_EQ(m.code, 3) << bad << ": " << m.err;
+    EXPECT_NE(m.err.find("field 'trial'"), std::string::npos) << bad << ": " << m.err;
+  }
+  // The shard's own folder as --out: its grid.json is an input, and none of
+  // the shard's files is touched.
+  spit(f("s/runs.csv"), "mine\n");
+  const Outcome self = run("merge " + quote(f("s")) + " --out " + quote(f("s")));
+  EXPECT_EQ(self.code, 3) << self.err;
+  EXPECT_NE(self.err.find("is an input of this command"), std::string::npos) << self.err;
+  EXPECT_EQ(slurp(f("s/runs.csv")), "mine\n");
+}
+
+}  // namespace
