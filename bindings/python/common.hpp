@@ -132,6 +132,8 @@ py::dict record_dict(const krbms::RunRecord& r);
 class PythonController : public krbms::Controller<double> {
  public:
   virtual void rethrow_if_failed() = 0;
+  /// The callable raised (KeyboardInterrupt included): simulate() stops early.
+  virtual bool failed() const = 0;
 };
 std::unique_ptr<PythonController> make_python_controller(py::object fn);
 

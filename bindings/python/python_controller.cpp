@@ -74,7 +74,7 @@ class PyController final : public PythonController {
     return c;
   }
 
-  bool failed() const { return error_.has_value() || !message_.empty(); }
+  bool failed() const override { return error_.has_value() || !message_.empty(); }
 
   void rethrow_if_failed() override {
     if (error_) {

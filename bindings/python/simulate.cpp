@@ -100,7 +100,8 @@ PyResult py_simulate(const py::object& cell, const py::object& scenario, const p
   // handlers; a KeyboardInterrupt (or any error they raise) stops the charge
   // and is raised here (issue 19).
   std::optional<py::error_already_set> signal_error;
-  req.interrupted = [&signal_error]() {
+  req.interrupted = [&signal_error, &pyc]() {
+    if (pyc && pyc->failed()) return true;  // its error (a KeyboardInterrupt too) is raised below
     py::gil_scoped_acquire gil;
     if (PyErr_CheckSignals() == 0) return false;
     signal_error.emplace();
@@ -116,6 +117,7 @@ PyResult py_simulate(const py::object& cell, const py::object& scenario, const p
       res = krbms::run_simulate_job(req);
     }
   } catch (const InputError&) {
+    if (pyc) pyc->rethrow_if_failed();
     if (!signal_error) throw;
   }
   if (signal_error) throw *signal_error;

@@ -51,6 +51,20 @@ def test_interrupted_simulate_raises_keyboard_interrupt_within_a_second():
     assert elapsed < 0.3 + 1.0, elapsed
 
 
+def test_interrupted_python_controller_charge_stops_within_a_second():
+    # The KeyboardInterrupt is raised inside the controller; the charge stops
+    # at the next 4096-step check instead of running its 10 M steps.
+    sc = krbms.Scenario("S5", horizon_s=30 * 86400.0, dt_s=0.26)
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    start = time.monotonic()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        krbms.simulate("RW9", sc, controller=lambda m: 1.0, trace=False)
+    elapsed = time.monotonic() - start
+    timer.cancel()
+    assert elapsed < 0.3 + 1.0, elapsed
+
+
 def test_step_limit_is_checked_before_any_work():
     t0 = time.monotonic()
     with pytest.raises(krbms.InputError, match="more than the limit of 10000000"):
