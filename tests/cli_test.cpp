@@ -161,11 +161,12 @@ TEST_F(CliTest, ListShowsEveryCellScenarioAndMethod) {
   EXPECT_EQ(list_section(r.out, "scenarios"), (std::vector<std::string>{"S1", "S3", "S5"}));
   EXPECT_EQ(list_section(r.out, "methods"),
             (std::vector<std::string>{"cccv", "mpc", "konly", "kr", "kr_linear", "kr_no_cross", "kr_no_soh", "kr_gated",
-                                      "kr_frozen", "kof", "ekf", "oracle", "recommended"}));
+                                      "kof", "ekf", "oracle", "recommended"}));
   // And the library's registries agree with what the tool prints.
   EXPECT_EQ(list_section(r.out, "cells"), krbms::builtin_cell_names());
   std::vector<std::string> methods;
-  for (const auto& m : krbms::methods()) methods.push_back(m.name);
+  for (const auto& m : krbms::methods())
+    if (m.name != "kr_frozen") methods.push_back(m.name);  // needs offline weights: crosscell only (issue 19)
   EXPECT_EQ(list_section(r.out, "methods"), methods);
 }
 
@@ -314,8 +315,12 @@ TEST_F(CliTest, ImpossibleOverridesExitWithBadInputCode) {
   EXPECT_EQ(r.code, 3);
   EXPECT_CONTAINS(r.err, "mismatch");
 
-  // The boundary value is accepted.
+  // Within the schema's (0, 1.2] but above RW9's SOH range (issue 19) ...
   r = cli("simulate --soh 1.2 --horizon-s 10 --json");
+  EXPECT_EQ(r.code, 3);
+  EXPECT_CONTAINS(r.err, "soh = 1.2: must be within cell RW9's SOH range [0.36, 1.01]");
+  // ... whose boundary is accepted.
+  r = cli("simulate --soh 1.01 --horizon-s 10 --json");
   EXPECT_EQ(r.code, 0) << r.err;
 }
 
