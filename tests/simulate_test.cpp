@@ -95,7 +95,7 @@ TEST(Simulate, MetricsAreConsistentWithTheTrace) {
   EXPECT_LE(res.record.t80_s, t80 + 1.0);
   EXPECT_EQ(res.record.invalid_current_steps, 0u);
   // SOC bookkeeping: delivered charge / capacity.
-  EXPECT_NEAR(res.record.final_soc - 0.2, ah / (2.079 * 0.8), 1e-9);
+  EXPECT_NEAR(res.record.final_soc - r.scenario.soc0, ah / (2.079 * 0.8), 1e-9);
 }
 
 TEST(Simulate, ModelInversionOvershootsUnderMismatchWhileCccvRegulatesOnTheMeasurement) {

@@ -9,13 +9,13 @@ namespace krbms::cli {
 namespace {
 
 int run_list() {
-  std::printf("cells (set paper-fit; --cell-set literature for published values alone):\n");
+  std::printf("cells:\n");
   for (const auto& n : builtin_cell_names()) {
     const CellParams c = builtin_cell(n);
     std::printf("  %-5s Q_fresh %.3f Ah  R0 %.4f Ohm  SOH range %.2f-%.2f  OCV(0.5) %.3f V\n", n.c_str(), c.q_fresh_ah,
                 c.r0_ohm, c.soh_min, c.soh_max, ocv_at(c.ocv, 0.5));
   }
-  std::printf("scenarios (set paper; --scenario-set fixed-window for the earlier protocol):\n");
+  std::printf("scenarios:\n");
   for (const auto& s : builtin_scenarios())
     std::printf("  %-3s %-11s ambient %4.1f C  SOH %.2f  mismatch %2.0f %%  CC-CV %.1f C, others <= %.1f C  SOC0 %.2f  "
                 "to SOC %.2f (at most %.0f s)\n",

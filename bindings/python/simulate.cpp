@@ -24,6 +24,9 @@ py::dict record_dict(const krbms::RunRecord& r) {
   d["time_above_s"] = r.time_above_s;
   d["mean_abs_r_a"] = r.mean_abs_r_a;
   d["max_abs_r_a"] = r.max_abs_r_a;
+  d["end_s"] = r.end_s;
+  d["peak_to_end_s"] = r.peak_to_end_s;
+  d["ended_rising"] = r.ended_rising;
   d["refits"] = r.refits;
   d["refit_failures"] = r.refit_failures;
   d["bad_inputs"] = r.bad_inputs;
@@ -134,7 +137,7 @@ void bind_simulate(py::module_& m) {
       .def_readonly("metrics", &PyResult::metrics,
                     "The run record, the keys and values of `krbms simulate --json`: cell, scenario, method, trial,\n"
                     "seed, t80_s, reached_80, ov_mV, rmse_mV, throughput_ah, final_soc, peak_temp_c, time_above_s,\n"
-                    "mean_abs_r_a, max_abs_r_a, refits, refit_failures, bad_inputs, steps, invalid_current_steps.")
+                    "mean_abs_r_a, max_abs_r_a, end_s, peak_to_end_s, ended_rising, refits, refit_failures, bad_inputs, steps, invalid_current_steps.")
       .def_readonly("trace", &PyResult::trace,
                     "One float64 array per column of `--trace out.csv`, one value per step: time_s, v_true_V,\n"
                     "v_meas_V, current_A, i_k_A, r_A, ek_V, soc_true, soc_obs, temp_C. None when trace=False.")

@@ -162,8 +162,12 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   const MainGrid mg = run_main_grid(opt, trials);
   // On a real cell (issue 16): the main grid's methods on RW26, calibrated
   // from NASA's measurements, with the main grid's tuned parameters.
+  // Only the scenarios within RW26's measured SOH range (S5's SOH 0.8 is below it).
   GridConfig real = mg.grid;
   real.cells = {builtin_cell("RW26")};
+  real.scenarios.clear();
+  for (const auto& sc : mg.grid.scenarios)
+    if (sc.soh >= real.cells[0].soh_min && sc.soh <= std::max(real.cells[0].soh_max, 1.0)) real.scenarios.push_back(sc);
   const std::vector<RunRecord> real_runs = run_grid(real, RunReuse{}, opt.progress ? opt.progress("real cell") : Progress{});
   std::vector<ExperimentResult> exps;
   exps.reserve(experiment_names().size());  // es.reuse and the side jobs point into it
@@ -212,6 +216,7 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   ReproduceOptions other = opt;
   other.cell_set = opt.cell_set == kPaperFitCellSet ? kLiteratureCellSet : kPaperFitCellSet;
   other.compare_cell_sets = false;
+  other.trials = std::min(opt.trials, opt.compare_trials);
   other.figures = false;
   other.out_dir = out + "/cells_" + other.cell_set;
   other.only.clear();
@@ -241,6 +246,7 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   ri.cell_set = opt.cell_set;
   if (compare) {
     ri.other_cell_set = other.cell_set;
+    ri.other_trials = opt.quick ? std::min<std::uint64_t>(other.trials, 3) : other.trials;
     ri.other_claims = &other_claims;
   }
   ri.paper = paper;

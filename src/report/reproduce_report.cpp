@@ -136,7 +136,8 @@ std::string report_md(const ReportInputs& in) {
   r += "## Claims of the paper, tested\n\n" + claims_md(*in.claims) + "\n";
   if (in.other_claims) {
     r += "## Claim verdicts on the two cell sets\n\nThe same claims, decided the same way, with the built-in cells of the "
-         "set '" + in.other_cell_set + "' (its complete results: `cells_" + in.other_cell_set + "/`).\n\n"
+         "set '" + in.other_cell_set + "', " + std::to_string(in.other_trials) + " trials per (cell, scenario, method) "
+         "(its complete results: `cells_" + in.other_cell_set + "/`).\n\n"
          "| id | " + in.cell_set + " | " + in.other_cell_set + " | |\n|---|---|---|---|\n";
     for (const Claim& c : *in.claims)
       for (const Claim& o : *in.other_claims)
@@ -162,7 +163,8 @@ std::string report_md(const ReportInputs& in) {
     r += "## On a real cell: RW26\n\nThe main grid's methods, parameters and seeds on the built-in cell RW26, calibrated "
          "from NASA's measured RW26 file (a sibling of the paper's cells, run at 40 degC; docs/nasa.md: its twin is "
          "validated against held-out measured voltage). The controllers' belief is that cell's own calibration, "
-         "mismatched as every scenario says. Data: `realcell/`.\n\n" +
+         "mismatched as every scenario says; a scenario whose SOH lies outside RW26's measured range (0.87-1.03: S5's "
+         "0.80) is not run. Data: `realcell/`.\n\n" +
          t.substr(t.find('\n') + 1) + "\n";
   }
   r += experiments_md(in);

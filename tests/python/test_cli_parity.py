@@ -72,7 +72,7 @@ def test_trace_equals_the_cli_trace_csv(tmp_path):
     tr = krbms.simulate("RW9", "S5", "kr", seed=2).trace
     assert list(tr) == header
     for k, col in enumerate(header):
-        assert tr[col].dtype == np.float64 and tr[col].shape == (7200,)
+        assert tr[col].dtype == np.float64 and tr[col].shape == (len(data),)
         tol = 5.01e-5 if col == "temp_C" else 5.01e-7  # the CSV's 4 and 6 decimals
         np.testing.assert_allclose(tr[col], data[:, k], rtol=0, atol=tol, err_msg=col)
 

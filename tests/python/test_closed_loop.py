@@ -12,6 +12,8 @@ COLUMNS = ["time_s", "v_true_V", "v_meas_V", "current_A", "i_k_A", "r_A", "ek_V"
 
 @pytest.mark.parametrize("cell,scen,seed", [("RW9", "S5", 0), ("RW3", "S3", 11), ("RW20", "S1", 5)])
 def test_python_konly_reproduces_the_builtin_konly_trace(cell, scen, seed):
+    # The earlier protocol and cells: there the K step regulates for most of the window.
+    cell, scen = krbms.Cell(cell, cell_set="literature"), krbms.Scenario(scen, scenario_set="fixed-window")
     ref = krbms.simulate(cell, scen, "konly", seed=seed)
     ctrl = PyKOnly(krbms.believed_model(cell, scen), krbms.charge_context(cell, scen))
     py = krbms.simulate(cell, scen, controller=ctrl, seed=seed)
@@ -28,9 +30,10 @@ def test_python_konly_reproduces_the_builtin_konly_trace(cell, scen, seed):
 
 def test_a_slightly_wrong_python_konly_is_detected():
     # The comparison above has teeth: 1 % more believed R0 changes the trace.
-    ref = krbms.simulate("RW9", "S5", "konly", seed=0)
-    ctrl = PyKOnly(krbms.believed_model("RW9", "S5"), krbms.charge_context("RW9", "S5"), r0_scale=1.01)
-    py = krbms.simulate("RW9", "S5", controller=ctrl, seed=0)
+    cell, scen = krbms.Cell("RW9", cell_set="literature"), krbms.Scenario("S5", scenario_set="fixed-window")
+    ref = krbms.simulate(cell, scen, "konly", seed=0)
+    ctrl = PyKOnly(krbms.believed_model(cell, scen), krbms.charge_context(cell, scen), r0_scale=1.01)
+    py = krbms.simulate(cell, scen, controller=ctrl, seed=0)
     assert np.max(np.abs(py.trace["current_A"] - ref.trace["current_A"])) > 1e-3
 
 
@@ -100,8 +103,9 @@ def test_dict_results_fill_the_trace_columns():
 
 
 def test_plant_loop_reproduces_simulate():
-    plant = krbms.Plant("RW9", "S5", seed=9)
-    ctrl = krbms.Controller("konly", "RW9", "S5")
+    sc = krbms.Scenario("S5", stop="horizon")  # the Plant has no stop rule: the whole window
+    plant = krbms.Plant("RW9", sc, seed=9)
+    ctrl = krbms.Controller("konly", "RW9", sc)
     rows = []
     m = plant.measurement
     for _ in range(plant.horizon_steps):
@@ -110,7 +114,7 @@ def test_plant_loop_reproduces_simulate():
         m = plant.step(i)
         rows.append(before + (i,))
     a = np.array(rows)
-    ref = krbms.simulate("RW9", "S5", "konly", seed=9)
+    ref = krbms.simulate("RW9", sc, "konly", seed=9)
     for k, col in enumerate(["time_s", "v_true_V", "v_meas_V", "soc_true", "temp_C", "current_A"]):
         assert np.array_equal(a[:, k], ref.trace[col]), col
     assert plant.soc == ref.metrics["final_soc"]

@@ -40,7 +40,7 @@ def test_uninitialised_objects_raise_instead_of_crashing(cls, call):
 
 def test_interrupted_simulate_raises_keyboard_interrupt_within_a_second():
     # ~10 M steps (30 days at 0.26 s): minutes of work; SIGINT after 0.3 s.
-    sc = krbms.Scenario("S5", horizon_s=30 * 86400.0, dt_s=0.26)
+    sc = krbms.Scenario("S5", horizon_s=30 * 86400.0, dt_s=0.26, stop="horizon")
     timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
     start = time.monotonic()
     timer.start()
@@ -54,7 +54,7 @@ def test_interrupted_simulate_raises_keyboard_interrupt_within_a_second():
 def test_interrupted_python_controller_charge_stops_within_a_second():
     # The KeyboardInterrupt is raised inside the controller; the charge stops
     # at the next 4096-step check instead of running its 10 M steps.
-    sc = krbms.Scenario("S5", horizon_s=30 * 86400.0, dt_s=0.26)
+    sc = krbms.Scenario("S5", horizon_s=30 * 86400.0, dt_s=0.26, stop="horizon")
     timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
     start = time.monotonic()
     timer.start()

@@ -27,6 +27,7 @@ struct ReproduceOptions {
   /// the other cell set, into OUT/cells_<set>/, and set its claim verdicts
   /// beside these in the report.
   bool compare_cell_sets = true;
+  std::uint64_t compare_trials = 5;  ///< trials of that second run (at most `trials`), to keep reproduce within ~10 s
   double horizon_s = 0;           ///< 0: the scenarios' own horizon (tests use short ones)
   std::uint64_t heldout_trials = 3;  ///< MPC tuning
   std::function<Progress(const std::string&)> progress;

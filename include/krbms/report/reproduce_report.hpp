@@ -39,6 +39,7 @@ struct ReportInputs {
   std::string scenario_set;                        ///< the built-in scenarios' set (A11)
   std::string cell_set;                            ///< the built-in cells' set (A40)
   std::string other_cell_set;                      ///< the set of other_claims
+  std::uint64_t other_trials = 0;                  ///< its trials per (cell, scenario, method)
   const std::vector<Claim>* other_claims = nullptr;  ///< the same claims on the other cell set, or nullptr
   std::vector<PaperComparison> paper;              ///< Table 3 beside the main grid
 };
