@@ -19,9 +19,10 @@ enum class BeliefReference {
 /// When a charge ends (OPEN A11; the candidates are compared in docs/assumptions.md).
 /// Every rule ends the charge at horizon_s at the latest.
 enum class StopRule {
-  /// At the first step whose true SOC is >= stop_soc with the true terminal
-  /// voltage at or below V_target; a charge above V_target there goes on
-  /// until its applied current is < stop_current_c_rate (past its peak).
+  /// At the first step whose true SOC is >= stop_soc and whose true terminal
+  /// voltage is at or below V_target or applied current below
+  /// stop_current_c_rate: a charge above V_target at 80 % goes on, past its
+  /// peak, until its voltage falls back to V_target or its current tapers.
   kSoc,
   kSocHard,  ///< at the first step whose true SOC is >= stop_soc, whatever the voltage
   kHorizon,  ///< at horizon_s: a fixed window, the same for every method
