@@ -17,6 +17,7 @@
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/fault_toml.hpp"
 #include "krbms/io/toml_io.hpp"
+#include "krbms/jobs/parse.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/report/records.hpp"
 
@@ -52,21 +53,6 @@ FaultCli& state() {
   return s;
 }
 
-std::vector<std::string> split(const std::string& s) {
-  std::vector<std::string> out;
-  std::string cur;
-  for (char c : s) {
-    if (c == ',') {
-      if (!cur.empty()) out.push_back(cur);
-      cur.clear();
-    } else {
-      cur += c;
-    }
-  }
-  if (!cur.empty()) out.push_back(cur);
-  return out;
-}
-
 /// A progress bar on stderr when it is a terminal; nothing otherwise.
 Progress bar(const std::string& label) {
   if (!::isatty(STDERR_FILENO)) return {};
@@ -91,17 +77,17 @@ int run_campaign(FaultCli& c) {
   FaultsConfig cfg = default_faults_config(c.quick);
   if (!c.cells.empty() || !c.cell_files.empty()) {
     cfg.cells.clear();
-    for (const auto& n : split(c.cells)) cfg.cells.push_back(builtin_cell(n));
+    for (const auto& n : split_list(c.cells)) cfg.cells.push_back(builtin_cell(n));
     for (const auto& f : c.cell_files) cfg.cells.push_back(load_cell_toml(f));
   }
   if (!c.scenarios.empty()) {
     cfg.scenarios.clear();
-    for (const auto& n : split(c.scenarios)) cfg.scenarios.push_back(builtin_scenario(n));
+    for (const auto& n : split_list(c.scenarios)) cfg.scenarios.push_back(builtin_scenario(n));
   }
   if (c.horizon_s)
     for (auto& s : cfg.scenarios) s.horizon_s = *c.horizon_s;
-  if (!c.methods.empty()) cfg.methods = split(c.methods);
-  if (!c.classes.empty()) cfg.faults = split(c.classes);
+  if (!c.methods.empty()) cfg.methods = split_list(c.methods);
+  if (!c.classes.empty()) cfg.faults = split_list(c.classes);
   if (c.trials) cfg.trials = *c.trials;
   if (c.fuzz_sequences) cfg.fuzz_sequences = *c.fuzz_sequences;
   if (c.fuzz_steps) cfg.fuzz_steps = *c.fuzz_steps;

@@ -56,6 +56,22 @@ std::string type_counts(const FileSummary& s) {
   return out;
 }
 
+/// The plot folder, created, as an absolute path (the gnuplot scripts name files by it).
+std::filesystem::path plot_folder(const std::string& dir) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec || !fs::is_directory(dir)) throw InputError(dir + ": cannot create the plot folder (" + ec.message() + ")");
+  return fs::absolute(dir);
+}
+
+/// A path as a single-quoted gnuplot string ('' stands for ').
+std::string quote(const std::filesystem::path& p) {
+  std::string s = "'";
+  for (char c : p.string()) s += c == '\'' ? std::string("''") : std::string(1, c);
+  return s + "'";
+}
+
 std::string file_line(const FileSummary& s) {
   std::ostringstream o;
   o << s.info.path << ": " << nasa::to_string(s.info.version) << (s.info.compressed ? " (compressed)" : "") << ", "
@@ -171,15 +187,7 @@ std::string calibrated_cell_toml(const CalibrationResult& r) {
 void write_calibration_plots(const CalibrationResult& r, const std::string& dir) {
   namespace fs = std::filesystem;
   check_output_path(dir, "--plot");
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (ec || !fs::is_directory(dir)) throw InputError(dir + ": cannot create the plot folder (" + ec.message() + ")");
-  const fs::path d = fs::absolute(dir);
-  auto quote = [](const fs::path& p) {
-    std::string s = "'";
-    for (char c : p.string()) s += c == '\'' ? std::string("''") : std::string(1, c);
-    return s + "'";
-  };
+  const fs::path d = plot_folder(dir);
   {
     std::ostringstream o;
     o << "# soc  ocv_selected_v  (table, method " << to_string(r.ocv_method) << ")\n";
@@ -218,7 +226,7 @@ void write_calibration_plots(const CalibrationResult& r, const std::string& dir)
       "plot " + quote(d / "soh.dat") + " using 1:4 with linespoints pt 7 lc rgb '#3377cc' title 'SOH'\n";
   for (const auto& [name, body] : {std::pair<std::string, std::string>{"ocv", ocv_body}, {"soh", soh_body}})
     run_gnuplot((d / (name + ".gp")).string(), {(d / (name + ".png")).string()},
-                [&body = body, &quote](const std::vector<std::string>& out) {
+                [&body = body](const std::vector<std::string>& out) {
                   return "set terminal pngcairo size 900,600 enhanced\nset output " + quote(out[0]) + "\n" + body;
                 });
 }
@@ -338,15 +346,7 @@ nlohmann::json validation_json(const ValidationResult& r, const std::string& pat
 
 void write_validation_plot(const ValidationResult& r, const std::string& dir, const std::string& title) {
   namespace fs = std::filesystem;
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (ec || !fs::is_directory(dir)) throw InputError(dir + ": cannot create the plot folder (" + ec.message() + ")");
-  const fs::path d = fs::absolute(dir);
-  auto quote = [](const fs::path& p) {
-    std::string s = "'";
-    for (char c : p.string()) s += c == '\'' ? std::string("''") : std::string(1, c);
-    return s + "'";
-  };
+  const fs::path d = plot_folder(dir);
   {
     std::ostringstream o;
     o << "# hours_since_window_start  v_measured_v  v_simulated_v  error_mv  current_a(charge+)\n";
@@ -367,7 +367,7 @@ void write_validation_plot(const ValidationResult& r, const std::string& dir, co
       "plot " + dat + " using 1:4 with lines lw 1 lc rgb '#3377cc', 0 with lines lc rgb '#999999'\n"
       "unset multiplot\n";
   run_gnuplot((d / "validation.gp").string(), {(d / "validation.png").string()},
-              [&body, &quote](const std::vector<std::string>& out) {
+              [&body](const std::vector<std::string>& out) {
                 return "set terminal pngcairo size 1100,750 enhanced\nset output " + quote(out[0]) + "\n" + body;
               });
 }

@@ -1,16 +1,10 @@
 #include "krbms/report/protocol_report.hpp"
 
-#include <cstdio>
+#include <fmt/format.h>
 
 namespace krbms {
 
 namespace {
-
-std::string fmt(const char* f, double a) {
-  char b[64];
-  std::snprintf(b, sizeof b, f, a);
-  return b;
-}
 
 std::string label(const std::string& method) { return method == "cccv" ? "CC-CV" : method == "konly" ? "K-only" : method; }
 
@@ -29,17 +23,16 @@ std::string protocol_study_md(const ProtocolStudy& s, std::uint64_t trials) {
     std::string rule;
     for (const auto& c : protocol_candidates())
       if (c.name == sc.candidate) rule = c.description;
-    o += "| " + sc.candidate + " | " + rule + " | " + fmt("%.2f", sc.cccv_ov_max_mv) + " | " +
-         fmt("%.0f %%", 100.0 * sc.rmse_rel_rms) + " | " + std::to_string(sc.ended_rising) + " |\n";
+    o += "| " + sc.candidate + " | " + rule + " | " + fmt::format("{:.2f}", sc.cccv_ov_max_mv) + " | " +
+         fmt::format("{:.0f} %", 100.0 * sc.rmse_rel_rms) + " | " + std::to_string(sc.ended_rising) + " |\n";
   }
   o += "\nMeans over the four cells (RMSE: the range of the per-cell means), twin / paper:\n\n";
   o += "| candidate | scenario | method | t80 [s] | OV [mV] | RMSE [mV] (cells) |\n";
   o += "|---|---|---|---:|---:|---:|\n";
   for (const auto& r : s.rows)
-    o += "| " + r.candidate + " | " + r.scenario + " | " + label(r.method) + " | " + fmt("%.0f", r.t80_s) + " / " +
-         fmt("%.0f", r.paper_t80_s) + " | " + fmt("%.1f", r.ov_mv) + " / " + fmt("%.1f", r.paper_ov_mv) + " | " +
-         fmt("%.1f", r.rmse_mv) + " (" + fmt("%.0f", r.rmse_min_mv) + "-" + fmt("%.0f", r.rmse_max_mv) + ") / " +
-         fmt("%.1f", r.paper_rmse_mv) + " |\n";
+    o += fmt::format("| {} | {} | {} | {:.0f} / {:.0f} | {:.1f} / {:.1f} | {:.1f} ({:.0f}-{:.0f}) / {:.1f} |\n", r.candidate,
+                     r.scenario, label(r.method), r.t80_s, r.paper_t80_s, r.ov_mv, r.paper_ov_mv, r.rmse_mv,
+                     r.rmse_min_mv, r.rmse_max_mv, r.paper_rmse_mv);
   return o;
 }
 

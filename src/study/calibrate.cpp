@@ -59,42 +59,27 @@ constexpr std::size_t kMaxGroups = 256;
 /// strictly increasing for the controller's table).
 constexpr double kOcvTieStep_v = 1e-6;
 
-std::string norm_comment(const std::string& c) {
-  std::string out;
-  bool space = false;
-  for (unsigned char ch : c) {
-    if (std::isspace(ch)) {
-      space = !out.empty();
-      continue;
-    }
-    if (space) out += ' ';
-    space = false;
-    out += static_cast<char>(std::tolower(ch));
-  }
-  return out;
-}
-
 bool is_reference_discharge(const nasa::Step& s) {
-  return s.type == 'D' && norm_comment(s.comment) == "reference discharge";
+  return s.type == 'D' && nasa::normalized_comment(s.comment) == "reference discharge";
 }
 
 // The step comments of the RW files the calibration reads (docs/nasa.md):
 bool starts_with(const std::string& s, const char* p) { return s.rfind(p, 0) == 0; }
 /// 'pulsed load (rest)', 'pulsed load (discharge)'.
-bool is_pulsed_load(const nasa::Step& s) { return starts_with(norm_comment(s.comment), "pulsed load"); }
+bool is_pulsed_load(const nasa::Step& s) { return starts_with(nasa::normalized_comment(s.comment), "pulsed load"); }
 /// 'rest post pulsed load': the rest that closes a pulsed-load test.
 bool is_rest_post_pulsed_load(const nasa::Step& s) {
-  return s.type == 'R' && norm_comment(s.comment) == "rest post pulsed load";
+  return s.type == 'R' && nasa::normalized_comment(s.comment) == "rest post pulsed load";
 }
 bool is_reference_power_discharge(const nasa::Step& s) {
-  return s.type == 'D' && norm_comment(s.comment) == "reference power discharge";
+  return s.type == 'D' && nasa::normalized_comment(s.comment) == "reference power discharge";
 }
-bool is_reference_charge(const nasa::Step& s) { return s.type == 'C' && norm_comment(s.comment) == "reference charge"; }
+bool is_reference_charge(const nasa::Step& s) { return s.type == 'C' && nasa::normalized_comment(s.comment) == "reference charge"; }
 /// Rests a reference discharge may follow: 'rest post reference charge'
 /// (NASA's RW9-style layout, and the twin's) or 'rest prior reference
 /// discharge' (RW26's).
 bool is_rest_before_reference(const std::string& comment) {
-  const std::string c = norm_comment(comment);
+  const std::string c = nasa::normalized_comment(comment);
   return c == "rest post reference charge" || c == "rest prior reference discharge";
 }
 
@@ -624,7 +609,7 @@ void Calibrator::State::collect(const nasa::Step& s) {
     }
     power_state = 2;
   } else if (power_state == 0 && is_reference_power_discharge(s) && s.samples() >= 10 && prev.valid && prev.type == 'R' &&
-             norm_comment(prev_prev_comment) == "reference charge") {
+             nasa::normalized_comment(prev_prev_comment) == "reference charge") {
     power_steps.push_back(s);
     power_factor = own_factor(s, true);
     scale_current(power_steps.back(), power_factor);

@@ -1,6 +1,6 @@
 #include "krbms/study/paper_results.hpp"
 
-#include <cmath>
+#include "krbms/study/stats.hpp"
 
 namespace krbms {
 
@@ -74,13 +74,11 @@ std::vector<PaperComparison> compare_with_paper(const std::vector<RunRecord>& ru
       }
     c.trials = t.size();
     auto stat = [](const std::vector<double>& v) {
-      PaperStat s;
+      PaperStat s;  // 0 +- 0 without runs; std 0 for a single trial
       if (v.empty()) return s;
-      for (double x : v) s.mean += x;
-      s.mean /= static_cast<double>(v.size());
-      double ss = 0;
-      for (double x : v) ss += (x - s.mean) * (x - s.mean);
-      s.std = v.size() > 1 ? std::sqrt(ss / static_cast<double>(v.size() - 1)) : 0.0;
+      const Summary x = summarize(v);
+      s.mean = x.mean;
+      s.std = v.size() > 1 ? x.std : 0.0;
       return s;
     };
     c.t80_s = stat(t);

@@ -1,8 +1,25 @@
 #include "krbms/study/rw_data.hpp"
 
+#include <cctype>
+
 namespace krbms::nasa {
 
 const char* to_string(MatVersion v) { return v == MatVersion::kV73 ? "MAT 7.3 (HDF5)" : "MAT level 5"; }
+
+std::string normalized_comment(const std::string& comment) {
+  std::string out;
+  bool space = false;
+  for (unsigned char ch : comment) {
+    if (std::isspace(ch)) {
+      space = !out.empty();
+      continue;
+    }
+    if (space) out += ' ';
+    space = false;
+    out += static_cast<char>(std::tolower(ch));
+  }
+  return out;
+}
 
 double Step::duration_s() const {
   if (relative_time_s.size() < 2) return 0.0;

@@ -13,27 +13,12 @@ namespace krbms {
 
 namespace {
 
-std::string norm(const std::string& c) {
-  std::string out;
-  bool space = false;
-  for (unsigned char ch : c) {
-    if (std::isspace(ch)) {
-      space = !out.empty();
-      continue;
-    }
-    if (space) out += ' ';
-    space = false;
-    out += static_cast<char>(std::tolower(ch));
-  }
-  return out;
-}
-
 bool starts_with(const std::string& s, const char* p) { return s.rfind(p, 0) == 0; }
 
 /// Steps that belong to a reference cycle or a pulsed-load test (what the
 /// calibration fits use), by comment.
 bool is_characterization(const std::string& comment) {
-  const std::string c = norm(comment);
+  const std::string c = nasa::normalized_comment(comment);
   return starts_with(c, "reference") || starts_with(c, "pulsed load") || c == "rest post pulsed load" ||
          starts_with(c, "rest post reference") || starts_with(c, "rest prior reference");
 }
@@ -83,13 +68,13 @@ std::pair<std::size_t, std::size_t> default_validation_window(const StepIndex& i
   const auto& st = index.steps;
   std::size_t anchor = st.size();
   for (std::size_t k = 0; k < st.size(); ++k)
-    if (norm(st[k].comment) == "rest post pulsed load") {
+    if (nasa::normalized_comment(st[k].comment) == "rest post pulsed load") {
       anchor = k;
       break;
     }
   if (anchor == st.size())
     for (std::size_t k = 0; k < st.size(); ++k)
-      if (st[k].type == 'D' && norm(st[k].comment) == "reference discharge") {
+      if (st[k].type == 'D' && nasa::normalized_comment(st[k].comment) == "reference discharge") {
         anchor = k;
         break;
       }

@@ -13,6 +13,11 @@ namespace krbms::nasa {
 enum class MatVersion { kV5, kV73 };
 const char* to_string(MatVersion v);
 
+/// A step comment as the calibration compares it: lower case, runs of white
+/// space as one space, none at the ends ("Rest  post Reference charge " ->
+/// "rest post reference charge").
+std::string normalized_comment(const std::string& comment);
+
 /// The channels of one step, in the units of the RW files.
 struct Step {
   std::size_t number = 0;               ///< 1-based position in data.step (MATLAB index)
