@@ -13,7 +13,7 @@ namespace {
 
 const std::vector<ProtocolCandidate>& protocol_candidates() {
   static const std::vector<ProtocolCandidate> c = {
-      {"soc", "to 80 % SOC; past it while above 4.20 V, until the current < C/20 (chosen)", StopRule::kSoc, 0.05,
+      {"soc", "to 80 % SOC; past it while above 4.20 V, until V falls back or the current < C/20 (chosen)", StopRule::kSoc, 0.05,
        14400.0},
       {"soc_hard", "to 80 % SOC, whatever the voltage (metrics up to t80)", StopRule::kSocHard, 0.05, 14400.0},
       {"taper_c20", "until the current < C/20 (from 50 % SOC on)", StopRule::kTaper, 0.05, 14400.0},
