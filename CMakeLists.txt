@@ -78,7 +78,7 @@ add_library(krbms_study STATIC
   src/study/crosscell.cpp
   src/study/ablation.cpp
   src/study/residual.cpp
-  src/study/nearoracle.cpp
+  src/study/robustness.cpp
   src/study/gating.cpp
   src/study/experiments.cpp
   src/study/claims.cpp

@@ -161,7 +161,7 @@ TEST_F(CliTest, ListShowsEveryCellScenarioAndMethod) {
   EXPECT_EQ(list_section(r.out, "scenarios"), (std::vector<std::string>{"S1", "S3", "S5"}));
   EXPECT_EQ(list_section(r.out, "methods"),
             (std::vector<std::string>{"cccv", "mpc", "konly", "kr", "kr_linear", "kr_no_cross", "kr_no_soh", "kr_gated",
-                                      "kof", "ekf", "oracle", "recommended"}));
+                                      "kof", "kdo", "ekf", "oracle", "recommended"}));
   // And the library's registries agree with what the tool prints.
   EXPECT_EQ(list_section(r.out, "cells"), krbms::builtin_cell_names());
   std::vector<std::string> methods;

@@ -279,7 +279,9 @@ void fuzz_all_methods() {
       ASSERT_TRUE(std::isfinite(static_cast<double>(o.current_a))) << info.name << " step " << n;
       ASSERT_GE(o.current_a, S(0)) << info.name;
       ASSERT_LE(o.current_a, ctx.i_max_amp) << info.name;
-      ASSERT_LE(std::fabs(static_cast<double>(o.r_a)), 0.5 + 1e-6) << info.name;
+      // K-R's R is bounded by R_max; K-OF's and K-DO's r_a is I - I_K, both in [0, I_max].
+      const bool kr = info.spec->kind == ControllerKind::kKrFull || info.spec->kind == ControllerKind::kKrLinear;
+      ASSERT_LE(std::fabs(static_cast<double>(o.r_a)), kr ? 0.5 + 1e-6 : static_cast<double>(ctx.i_max_amp)) << info.name;
       ASSERT_TRUE(std::isfinite(static_cast<double>(o.r_a))) << info.name;
     }
   }
@@ -405,7 +407,7 @@ TEST(MethodTable, NamesAreUniqueAndEveryAliasNamesAMethodOfItsOwnKind) {
   EXPECT_EQ(find_method_spec("nope"), nullptr);
   EXPECT_EQ(find_method_spec(nullptr), nullptr);
   ASSERT_NE(find_method_spec("recommended"), nullptr);
-  EXPECT_STREQ(find_method_spec("recommended")->alias_of, "kof");
+  EXPECT_STREQ(find_method_spec("recommended")->alias_of, "kdo");
 }
 
 TEST(MethodTable, KrVariantsChangeOnlyTheirOwnSwitch) {

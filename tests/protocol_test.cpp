@@ -201,7 +201,7 @@ TEST(Protocol, NoChargeOfTheReproductionEndsAboveTheLimitWhileRising) {
   o.quick = true;
   o.figures = false;
   o.heldout_trials = 1;
-  o.only = {"mismatch", "drift", "noise", "ablation", "nearoracle"};
+  o.only = {"mismatch", "drift", "noise", "ablation", "robustness"};
   o.compare_cell_sets = false;
   reproduce(o);
   int files = 0, runs = 0;
@@ -224,6 +224,14 @@ TEST(Protocol, NoChargeOfTheReproductionEndsAboveTheLimitWhileRising) {
       std::stringstream ls(line);
       for (std::string c; std::getline(ls, c, ',');) v.push_back(c);
       ++runs;
+      // Under the robustness classes a controller can run away (K-OF under
+      // a believed OCV 20 mV low rises until the 4 h cap; the EKF's current
+      // tapers below C/20 while its voltage still climbs): the report counts
+      // those charges. Every other charge, and every charge of the
+      // recommended controller and the oracle, ends past its peak.
+      const bool robustness = e.path().string().find("/robustness/") != std::string::npos;
+      const std::string method = v[col("method")];
+      if (robustness && method != "kdo" && method != "oracle") continue;
       EXPECT_EQ(v[irise], "0") << e.path() << ": " << line;
     }
   }

@@ -138,13 +138,17 @@ TEST(Experiments, EachWritesWellFormedOutputs) {
       EXPECT_EQ(first_line(read_text_file(pd + "/runs.csv")).substr(0, 37), "cell,scenario,method,trial,seed,t80_s") << name;
       EXPECT_EQ(first_line(read_text_file(pd + "/summary.csv")), "cell,scenario,method,metric,n,mean,std,ci95_lo,ci95_hi,min,max") << name;
       EXPECT_EQ(first_line(read_text_file(pd + "/tests.csv")).substr(0, 40), "cell,scenario,method_a,method_b,metric,n") << name;
-      const auto g = nlohmann::json::parse(read_text_file(pd + "/grid.json"));
+      const auto g = nlohmann::json::parse(read_text_file(pd + "/grid.json", limits::kMaxJsonBytes));
       EXPECT_EQ(g["runs"].size(), p.runs.size()) << name;
       // Every run finished with a bounded current at every step.
       for (const auto& r : p.runs) EXPECT_EQ(r.invalid_current_steps, 0u) << name;
     }
-    const auto j = nlohmann::json::parse(read_text_file(d + "/" + name + ".json"));
+    const auto j = nlohmann::json::parse(read_text_file(d + "/" + name + ".json", limits::kMaxJsonBytes));
     EXPECT_EQ(j["experiment"], name);
+    if (name == "robustness") {  // the columns issue 17 names, in its order
+      EXPECT_EQ(first_line(read_text_file(d + "/robustness.csv")).substr(0, 84),
+                "cell,scenario,mismatch,method,trials,mean_ov_mV,p95_ov_mV,t80_s,t80_over_oracle,goal");
+    }
     EXPECT_TRUE(j["results"].is_object()) << name;
     EXPECT_NE(read_text_file(d + "/table.md").find("|---|"), std::string::npos) << name;
     fs::remove_all(d);

@@ -74,8 +74,10 @@ struct Mutator {
         return;
       }
   }
-  void text(const char*, std::string& m, const char*) {
-    if (mine()) m += "-changed";
+  void text(const char* n, std::string& m, const char*) {
+    if (!mine()) return;
+    if (std::string(n) == "belief_cell") m = m == "RW9" ? "RW3" : "RW9";  // the one text field with a fixed choice
+    else m += "-changed";
   }
   void numbers(const char*, std::vector<double>& m, const char*, const char*) {
     if (!mine()) return;
@@ -94,8 +96,8 @@ T mutated(int only = -1) {
 // The schema replaces the sizeof guards that identical() had: a new member
 // must be described in schema.hpp, and this is the one place that says so.
 #if defined(__x86_64__) && defined(__GLIBCXX__)
-static_assert(sizeof(Scenario) == 176, "Scenario changed: describe the new field in include/krbms/sim/schema.hpp");
-static_assert(sizeof(MethodParams<double>) == 304,
+static_assert(sizeof(Scenario) == 256, "Scenario changed: describe the new field in include/krbms/sim/schema.hpp");
+static_assert(sizeof(MethodParams<double>) == 392,
               "a method's parameters changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(CellParams) == 232, "CellParams changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(SupervisorConfig<double>) == 216,
@@ -103,9 +105,9 @@ static_assert(sizeof(SupervisorConfig<double>) == 216,
 #endif
 
 TEST(Schema, NamesAreUniqueAndEveryMemberIsDescribed) {
-  EXPECT_EQ(schema::fields<Scenario>().size(), 17u);
-  // 1 CC-CV + 2 MPC + 18 K-R (gate included) + 1 frozen weights + 5 K-OF + 10 EKF.
-  EXPECT_EQ(schema::fields<MethodParams<double>>().size(), 37u);
+  EXPECT_EQ(schema::fields<Scenario>().size(), 24u);
+  // 1 CC-CV + 2 MPC + 18 K-R (gate included) + 1 frozen weights + 5 K-OF + 11 K-DO + 10 EKF.
+  EXPECT_EQ(schema::fields<MethodParams<double>>().size(), 48u);
   std::vector<std::string> names;
   for (const auto& f : schema::fields<Scenario>()) names.push_back(f.name);
   for (const auto& f : schema::fields<MethodParams<double>>()) names.push_back(f.name);
@@ -114,7 +116,8 @@ TEST(Schema, NamesAreUniqueAndEveryMemberIsDescribed) {
   for (const auto& f : schema::fields<MethodParams<double>>()) {
     const std::string n = f.name;
     EXPECT_TRUE(n.rfind("cccv_", 0) == 0 || n.rfind("mpc_", 0) == 0 || n.rfind("kr_", 0) == 0 ||
-                n.rfind("gate", 0) == 0 || n.rfind("kof_", 0) == 0 || n.rfind("ekf_", 0) == 0)
+                n.rfind("gate", 0) == 0 || n.rfind("kof_", 0) == 0 || n.rfind("kdo_", 0) == 0 ||
+                n.rfind("ekf_", 0) == 0)
         << n << ": a method parameter is named with its controller's prefix";
   }
 }
@@ -312,6 +315,16 @@ const CField kCFields[] = {
     {"kof_margin_v", KRBMS_METHOD_KOF, [](krbms_params& p, double v) { p.kof_margin_v = v; return true; }},
     {"kof_r_extra_max_factor", KRBMS_METHOD_KOF, [](krbms_params& p, double v) { p.kof_r_extra_max_factor = v; return true; }},
     {"kof_soc_gain", KRBMS_METHOD_KOF, [](krbms_params& p, double v) { p.kof_soc_gain = v; return true; }},
+    {"kdo_margin_v", KRBMS_METHOD_KDO, [](krbms_params& p, double v) { p.kdo_margin_v = v; return true; }},
+    {"kdo_min_current_frac", KRBMS_METHOD_KDO, [](krbms_params& p, double v) { p.kdo_min_current_frac = v; return true; }},
+    {"kdo_r_extra_max_factor", KRBMS_METHOD_KDO, [](krbms_params& p, double v) { p.kdo_r_extra_max_factor = v; return true; }},
+    {"kdo_r_gain", KRBMS_METHOD_KDO, [](krbms_params& p, double v) { p.kdo_r_gain = v; return true; }},
+    {"kdo_soc_gain", KRBMS_METHOD_KDO, [](krbms_params& p, double v) { p.kdo_soc_gain = v; return true; }},
+    {"kdo_d_gain", KRBMS_METHOD_KDO, [](krbms_params& p, double v) { p.kdo_d_gain = v; return true; }},
+    {"kdo_d_max_v", KRBMS_METHOD_KDO, [](krbms_params& p, double v) { p.kdo_d_max_v = v; return true; }},
+    {"kdo_max_rate_factor", KRBMS_METHOD_KDO, [](krbms_params& p, double v) { p.kdo_max_rate_factor = v; return true; }},
+    {"kdo_sigma_v_volt", KRBMS_METHOD_KDO, [](krbms_params& p, double v) { p.kdo_sigma_v_volt = v; return true; }},
+    {"kdo_sigma_soc", KRBMS_METHOD_KDO, [](krbms_params& p, double v) { p.kdo_sigma_soc = v; return true; }},
 };
 
 krbms_params c_params(krbms_method method) {
@@ -342,6 +355,7 @@ std::string method_of(const std::string& name) {
   if (name.rfind("cccv_", 0) == 0) return "cccv";
   if (name.rfind("mpc_", 0) == 0) return "mpc";
   if (name.rfind("kof_", 0) == 0) return "kof";
+  if (name.rfind("kdo_", 0) == 0) return "kdo";
   if (name.rfind("ekf_", 0) == 0) return "ekf";
   return "kr_gated";  // kr_ and gate_: every K-R check, the gate's included
 }

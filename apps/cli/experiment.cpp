@@ -2,6 +2,7 @@
 // (jobs/experiment_job), with the MPC tuned on held-out seeds and written as
 // krbms reproduce writes it: the same files as reproduce's <experiment>/
 // folder for the same trials and seed.
+#include <algorithm>
 #include <cstdint>
 #include <iostream>
 #include <memory>
@@ -22,6 +23,7 @@ struct ExperimentOptions {
   std::uint64_t trials = 20, seed = 0, heldout = 3;
   unsigned threads = 0;
   bool no_tune = false;
+  bool quick = false;
   std::vector<std::string> cell_files;
   std::string extra_methods;
   std::string scenario_set = kPaperScenarioSet;
@@ -32,7 +34,7 @@ int run_experiment_command(const ExperimentOptions& o) {
   ExperimentRequest req;
   req.name = o.name;
   for (const auto& f : o.cell_files) req.cells.push_back(load_cell_toml(f));
-  req.trials = o.trials;
+  req.trials = o.quick ? std::min<std::uint64_t>(o.trials, 5) : o.trials;
   req.base_seed = o.seed;
   req.threads = o.threads;
   req.extra_methods = split_list(o.extra_methods);
@@ -63,6 +65,7 @@ void add_experiment_commands(CLI::App& app, Commands& commands) {
     e->add_option("--heldout-trials", o->heldout, "held-out trials per cell for the MPC tuning")
         ->check(CLI::PositiveNumber);
     e->add_flag("--no-tune", o->no_tune, "skip the MPC tuning; run the MPC at its defaults");
+    e->add_flag("--quick", o->quick, "at most 5 trials (the reduced form krbms reproduce runs of robustness)");
     add_scenario_set_option(e, o->scenario_set);
     add_cell_set_option(e, o->cell_set);
     commands.push_back({e, [o] { return run_experiment_command(*o); }});

@@ -162,8 +162,14 @@ class SchemaOptions {
       for (const auto& x : c) texts.emplace_back(x.text);
       s.opt = app->add_option(flag_of(n), s.text, o.help_ + doc)->check(CLI::IsMember(texts));
     }
+    /// Ids and names are not overridden on the command line; other text
+    /// fields (a scenario's belief_cell) are.
     template <class M>
-    void text(const char*, M&, const char*) {}  // ids and names are not overridden on the command line
+    void text(const char* n, M&, const char* doc) {
+      if (std::string(n) == "id" || std::string(n) == "name" || std::string(n) == "source") return;
+      Slot& s = add(n);
+      s.opt = app->add_option(flag_of(n), s.text, o.help_ + doc);
+    }
     template <class M>
     void numbers(const char*, M&, const char*, const char*) {}
   };
@@ -191,7 +197,9 @@ class SchemaOptions {
       for (const auto& x : c)
         if (s.text == x.text) m = x.value;
     }
-    void text(const char*, std::string&, const char*) {}
+    void text(const char* n, std::string& m, const char*) {
+      if (is(n)) m = s.text;
+    }
     void numbers(const char*, std::vector<double>&, const char*, const char*) {}
   };
 

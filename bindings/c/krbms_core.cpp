@@ -40,11 +40,11 @@ constexpr std::size_t cmax(std::size_t a, std::size_t b) { return a > b ? a : b;
 template <class S>
 constexpr std::size_t kCtrlBytes =
     cmax(cmax(cmax(sizeof(CccvController<S>), sizeof(MpcController<S>)), sizeof(KOnlyController<S>)),
-         cmax(cmax(sizeof(KrFull<S>), sizeof(KrLin<S>)), sizeof(KofController<S>)));
+         cmax(cmax(sizeof(KrFull<S>), sizeof(KrLin<S>)), cmax(sizeof(KofController<S>), sizeof(KdoController<S>))));
 template <class S>
 constexpr std::size_t kCtrlAlign =
     cmax(cmax(cmax(alignof(CccvController<S>), alignof(MpcController<S>)), alignof(KOnlyController<S>)),
-         cmax(cmax(alignof(KrFull<S>), alignof(KrLin<S>)), alignof(KofController<S>)));
+         cmax(cmax(alignof(KrFull<S>), alignof(KrLin<S>)), cmax(alignof(KofController<S>), alignof(KdoController<S>))));
 
 /// The methods of the table that this library builds: every row with a C
 /// enum value, and each of those of a kind compiled here.
@@ -63,7 +63,8 @@ static_assert(kMethodTable[c_method_index(KRBMS_METHOD_CCCV)].kind == Controller
                   kMethodTable[c_method_index(KRBMS_METHOD_KR_NO_CROSS)].kr_feature_mask == kMaskNoCross &&
                   kMethodTable[c_method_index(KRBMS_METHOD_KR_NO_SOH)].kr_feature_mask == kMaskNoSoh &&
                   kMethodTable[c_method_index(KRBMS_METHOD_KR_GATED)].kr_gate && kMethodTable[c_method_index(KRBMS_METHOD_KR_FROZEN)].kr_frozen &&
-                  kMethodTable[c_method_index(KRBMS_METHOD_KOF)].kind == ControllerKind::kKof,
+                  kMethodTable[c_method_index(KRBMS_METHOD_KOF)].kind == ControllerKind::kKof &&
+                  kMethodTable[c_method_index(KRBMS_METHOD_KDO)].kind == ControllerKind::kKdo,
               "krbms_core.h's krbms_method values name other rows of kMethodTable");
 
 /// What lives inside the caller's opaque storage.
@@ -141,6 +142,7 @@ decltype(auto) visit(I& im, F&& f) noexcept {
     case ControllerKind::kKOnly: return f(as<KOnlyController<S>>(im));
     case ControllerKind::kKrLinear: return f(as<KrLin<S>>(im));
     case ControllerKind::kKof: return f(as<KofController<S>>(im));
+    case ControllerKind::kKdo: return f(as<KdoController<S>>(im));
     default: return f(as<KrFull<S>>(im));  // kKrFull (core_kinds_only: no other kind reaches the core)
   }
 }
@@ -192,6 +194,18 @@ void params_default(typename Api<S>::Params* p, krbms_method method) noexcept {
   p->kof_margin_v = kof.margin_v;
   p->kof_r_extra_max_factor = kof.r_extra_max_factor;
   p->kof_soc_gain = kof.soc_gain;
+  const KdoConfig<S> kdo{};
+  p->kdo_margin_v = kdo.margin_v;
+  p->kdo_min_current_frac = kdo.min_current_frac;
+  p->kdo_r_extra_max_factor = kdo.r_extra_max_factor;
+  p->kdo_r_gain = kdo.r_gain;
+  p->kdo_soc_gain = kdo.soc_gain;
+  p->kdo_d_gain = kdo.d_gain;
+  p->kdo_d_max_v = kdo.d_max_v;
+  p->kdo_sigma_v_volt = kdo.sigma_v_volt;
+  p->kdo_sigma_soc = kdo.sigma_soc;
+  p->kdo_trend = kdo.trend ? 1 : 0;
+  p->kdo_max_rate_factor = kdo.max_rate_factor;
 }
 
 template <class S>
@@ -246,6 +260,22 @@ krbms_status init(typename Api<S>::Handle* c, const typename Api<S>::Params* p) 
       const ConfigStatus s = KofController<S>::check(model, ctx, cfg);
       if (s != ConfigStatus::kOk) return from_config(s);
       new (im->storage) KofController<S>(model, ctx, cfg);
+    } else if (spec.kind == ControllerKind::kKdo) {
+      KdoConfig<S> cfg;
+      cfg.margin_v = p->kdo_margin_v;
+      cfg.min_current_frac = p->kdo_min_current_frac;
+      cfg.r_extra_max_factor = p->kdo_r_extra_max_factor;
+      cfg.r_gain = p->kdo_r_gain;
+      cfg.soc_gain = p->kdo_soc_gain;
+      cfg.d_gain = p->kdo_d_gain;
+      cfg.d_max_v = p->kdo_d_max_v;
+      cfg.sigma_v_volt = p->kdo_sigma_v_volt;
+      cfg.sigma_soc = p->kdo_sigma_soc;
+      cfg.trend = p->kdo_trend != 0;
+      cfg.max_rate_factor = p->kdo_max_rate_factor;
+      const ConfigStatus s = KdoController<S>::check(model, ctx, cfg);
+      if (s != ConfigStatus::kOk) return from_config(s);
+      new (im->storage) KdoController<S>(model, ctx, cfg);
     } else if (spec.kind == ControllerKind::kKOnly) {
       const ConfigStatus s = KOnlyController<S>::check(model, ctx);
       if (s != ConfigStatus::kOk) return from_config(s);
@@ -349,6 +379,11 @@ template <class S, class D>
 void weights_into(const KofController<S>& k, D* d) noexcept {
   d->kof_r_extra_ohm = k.extra_resistance();
 }
+template <class S, class D>
+void weights_into(const KdoController<S>& k, D* d) noexcept {
+  d->kof_r_extra_ohm = k.extra_resistance();
+  d->kdo_offset_v = k.offset_v();
+}
 template <class S, KrHead H, class D>
 void weights_into(const KrController<S, H>& k, D* d) noexcept {
   d->n_weights = KrController<S, H>::kN;
@@ -366,6 +401,7 @@ std::size_t state_bytes(std::uint32_t m) noexcept {
     case ControllerKind::kKOnly: return sizeof(KOnlyController<S>);
     case ControllerKind::kKrLinear: return sizeof(KrLin<S>);
     case ControllerKind::kKof: return sizeof(KofController<S>);
+    case ControllerKind::kKdo: return sizeof(KdoController<S>);
     case ControllerKind::kKrFull: return sizeof(KrFull<S>);
     default: return 0;
   }

@@ -99,25 +99,37 @@ nlohmann::json results_json(const ResidualResult& r) {
   return out;
 }
 
-nlohmann::json results_json(const NearOracleResult& r) {
+nlohmann::json results_json(const RobustnessResult& r) {
   nlohmann::json out;
+  out["trials"] = r.trials;
+  out["reduced"] = r.reduced;
+  out["goal"] = {{"p95_ov_mV_max", kGoalP95OvMv}, {"t80_over_oracle_max", kGoalT80Ratio}};
   out["rows"] = nlohmann::json::array();
-  const std::pair<const char*, double NearOracleValues::*> methods[] = {{"oracle", &NearOracleValues::oracle},
-                                                                        {"mpc", &NearOracleValues::mpc},
-                                                                        {"kr", &NearOracleValues::kr},
-                                                                        {"ekf", &NearOracleValues::ekf},
-                                                                        {"kof", &NearOracleValues::kof}};
-  for (const auto& row : r.rows) {
-    nlohmann::json p95s, t80s;
-    for (const auto& [m, member] : methods) {
-      p95s[m] = json_number(row.p95_ov_mV.*member);
-      t80s[m] = json_number(row.mean_t80_s.*member);
-    }
-    out["rows"].push_back({{"cell", row.cell}, {"scenario", row.scenario}, {"p95_ov_mV", p95s}, {"mean_t80_s", t80s},
-                           {"t80_ratio_kof_oracle", json_number(row.t80_ratio_kof_oracle)},
-                           {"t80_ratio_ekf_oracle", json_number(row.t80_ratio_ekf_oracle)},
-                           {"goal_met", row.goal_met}, {"goal_met_ekf", row.goal_met_ekf}});
-  }
+  for (const auto& row : r.rows)
+    out["rows"].push_back({{"cell", row.cell}, {"scenario", row.scenario}, {"mismatch", row.mismatch},
+                           {"method", row.method}, {"trials", row.trials}, {"mean_ov_mV", json_number(row.mean_ov_mV)},
+                           {"p95_ov_mV", json_number(row.p95_ov_mV)}, {"t80_s", json_number(row.t80_s)},
+                           {"t80_over_oracle", json_number(row.t80_over_oracle)}, {"goal_met", row.goal_met},
+                           {"ov_diff_vs_kdo_mV", json_number(row.ov_diff_vs_kdo_mV)},
+                           {"ov_p_vs_kdo", json_number(row.ov_p_vs_kdo)},
+                           {"t80_diff_vs_kdo_s", json_number(row.t80_diff_vs_kdo_s)},
+                           {"t80_p_vs_kdo", json_number(row.t80_p_vs_kdo)}});
+  out["classes"] = nlohmann::json::array();
+  for (const auto& c : r.classes)
+    out["classes"].push_back({{"mismatch", c.mismatch}, {"method", c.method}, {"rows", c.rows},
+                              {"rows_goal_met", c.rows_goal_met}, {"runaway_charges", c.runaway_charges}, {"mean_ov_mV", json_number(c.mean_ov_mV)},
+                              {"p95_ov_mV", json_number(c.p95_ov_mV)}, {"worst_p95_ov_mV", json_number(c.worst_p95_ov_mV)},
+                              {"mean_t80_over_oracle", json_number(c.mean_t80_over_oracle)},
+                              {"worst_t80_over_oracle", json_number(c.worst_t80_over_oracle)},
+                              {"ov_diff_vs_kdo_mV", json_number(c.ov_vs_kdo.mean_diff)},
+                              {"ov_p_vs_kdo", json_number(c.ov_vs_kdo.p)},
+                              {"t80_ratio_diff_vs_kdo", json_number(c.t80_vs_kdo.mean_diff)},
+                              {"t80_p_vs_kdo", json_number(c.t80_vs_kdo.p)}});
+  out["verdicts"] = nlohmann::json::array();
+  for (const auto& v : r.verdicts)
+    out["verdicts"].push_back({{"mismatch", v.mismatch}, {"learner", v.learner}, {"winner", v.winner},
+                               {"learner_meets_goal", v.learner_meets_goal}, {"ekf_meets_goal", v.ekf_meets_goal},
+                               {"kdo_meets_goal", v.kdo_meets_goal}, {"text", v.text}});
   return out;
 }
 

@@ -63,7 +63,7 @@ void remove_stale_experiments(const ReproduceOptions& opt, const std::string& ou
   }
 }
 
-/// The main grid with the oracle, EKF and K-OF rows, and the paper's MPC
+/// The main grid with the oracle, EKF, K-OF and K-DO rows, and the paper's MPC
 /// tuning on held-out seeds.
 struct MainGrid {
   GridConfig grid;
@@ -83,7 +83,8 @@ MainGrid run_main_grid(const ReproduceOptions& opt, std::uint64_t trials) {
   grid.methods = main_grid_methods();
   grid.methods.insert(grid.methods.begin(), "oracle");  // the bound: a row in every table
   grid.methods.push_back("ekf");                         // the classical re-identification baseline
-  grid.methods.push_back("kof");                         // krbms's recommended controller
+  grid.methods.push_back("kof");                         // krbms's offset-free K step (issue 5)
+  grid.methods.push_back("kdo");                         // krbms's recommended controller (issue 17)
   grid.trials = trials;
   grid.base_seed = opt.base_seed;
   grid.threads = opt.threads;
@@ -116,9 +117,10 @@ ExperimentSettings experiment_settings(const ReproduceOptions& opt, const MainGr
   es.progress = opt.progress;
   es.horizon_s = opt.horizon_s;
   es.scenario_set = opt.scenario_set;
+  es.robustness_trials = std::min(m.grid.trials, opt.robustness_trials);
   // About 3 800 experiment charges repeat main-grid charges exactly (a
-  // sweep's base level is the scenario itself), and 480 of nearoracle's
-  // repeat charges of noise and drift (the same variants).
+  // sweep's base level is the scenario itself), and robustness's clean class
+  // repeats main-grid charges.
   es.reuse = {&m.grid, &m.runs, {}};
   return es;
 }
@@ -220,8 +222,8 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   other.figures = false;
   other.out_dir = out + "/cells_" + other.cell_set;
   other.only.clear();
-  for (const auto& name : experiment_names())
-    if (wanted(opt, name)) other.only.push_back(name);
+  for (const auto& name : experiment_names())  // the claims read every experiment but robustness
+    if (wanted(opt, name) && name != "robustness") other.only.push_back(name);
   const bool compare = opt.compare_cell_sets && !other.only.empty();
   if (compare) other_claims = reproduce(other).claims;
   if (opt.figures && faults) draw({{"fig10_faults", faults_figure(*faults)}});

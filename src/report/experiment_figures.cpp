@@ -76,7 +76,7 @@ std::vector<Figure> figures_of(const AblationResult& r) { return {{"fig5_ablatio
 std::vector<Figure> figures_of(const SohSweepResult& r) { return {{"fig6_soh", sohsweep_figure(r)}}; }
 std::vector<Figure> figures_of(const TempSweepResult& r) { return {{"fig7_temperature", tempsweep_figure(r)}}; }
 std::vector<Figure> figures_of(const ResidualResult& r) { return {{"fig8_residual_acf", residual_figure(r)}}; }
-std::vector<Figure> figures_of(const NearOracleResult& r) { return {{"fig9_nearoracle", nearoracle_figure(r)}}; }
+std::vector<Figure> figures_of(const RobustnessResult& r) { return {{"fig9_robustness", robustness_figure(r)}}; }
 std::vector<Figure> figures_of(const GatingResult&) { return {}; }
 
 }  // namespace
@@ -199,30 +199,30 @@ LinePlot residual_figure(const ResidualResult& r) {
   return p;
 }
 
-BarPlot nearoracle_figure(const NearOracleResult& r) {
+BarPlot robustness_figure(const RobustnessResult& r) {
   BarPlot b;
-  b.title = "p95 over trials of the overshoot (mean over cells): clean, 4x noise, +30 % drift";
-  b.ylabel = "p95 peak voltage above 4.20 V [mV]";
-  std::vector<std::string> ids;
-  for (const auto& row : r.rows)
-    if (std::find(ids.begin(), ids.end(), row.scenario) == ids.end()) ids.push_back(row.scenario);
-  b.categories = ids;
-  const std::pair<const char*, double NearOracleValues::*> methods[] = {{"oracle", &NearOracleValues::oracle},
-                                                                        {"mpc", &NearOracleValues::mpc},
-                                                                        {"kr", &NearOracleValues::kr},
-                                                                        {"ekf", &NearOracleValues::ekf},
-                                                                        {"kof", &NearOracleValues::kof}};
-  for (const auto& [m, member] : methods) {
+  b.title = "Every mismatch a BMS meets: p95 overshoot over every cell, scenario and trial of a class (" +
+            std::to_string(r.trials) + " trials per row)";
+  b.ylabel = "p95 peak voltage above 4.20 V [mV] (log; 0 drawn at 0.1)";
+  b.xlabel = "mismatch class (docs/near-oracle.md)";
+  b.log_y = true;
+  b.log_y_min = 0.1;
+  b.yref = kGoalP95OvMv;
+  b.yref_title = "goal: 5 mV";
+  for (const auto& c : mismatch_classes())
+    for (const auto& row : r.classes)
+      if (row.mismatch == c.id) {
+        b.categories.push_back(c.id);
+        break;
+      }
+  for (const auto& m : robustness_methods()) {
+    if (m == "oracle") continue;  // 0 everywhere: the bound the goal is measured from
     b.series.push_back(method_info(m).label);
-    std::vector<double> v, err;
-    for (const auto& id : ids) {
-      std::vector<double> xs;
-      for (const auto& row : r.rows)
-        if (row.scenario == id) xs.push_back(row.p95_ov_mV.*member);
-      push_bar(xs, v, err);
-    }
+    std::vector<double> v;
+    for (const auto& cat : b.categories)
+      for (const auto& row : r.classes)
+        if (row.mismatch == cat && row.method == m) v.push_back(row.p95_ov_mV);
     b.values.push_back(v);
-    b.errors.push_back(err);
   }
   return b;
 }

@@ -7,6 +7,7 @@
 #include "krbms/report/experiment_tables.hpp"
 #include "krbms/report/grid_report.hpp"
 #include "krbms/sim/error.hpp"
+#include "krbms/sim/text.hpp"
 
 namespace krbms {
 
@@ -23,6 +24,19 @@ void write_experiment(const std::string& dir, const ExperimentResult& result, co
   }
   write_file_atomic(dir + "/" + out.name + ".json", experiment_json_text(result, kGridFormatVersion));
   write_file_atomic(dir + "/table.md", "# " + out.title + "\n\n" + experiment_table_md(result));
+  if (const auto* rob = std::get_if<RobustnessResult>(&result)) write_file_atomic(dir + "/robustness.csv", robustness_csv(*rob));
+}
+
+std::string robustness_csv(const RobustnessResult& r) {
+  std::string s = "cell,scenario,mismatch,method,trials,mean_ov_mV,p95_ov_mV,t80_s,t80_over_oracle,goal_met,"
+                  "ov_diff_vs_recommended_mV,ov_p_vs_recommended,t80_diff_vs_recommended_s,t80_p_vs_recommended\n";
+  for (const auto& row : r.rows)
+    s += csv_text(row.cell) + "," + csv_text(row.scenario) + "," + csv_text(row.mismatch) + "," + csv_text(row.method) +
+         "," + std::to_string(row.trials) + "," + csv_number(row.mean_ov_mV) + "," + csv_number(row.p95_ov_mV) + "," +
+         csv_number(row.t80_s) + "," + csv_number(row.t80_over_oracle) + "," + (row.goal_met ? "1" : "0") + "," +
+         csv_number(row.ov_diff_vs_kdo_mV) + "," + csv_number(row.ov_p_vs_kdo) + "," + csv_number(row.t80_diff_vs_kdo_s) +
+         "," + csv_number(row.t80_p_vs_kdo) + "\n";
+  return s;
 }
 
 }  // namespace krbms

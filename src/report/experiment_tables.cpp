@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
+#include <map>
+#include <tuple>
 
 #include "krbms/sim/methods.hpp"
 #include "krbms/sim/text.hpp"
@@ -56,22 +58,65 @@ std::string table_md(const AblationResult& r) {
   return s;
 }
 
-std::string table_md(const NearOracleResult& r) {
-  std::string s = "| cell | scenario | p95 OV oracle | p95 OV MPC | p95 OV K-R | p95 OV EKF | p95 OV K-OF [mV] | "
-                  "t80 K-OF / oracle | t80 EKF / oracle | K-OF − K-R OV [mV] (p) | K-OF − MPC OV [mV] (p) | "
-                  "K-OF − MPC t80 [s] (p) | K-OF − EKF OV [mV] (p) | goal met K-OF | goal met EKF |\n"
-                  "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|\n";
-  for (const auto& row : r.rows) {
-    const NearOracleValues& p95 = row.p95_ov_mV;
-    s += fmt::format(
-        "| {} | {} | {:.1f} | {:.1f} | {:.1f} | {:.1f} | {:.1f} | {:.4f} | {:.4f} | {:+.1f} ({}) | {:+.1f} ({}) | "
-        "{:+.1f} ({}) | {:+.1f} ({}) | {} | {} |\n",
-        md_text(row.cell), md_text(row.scenario), p95.oracle, p95.mpc, p95.kr, p95.ekf, p95.kof, row.t80_ratio_kof_oracle,
-        row.t80_ratio_ekf_oracle, row.kof_vs_kr_ov_diff_mV, format_p(row.kof_vs_kr_ov_p), row.kof_vs_mpc_ov_diff_mV,
-        format_p(row.kof_vs_mpc_ov_p), row.kof_vs_mpc_t80_diff_s, format_p(row.kof_vs_mpc_t80_p),
-        row.kof_vs_ekf_ov_diff_mV, format_p(row.kof_vs_ekf_ov_p), row.goal_met ? "yes" : "**no**",
-        row.goal_met_ekf ? "yes" : "**no**");
+std::string robustness_class_table_md(const RobustnessResult& r) {
+  std::string s = "| mismatch | method | mean OV [mV] | p95 OV [mV] | worst row p95 OV [mV] | t80 / oracle | "
+                  "worst row t80 / oracle | rows meeting the goal | runaway charges | − K-DO OV [mV] (p) | − K-DO t80/oracle (p) |\n"
+                  "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+  for (const auto& c : r.classes) {
+    const bool self = c.method == "kdo";
+    s += fmt::format("| {} | {} | {:.1f} | {:.1f} | {:.1f} | {:.4f} | {:.4f} | {} / {} | {} | {} | {} |\n", md_text(c.mismatch),
+                     md_text(method_info(c.method).label), c.mean_ov_mV, c.p95_ov_mV, c.worst_p95_ov_mV,
+                     c.mean_t80_over_oracle, c.worst_t80_over_oracle, c.rows_goal_met, c.rows, c.runaway_charges,
+                     self ? std::string("—") : fmt::format("{:+.1f} ({})", c.ov_vs_kdo.mean_diff, format_p(c.ov_vs_kdo.p)),
+                     self ? std::string("—")
+                          : fmt::format("{:+.4f} ({})", c.t80_vs_kdo.mean_diff, format_p(c.t80_vs_kdo.p)));
   }
+  return s;
+}
+
+std::string robustness_verdicts_md(const RobustnessResult& r) {
+  std::string s = "| mismatch | residual learning vs re-identification | verdict |\n|---|---|---|\n";
+  for (const auto& v : r.verdicts) s += "| " + md_text(v.mismatch) + " | " + md_text(v.text) + " | " + v.winner + " |\n";
+  return s;
+}
+
+std::string robustness_goal_table_md(const RobustnessResult& r, bool misses_only) {
+  // One line per (cell, scenario, class): the near-oracle methods side by side.
+  const char* cols[] = {"kdo", "ekf", "kof"};
+  std::string s = "| cell | scenario | mismatch | p95 OV K-DO | p95 OV EKF | p95 OV K-OF [mV] | t80/oracle K-DO | "
+                  "t80/oracle EKF | t80/oracle K-OF | goal K-DO | goal EKF | goal K-OF |\n"
+                  "|---|---|---|---:|---:|---:|---:|---:|---:|---|---|---|\n";
+  std::map<std::tuple<std::string, std::string, std::string>, std::map<std::string, const RobustnessRow*>> by;
+  std::vector<std::tuple<std::string, std::string, std::string>> order;
+  for (const auto& row : r.rows) {
+    const auto k = std::make_tuple(row.cell, row.scenario, row.mismatch);
+    if (!by.count(k)) order.push_back(k);
+    by[k][row.method] = &row;
+  }
+  std::size_t shown = 0;
+  for (const auto& k : order) {
+    const auto& m = by.at(k);
+    if (!m.count("kdo") || !m.count("ekf") || !m.count("kof")) continue;
+    if (misses_only && m.at("kdo")->goal_met) continue;
+    ++shown;
+    s += "| " + md_text(std::get<0>(k)) + " | " + md_text(std::get<1>(k)) + " | " + md_text(std::get<2>(k)) + " |";
+    for (const char* c : cols) s += fmt::format(" {:.1f} |", m.at(c)->p95_ov_mV);
+    for (const char* c : cols) s += fmt::format(" {:.4f} |", m.at(c)->t80_over_oracle);
+    for (const char* c : cols) s += m.at(c)->goal_met ? " yes |" : " **no** |";
+    s += "\n";
+  }
+  if (misses_only && shown == 0) return "K-DO meets the goal in every row.\n";
+  return s;
+}
+
+std::string table_md(const RobustnessResult& r) {
+  std::string s = fmt::format(
+      "{} trials per row{}. Goal: p95 OV <= {:.0f} mV on the true voltage and t80 <= {:.2f} x the oracle's.\n\n",
+      r.trials, r.reduced ? " (reduced: `krbms robustness --out DIR` runs the full table)" : "", kGoalP95OvMv,
+      kGoalT80Ratio);
+  s += "### Per mismatch class (every cell, scenario and trial of the class)\n\n" + robustness_class_table_md(r);
+  s += "\n### The paper's argument: residual learning vs re-identification\n\n" + robustness_verdicts_md(r);
+  s += "\n### Near-oracle goal per cell, scenario and mismatch\n\n" + robustness_goal_table_md(r, false);
   return s;
 }
 

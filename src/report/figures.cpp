@@ -92,19 +92,21 @@ void render(const std::string& dir, const std::string& stem, const BarPlot& p) {
   for (size_t c = 0; c < p.categories.size(); ++c) {
     d += quote(p.categories[c]);
     for (size_t s = 0; s < p.series.size(); ++s)
-      d += " " + num(p.values[s][c]) + " " + num(p.errors.empty() ? 0.0 : p.errors[s][c]);
+      d += " " + num(p.log_y ? std::max(p.values[s][c], p.log_y_min) : p.values[s][c]) + " " +
+           num(p.errors.empty() ? 0.0 : p.errors[s][c]);
     d += "\n";
   }
   write_file_atomic(dat, d);
   std::string g = "set title " + quote(p.title) + "\nset ylabel " + quote(p.ylabel) + "\n";
   g += "set style data histogram\nset style histogram errorbars gap 1 lw 1\nset style fill solid 0.85 border -1\n";
   g += "set boxwidth 0.9\nset grid ytics\nset key outside right top box\nset xtics rotate by -30 nomirror\n";
-  g += "set yrange [0:*]\n";
+  if (!p.xlabel.empty()) g += "set xlabel " + quote(p.xlabel) + "\n";
+  g += p.log_y ? "set logscale y\nset yrange [" + num(p.log_y_min) + ":*]\n" : "set yrange [0:*]\n";
   g += "set datafile columnheaders\n";  // the header line is not a bar group of its own
   bool negative = false;
   for (const auto& v : p.values)
     for (double x : v) negative |= x < 0;
-  if (negative) g += "set yrange [*:*]\n";
+  if (negative && !p.log_y) g += "set yrange [*:*]\n";
   std::string plot = "plot ";
   for (size_t s = 0; s < p.series.size(); ++s) {
     if (s) plot += ", \\\n     ";
@@ -112,6 +114,8 @@ void render(const std::string& dir, const std::string& stem, const BarPlot& p) {
     plot += quote(dat) + " using " + col + ":" + ecol + (s == 0 ? ":xtic(1)" : "") + " lc rgb " + quote(kColors[s % 8]) +
             " title " + quote(p.series[s]);
   }
+  if (!p.yref_title.empty())  // a level line across the chart, in the key
+    plot += ", \\\n     " + num(p.yref) + " with lines dt 2 lw 2 lc rgb \"black\" title " + quote(p.yref_title);
   const std::string width = std::to_string(std::max<size_t>(900, 60 * p.categories.size() * std::max<size_t>(1, p.series.size() / 2)));
   draw(dir, stem, g + plot + "\n", width + ",560");
 }

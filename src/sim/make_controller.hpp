@@ -31,6 +31,9 @@ std::unique_ptr<Controller<S>> make_controller(const std::string& method, const 
     case ControllerKind::kKof:
       detail::require_ok(KofController<S>::check(model, ctx, p.kof), method);
       return std::make_unique<KofController<S>>(model, ctx, p.kof);
+    case ControllerKind::kKdo:
+      detail::require_ok(KdoController<S>::check(model, ctx, p.kdo), method);
+      return std::make_unique<KdoController<S>>(model, ctx, p.kdo);
     case ControllerKind::kEkf:
       detail::require_ok(EkfController<S>::check(model, ctx, p.ekf), method);
       return std::make_unique<EkfController<S>>(model, ctx, p.ekf);

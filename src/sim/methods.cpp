@@ -46,6 +46,16 @@ std::string to_string(ConfigStatus s) {
   return "unknown status";
 }
 
+MethodParams<double> bms_sensor_params(const MethodParams<double>& p, const Scenario& s) {
+  if (!s.noise_known || !(s.noise_scale > 1.0)) return p;
+  MethodParams<double> q = p;
+  q.ekf.sigma_v_volt *= s.noise_scale;
+  q.ekf.sigma_soc *= s.noise_scale;
+  q.kdo.sigma_v_volt *= s.noise_scale;
+  q.kdo.sigma_soc *= s.noise_scale;
+  return q;
+}
+
 bool identical(const MethodParams<double>& a, const MethodParams<double>& b) {
   // The sample hook is not a parameter (not in the schema): a run with one has a side effect.
   if (a.kr.on_sample || b.kr.on_sample || a.kr.on_sample_ctx != b.kr.on_sample_ctx) return false;

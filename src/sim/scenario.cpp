@@ -2,6 +2,7 @@
 
 #include <algorithm>
 
+#include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/limits.hpp"
 #include "krbms/sim/validate.hpp"
@@ -91,6 +92,16 @@ void validate(const Scenario& s, const std::string& where) {
   }
   require_printable(where, "id", s.id);
   require_printable(where, "name", s.name);
+  require_printable(where, "belief_cell", s.belief_cell);
+  if (!s.belief_cell.empty()) {
+    const auto& names = builtin_cell_names();
+    if (s.belief_cell != "RW26" && std::find(names.begin(), names.end(), s.belief_cell) == names.end()) {
+      std::string known;
+      for (const auto& n : names) known += n + ", ";
+      throw InputError(where + ": belief_cell = '" + s.belief_cell + "': not a built-in cell (" + known +
+                       "RW26, or empty for the plant's own)");
+    }
+  }
   // Bounded before any work (issue 19): horizon_s / dt_s steps a charge.
   if (limits::steps_of(s.horizon_s, s.dt_s) > limits::kMaxStepsPerCharge)
     fail_field(where, "dt_s", s.dt_s,
@@ -121,7 +132,9 @@ double cc_target_a(const CellParams& cell, const Scenario& s) { return s.c_rate 
 
 double ceiling_current_a(const CellParams& cell, const Scenario& s) { return s.i_max_c_rate * one_c_a(cell, s); }
 
-EcmModel<double> believed_model(const CellParams& cell, const Scenario& s) {
+EcmModel<double> believed_model(const CellParams& plant_cell, const Scenario& s) {
+  // issue 17: a BMS that knows only a literature cell believes its parameters.
+  const CellParams cell = s.belief_cell.empty() ? plant_cell : builtin_cell(s.belief_cell, kLiteratureCellSet);
   double r0 = cell.r0_ohm, r1 = cell.r1_ohm, r2 = cell.r2_ohm, q = cell.q_fresh_ah;
   if (s.belief == BeliefReference::kTrueCondition) {
     const TheveninPlant plant(cell, plant_conditions(s));
@@ -138,8 +151,13 @@ EcmModel<double> believed_model(const CellParams& cell, const Scenario& s) {
   m.r2_ohm = r2 * under;
   m.c1_farad = cell.c1_farad;
   m.c2_farad = cell.c2_farad;
-  m.q_ah = q;
-  if (!m.ocv.assign(cell.ocv.soc.data(), cell.ocv.v_volt.data(), static_cast<int>(cell.ocv.soc.size())))
+  m.q_ah = q * (1.0 + s.capacity_belief_frac);
+  // A44: believed OCV = OCV + offset + tilt (SOC - 0.5) / 0.8 -- the tilt's
+  // error is -tilt/2 at SOC 0.1 and +tilt/2 at 0.9.
+  std::vector<double> ocv_v = cell.ocv.v_volt;
+  for (std::size_t k = 0; k < ocv_v.size(); ++k)
+    ocv_v[k] += s.ocv_offset_v + s.ocv_tilt_v * (cell.ocv.soc[k] - 0.5) / 0.8;
+  if (!m.ocv.assign(cell.ocv.soc.data(), ocv_v.data(), static_cast<int>(cell.ocv.soc.size())))
     throw InputError("cell " + cell.name + ": ocv table cannot be loaded into the controller (2..64 increasing points)");
   return m;
 }

@@ -100,7 +100,7 @@ SimResult run(const SimRequest& req) {
   const ChargeContext<double> ctx_d =
       req.controller ? charge_context(req.cell, sc) : method_charge_context(req.cell, sc, req.method);
   const ChargeContext<S> ctx = convert_context<S>(ctx_d);
-  MethodParams<S> params = convert_params<S>(req.params);
+  MethodParams<S> params = convert_params<S>(bms_sensor_params(req.params, sc));
   if (req.sample_sink) {
     params.kr.on_sample = &collect_sample<S>;
     params.kr.on_sample_ctx = req.sample_sink;
@@ -171,6 +171,8 @@ SimResult run(const SimRequest& req) {
     const double v_now = TheveninPlant::terminal_voltage_at(ocv_x, x, i_prev, res_x);
     const TrueReading truth{t, v_now, i_prev, x.temp_k - phys::kCelsiusToKelvin, x.soc};
     Measurement<double> md = measure(truth, noise, tape ? tape + kNormalsPerReading * n : normals.next());
+    md.soc += sc.soc_bias;  // issue 17: biased sensors (+0.0 leaves a reading bit-identical)
+    md.temp_c += sc.temp_bias_c;
     if (injector.apply(md, dt)) ++safety.fault_active_steps;
     const StepResult<S> out = active->step(convert_measurement<S>(md));
     double i = static_cast<double>(out.current_a);

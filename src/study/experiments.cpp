@@ -16,6 +16,8 @@ ExperimentResult run_as_result(const ExperimentSettings& s) {
   return Run(s);
 }
 
+ExperimentResult run_robustness_default(const ExperimentSettings& s) { return run_robustness(s, s.robustness_trials); }
+
 /// Every experiment, in the order krbms reproduce runs them.
 const std::vector<std::pair<std::string, Runner>>& registry() {
   static const std::vector<std::pair<std::string, Runner>> r = {
@@ -28,7 +30,7 @@ const std::vector<std::pair<std::string, Runner>>& registry() {
       {"sohsweep", run_as_result<SohSweepResult, run_sohsweep>},
       {"tempsweep", run_as_result<TempSweepResult, run_tempsweep>},
       {"gating", run_as_result<GatingResult, run_gating>},
-      {"nearoracle", run_as_result<NearOracleResult, run_nearoracle>}};
+      {"robustness", run_robustness_default}};
   return r;
 }
 

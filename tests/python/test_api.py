@@ -26,7 +26,7 @@ def test_listings_equal_krbms_list():
     assert krbms.scenarios() == s["scenarios"] == ["S1", "S3", "S5"]
     assert krbms.methods() == s["methods"]
     info = krbms.method_info("recommended")
-    assert info["label"] == "K-OF (recommended)" and info["needs_plant"] is False
+    assert info["label"] == "K-DO (recommended)" and info["needs_plant"] is False
     assert krbms.method_info("oracle")["needs_plant"] is True
 
 

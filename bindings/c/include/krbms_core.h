@@ -87,8 +87,9 @@ typedef enum krbms_method {
   KRBMS_METHOD_KR_NO_SOH = 6,   /**< "kr_no_soh": without the SOH feature */
   KRBMS_METHOD_KR_GATED = 7,    /**< "kr_gated": K-R with the gate on |eK|_RMS and SOH */
   KRBMS_METHOD_KR_FROZEN = 8,   /**< "kr_frozen": KR_full with fixed read-out weights kr_frozen_w2 */
-  KRBMS_METHOD_KOF = 9,         /**< "kof" (alias "recommended"): offset-free K step, eK as an extra resistance */
-  KRBMS_METHOD_COUNT = 10
+  KRBMS_METHOD_KOF = 9,         /**< "kof": offset-free K step, eK as an extra resistance */
+  KRBMS_METHOD_KDO = 10,        /**< "kdo" (alias "recommended"): K step with a disturbance observer */
+  KRBMS_METHOD_COUNT = 11
 } krbms_method;
 
 /** Result codes. krbms_status_string() gives a one-line description. */
@@ -169,6 +170,18 @@ typedef struct krbms_params {
   double kof_margin_v;
   double kof_r_extra_max_factor;
   double kof_soc_gain;
+  /* kdo (docs/near-oracle.md); the sensor sigmas are what the BMS knows of its sensors */
+  double kdo_margin_v;
+  double kdo_min_current_frac;
+  double kdo_r_extra_max_factor;
+  double kdo_r_gain;
+  double kdo_soc_gain;
+  double kdo_d_gain;
+  double kdo_d_max_v;
+  double kdo_sigma_v_volt;
+  double kdo_sigma_soc;
+  int kdo_trend;              /**< nonzero: track the trend of r_x (default 1) */
+  double kdo_max_rate_factor;
 } krbms_params;
 
 /** One control period's readings. Charge current positive. */
@@ -204,7 +217,8 @@ typedef struct krbms_diagnostics {
   double gate;            /**< kr_gated: the gate's last value; 1 otherwise */
   int n_weights;          /**< 16 (reservoir), 8 (linear) or 0 */
   double weights[KRBMS_MAX_WEIGHTS];  /**< the current read-out weights w2 */
-  double kof_r_extra_ohm; /**< kof: the identified extra series resistance; 0 otherwise */
+  double kof_r_extra_ohm; /**< kof, kdo: the identified extra series resistance; 0 otherwise */
+  double kdo_offset_v;    /**< kdo: the identified voltage offset; 0 otherwise */
   uint32_t state_bytes;   /**< sizeof of this method's controller state */
 } krbms_diagnostics;
 
@@ -227,6 +241,10 @@ typedef struct krbms_paramsf {
   int gate_window;
   float kr_frozen_w2[KRBMS_MAX_WEIGHTS];
   float kof_ema_gain, kof_min_current_frac, kof_margin_v, kof_r_extra_max_factor, kof_soc_gain;
+  float kdo_margin_v, kdo_min_current_frac, kdo_r_extra_max_factor, kdo_r_gain, kdo_soc_gain, kdo_d_gain, kdo_d_max_v,
+      kdo_sigma_v_volt, kdo_sigma_soc;
+  int kdo_trend;
+  float kdo_max_rate_factor;
 } krbms_paramsf;
 
 typedef struct krbms_measurementf {
@@ -247,6 +265,7 @@ typedef struct krbms_diagnosticsf {
   int n_weights;
   float weights[KRBMS_MAX_WEIGHTS];
   float kof_r_extra_ohm;
+  float kdo_offset_v;
   uint32_t state_bytes;
 } krbms_diagnosticsf;
 

@@ -10,6 +10,7 @@
 #include <cstdint>
 
 #include "krbms/control/cccv.hpp"
+#include "krbms/control/kdo.hpp"
 #include "krbms/control/kof.hpp"
 #include "krbms/control/konly.hpp"
 #include "krbms/control/kr.hpp"
@@ -25,6 +26,7 @@ enum class ControllerKind : std::uint8_t {
   kKrFull,    ///< KrController<S, KrHead::kReservoir> (KR_full and its variants)
   kKrLinear,  ///< KrController<S, KrHead::kLinear>
   kKof,       ///< KofController
+  kKdo,       ///< KdoController
   kEkf,       ///< EkfController (control/ekf.hpp; host only)
   kOracle,    ///< the oracle: knows the plant, built by simulate() (sim/simulate.cpp)
 };
@@ -70,12 +72,14 @@ inline constexpr MethodSpec kMethodTable[] = {
      ControllerKind::kKrFull, kMaskAll, false, true, 8, nullptr},
     {"kof", "K-OF", "krbms's offset-free K step: eK identified as an extra series resistance (docs/near-oracle.md)",
      ControllerKind::kKof, kMaskAll, false, false, 9, nullptr},
+    {"kdo", "K-DO", "krbms's K step with a disturbance observer: extra resistance and offset (docs/near-oracle.md)",
+     ControllerKind::kKdo, kMaskAll, false, false, 10, nullptr},
     {"ekf", "EKF", "joint EKF (Plett 2004) re-identifying SOC, V1, V2, R0; K step on the re-identified model",
      ControllerKind::kEkf, kMaskAll, false, false, kNoCMethod, nullptr},
     {"oracle", "Oracle", "knows the true plant and state, no noise: the physical bound", ControllerKind::kOracle,
      kMaskAll, false, false, kNoCMethod, nullptr},
-    {"recommended", "K-OF (recommended)", "alias of the controller krbms recommends (kof; see the README)",
-     ControllerKind::kKof, kMaskAll, false, false, 9, "kof"},
+    {"recommended", "K-DO (recommended)", "alias of the controller krbms recommends (kdo; see the README)",
+     ControllerKind::kKdo, kMaskAll, false, false, 10, "kdo"},
 };
 
 inline constexpr std::size_t kMethodCount = sizeof(kMethodTable) / sizeof(kMethodTable[0]);

@@ -17,7 +17,7 @@ nlohmann::json results_json(const CrosscellResult& r);
 nlohmann::json results_json(const SweepResult& r);
 nlohmann::json results_json(const AblationResult& r);
 nlohmann::json results_json(const ResidualResult& r);
-nlohmann::json results_json(const NearOracleResult& r);
+nlohmann::json results_json(const RobustnessResult& r);
 nlohmann::json results_json(const GatingResult& r);
 
 /// The text of <name>.json: {"version", "experiment", "title", "results"}.

@@ -30,6 +30,9 @@ struct ReproduceOptions {
   std::uint64_t compare_trials = 5;  ///< trials of that second run (at most `trials`), to keep reproduce within ~10 s
   double horizon_s = 0;           ///< 0: the scenarios' own horizon (tests use short ones)
   std::uint64_t heldout_trials = 3;  ///< MPC tuning
+  /// Trials per row of the robustness experiment (at most `trials`): reduced
+  /// to keep reproduce within ~10 s; `krbms robustness` runs 20.
+  std::uint64_t robustness_trials = 5;
   std::function<Progress(const std::string&)> progress;
 };
 

@@ -27,7 +27,7 @@ BarPlot ablation_figure(const AblationResult& r);       ///< fig5: mean OV per a
 LinePlot sohsweep_figure(const SohSweepResult& r);      ///< fig6: |R| and OV reduction vs SOH
 LinePlot tempsweep_figure(const TempSweepResult& r);    ///< fig7: |R| and OV reduction vs ambient
 LinePlot residual_figure(const ResidualResult& r);      ///< fig8: eK autocorrelation, first cell
-BarPlot nearoracle_figure(const NearOracleResult& r);   ///< fig9: p95 OV per method and variant
+BarPlot robustness_figure(const RobustnessResult& r);   ///< fig9: p95 OV per method and mismatch class
 BarPlot faults_figure(const FaultsResult& f);           ///< fig10: worst OV per fault class
 
 /// The figures of one experiment (none for gating).

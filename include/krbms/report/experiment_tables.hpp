@@ -11,7 +11,13 @@ std::string table_md(const CrosscellResult& r);
 std::string table_md(const SweepResult& r);
 std::string table_md(const AblationResult& r);
 std::string table_md(const ResidualResult& r);
-std::string table_md(const NearOracleResult& r);
+std::string table_md(const RobustnessResult& r);
+/// Parts of the robustness table: per class and method; the verdicts; the
+/// near-oracle goal per (cell, scenario, class) -- only K-DO's misses when
+/// `misses_only` ("K-DO meets the goal in every row." when there are none).
+std::string robustness_class_table_md(const RobustnessResult& r);
+std::string robustness_verdicts_md(const RobustnessResult& r);
+std::string robustness_goal_table_md(const RobustnessResult& r, bool misses_only);
 std::string table_md(const GatingResult& r);
 
 /// The table of whichever experiment `r` is.

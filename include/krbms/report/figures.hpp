@@ -25,6 +25,11 @@ struct LinePlot {
 
 struct BarPlot {
   std::string title, ylabel;
+  std::string xlabel;          ///< the x-axis title (none when empty)
+  bool log_y = false;          ///< logarithmic y axis; values below log_y_min are drawn at it
+  double log_y_min = 0.1;
+  double yref = 0;             ///< a dashed horizontal reference line when yref_title is set
+  std::string yref_title;
   std::vector<std::string> categories;
   std::vector<std::string> series;
   std::vector<std::vector<double>> values;  ///< [series][category]

@@ -7,6 +7,7 @@
 
 #include "krbms/control/cccv.hpp"
 #include "krbms/control/ekf.hpp"
+#include "krbms/control/kdo.hpp"
 #include "krbms/control/kof.hpp"
 #include "krbms/control/kr.hpp"
 #include "krbms/control/method_table.hpp"
@@ -44,10 +45,17 @@ struct MethodParams {
   MpcConfig<S> mpc{};
   KrConfig<S> kr{};
   KofConfig<S> kof{};
+  KdoConfig<S> kdo{};
   EkfConfig<S> ekf{};
   /// kr_frozen: the 16 reservoir read-out weights fitted offline (cross-cell).
   std::vector<double> frozen_w2;
 };
+
+/// The parameters with the sensor model the BMS is configured with: when the
+/// scenario's noise_known (A44), the ekf and kdo sensor sigmas are multiplied
+/// by max(1, noise_scale) -- a BMS designer knows the sensors are noisier
+/// than nominal, and never configures a sigma below the datasheet's.
+MethodParams<double> bms_sensor_params(const MethodParams<double>& p, const Scenario& s);
 
 /// Every parameter equal (exact floating-point equality; NaN is never equal),
 /// and no K-R sample hook on either (a run with a hook has a side effect).

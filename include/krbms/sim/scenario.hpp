@@ -45,6 +45,19 @@ struct Scenario {
   double dt_s = paper::kDt_s;
   double noise_scale = 1.0;         ///< multiplies every sensor sigma
   double r0_drift_frac = 0.0;       ///< plant R_int ramps to (1 + x) over the horizon
+  // What the BMS gets wrong beyond the resistances (issue 17, docs/assumptions.md A44).
+  double ocv_offset_v = 0.0;        ///< believed OCV = true OCV + this at every SOC [V]
+  double ocv_tilt_v = 0.0;          ///< believed OCV error rises by this from SOC 0.1 to 0.9, zero at 0.5 [V]
+  double capacity_belief_frac = 0.0;  ///< believed capacity = reference x (1 + x)
+  double soc_bias = 0.0;            ///< added to every SOC reading (a biased SOC estimate)
+  double temp_bias_c = 0.0;         ///< added to every temperature reading [degC]
+  /// The BMS is configured with the actual sensor noise level (the sensor
+  /// sigmas of ekf and kdo scale with noise_scale); false: with the nominal one.
+  bool noise_known = true;
+  /// Believe the literature parameters of this built-in cell instead of the
+  /// plant's own (empty: the plant's); mismatch, capacity_belief_frac and the
+  /// OCV errors apply on top.
+  std::string belief_cell;
   BeliefReference belief = BeliefReference::kFreshReference;
   bool c_rate_on_fresh_capacity = true;  ///< OPEN A10: 1 C = Q_fresh (nameplate) [A]
 };

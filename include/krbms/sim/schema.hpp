@@ -115,6 +115,17 @@ void describe_scenario(Sc& s, V& v) {
   v.number("noise_scale", s.noise_scale, "", closed(0.0, 100.0), "multiplies every sensor sigma");
   v.number("r0_drift_frac", s.r0_drift_frac, "", closed(-0.5, 5.0),
            "plant R_int ramps to (1 + x) x over the window (A19)");
+  v.number("ocv_offset_v", s.ocv_offset_v, "V", closed(-0.5, 0.5), "believed OCV = true OCV + this (A44)");
+  v.number("ocv_tilt_v", s.ocv_tilt_v, "V", closed(-0.5, 0.5),
+           "believed OCV error rises by this from SOC 0.1 to 0.9, zero at SOC 0.5 (A44)");
+  v.number("capacity_belief_frac", s.capacity_belief_frac, "", lo_open(-1.0, 1.0),
+           "believed capacity = reference x (1 + x) (A44)");
+  v.number("soc_bias", s.soc_bias, "", closed(-0.5, 0.5), "added to every SOC reading (A44)");
+  v.number("temp_bias_c", s.temp_bias_c, "degC", closed(-50.0, 50.0), "added to every temperature reading (A44)");
+  v.flag("noise_known", s.noise_known,
+         "the BMS is configured with the actual sensor noise (ekf and kdo sensor sigmas x noise_scale) (A44)");
+  v.text("belief_cell", s.belief_cell,
+         "believe this built-in cell's literature parameters instead of the plant's own (empty: the plant's) (A44)");
   v.choice("belief", s.belief, kBeliefChoices, "where the controller's believed ECM is taken (A10)");
   v.choice("c_rate_base", s.c_rate_on_fresh_capacity, kCRateBaseChoices,
            "1 C = the fresh (nameplate) or the aged capacity (A10)");
@@ -174,6 +185,22 @@ void describe_method_params(P& p, V& v) {
   v.number("kof_r_extra_max_factor", p.kof.r_extra_max_factor, "", positive(),
            "K-OF: r_x clamped to [-0.5, this] x R_int,m");
   v.number("kof_soc_gain", p.kof.soc_gain, "", lo_open(0.0, 1.0), "K-OF: complementary SOC filter gain");
+  v.number("kdo_margin_v", p.kdo.margin_v, "V", closed(0.0, kInf), "K-DO: aim this far below V_target");
+  v.number("kdo_min_current_frac", p.kdo.min_current_frac, "", lo_open(0.0, 1.0),
+           "K-DO: learn r_x and d only while I_prev >= this x I_max");
+  v.number("kdo_r_extra_max_factor", p.kdo.r_extra_max_factor, "", positive(),
+           "K-DO: r_x clamped to [-0.5, this] x R_int,m");
+  v.number("kdo_r_gain", p.kdo.r_gain, "", lo_open(0.0, 1.0), "K-DO: r_x average gain at the nominal voltage noise");
+  v.number("kdo_soc_gain", p.kdo.soc_gain, "", lo_open(0.0, 1.0), "K-DO: SOC filter gain at the nominal SOC noise");
+  v.number("kdo_d_gain", p.kdo.d_gain, "", lo_open(0.0, 1.0), "K-DO: offset average gain at the nominal voltage noise");
+  v.number("kdo_d_max_v", p.kdo.d_max_v, "V", positive(), "K-DO: bound on |d|");
+  v.flag("kdo_trend", p.kdo.trend, "K-DO: track the trend of r_x too (double exponential smoothing)");
+  v.number("kdo_max_rate_factor", p.kdo.max_rate_factor, "", positive(),
+           "K-DO: |trend of r_x| bounded by this x R_int,m per step");
+  v.number("kdo_sigma_v_volt", p.kdo.sigma_v_volt, "V", positive(),
+           "K-DO: the voltage noise sigma the BMS is configured with (x noise_scale when the scenario's noise_known)");
+  v.number("kdo_sigma_soc", p.kdo.sigma_soc, "", positive(),
+           "K-DO: the SOC reading noise sigma the BMS is configured with (x noise_scale when noise_known)");
   v.number("ekf_sigma_v_volt", p.ekf.sigma_v_volt, "V", positive(), "EKF: voltage measurement noise sigma");
   v.number("ekf_sigma_soc", p.ekf.sigma_soc, "", positive(), "EKF: SOC reading noise sigma");
   v.number("ekf_q_soc", p.ekf.q_soc, "", positive(), "EKF: SOC random walk per step (A39)");

@@ -1,7 +1,7 @@
 // What every experiment of the paper (spec §8) shares: its settings, its
 // grids, and the K-R-vs-K-only contrast row most of them report. Each
 // experiment has its own header (crosscell.hpp, sweeps.hpp, ablation.hpp,
-// residual.hpp, nearoracle.hpp, gating.hpp) and returns a typed result;
+// residual.hpp, robustness.hpp, gating.hpp) and returns a typed result;
 // report/experiment_tables formats it, io/experiment_json serializes it.
 #pragma once
 #include <functional>
@@ -24,6 +24,9 @@ struct ExperimentSettings {
   /// ekf, kof): their rows are in runs.csv, summary.csv and tests.csv; the
   /// experiment's own table keeps the paper's methods.
   std::vector<std::string> extra_methods;
+  /// The robustness experiment's trials per row (0: `trials`); krbms
+  /// reproduce runs it reduced (docs/near-oracle.md).
+  std::uint64_t robustness_trials = 0;
   /// Makes a progress callback for a label (may return an empty one).
   std::function<Progress(const std::string&)> progress;
   /// Earlier complete grids (krbms reproduce: the main grid, then the parts

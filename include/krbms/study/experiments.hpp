@@ -12,8 +12,8 @@
 #include "krbms/study/crosscell.hpp"
 #include "krbms/study/experiment.hpp"
 #include "krbms/study/gating.hpp"
-#include "krbms/study/nearoracle.hpp"
 #include "krbms/study/residual.hpp"
+#include "krbms/study/robustness.hpp"
 #include "krbms/study/sweeps.hpp"
 
 namespace krbms {
@@ -21,9 +21,9 @@ namespace krbms {
 /// One experiment's result; the alternative says which experiment it is.
 using ExperimentResult =
     std::variant<CrosscellResult, MismatchResult, NoiseResult, DriftResult, AblationResult, ResidualResult,
-                 SohSweepResult, TempSweepResult, GatingResult, NearOracleResult>;
+                 SohSweepResult, TempSweepResult, GatingResult, RobustnessResult>;
 
-/// crosscell, mismatch, noise, drift, ablation, residual, sohsweep, tempsweep, gating, nearoracle.
+/// crosscell, mismatch, noise, drift, ablation, residual, sohsweep, tempsweep, gating, robustness.
 const std::vector<std::string>& experiment_names();
 /// Throws UsageError for an unknown name or no cells.
 ExperimentResult run_experiment(const std::string& name, const ExperimentSettings& s);

@@ -1,0 +1,244 @@
+#include "krbms/study/robustness.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <tuple>
+
+#include "experiment_support.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+
+namespace krbms {
+
+namespace {
+
+// The combined worst case takes each class at the sign that makes the
+// controller believe it has more headroom than it has (docs/assumptions.md
+// A44): a lower believed OCV (offset -20 mV, tilt -20 mV: -10 mV at SOC 0.9),
+// a larger believed capacity (its SOC lags), an SOC reading 3 % low, a
+// temperature reading 3 degC high (warmer: lower resistance to a model that
+// reads T), 4x noise and the +30 % drift.
+void worst_case(Scenario& x) {
+  x.ocv_offset_v = -0.020;
+  x.ocv_tilt_v = -0.020;
+  x.capacity_belief_frac = 0.10;
+  x.soc_bias = -0.03;
+  x.temp_bias_c = 3.0;
+  x.noise_scale = 4.0;
+  x.r0_drift_frac = 0.30;
+}
+
+/// The literature cell a BMS without a calibration would believe RW26 to be
+/// (A44): RW9, the paper's reference cell, with its published parameters.
+constexpr const char* kRealCellBelief = "RW9";
+
+double p95(std::vector<double> v) { return quantile_nearest_rank(std::move(v), 0.95); }
+
+struct Key {
+  std::string cell, scenario, mismatch;
+  bool operator<(const Key& o) const {
+    return std::tie(cell, scenario, mismatch) < std::tie(o.cell, o.scenario, o.mismatch);
+  }
+};
+
+/// Per method, the trials' OV and t80 in trial order.
+struct Samples {
+  std::map<std::string, std::vector<double>> ov, t80;
+  std::map<std::string, std::size_t> runaway;
+};
+
+bool meets(double p95_ov, double ratio) { return p95_ov <= kGoalP95OvMv && ratio <= kGoalT80Ratio; }
+
+std::string fmt1(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.1f", v);
+  return b;
+}
+
+RobustnessVerdict verdict_of(const std::string& cls, const std::map<std::string, const RobustnessClassRow*>& by) {
+  RobustnessVerdict v;
+  v.mismatch = cls;
+  const RobustnessClassRow* kr = by.count("kr") ? by.at("kr") : nullptr;
+  const RobustnessClassRow* lin = by.count("kr_linear") ? by.at("kr_linear") : nullptr;
+  const RobustnessClassRow* ekf = by.count("ekf") ? by.at("ekf") : nullptr;
+  const RobustnessClassRow* kdo = by.count("kdo") ? by.at("kdo") : nullptr;
+  if (!kr || !lin || !ekf || !kdo) return v;
+  const RobustnessClassRow* learner = lin->mean_ov_mV < kr->mean_ov_mV ? lin : kr;
+  v.learner = learner->method;
+  auto all_met = [](const RobustnessClassRow* r) { return r->rows > 0 && r->rows_goal_met == r->rows; };
+  v.learner_meets_goal = all_met(learner);
+  v.ekf_meets_goal = all_met(ekf);
+  v.kdo_meets_goal = all_met(kdo);
+  // Learner vs EKF on the class's charges: the paired tests against kdo
+  // share the pairs, so the difference learner - ekf is their difference.
+  const double d_ov = learner->mean_ov_mV - ekf->mean_ov_mV;
+  const double d_t80 = learner->mean_t80_over_oracle - ekf->mean_t80_over_oracle;
+  const double tol_ov = 0.5, tol_t80 = 0.005;  // practical ties: 0.5 mV, 0.5 % of t80
+  const bool learner_better = d_ov < -tol_ov && d_t80 <= tol_t80;
+  const bool ekf_better = d_ov > tol_ov && d_t80 >= -tol_t80;
+  v.winner = learner_better ? "residual learning" : ekf_better ? "re-identification" : "neither (trade-off or tie)";
+  std::string t = "mean OV " + learner->method + " " + fmt1(learner->mean_ov_mV) + " mV vs EKF " +
+                  fmt1(ekf->mean_ov_mV) + " mV, t80/oracle " + fmt1(100 * learner->mean_t80_over_oracle) +
+                  " % vs " + fmt1(100 * ekf->mean_t80_over_oracle) + " %: ";
+  if (learner_better) t += "residual learning wins";
+  else if (ekf_better) t += "re-identification wins";
+  else t += "neither wins on both axes";
+  if (!v.learner_meets_goal && !v.ekf_meets_goal) t += "; both miss the goal";
+  t += v.kdo_meets_goal ? "; K-DO meets it in every row"
+                        : "; K-DO meets it in " + std::to_string(kdo->rows_goal_met) + " of " +
+                              std::to_string(kdo->rows) + " rows";
+  v.text = t;
+  return v;
+}
+
+}  // namespace
+
+const std::vector<MismatchClass>& mismatch_classes() {
+  static const std::vector<MismatchClass> c = {
+      {"clean", "the paper's scenario: resistance mismatch only", [](Scenario&) {}},
+      {"ocv+20mV", "believed OCV 20 mV above the true one", [](Scenario& x) { x.ocv_offset_v = 0.020; }},
+      {"ocv-20mV", "believed OCV 20 mV below the true one", [](Scenario& x) { x.ocv_offset_v = -0.020; }},
+      {"tilt+20mV", "believed OCV error -10 mV at SOC 0.1 rising to +10 mV at 0.9",
+       [](Scenario& x) { x.ocv_tilt_v = 0.020; }},
+      {"tilt-20mV", "believed OCV error +10 mV at SOC 0.1 falling to -10 mV at 0.9",
+       [](Scenario& x) { x.ocv_tilt_v = -0.020; }},
+      {"cap+10%", "believed capacity 10 % above the reference", [](Scenario& x) { x.capacity_belief_frac = 0.10; }},
+      {"cap-10%", "believed capacity 10 % below the reference", [](Scenario& x) { x.capacity_belief_frac = -0.10; }},
+      {"soc+3%", "SOC estimate biased +3 %", [](Scenario& x) { x.soc_bias = 0.03; }},
+      {"soc-3%", "SOC estimate biased -3 %", [](Scenario& x) { x.soc_bias = -0.03; }},
+      {"temp+3C", "temperature reading biased +3 degC", [](Scenario& x) { x.temp_bias_c = 3.0; }},
+      {"temp-3C", "temperature reading biased -3 degC", [](Scenario& x) { x.temp_bias_c = -3.0; }},
+      {"noise4x", "4x sensor noise, its level known to the BMS", [](Scenario& x) { x.noise_scale = 4.0; }},
+      {"drift+30%", "plant R_int drifts +30 % over the charge", [](Scenario& x) { x.r0_drift_frac = 0.30; }},
+      {"worst", "all at once, each at its worse sign (OCV -20 mV, tilt -20 mV, capacity +10 %, SOC -3 %, T +3 degC, "
+                "4x noise, +30 % drift)",
+       worst_case},
+      {"rw26-lit", "plant: the real cell RW26 (calibrated from NASA data); belief: the literature RW9",
+       [](Scenario& x) {
+         x.belief_cell = kRealCellBelief;
+         x.mismatch = 0.0;  // the belief is wrong by being another cell
+       },
+       true},
+  };
+  return c;
+}
+
+const std::vector<std::string>& robustness_methods() {
+  static const std::vector<std::string> m = {"oracle", "konly", "kr", "kr_linear", "kof", "ekf", "kdo"};
+  return m;
+}
+
+RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_t trials) {
+  detail::require_cells(settings, "robustness");
+  ExperimentSettings s = settings;
+  if (trials > 0) s.trials = trials;
+  RobustnessResult out;
+  out.name = "robustness";
+  out.title = "Beyond the paper: every mismatch a real BMS meets (OCV, capacity, SOC and temperature bias, noise, "
+              "drift, a real cell), K-DO against the oracle";
+  out.trials = s.trials;
+  out.reduced = s.trials < settings.trials;
+  // Scenario variant id -> (base scenario id, class id).
+  std::map<std::string, std::pair<std::string, std::string>> origin;
+  std::vector<Scenario> synthetic, real;
+  const CellParams rw26 = builtin_cell("RW26");
+  for (const auto& base : detail::paper_scenarios(s))
+    for (const auto& c : mismatch_classes()) {
+      // RW26 was measured between SOH 0.87 and 1.03: S5's 0.8 is outside it (as in reproduce's real-cell section).
+      if (c.real_cell && (base.soh < rw26.soh_min || base.soh > std::max(rw26.soh_max, 1.0))) continue;
+      const Scenario v = scenario_variant(base, c.id, c.mutate);
+      origin[v.id] = {base.id, c.id};
+      (c.real_cell ? real : synthetic).push_back(v);
+    }
+  out.parts.push_back(detail::run_part("", s, s.cells, synthetic, robustness_methods(), s.params, "robustness"));
+  if (!real.empty())
+    out.parts.push_back(
+        detail::run_part("rw26", s, {rw26}, real, robustness_methods(), s.params, "robustness rw26"));
+
+  // Collect the trials of every (cell, scenario, class) per method, in trial order.
+  std::map<Key, Samples> samples;
+  std::vector<Key> order;
+  for (const auto& part : out.parts)
+    for (const auto& r : part.runs) {
+      const auto& o = origin.at(r.scenario);
+      const Key k{r.cell, o.first, o.second};
+      auto [it, fresh] = samples.try_emplace(k);
+      if (fresh) order.push_back(k);
+      it->second.ov[r.method].push_back(r.ov_mv);
+      it->second.t80[r.method].push_back(r.t80_s);
+      if (r.ended_rising) ++it->second.runaway[r.method];
+    }
+  // Class pools: per (class, method) the concatenated trials, in one fixed order.
+  std::map<std::string, Samples> pools;
+  std::map<std::string, std::vector<std::size_t>> rows_of_class;
+  for (const Key& k : order) {
+    const Samples& sm = samples.at(k);
+    const double oracle_t80 = summarize(sm.t80.at("oracle")).mean;
+    const std::vector<double>& kdo_ov = sm.ov.at("kdo");
+    const std::vector<double>& kdo_t80 = sm.t80.at("kdo");
+    for (const auto& m : robustness_methods()) {
+      const std::vector<double>& ov = sm.ov.at(m);
+      const std::vector<double>& t80 = sm.t80.at(m);
+      RobustnessRow row;
+      row.cell = k.cell;
+      row.scenario = k.scenario;
+      row.mismatch = k.mismatch;
+      row.method = m;
+      row.trials = ov.size();
+      row.mean_ov_mV = summarize(ov).mean;
+      row.p95_ov_mV = p95(ov);
+      row.t80_s = summarize(t80).mean;
+      row.t80_over_oracle = row.t80_s / oracle_t80;
+      row.goal_met = meets(row.p95_ov_mV, row.t80_over_oracle);
+      if (m == "kdo") {
+        row.ov_diff_vs_kdo_mV = row.t80_diff_vs_kdo_s = std::nan("");
+        row.ov_p_vs_kdo = row.t80_p_vs_kdo = std::nan("");
+      } else {
+        const PairedTest a = paired_t_test(ov, kdo_ov), b = paired_t_test(t80, kdo_t80);
+        row.ov_diff_vs_kdo_mV = a.mean_diff;
+        row.ov_p_vs_kdo = a.p;
+        row.t80_diff_vs_kdo_s = b.mean_diff;
+        row.t80_p_vs_kdo = b.p;
+      }
+      rows_of_class[k.mismatch].push_back(out.rows.size());
+      out.rows.push_back(row);
+      Samples& pool = pools[k.mismatch];
+      pool.runaway[m] += sm.runaway.count(m) ? sm.runaway.at(m) : 0;
+      pool.ov[m].insert(pool.ov[m].end(), ov.begin(), ov.end());
+      // t80 pooled as the ratio to the row's oracle mean (comparable across cells and scenarios).
+      for (double t : t80) pool.t80[m].push_back(t / oracle_t80);
+    }
+  }
+  for (const auto& c : mismatch_classes()) {
+    if (!pools.count(c.id)) continue;
+    const Samples& pool = pools.at(c.id);
+    std::map<std::string, const RobustnessClassRow*> by;
+    const std::size_t first = out.classes.size();
+    for (const auto& m : robustness_methods()) {
+      RobustnessClassRow cr;
+      cr.mismatch = c.id;
+      cr.method = m;
+      for (std::size_t idx : rows_of_class.at(c.id)) {
+        const RobustnessRow& r = out.rows[idx];
+        if (r.method != m) continue;
+        ++cr.rows;
+        cr.rows_goal_met += r.goal_met ? 1 : 0;
+        cr.worst_p95_ov_mV = std::max(cr.worst_p95_ov_mV, r.p95_ov_mV);
+        cr.worst_t80_over_oracle = std::max(cr.worst_t80_over_oracle, r.t80_over_oracle);
+      }
+      cr.runaway_charges = pool.runaway.count(m) ? pool.runaway.at(m) : 0;
+      cr.mean_ov_mV = summarize(pool.ov.at(m)).mean;
+      cr.p95_ov_mV = p95(pool.ov.at(m));
+      cr.mean_t80_over_oracle = summarize(pool.t80.at(m)).mean;
+      cr.ov_vs_kdo = paired_t_test(pool.ov.at(m), pool.ov.at("kdo"));
+      cr.t80_vs_kdo = paired_t_test(pool.t80.at(m), pool.t80.at("kdo"));
+      out.classes.push_back(cr);
+    }
+    for (std::size_t k = first; k < out.classes.size(); ++k) by[out.classes[k].method] = &out.classes[k];
+    out.verdicts.push_back(verdict_of(c.id, by));
+  }
+  return out;
+}
+
+}  // namespace krbms
