@@ -127,7 +127,15 @@ class KdoController final : public Controller<S> {
       ++n_learn_;
       const S g = std::max(g_r_, S(1) / static_cast<S>(n_learn_));
       const S innov = (ek - d_) / i_prev - (r_x_ + rate_);
-      r_x_ = clamp_safe(r_x_ + rate_ + g * innov, S(-0.5) * r_m, cfg_.r_extra_max_factor * r_m);
+      const S r_free = r_x_ + rate_ + g * innov;
+      r_x_ = clamp_safe(r_free, S(-0.5) * r_m, cfg_.r_extra_max_factor * r_m);
+      // At a bound of r_x the rest of the miss is an offset: the model stays
+      // right at the current it runs at (a believed model whose polarization
+      // is too large -- a cell warmer than believed -- asks for r_x < -R/2).
+      if (r_x_ != r_free) {
+        d_ = clamp_safe(d_ + g * (ek - d_ - i_prev * r_x_), -cfg_.d_max_v, cfg_.d_max_v);
+        rate_ = S(0);
+      }
       rate_ = clamp_safe(rate_ + g_t_ * innov, -cfg_.max_rate_factor * r_m, cfg_.max_rate_factor * r_m);
       if (w == S(0)) i_ref_ = i_ref_ + g_r_ * (i_prev - i_ref_);  // the level r_x is being learned at
       if (i_ref_ < i_prev) i_ref_ = i_prev;

@@ -1,0 +1,286 @@
+// Issue 17: the mismatch classes, K-DO (recommended) and the robustness experiment.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+#include <set>
+
+#include "krbms/control/kdo.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/schema.hpp"
+#include "krbms/sim/simulate.hpp"
+#include "krbms/study/robustness.hpp"
+#include "test_support.hpp"
+
+namespace krbms {
+namespace {
+
+// ---------------------------------------------------------------- classes
+
+/// Every field of the believed model and every sensor reading of one step,
+/// as numbers: what a mismatch class may change.
+struct Belief {
+  EcmModel<double> m;
+  ChargeContext<double> ctx;
+  MethodParams<double> bms;
+};
+
+Belief belief_of(const CellParams& cell, const Scenario& s) {
+  return {believed_model(cell, s), charge_context(cell, s), bms_sensor_params(MethodParams<double>{}, s)};
+}
+
+TEST(MismatchClasses, EachChangesExactlyTheFieldItNames) {
+  const CellParams cell = builtin_cell("RW9");
+  const Scenario base = builtin_scenario("S1");
+  const Belief b0 = belief_of(cell, base);
+  const TheveninPlant plant0(cell, plant_conditions(base));
+  // What each class may change: (believed OCV, believed Q, the BMS's sensor
+  // sigmas, the plant's drift, the scenario's noise and sensor biases).
+  for (const MismatchClass& c : mismatch_classes()) {
+    if (c.real_cell) continue;  // another plant: checked below
+    Scenario s = base;
+    c.mutate(s);
+    const Belief b = belief_of(cell, s);
+    // The believed resistances and capacitances never change.
+    EXPECT_EQ(b.m.r0_ohm, b0.m.r0_ohm) << c.id;
+    EXPECT_EQ(b.m.r1_ohm, b0.m.r1_ohm) << c.id;
+    EXPECT_EQ(b.m.r2_ohm, b0.m.r2_ohm) << c.id;
+    EXPECT_EQ(b.m.c1_farad, b0.m.c1_farad) << c.id;
+    EXPECT_EQ(b.m.c2_farad, b0.m.c2_farad) << c.id;
+    EXPECT_EQ(b.ctx.i_max_amp, b0.ctx.i_max_amp) << c.id;
+    // The believed capacity: only cap+-10 % and the worst case (+10 %).
+    const double q_expected = c.id == "cap+10%" || c.id == "worst" ? 1.10 : c.id == "cap-10%" ? 0.90 : 1.0;
+    EXPECT_NEAR(b.m.q_ah, b0.m.q_ah * q_expected, 1e-12) << c.id;
+    // The believed OCV: offset o and tilt t (error t (SOC - 0.5) / 0.8), at two SOCs.
+    const double o = c.id == "ocv+20mV" ? 0.02 : c.id == "ocv-20mV" || c.id == "worst" ? -0.02 : 0.0;
+    const double t = c.id == "tilt+20mV" ? 0.02 : c.id == "tilt-20mV" || c.id == "worst" ? -0.02 : 0.0;
+    for (double soc : {0.1, 0.5, 0.9})
+      EXPECT_NEAR(b.m.ocv(soc) - b0.m.ocv(soc), o + t * (soc - 0.5) / 0.8, 1e-12) << c.id << " at " << soc;
+    // The plant: only the drift changes it (at t = 0 it is the same cell).
+    const TheveninPlant plant(cell, plant_conditions(s));
+    const double late = 0.9 * nominal_charge_s(s);
+    const double drift = c.id == "drift+30%" || c.id == "worst" ? 0.30 : 0.0;
+    EXPECT_NEAR(plant.resistances(298.15, late).r0_ohm / plant0.resistances(298.15, late).r0_ohm, 1.0 + drift * 0.9,
+                1e-12)
+        << c.id;
+    // The sensors: noise scale and biases only where named.
+    EXPECT_EQ(s.noise_scale, c.id == "noise4x" || c.id == "worst" ? 4.0 : 1.0) << c.id;
+    EXPECT_EQ(s.soc_bias, c.id == "soc+3%" ? 0.03 : c.id == "soc-3%" || c.id == "worst" ? -0.03 : 0.0) << c.id;
+    EXPECT_EQ(s.temp_bias_c, c.id == "temp+3C" || c.id == "worst" ? 3.0 : c.id == "temp-3C" ? -3.0 : 0.0) << c.id;
+    // The BMS knows the noise it is given: the EKF's and K-DO's sigmas follow noise_scale.
+    EXPECT_EQ(b.bms.kdo.sigma_v_volt, b0.bms.kdo.sigma_v_volt * s.noise_scale) << c.id;
+    EXPECT_EQ(b.bms.ekf.sigma_soc, b0.bms.ekf.sigma_soc * s.noise_scale) << c.id;
+    // Nothing else of the scenario moves.
+    Scenario back = s;
+    back.ocv_offset_v = base.ocv_offset_v;
+    back.ocv_tilt_v = base.ocv_tilt_v;
+    back.capacity_belief_frac = base.capacity_belief_frac;
+    back.soc_bias = base.soc_bias;
+    back.temp_bias_c = base.temp_bias_c;
+    back.noise_scale = base.noise_scale;
+    back.r0_drift_frac = base.r0_drift_frac;
+    back.id = base.id;
+    EXPECT_TRUE(identical(back, base)) << c.id;
+  }
+}
+
+/// Records what the charger hands the controller; applies a fixed current.
+class Recorder final : public Controller<double> {
+ public:
+  std::vector<Measurement<double>> seen;
+  void reset() noexcept override {}
+  StepResult<double> step(const Measurement<double>& m) noexcept override {
+    seen.push_back(m);
+    StepResult<double> o;
+    o.current_a = 1.0;
+    return o;
+  }
+  ControllerCounters counters() const noexcept override { return {}; }
+};
+
+TEST(MismatchClasses, SensorBiasesShiftTheReadingsTheControllerSeesAndNothingElse) {
+  // Noise-free: each reading is the truth plus exactly the named bias; the
+  // plant (its true voltage) does not move.
+  auto readings = [](const Scenario& sc) {
+    Recorder rec;
+    SimRequest r;
+    r.cell = builtin_cell("RW9");
+    r.scenario = sc;
+    r.scenario.noise_scale = 0.0;
+    r.scenario.horizon_s = 50.0;
+    r.controller = &rec;
+    r.record_trace = true;
+    const SimResult res = simulate(r);
+    return std::make_pair(rec.seen, res.trace);
+  };
+  const Scenario s = builtin_scenario("S1");
+  Scenario b = s;
+  b.soc_bias = 0.03;
+  b.temp_bias_c = -3.0;
+  const auto [m0, t0] = readings(s);
+  const auto [m1, t1] = readings(b);
+  ASSERT_EQ(m0.size(), 50u);
+  ASSERT_EQ(m1.size(), 50u);
+  for (std::size_t k = 0; k < m0.size(); ++k) {
+    EXPECT_EQ(t0[k].v_true_volt, t1[k].v_true_volt) << k;
+    EXPECT_EQ(m1[k].v_volt, m0[k].v_volt) << k;
+    EXPECT_EQ(m1[k].i_amp, m0[k].i_amp) << k;
+    EXPECT_NEAR(m1[k].soc - t1[k].soc_true, 0.03, 1e-15) << k;
+    EXPECT_NEAR(m0[k].soc - t0[k].soc_true, 0.0, 1e-15) << k;
+    EXPECT_NEAR(m1[k].temp_c - t1[k].temp_c, -3.0, 1e-12) << k;
+    EXPECT_NEAR(m0[k].temp_c - t0[k].temp_c, 0.0, 1e-12) << k;
+  }
+}
+
+TEST(MismatchClasses, TheRealCellClassBelievesTheLiteratureCell) {
+  const MismatchClass* rc = nullptr;
+  for (const auto& c : mismatch_classes())
+    if (c.real_cell) rc = &c;
+  ASSERT_NE(rc, nullptr);
+  Scenario s = builtin_scenario("S1");
+  rc->mutate(s);
+  const CellParams plant = builtin_cell("RW26");
+  const CellParams lit = builtin_cell(s.belief_cell, kLiteratureCellSet);
+  const EcmModel<double> m = believed_model(plant, s);
+  EXPECT_EQ(m.r0_ohm, lit.r0_ohm);  // mismatch 0: the literature cell's own resistance
+  EXPECT_EQ(m.q_ah, lit.q_fresh_ah);
+  EXPECT_NE(m.r0_ohm, plant.r0_ohm);
+  EcmModel<double> lit_m;
+  ASSERT_TRUE(lit_m.ocv.assign(lit.ocv.soc.data(), lit.ocv.v_volt.data(), static_cast<int>(lit.ocv.soc.size())));
+  EXPECT_EQ(m.ocv(0.5), lit_m.ocv(0.5));
+  // An unknown belief cell is refused, naming the field.
+  s.belief_cell = "RW99";
+  try {
+    validate(s, "scenario S1");
+    FAIL() << "no exception";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("belief_cell = 'RW99'"), std::string::npos) << e.what();
+  }
+}
+
+// ------------------------------------------------------------------- K-DO
+
+TEST(Kdo, WithoutMismatchOrNoiseItMatchesTheOracle) {
+  // Issue 17: noise-free sensors and no mismatch -- the believed model is the
+  // plant's at its true condition, and the plant stays at that condition (a
+  // heat capacity ~2e4 x the cell's: no self-heating, which a static ECM
+  // cannot follow): t80 within 1 % of the oracle's, OV within 1 mV.
+  for (const auto& name : builtin_cell_names())
+    for (const char* sc : {"S1", "S3", "S5"}) {
+      SimRequest r;
+      r.cell = builtin_cell(name);
+      r.cell.cp_j_per_kg_k = 1e4;  // with 100 kg: ~2e4 x the cell's heat capacity
+      r.cell.mass_kg = 100.0;
+      r.scenario = builtin_scenario(sc);
+      r.scenario.noise_scale = 0.0;
+      r.scenario.mismatch = 0.0;
+      r.scenario.belief = BeliefReference::kTrueCondition;
+      r.method = "recommended";
+      const RunRecord k = simulate(r).record;
+      r.method = "oracle";
+      const RunRecord o = simulate(r).record;
+      EXPECT_LE(k.ov_mv, o.ov_mv + 1.0) << name << " " << sc;
+      EXPECT_NEAR(k.t80_s / o.t80_s, 1.0, 0.01) << name << " " << sc;
+      EXPECT_EQ(k.invalid_current_steps, 0u);
+    }
+}
+
+TEST(Kdo, IdentifiesAnExtraResistanceAndAnOffsetFromAPlantWrittenOutHere) {
+  // The plant: the believed model's own equations (exact ZOH of each RC pair,
+  // coulomb counting) written out here, with R0 = 2 R0,m and the OCV 15 mV
+  // above the believed one, noise-free. At a constant current K-DO learns
+  // the extra resistance as r_x (the two are interchangeable there); below
+  // the learning current what is left is learned as the offset d. At the end
+  // the true voltage sits at V_target - margin.
+  const EcmModel<double> md = test::model();
+  ChargeContext<double> ctx = test::context();
+  KdoConfig<double> cfg;
+  KdoController<double> k(md, ctx, cfg);
+  double soc = 0.5, v1 = 0, v2 = 0, i_prev = 0;
+  const double a1 = std::exp(-ctx.dt_s / (md.r1_ohm * md.c1_farad)), a2 = std::exp(-ctx.dt_s / (md.r2_ohm * md.c2_farad));
+  const double offset = 0.015, r0 = 2.0 * md.r0_ohm;
+  double v_true = 0;
+  for (int n = 0; n < 6000; ++n) {
+    Measurement<double> m;
+    m.time_s = n;
+    m.soc = soc;
+    m.temp_c = 25;
+    v_true = md.ocv(soc) + offset + i_prev * r0 + v1 + v2;
+    m.v_volt = v_true;
+    m.i_amp = i_prev;
+    const double i = k.step(m).current_a;
+    ASSERT_GE(i, 0.0);
+    ASSERT_LE(i, ctx.i_max_amp);
+    v1 = a1 * v1 + (1 - a1) * md.r1_ohm * i;
+    v2 = a2 * v2 + (1 - a2) * md.r2_ohm * i;
+    soc += i * ctx.dt_s / (3600.0 * md.q_ah);
+    i_prev = i;
+  }
+  // The voltage the next step sees with the last current: at the aim.
+  EXPECT_NEAR(v_true, ctx.v_target_volt - cfg.margin_v, 2e-4);
+  // The identified model explains the residual at the last current.
+  EXPECT_NEAR(k.offset_v() + i_prev * k.extra_resistance(), offset + i_prev * (r0 - md.r0_ohm), 2e-4);
+}
+
+TEST(Kdo, RefusesImpossibleParameters) {
+  const EcmModel<double> md = test::model();
+  const ChargeContext<double> ctx = test::context();
+  EXPECT_EQ(KdoController<double>::check(md, ctx, KdoConfig<double>{}), ConfigStatus::kOk);
+  auto bad = [&](auto set) {
+    KdoConfig<double> c;
+    set(c);
+    return KdoController<double>::check(md, ctx, c) == ConfigStatus::kBadParameter;
+  };
+  EXPECT_TRUE(bad([](KdoConfig<double>& c) { c.r_gain = 0; }));
+  EXPECT_TRUE(bad([](KdoConfig<double>& c) { c.soc_gain = 1.5; }));
+  EXPECT_TRUE(bad([](KdoConfig<double>& c) { c.margin_v = -0.001; }));
+  EXPECT_TRUE(bad([](KdoConfig<double>& c) { c.sigma_v_volt = std::nan(""); }));
+  EXPECT_TRUE(bad([](KdoConfig<double>& c) { c.min_current_frac = 2; }));
+}
+
+// ------------------------------------------------------------- experiment
+
+TEST(Robustness, RowsClassesAndVerdictsFollowFromTheRuns) {
+  ExperimentSettings s;
+  s.cells = {builtin_cell("RW9")};
+  s.trials = 2;
+  s.threads = 2;
+  const RobustnessResult r = run_robustness(s);
+  const std::size_t n_methods = robustness_methods().size();
+  // 14 synthetic classes x 3 scenarios on RW9, plus the real cell in S1 and S3.
+  EXPECT_EQ(r.rows.size(), (14 * 3 + 2) * n_methods);
+  EXPECT_EQ(r.classes.size(), mismatch_classes().size() * n_methods);
+  EXPECT_EQ(r.verdicts.size(), mismatch_classes().size());
+  std::set<std::string> ids;
+  for (const auto& c : mismatch_classes()) ids.insert(c.id);
+  EXPECT_EQ(ids.size(), mismatch_classes().size());
+  // Each row's numbers are its runs' (recomputed here from the part's records).
+  const RobustnessRow* row = nullptr;
+  for (const auto& x : r.rows)
+    if (x.mismatch == "soc-3%" && x.scenario == "S5" && x.method == "kr") row = &x;
+  ASSERT_NE(row, nullptr);
+  std::vector<double> ov, t80, t80_oracle;
+  for (const auto& run : r.parts[0].runs) {
+    if (run.scenario != "S5-soc-3%") continue;
+    if (run.method == "kr") {
+      ov.push_back(run.ov_mv);
+      t80.push_back(run.t80_s);
+    }
+    if (run.method == "oracle") t80_oracle.push_back(run.t80_s);
+  }
+  ASSERT_EQ(ov.size(), 2u);
+  EXPECT_DOUBLE_EQ(row->mean_ov_mV, (ov[0] + ov[1]) / 2);
+  EXPECT_DOUBLE_EQ(row->p95_ov_mV, std::max(ov[0], ov[1]));  // nearest rank of 2: the larger
+  EXPECT_DOUBLE_EQ(row->t80_over_oracle, ((t80[0] + t80[1]) / 2) / ((t80_oracle[0] + t80_oracle[1]) / 2));
+  EXPECT_EQ(row->goal_met, row->p95_ov_mV <= kGoalP95OvMv && row->t80_over_oracle <= kGoalT80Ratio);
+  // The oracle never overshoots; the clean class is the paper's scenario itself.
+  for (const auto& x : r.rows)
+    if (x.method == "oracle") {
+      EXPECT_EQ(x.p95_ov_mV, 0.0) << x.mismatch;
+    }
+  for (const auto& run : r.parts[0].runs) EXPECT_NE(run.scenario, "S1-clean");
+}
+
+}  // namespace
+}  // namespace krbms
