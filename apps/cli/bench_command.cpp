@@ -392,6 +392,8 @@ Json bench_targets(const Json& j, const MethodTimings& m) {
   target("KR_linear refit (double)", num("refit_us", "kr_linear_f64"), 1, "us");
   target("worst step p99.9, any method or precision", worst_p999, 10000, "ns");
   target("KR_full state (double)", num("state_bytes", "kr"), 8192, "B");
+  // Issue 17: the recommended controller within 2x the K-R step, in the same run.
+  target("recommended step / K-R step (double)", num("step_ns", "recommended") / num("step_ns", "kr"), 2, "x");
   return targets;
 }
 

@@ -45,7 +45,7 @@ void add_reproduce_command(CLI::App& app, Commands& commands) {
   repro->add_option("--compare-trials", rep.compare_trials, "trials of that second run (default 5)")
       ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{10000}));
   repro->add_option("--robustness-trials", rep.robustness_trials,
-                    "trials per row of the robustness experiment (default 5; krbms robustness runs 20)")
+                    "trials per row of the robustness experiment (default 3; krbms robustness runs 20)")
       ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{10000}));
   repro->add_option("--only", o->only, "experiments to run, comma-separated (the main grid always runs)");
   repro->add_flag("--quick", rep.quick, "3 trials: a fast look");

@@ -51,7 +51,9 @@ void bind_scenario(py::module_& m) {
            "id stays 'S5' so the trial seeds are the CLI's), or from fields alone (id 'custom' unless given).\n"
            "Fields (the scenario TOML keys): id, name, t_amb_c, soh, mismatch, c_rate (CC-CV's CC target),\n"
            "i_max_c_rate (every other controller's ceiling), soc0, stop ('soc' | 'horizon' | 'taper'), stop_soc,\n"
-           "stop_current_c_rate, horizon_s, dt_s, noise_scale, r0_drift_frac, belief ('fresh_reference' |\n"
+           "stop_current_c_rate, horizon_s, dt_s, noise_scale, r0_drift_frac, ocv_offset_v, ocv_tilt_v,\n"
+           "capacity_belief_frac, soc_bias, temp_bias_c, noise_known, belief_cell (the mismatch classes of\n"
+           "docs/near-oracle.md), belief ('fresh_reference' |\n"
            "'true_condition'), c_rate_base ('fresh' | 'aged'). Validated: InputError 'scenario <id>: <field> =\n"
            "<value>: <problem>'.")
       .def_static("from_toml", &krbms::load_scenario_toml, py::arg("path"),
@@ -78,6 +80,19 @@ void bind_scenario(py::module_& m) {
       .def_property_readonly("dt_s", [](const Scenario& s) { return s.dt_s; }, "control period [s]")
       .def_property_readonly("noise_scale", [](const Scenario& s) { return s.noise_scale; })
       .def_property_readonly("r0_drift_frac", [](const Scenario& s) { return s.r0_drift_frac; })
+      .def_property_readonly("ocv_offset_v", [](const Scenario& s) { return s.ocv_offset_v; },
+                             "believed OCV = true OCV + this [V]")
+      .def_property_readonly("ocv_tilt_v", [](const Scenario& s) { return s.ocv_tilt_v; },
+                             "believed OCV error rises by this from SOC 0.1 to 0.9 [V]")
+      .def_property_readonly("capacity_belief_frac", [](const Scenario& s) { return s.capacity_belief_frac; },
+                             "believed capacity = reference x (1 + this)")
+      .def_property_readonly("soc_bias", [](const Scenario& s) { return s.soc_bias; }, "added to every SOC reading")
+      .def_property_readonly("temp_bias_c", [](const Scenario& s) { return s.temp_bias_c; },
+                             "added to every temperature reading [degC]")
+      .def_property_readonly("noise_known", [](const Scenario& s) { return s.noise_known; },
+                             "the BMS is configured with the actual sensor noise")
+      .def_property_readonly("belief_cell", [](const Scenario& s) { return s.belief_cell; },
+                             "the built-in literature cell the BMS believes ('': the plant's own)")
       .def_property_readonly("belief", &belief_text)
       .def_property_readonly("c_rate_base", [](const Scenario& s) { return s.c_rate_on_fresh_capacity ? "fresh" : "aged"; })
       // Pickled at every protocol as functools.partial(Scenario, **fields)() (issue 19).

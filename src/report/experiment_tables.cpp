@@ -1,5 +1,6 @@
 #include "krbms/report/experiment_tables.hpp"
 
+#include <algorithm>
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 #include <map>
@@ -109,11 +110,37 @@ std::string robustness_goal_table_md(const RobustnessResult& r, bool misses_only
   return s;
 }
 
+std::string recommended_summary_md(const RobustnessResult& r) {
+  std::size_t rows = 0, met = 0;
+  std::string misses;
+  for (const auto& row : r.rows) {
+    if (row.method != "kdo") continue;
+    ++rows;
+    if (row.goal_met) ++met;
+    else
+      misses += fmt::format("{}{} {} {} (p95 OV {:.1f} mV, t80/oracle {:.4f})", misses.empty() ? "" : "; ", md_text(row.cell),
+                            md_text(row.scenario), md_text(row.mismatch), row.p95_ov_mV, row.t80_over_oracle);
+  }
+  double worst_ov = 0, worst_t80 = 0;
+  for (const auto& row : r.rows)
+    if (row.method == "kdo") {
+      worst_ov = std::max(worst_ov, row.p95_ov_mV);
+      worst_t80 = std::max(worst_t80, row.t80_over_oracle);
+    }
+  return fmt::format(
+      "**Recommended controller: K-DO** (`--method recommended`; docs/near-oracle.md). It meets the near-oracle goal "
+      "(p95 OV <= {:.0f} mV on the true voltage, t80 <= {:.2f} x the oracle's) in {} of {} (cell, scenario, mismatch) "
+      "rows of the robustness experiment ({} trials per row{}); worst row p95 OV {:.1f} mV, worst t80/oracle {:.4f}. {}\n",
+      kGoalP95OvMv, kGoalT80Ratio, met, rows, r.trials, r.reduced ? ", reduced: `krbms robustness` runs 20" : "", worst_ov,
+      worst_t80, misses.empty() ? std::string("It misses none.") : "It misses: " + misses + ".");
+}
+
 std::string table_md(const RobustnessResult& r) {
   std::string s = fmt::format(
       "{} trials per row{}. Goal: p95 OV <= {:.0f} mV on the true voltage and t80 <= {:.2f} x the oracle's.\n\n",
       r.trials, r.reduced ? " (reduced: `krbms robustness --out DIR` runs the full table)" : "", kGoalP95OvMv,
       kGoalT80Ratio);
+  s += recommended_summary_md(r) + "\n";
   s += "### Per mismatch class (every cell, scenario and trial of the class)\n\n" + robustness_class_table_md(r);
   s += "\n### The paper's argument: residual learning vs re-identification\n\n" + robustness_verdicts_md(r);
   s += "\n### Near-oracle goal per cell, scenario and mismatch\n\n" + robustness_goal_table_md(r, false);

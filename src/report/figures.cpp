@@ -100,6 +100,8 @@ void render(const std::string& dir, const std::string& stem, const BarPlot& p) {
   std::string g = "set title " + quote(p.title) + "\nset ylabel " + quote(p.ylabel) + "\n";
   g += "set style data histogram\nset style histogram errorbars gap 1 lw 1\nset style fill solid 0.85 border -1\n";
   g += "set boxwidth 0.9\nset grid ytics\nset key outside right top box\nset xtics rotate by -30 nomirror\n";
+  g += "set termoption noenhanced\n";  // method names (KR_linear) and ids keep their '_'
+
   if (!p.xlabel.empty()) g += "set xlabel " + quote(p.xlabel) + "\n";
   g += p.log_y ? "set logscale y\nset yrange [" + num(p.log_y_min) + ":*]\n" : "set yrange [0:*]\n";
   g += "set datafile columnheaders\n";  // the header line is not a bar group of its own

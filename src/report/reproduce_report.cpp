@@ -133,6 +133,9 @@ std::string report_md(const ReportInputs& in) {
        "docs/assumptions.md.\n\n## Configuration\n\n";
   r += configuration_md(in);
   r += "## Headline: every method against the oracle bound\n\n" + headline_md(*in.grid_runs) + "\n";
+  if (in.experiments)
+    if (const RobustnessResult* rob = find_result<RobustnessResult>(*in.experiments))
+      r += recommended_summary_md(*rob) + "\n";
   r += "## Claims of the paper, tested\n\n" + claims_md(*in.claims) + "\n";
   if (in.other_claims) {
     r += "## Claim verdicts on the two cell sets\n\nThe same claims, decided the same way, with the built-in cells of the "

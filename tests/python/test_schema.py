@@ -62,3 +62,20 @@ def test_upper_bounds_are_the_same_in_python_and_the_cli(name, bad, good):
         krbms.simulate("RW9", krbms.Scenario("S5", horizon_s=10), method, trace=False, **{name: bad})
     run_cli("simulate", "--method", method, "--horizon-s", "10", flag(name), repr(good))
     krbms.simulate("RW9", krbms.Scenario("S5", horizon_s=10), method, trace=False, **{name: good})
+
+
+def test_mismatch_class_fields_are_keywords_and_cli_flags_with_the_same_result():
+    """Issue 17: a mismatch class set from Python equals the CLI's, field by field and charge by charge."""
+    kw = dict(ocv_offset_v=-0.02, capacity_belief_frac=0.1, soc_bias=-0.03, temp_bias_c=3.0, belief_cell="RW3")
+    s = krbms.Scenario("S5", **kw)
+    for k, v in kw.items():
+        assert getattr(s, k) == v
+    assert s.noise_known is True
+    assert krbms.Scenario.from_toml_string(s.to_toml()) == s
+    py = krbms.simulate("RW9", s, "recommended", trace=False).metrics
+    cli = cli_json("--cell", "RW9", "--scenario", "S5", "--method", "recommended", "--ocv-offset-v", "-0.02",
+                   "--capacity-belief-frac", "0.1", "--soc-bias", "-0.03", "--temp-bias-c", "3",
+                   "--belief-cell", "RW3")
+    assert py == cli
+    with pytest.raises(krbms.InputError, match="belief_cell = 'RW99'"):
+        krbms.Scenario("S1", belief_cell="RW99")

@@ -32,7 +32,7 @@ struct ReproduceOptions {
   std::uint64_t heldout_trials = 3;  ///< MPC tuning
   /// Trials per row of the robustness experiment (at most `trials`): reduced
   /// to keep reproduce within ~10 s; `krbms robustness` runs 20.
-  std::uint64_t robustness_trials = 5;
+  std::uint64_t robustness_trials = 3;
   std::function<Progress(const std::string&)> progress;
 };
 

@@ -17,6 +17,8 @@ std::string table_md(const RobustnessResult& r);
 /// `misses_only` ("K-DO meets the goal in every row." when there are none).
 std::string robustness_class_table_md(const RobustnessResult& r);
 std::string robustness_verdicts_md(const RobustnessResult& r);
+/// One paragraph: the recommended controller, the rows where it meets the goal, and those it misses.
+std::string recommended_summary_md(const RobustnessResult& r);
 std::string robustness_goal_table_md(const RobustnessResult& r, bool misses_only);
 std::string table_md(const GatingResult& r);
 
