@@ -152,7 +152,7 @@ EcmModel<double> believed_model(const CellParams& plant_cell, const Scenario& s)
   m.c1_farad = cell.c1_farad;
   m.c2_farad = cell.c2_farad;
   m.q_ah = q * (1.0 + s.capacity_belief_frac);
-  // A44: believed OCV = OCV + offset + tilt (SOC - 0.5) / 0.8 -- the tilt's
+  // A41: believed OCV = OCV + offset + tilt (SOC - 0.5) / 0.8 -- the tilt's
   // error is -tilt/2 at SOC 0.1 and +tilt/2 at 0.9.
   std::vector<double> ocv_v = cell.ocv.v_volt;
   for (std::size_t k = 0; k < ocv_v.size(); ++k)

@@ -15,7 +15,7 @@ namespace {
 
 // The combined worst case takes each class at the sign that makes the
 // controller believe it has more headroom than it has (docs/assumptions.md
-// A44): a lower believed OCV (offset -20 mV, tilt -20 mV: -10 mV at SOC 0.9),
+// A41): a lower believed OCV (offset -20 mV, tilt -20 mV: -10 mV at SOC 0.9),
 // a larger believed capacity (its SOC lags), an SOC reading 3 % low, a
 // temperature reading 3 degC high (warmer: lower resistance to a model that
 // reads T), 4x noise and the +30 % drift.
@@ -30,7 +30,7 @@ void worst_case(Scenario& x) {
 }
 
 /// The literature cell a BMS without a calibration would believe RW26 to be
-/// (A44): RW9, the paper's reference cell, with its published parameters.
+/// (A41): RW9, the paper's reference cell, with its published parameters.
 constexpr const char* kRealCellBelief = "RW9";
 
 double p95(std::vector<double> v) { return quantile_nearest_rank(std::move(v), 0.95); }

@@ -52,7 +52,7 @@ struct MethodParams {
 };
 
 /// The parameters with the sensor model the BMS is configured with: when the
-/// scenario's noise_known (A44), the ekf and kdo sensor sigmas are multiplied
+/// scenario's noise_known (A41), the ekf and kdo sensor sigmas are multiplied
 /// by max(1, noise_scale) -- a BMS designer knows the sensors are noisier
 /// than nominal, and never configures a sigma below the datasheet's.
 MethodParams<double> bms_sensor_params(const MethodParams<double>& p, const Scenario& s);

@@ -45,7 +45,7 @@ struct Scenario {
   double dt_s = paper::kDt_s;
   double noise_scale = 1.0;         ///< multiplies every sensor sigma
   double r0_drift_frac = 0.0;       ///< plant R_int ramps to (1 + x) over the horizon
-  // What the BMS gets wrong beyond the resistances (issue 17, docs/assumptions.md A44).
+  // What the BMS gets wrong beyond the resistances (issue 17, docs/assumptions.md A41).
   double ocv_offset_v = 0.0;        ///< believed OCV = true OCV + this at every SOC [V]
   double ocv_tilt_v = 0.0;          ///< believed OCV error rises by this from SOC 0.1 to 0.9, zero at 0.5 [V]
   double capacity_belief_frac = 0.0;  ///< believed capacity = reference x (1 + x)

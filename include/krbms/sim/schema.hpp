@@ -115,17 +115,17 @@ void describe_scenario(Sc& s, V& v) {
   v.number("noise_scale", s.noise_scale, "", closed(0.0, 100.0), "multiplies every sensor sigma");
   v.number("r0_drift_frac", s.r0_drift_frac, "", closed(-0.5, 5.0),
            "plant R_int ramps to (1 + x) x over the window (A19)");
-  v.number("ocv_offset_v", s.ocv_offset_v, "V", closed(-0.5, 0.5), "believed OCV = true OCV + this (A44)");
+  v.number("ocv_offset_v", s.ocv_offset_v, "V", closed(-0.5, 0.5), "believed OCV = true OCV + this (A41)");
   v.number("ocv_tilt_v", s.ocv_tilt_v, "V", closed(-0.5, 0.5),
-           "believed OCV error rises by this from SOC 0.1 to 0.9, zero at SOC 0.5 (A44)");
+           "believed OCV error rises by this from SOC 0.1 to 0.9, zero at SOC 0.5 (A41)");
   v.number("capacity_belief_frac", s.capacity_belief_frac, "", lo_open(-1.0, 1.0),
-           "believed capacity = reference x (1 + x) (A44)");
-  v.number("soc_bias", s.soc_bias, "", closed(-0.5, 0.5), "added to every SOC reading (A44)");
-  v.number("temp_bias_c", s.temp_bias_c, "degC", closed(-50.0, 50.0), "added to every temperature reading (A44)");
+           "believed capacity = reference x (1 + x) (A41)");
+  v.number("soc_bias", s.soc_bias, "", closed(-0.5, 0.5), "added to every SOC reading (A41)");
+  v.number("temp_bias_c", s.temp_bias_c, "degC", closed(-50.0, 50.0), "added to every temperature reading (A41)");
   v.flag("noise_known", s.noise_known,
-         "the BMS is configured with the actual sensor noise (ekf and kdo sensor sigmas x noise_scale) (A44)");
+         "the BMS is configured with the actual sensor noise (ekf and kdo sensor sigmas x noise_scale) (A41)");
   v.text("belief_cell", s.belief_cell,
-         "believe this built-in cell's literature parameters instead of the plant's own (empty: the plant's) (A44)");
+         "believe this built-in cell's literature parameters instead of the plant's own (empty: the plant's) (A41)");
   v.choice("belief", s.belief, kBeliefChoices, "where the controller's believed ECM is taken (A10)");
   v.choice("c_rate_base", s.c_rate_on_fresh_capacity, kCRateBaseChoices,
            "1 C = the fresh (nameplate) or the aged capacity (A10)");
