@@ -461,3 +461,25 @@ TEST_F(HostileTest, MergeRefusesNonIntegerTrialsAndSeeds) {
 }
 
 }  // namespace
+
+#include "krbms/report/calibration_report.hpp"
+
+namespace krbms {
+namespace {
+
+// issue 19: the library's plot writers refuse the filesystem root as calibrate's
+// and the CLI's --plot do (a Python or C++ caller reaches them without the CLI).
+TEST(Hostile, ValidationAndCalibrationPlotsRefuseTheFilesystemRoot) {
+  const ValidationResult v{};
+  try {
+    write_validation_plot(v, "/", "t");
+    FAIL() << "no exception";
+  } catch (const UsageError& e) {  // a usage error, as on the command line (exit 2)
+    EXPECT_NE(std::string(e.what()).find("--plot '/'"), std::string::npos) << e.what();
+  }
+  const CalibrationResult c{};
+  EXPECT_THROW(write_calibration_plots(c, "/"), UsageError);
+}
+
+}  // namespace
+}  // namespace krbms

@@ -346,6 +346,7 @@ nlohmann::json validation_json(const ValidationResult& r, const std::string& pat
 
 void write_validation_plot(const ValidationResult& r, const std::string& dir, const std::string& title) {
   namespace fs = std::filesystem;
+  check_output_path(dir, "--plot");  // as calibrate's --plot: never into / or a system folder (issue 19)
   const fs::path d = plot_folder(dir);
   {
     std::ostringstream o;
