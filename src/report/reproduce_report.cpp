@@ -41,7 +41,7 @@ std::string experiments_md(const ReportInputs& in) {
       {"sohsweep", {"fig6_soh", "Figure 6: |R| and OV reduction vs SOH"}},
       {"tempsweep", {"fig7_temperature", "Figure 7: |R| and OV reduction vs ambient temperature"}},
       {"residual", {"fig8_residual_acf", "Residual autocorrelation"}},
-      {"robustness", {"fig9_robustness", "p95 overshoot per mismatch class: K-only, K-R, KR_linear, K-OF, EKF and K-DO"}}};
+      {"robustness", {"fig9_robustness", "p95 overshoot per mismatch class: K-only, K-R, KR_linear, MPC, K-OF, EKF and K-DO"}}};
   std::string r;
   for (const auto& x : *in.experiments) {
     const ExperimentOutput& e = output_of(x);

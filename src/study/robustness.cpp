@@ -125,7 +125,7 @@ const std::vector<MismatchClass>& mismatch_classes() {
 }
 
 const std::vector<std::string>& robustness_methods() {
-  static const std::vector<std::string> m = {"oracle", "konly", "kr", "kr_linear", "kof", "ekf", "kdo"};
+  static const std::vector<std::string> m = {"oracle", "konly", "kr", "kr_linear", "mpc", "kof", "ekf", "kdo"};
   return m;
 }
 

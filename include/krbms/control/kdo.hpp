@@ -13,15 +13,18 @@
 //    by a few R_int,m: at 5 degC the paper-fit cells' resistance is ~6x the
 //    believed one, and K-OF's bound of 5 R_int,m is what made it overshoot by
 //    >100 mV at the paper's 1.5 C ceiling.
-//  * d, a slow additive voltage offset, identified from the part of eK that
-//    r_x cannot explain once the current falls: a wrong OCV table, a biased
-//    SOC estimate, the slow polarization's mismatch. It is learned only
-//    while the current moves away from the level r_x was learned at (the
-//    taper), so that d and r_x are identifiable; at a constant current the
-//    two are interchangeable and d stays put.
-//  * The filter gains follow the sensor noise the BMS is configured with
-//    (sigma_v_volt, sigma_soc): the estimates' noise is held at the level
-//    the nominal gains give at the nominal sensors.
+//  * d, a slow additive voltage offset: a wrong OCV table, a biased or
+//    lagging SOC estimate, a believed polarization that is too large. It is
+//    learned where r_x cannot take it: below the learning current (eK / I is
+//    ill-conditioned there, eK is not), when r_x is at a bound, and in the
+//    taper in proportion to how far the current has left the level r_x was
+//    learned at (at a constant current d and r_x are interchangeable, and d
+//    is held).
+//  * r_x is tracked with its trend (double exponential smoothing) and a 1/n
+//    start-up, so it does not lag the residual's drift in the taper.
+//  * The sensor noise the BMS is configured with (sigma_v_volt, sigma_soc)
+//    sets the SOC filter's gain (as 1/sigma_SOC) and the margin (as
+//    sqrt(sigma_V / 2 mV)); the r_x and d gains do not change with it.
 // Stability: with d fixed, the loop from the commanded current to the true
 // voltage has the gain R_true / (R_int,m + r_x) <= 1 once r_x has converged
 // (the effective resistance the average identifies includes the
@@ -50,9 +53,9 @@ struct KdoConfig {
   S d_max_v = S(0.1);              ///< |d| bound [V]
   bool trend = true;               ///< track the trend of r_x too (double exponential smoothing)
   S max_rate_factor = S(0.01);     ///< |trend of r_x| bounded by this x R_int,m per step
-  /// The sensor noise the BMS is configured with (spec §3 nominal values);
-  /// the gains above scale with (nominal / configured)^2, so the estimates'
-  /// noise stays what it is at the nominal sensors.
+  /// The sensor noise the BMS is configured with (spec §3 nominal values):
+  /// the SOC gain is soc_gain x nominal / sigma_soc, the margin
+  /// margin_v x sqrt(max(1, sigma_v_volt / nominal)) (docs/near-oracle.md).
   S sigma_v_volt = S(paper::kSigmaV_v);
   S sigma_soc = S(paper::kSigmaSoc);
 };
@@ -134,7 +137,7 @@ class KdoController final : public Controller<S> {
       // is too large -- a cell warmer than believed -- asks for r_x < -R/2).
       if (r_x_ != r_free) {
         d_ = clamp_safe(d_ + g * (ek - d_ - i_prev * r_x_), -cfg_.d_max_v, cfg_.d_max_v);
-        rate_ = S(0);
+        rate_ = S(0);  // the trend restarts from this step's innovation
       }
       rate_ = clamp_safe(rate_ + g_t_ * innov, -cfg_.max_rate_factor * r_m, cfg_.max_rate_factor * r_m);
       if (w == S(0)) i_ref_ = i_ref_ + g_r_ * (i_prev - i_ref_);  // the level r_x is being learned at

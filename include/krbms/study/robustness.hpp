@@ -2,7 +2,7 @@
 // table (shifted, tilted), a wrong capacity, a biased SOC estimate, a biased
 // temperature sensor, 4x sensor noise (its level known to the BMS), a +30 %
 // R_int drift, a real cell (RW26) believed to be a literature cell, and all of
-// them at once -- on the paper's S1, S3, S5, for K-only, K-R, KR_linear,
+// them at once -- on the paper's S1, S3, S5, for K-only, K-R, KR_linear, the tuned MPC,
 // K-OF, the EKF, K-DO (recommended) and the oracle (docs/near-oracle.md).
 #pragma once
 #include <cstdint>
