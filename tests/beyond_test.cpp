@@ -112,11 +112,11 @@ TEST(Kof, IdentifiesTheMissingResistanceAtConstantCurrent) {
 }
 
 TEST(Kof, ReachesTheBoundOnTheBuiltInCellsUnderTheEarlierProtocol) {
-  // The design goal on one seed per scenario (the nearoracle experiment runs
-  // the full grid): overshoot within 5 mV and t80 within 3 % of the oracle --
-  // under the protocol K-OF was designed for (every ceiling = the CC target,
-  // literature cells). At the paper's 1.5 C ceiling it misses it in S3 and S5
-  // (README; issue 17).
+  // The design goal on one seed per scenario: overshoot within 5 mV and t80
+  // within 3 % of the oracle -- under the protocol K-OF was designed for
+  // (every ceiling = the CC target, literature cells). At the paper's 1.5 C
+  // ceiling it misses it in S3 and S5; K-DO (issue 17, the robustness
+  // experiment) is the recommended controller there.
   auto at = [](const char* m, const char* sc) {
     SimRequest r = req(m, sc);
     r.cell = builtin_cell("RW20", kLiteratureCellSet);
