@@ -112,21 +112,18 @@ std::string robustness_goal_table_md(const RobustnessResult& r, bool misses_only
 
 std::string recommended_summary_md(const RobustnessResult& r) {
   std::size_t rows = 0, met = 0;
+  double worst_ov = 0, worst_t80 = 0;
   std::string misses;
   for (const auto& row : r.rows) {
     if (row.method != "kdo") continue;
     ++rows;
+    worst_ov = std::max(worst_ov, row.p95_ov_mV);
+    worst_t80 = std::max(worst_t80, row.t80_over_oracle);
     if (row.goal_met) ++met;
     else
       misses += fmt::format("{}{} {} {} (p95 OV {:.1f} mV, t80/oracle {:.4f})", misses.empty() ? "" : "; ", md_text(row.cell),
                             md_text(row.scenario), md_text(row.mismatch), row.p95_ov_mV, row.t80_over_oracle);
   }
-  double worst_ov = 0, worst_t80 = 0;
-  for (const auto& row : r.rows)
-    if (row.method == "kdo") {
-      worst_ov = std::max(worst_ov, row.p95_ov_mV);
-      worst_t80 = std::max(worst_t80, row.t80_over_oracle);
-    }
   return fmt::format(
       "**Recommended controller: K-DO** (`--method recommended`; docs/near-oracle.md). It meets the near-oracle goal "
       "(p95 OV <= {:.0f} mV on the true voltage, t80 <= {:.2f} x the oracle's) in {} of {} (cell, scenario, mismatch) "

@@ -2,12 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <map>
 #include <tuple>
 
 #include "experiment_support.hpp"
 #include "krbms/sim/builtin_cells.hpp"
+#include "krbms/sim/text.hpp"
 
 namespace krbms {
 
@@ -50,11 +50,7 @@ struct Samples {
 
 bool meets(double p95_ov, double ratio) { return p95_ov <= kGoalP95OvMv && ratio <= kGoalT80Ratio; }
 
-std::string fmt1(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.1f", v);
-  return b;
-}
+std::string fmt1(double v) { return printf_number("%.1f", v); }
 
 RobustnessVerdict verdict_of(const std::string& cls, const std::map<std::string, const RobustnessClassRow*>& by) {
   RobustnessVerdict v;

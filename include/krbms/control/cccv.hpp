@@ -39,10 +39,7 @@ class CccvController final : public Controller<S> {
 
   StepResult<S> step(const Measurement<S>& m) noexcept override {
     StepResult<S> out;
-    ++counters_.steps;
-    if (!all_finite(m)) {
-      ++counters_.bad_inputs;
-      out.flags = kFlagBadInput;
+    if (!admit_reading(m, counters_, out)) {
       return out;  // 0 A; i_prev_ is kept so a single glitch does not restart CC
     }
     if (!cv_ && m.v_volt >= ctx_.v_target_volt) cv_ = true;

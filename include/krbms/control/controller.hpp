@@ -146,6 +146,19 @@ inline bool all_finite(const Measurement<S>& m) noexcept {
          std::isfinite(static_cast<double>(m.temp_c)) && std::isfinite(static_cast<double>(m.soc));
 }
 
+/// The start of every controller's step(): counts the step; for a reading
+/// with a non-finite field also counts a bad input, flags `out` (which stays
+/// 0 A) and returns false -- the controller then advances its own state as
+/// it must and returns `out`.
+template <class S>
+inline bool admit_reading(const Measurement<S>& m, ControllerCounters& c, StepResult<S>& out) noexcept {
+  ++c.steps;
+  if (all_finite(m)) return true;
+  ++c.bad_inputs;
+  out.flags = kFlagBadInput;
+  return false;
+}
+
 /// One interface for every controller: adding a controller is one new class;
 /// the simulator does not change.
 template <class S>

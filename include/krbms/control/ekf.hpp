@@ -107,10 +107,7 @@ class EkfController final : public Controller<S> {
 
   StepResult<S> step(const Measurement<S>& m) noexcept override {
     StepResult<S> out;
-    ++counters_.steps;
-    if (!all_finite(m)) {
-      ++counters_.bad_inputs;
-      out.flags = kFlagBadInput;
+    if (!admit_reading(m, counters_, out)) {
       predict(S(0));
       return out;
     }

@@ -106,10 +106,7 @@ class KdoController final : public Controller<S> {
 
   StepResult<S> step(const Measurement<S>& m) noexcept override {
     StepResult<S> out;
-    ++counters_.steps;
-    if (!all_finite(m)) {
-      ++counters_.bad_inputs;
-      out.flags = kFlagBadInput;
+    if (!admit_reading(m, counters_, out)) {
       obs_.propagate(S(0));
       return out;
     }
@@ -150,18 +147,7 @@ class KdoController final : public Controller<S> {
       d_ = clamp_safe(d_ + g_d_ * (ek - d_ - i_prev * r_x_), -cfg_.d_max_v, cfg_.d_max_v);
     }
     obs_.correct(m.soc, g_soc_);
-    const S ik_model = obs_.k_current(ctx_.v_target_volt);  // the plain K step, for the trace
-    const S num = ctx_.v_target_volt - margin_ - obs_.model().ocv(obs_.soc()) - obs_.v1() - obs_.v2() - d_;
-    const S i_raw = num / (r_m + r_x_);
-    if (i_raw > ctx_.i_max_amp) out.flags |= kFlagIkSatHigh;
-    if (!(i_raw >= S(0))) out.flags |= kFlagIkSatLow;
-    const S i = clamp_safe(i_raw, S(0), ctx_.i_max_amp);
-    obs_.propagate(i);
-    out.current_a = i;
-    out.i_k_a = clamp_safe(ik_model, S(0), ctx_.i_max_amp);
-    out.r_a = i - out.i_k_a;  // the correction relative to the plain K step
-    out.ek_v = ek;
-    out.soc_obs = obs_.soc();
+    corrected_k_step(obs_, ctx_, margin_, d_, r_x_, ek, out);
     return out;
   }
 

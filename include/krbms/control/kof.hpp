@@ -55,10 +55,7 @@ class KofController final : public Controller<S> {
 
   StepResult<S> step(const Measurement<S>& m) noexcept override {
     StepResult<S> out;
-    ++counters_.steps;
-    if (!all_finite(m)) {
-      ++counters_.bad_inputs;
-      out.flags = kFlagBadInput;
+    if (!admit_reading(m, counters_, out)) {
       obs_.propagate(S(0));
       return out;
     }
@@ -70,18 +67,7 @@ class KofController final : public Controller<S> {
       r_x_ = clamp_safe(r_x_, S(-0.5) * r_m, cfg_.r_extra_max_factor * r_m);
     }
     obs_.correct(m.soc, cfg_.soc_gain);
-    const S ik_model = obs_.k_current(ctx_.v_target_volt);  // the plain K step, for the trace
-    const S num = ctx_.v_target_volt - cfg_.margin_v - obs_.model().ocv(obs_.soc()) - obs_.v1() - obs_.v2();
-    const S i_raw = num / (r_m + r_x_);
-    if (i_raw > ctx_.i_max_amp) out.flags |= kFlagIkSatHigh;
-    if (!(i_raw >= S(0))) out.flags |= kFlagIkSatLow;
-    const S i = clamp_safe(i_raw, S(0), ctx_.i_max_amp);
-    obs_.propagate(i);
-    out.current_a = i;
-    out.i_k_a = clamp_safe(ik_model, S(0), ctx_.i_max_amp);
-    out.r_a = i - out.i_k_a;  // the correction relative to the plain K step
-    out.ek_v = ek;
-    out.soc_obs = obs_.soc();
+    corrected_k_step(obs_, ctx_, cfg_.margin_v, S(0), r_x_, ek, out);
     return out;
   }
 

@@ -50,10 +50,7 @@ class MpcController final : public Controller<S> {
 
   StepResult<S> step(const Measurement<S>& m) noexcept override {
     StepResult<S> out;
-    ++counters_.steps;
-    if (!all_finite(m)) {
-      ++counters_.bad_inputs;
-      out.flags = kFlagBadInput;
+    if (!admit_reading(m, counters_, out)) {
       obs_.propagate(S(0));
       i_prev_ = S(0);
       return out;

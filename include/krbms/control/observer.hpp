@@ -77,4 +77,27 @@ class EcmObserver {
   S soc_ = 0, soc_pred_ = 0, v1_ = 0, v2_ = 0, v1_pred_ = 0, v2_pred_ = 0, i_prev_ = 0;
 };
 
+/// The K step of a model corrected by an additive offset d and an extra
+/// series resistance r_x (K-OF: d = 0; K-DO), on an observer already
+/// corrected for this step:
+///   I = [V_target - margin - OCV(SOC_obs) - V1_obs - V2_obs - d] / (R_int,m + r_x),  clipped to [0, I_max].
+/// Applies I to the observer and fills `out`: the current, the saturation
+/// flags, the plain K step (i_k_a) and I - I_K (r_a), eK and SOC_obs.
+template <class S>
+void corrected_k_step(EcmObserver<S>& obs, const ChargeContext<S>& ctx, S margin, S d, S r_x, S ek,
+                      StepResult<S>& out) noexcept {
+  const S ik_model = obs.k_current(ctx.v_target_volt);  // the plain K step, for the trace
+  const S num = ctx.v_target_volt - margin - obs.model().ocv(obs.soc()) - obs.v1() - obs.v2() - d;
+  const S i_raw = num / (obs.model().r0_ohm + r_x);
+  if (i_raw > ctx.i_max_amp) out.flags |= kFlagIkSatHigh;
+  if (!(i_raw >= S(0))) out.flags |= kFlagIkSatLow;
+  const S i = clamp_safe(i_raw, S(0), ctx.i_max_amp);
+  obs.propagate(i);
+  out.current_a = i;
+  out.i_k_a = clamp_safe(ik_model, S(0), ctx.i_max_amp);
+  out.r_a = i - out.i_k_a;  // the correction relative to the plain K step
+  out.ek_v = ek;
+  out.soc_obs = obs.soc();
+}
+
 }  // namespace krbms
