@@ -66,7 +66,9 @@ add_library(krbms_sim STATIC
   src/sim/methods.cpp
   src/sim/methods_double.cpp
   src/sim/methods_float.cpp
-  src/sim/simulate.cpp)
+  src/sim/simulate.cpp
+  src/sim/protocol.cpp
+  src/sim/protocol_run.cpp)
 target_link_libraries(krbms_sim PUBLIC krbms_control fmt::fmt Threads::Threads)
 # study: statistics, grids and tunings, the paper's experiments, the fault campaign, the NASA calibration.
 add_library(krbms_study STATIC
@@ -114,6 +116,7 @@ target_link_libraries(krbms_io PUBLIC krbms_study PkgConfig::MATIO PkgConfig::NA
 # report: reporters over records (CSV, JSON, Markdown tables, figures), written through io.
 add_library(krbms_report STATIC
   src/report/records.cpp
+  src/report/protocol_records.cpp
   src/report/grid_report.cpp
   src/report/experiment_report.cpp
   src/report/experiment_tables.cpp
@@ -156,6 +159,7 @@ add_executable(krbms_cli
   apps/cli/cli.cpp
   apps/cli/list.cpp
   apps/cli/simulate.cpp
+  apps/cli/protocol_options.cpp
   apps/cli/compare.cpp
   apps/cli/grid.cpp
   apps/cli/reproduce.cpp

@@ -48,7 +48,8 @@ pybind11_add_module(krbms_python MODULE NO_EXTRAS
   ${_krbms_py_dir}/python_controller.cpp
   ${_krbms_py_dir}/controller.cpp
   ${_krbms_py_dir}/plant.cpp
-  ${_krbms_py_dir}/grid.cpp)
+  ${_krbms_py_dir}/grid.cpp
+  ${_krbms_py_dir}/protocol.cpp)
 set_target_properties(krbms_python PROPERTIES OUTPUT_NAME krbms LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python
                                               UNITY_BUILD ${KRBMS_UNITY} UNITY_BUILD_BATCH_SIZE ${KRBMS_UNITY_BATCH})
 target_compile_definitions(krbms_python PRIVATE KRBMS_VERSION="${PROJECT_VERSION}")

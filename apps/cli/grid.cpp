@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "commands.hpp"
+#include "protocol_options.hpp"
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/jobs/grid_job.hpp"
@@ -29,6 +30,7 @@ struct GridOptions {
   std::string shard, scenario_set = kPaperScenarioSet, cell_set = "paper-fit";
   bool no_tune = false;
   Tuning tune;
+  ProtocolOptions protocol;
 };
 
 GridRequest grid_request(const GridOptions& o) {
@@ -47,6 +49,7 @@ GridRequest grid_request(const GridOptions& o) {
   req.mpc.user_override = o.tune.mpc_given();
   req.mpc.heldout_trials = o.heldout;
   req.mpc.scenario_set = o.scenario_set;
+  req.protocol = o.protocol.load();
   return req;
 }
 
@@ -86,6 +89,7 @@ void add_grid_command(CLI::App& app, Commands& commands) {
   grid->add_flag("--no-tune", o->no_tune, "skip the MPC tuning; use --mpc-gain/--mpc-rate or the defaults");
   grid->add_option("--out", o->out, "output folder")->required();
   o->tune.add_to(grid);
+  o->protocol.add_to(grid);
   commands.push_back({grid, [o] { return run_grid_command(*o); }});
 }
 

@@ -5,6 +5,7 @@
 #include <optional>
 
 #include "commands.hpp"
+#include "protocol_options.hpp"
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/jobs/charge_jobs.hpp"
 #include "krbms/report/records.hpp"
@@ -20,6 +21,7 @@ struct SimulateOptions {
   std::optional<std::uint64_t> seed;
   std::uint64_t base_seed = 0, trial = 0;
   bool json = false, use_float = false;
+  ProtocolOptions protocol;
 };
 
 int run_simulate(const SimulateOptions& o) {
@@ -33,6 +35,7 @@ int run_simulate(const SimulateOptions& o) {
   req.scalar = o.use_float ? Scalar::kFloat : Scalar::kDouble;
   req.params = o.tune.params();
   req.record_trace = !o.trace_path.empty();
+  if (o.protocol.given()) return run_protocol_simulate(req, o.protocol, o.trace_path, o.json);
   const SimResult res = run_simulate_job(req);
   if (!o.trace_path.empty()) write_file_atomic(o.trace_path, trace_csv(res.trace));
   if (o.json) std::cout << run_json(res.record).dump() << "\n";
@@ -47,6 +50,7 @@ void add_simulate_command(CLI::App& app, Commands& commands) {
   auto* sim = app.add_subcommand("simulate", "run one charge and print its metrics");
   o->sel.add_to(sim);
   o->tune.add_to(sim);
+  o->protocol.add_to(sim);
   sim->add_option("--method", o->method, "cccv, mpc, konly, kr, kr_linear, kr_no_cross, kr_no_soh");
   sim->add_option("--seed", o->seed, "sensor-noise seed (the seed column of runs.csv); default: from --base-seed/--trial")
       ->check(CLI::NonNegativeNumber);

@@ -59,6 +59,7 @@ void bind_simulate(py::module_& m);
 void bind_controller(py::module_& m);
 void bind_plant(py::module_& m);
 void bind_grid(py::module_& m);
+void bind_protocol(py::module_& m);  // protocol.cpp: krbms.Protocol, krbms.ProtocolResult
 
 // ---- errors.cpp
 /// krbms.ControllerError, created by bind_errors.

@@ -40,7 +40,8 @@ PYBIND11_MODULE(krbms, m) {
   krbms_py::bind_controller(m);
   krbms_py::bind_plant(m);
   krbms_py::bind_grid(m);
+  krbms_py::bind_protocol(m);
   for (const char* cls : {"Cell", "Scenario", "EcmModel", "ChargeContext", "Measurement", "SimResult", "Controller",
-                          "Plant", "GridResult"})
+                          "Plant", "GridResult", "Protocol", "ProtocolResult"})
     krbms_py::guard_new(m.attr(cls));
 }

@@ -61,6 +61,7 @@ nlohmann::json grid_config_json(const GridConfig& cfg, const MpcTuning& tu) {
   nlohmann::json cmp = nlohmann::json::array();
   for (const auto& [a, b] : cfg.compare) cmp.push_back({a, b});
   j["compare"] = cmp;
+  if (cfg.protocol) j["protocol"] = cfg.protocol->text();  // grid --protocol
   nlohmann::json t = {{"tuned", tu.tuned},
                       {"gain", tu.gain},
                       {"rate_limit_a_per_s", tu.rate_limit_a_per_s},

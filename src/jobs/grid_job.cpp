@@ -14,6 +14,7 @@ GridConfig grid_config(const GridRequest& request) {
   cfg.shard_count = request.shard.count;
   cfg.params = request.params;
   cfg.compare = request.compare;
+  cfg.protocol = request.protocol;
   validate(cfg);
   return cfg;
 }

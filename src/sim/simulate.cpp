@@ -6,6 +6,8 @@
 #include <type_traits>
 
 #include "krbms/sim/error.hpp"
+#include "krbms/sim/protocol.hpp"
+#include "charge_segment.hpp"
 #include "krbms/sim/supervisor_config.hpp"
 #include "krbms/sim/plant.hpp"
 #include "krbms/base/rng.hpp"
@@ -92,8 +94,10 @@ void collect_sample(void* ctx, const S* f, S y) {
   sink->push_back(s);
 }
 
+/// One charge; with `seg`, a protocol's controller step (charge_segment.hpp):
+/// from its state, on its noise stream, ended also by its conditions.
 template <class S>
-SimResult run(const SimRequest& req) {
+SimResult run(const SimRequest& req, ChargeSegment* seg = nullptr) {
   const Scenario& sc = req.scenario;
   const TheveninPlant plant(req.cell, plant_conditions(sc));
   // CC-CV at its CC target, every other controller (and an external one) up to the ceiling.
@@ -105,7 +109,8 @@ SimResult run(const SimRequest& req) {
     params.kr.on_sample = &collect_sample<S>;
     params.kr.on_sample_ctx = req.sample_sink;
   }
-  PlantState x = plant.initial_state(sc.soc0);
+  PlantState x = seg ? seg->x : plant.initial_state(sc.soc0);
+  const double t0 = seg ? seg->x.time_s : 0.0;  // times in the record are from the charge's start
   const double a_th = plant.thermal_decay(sc.dt_s);
   std::unique_ptr<Controller<S>> owned;
   Controller<S>* ctrl = nullptr;
@@ -140,7 +145,9 @@ SimResult run(const SimRequest& req) {
   const double dt = sc.dt_s;
   const double v_target = ctx_d.v_target_volt;
   const double i_max = ctx_d.i_max_amp;
-  const std::uint32_t steps = charge_steps(sc);  // the horizon: no stop rule runs longer
+  const std::uint32_t horizon_steps = charge_steps(sc);  // the horizon: no stop rule runs longer
+  const std::uint32_t steps = seg ? std::min(horizon_steps, seg->max_steps) : horizon_steps;
+  const double stop_soc = seg ? seg->stop_soc : sc.stop_soc;
   // OPEN A11: the stop rule ends the charge after the step that meets it.
   const double stop_i_a = sc.stop_current_c_rate * one_c_a(req.cell, sc);
   constexpr double kTaperFromSoc = 0.5;  // the taper rule is armed from this true SOC on (A11)
@@ -155,7 +162,7 @@ SimResult run(const SimRequest& req) {
 
   Resistances res_x = plant.resistances(x.temp_k, x.time_s);  // of the current state x
   double ocv_x = plant.ocv(x.soc);                              // of the current state x
-  double i_prev = 0.0, peak_v = -1e300, peak_s = 0.0, sq_err = 0.0, sum_abs_r = 0.0;
+  double i_prev = seg ? seg->i_prev : 0.0, peak_v = -1e300, peak_s = 0.0, sq_err = 0.0, sum_abs_r = 0.0;
   double v_end_last = -1e300, v_end_before = -1e300;  // the true V at the ends of the last two steps
   rec.peak_temp_c = x.temp_k - phys::kCelsiusToKelvin;
   rec.t80_s = sc.horizon_s;
@@ -170,10 +177,15 @@ SimResult run(const SimRequest& req) {
     const double t = x.time_s;
     const double v_now = TheveninPlant::terminal_voltage_at(ocv_x, x, i_prev, res_x);
     const TrueReading truth{t, v_now, i_prev, x.temp_k - phys::kCelsiusToKelvin, x.soc};
-    Measurement<double> md = measure(truth, noise, tape ? tape + kNormalsPerReading * n : normals.next());
-    md.soc += sc.soc_bias;  // issue 17: biased sensors (+0.0 leaves a reading bit-identical)
-    md.temp_c += sc.temp_bias_c;
+    // issue 17: biased sensors (read_sensors)
+    Measurement<double> md =
+        read_sensors(truth, noise, seg ? seg->noise->next() : tape ? tape + kNormalsPerReading * n : normals.next(), sc);
     if (injector.apply(md, dt)) ++safety.fault_active_steps;
+    if (seg && n > 0 && seg->until && (seg->until_met = seg->until(md)) >= 0) {
+      seg->noise->give_back();  // the next step's first reading
+      seg->end = ChargeSegment::End::kUntil;
+      break;
+    }
     const StepResult<S> out = active->step(convert_measurement<S>(md));
     double i = static_cast<double>(out.current_a);
     if (!std::isfinite(i)) ++safety.nonfinite_current_steps;
@@ -209,23 +221,40 @@ SimResult run(const SimRequest& req) {
     rec.max_abs_r_a = std::max(rec.max_abs_r_a, std::fabs(r));
     if (!rec.reached_80 && x.soc >= kSocForT80) {
       rec.reached_80 = true;
-      rec.t80_s = t + dt * (kSocForT80 - soc_before) / (x.soc - soc_before);
+      rec.t80_s = (t - t0) + dt * (kSocForT80 - soc_before) / (x.soc - soc_before);
+    }
+    if (seg) {
+      seg->energy_wh += i * 0.5 * (v_start + v_end) * dt / phys::kSecondsPerHour;
+      if (seg->trace)
+        seg->trace->push_back({seg->step_index, t, i, v_now, md.v_volt, md.i_amp, soc_before, md.soc, truth.temp_c});
     }
     if (req.record_trace)
       res.trace.push_back({t, v_now, md.v_volt, i, static_cast<double>(out.i_k_a), r, static_cast<double>(out.ek_v),
                            soc_before, static_cast<double>(out.soc_obs), truth.temp_c});
     i_prev = i;
-    const bool full = x.soc >= sc.stop_soc;
+    const bool full = x.soc >= stop_soc;
     if ((sc.stop == StopRule::kSocHard && full) ||
         (sc.stop == StopRule::kSoc && full && (v_end <= v_target || i < stop_i_a)) ||
         (sc.stop == StopRule::kTaper && soc_before >= kTaperFromSoc && i < stop_i_a)) {
       ++n;
+      if (seg) seg->end = ChargeSegment::End::kStopRule;
+      break;
+    }
+    if (seg && !(x.soc >= 0.0 && x.soc <= 1.0)) {  // the plant is not simulated past empty or full
+      ++n;
+      seg->end = ChargeSegment::End::kSocLimit;
       break;
     }
   }
+  if (seg) {
+    if (n == steps && seg->end == ChargeSegment::End::kHorizon && steps < horizon_steps)
+      seg->end = ChargeSegment::End::kMaxSteps;
+    seg->x = x;
+    seg->i_prev = i_prev;
+  }
   const std::uint32_t done = n;  // steps simulated
   rec.steps = done;
-  rec.end_s = x.time_s;
+  rec.end_s = x.time_s - t0;
   rec.peak_to_end_s = x.time_s - peak_s;
   rec.ended_rising = v_end_last > v_target && v_end_last > v_end_before;
   rec.final_soc = x.soc;
@@ -244,8 +273,8 @@ SimResult run(const SimRequest& req) {
     safety.max_model_ratio = static_cast<double>(st.model_ratio_max);
     safety.max_abs_model_residual_v = static_cast<double>(st.model_residual_max_v);
   }
-  rec.rmse_mv = std::sqrt(sq_err / done) * kMilli;
-  rec.mean_abs_r_a = sum_abs_r / done;
+  rec.rmse_mv = done ? std::sqrt(sq_err / done) * kMilli : 0.0;  // done = 0: a protocol step ended at once
+  rec.mean_abs_r_a = done ? sum_abs_r / done : 0.0;
   const ControllerCounters c = ctrl->counters();
   rec.refits = c.refits;
   rec.refit_failures = c.refit_failures;
@@ -263,18 +292,28 @@ std::uint32_t charge_steps(const Scenario& sc) {
   return static_cast<std::uint32_t>(std::floor(sc.horizon_s / sc.dt_s + 1e-9));
 }
 
-SimResult simulate(const SimRequest& req) {
+/// simulate()'s checks; true: run the controller in single precision.
+static bool checked_float(const SimRequest& req) {
   validate(req.scenario, "scenario " + req.scenario.id);
   validate_pair(req.cell, req.scenario, "scenario " + req.scenario.id);
   if (req.controller) {
     if (req.scalar != Scalar::kDouble) throw UsageError("an external controller runs in double precision only");
-    return run<double>(req);
+    return false;
   }
   method_info(req.method);
   for (std::size_t k = 0; k < req.faults.faults.size(); ++k) validate(req.faults.faults[k], "fault " + std::to_string(k + 1));
   if (req.supervisor) validate(*req.supervisor, req.cell, "supervisor");
   // The oracle reads the plant itself, in double, whatever the controller scalar.
-  return req.scalar == Scalar::kFloat && !method_info(req.method).needs_plant ? run<float>(req) : run<double>(req);
+  return req.scalar == Scalar::kFloat && !method_info(req.method).needs_plant;
+}
+
+SimResult simulate(const SimRequest& req) {
+  if (req.protocol) return simulate_protocol_charge(req);
+  return checked_float(req) ? run<float>(req) : run<double>(req);
+}
+
+SimResult simulate_segment(const SimRequest& req, ChargeSegment& seg) {
+  return checked_float(req) ? run<float>(req, &seg) : run<double>(req, &seg);
 }
 
 const std::vector<std::string>& metric_names() {

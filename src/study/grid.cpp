@@ -24,6 +24,9 @@ void validate(const GridConfig& cfg) {
     throw UsageError("grid: shard " + std::to_string(cfg.shard_index) + "/" + std::to_string(cfg.shard_count) +
                      " is not a valid shard (need 0 <= i < N)");
   limits::check_limit("--trials", cfg.trials, limits::kMaxTrials, "trials per cell, scenario and method");
+  if (cfg.protocol && cfg.protocol->controller_steps().size() != 1)
+    throw UsageError("grid --protocol: the protocol needs exactly one 'Charge with <method>' step (the grid's methods "
+                     "run in it; its record is the grid's), not " + std::to_string(cfg.protocol->controller_steps().size()));
   for (const auto& m : cfg.methods)
     if (method_info(m).name == "kr_frozen" && cfg.params.frozen_w2.size() != 16)
       throw UsageError("grid: method kr_frozen needs 16 offline weights, got " + std::to_string(cfg.params.frozen_w2.size()) +
@@ -123,7 +126,7 @@ namespace {
 std::vector<long long> reuse_index(const GridConfig& cfg, const std::vector<GridTask>& tasks, const GridConfig* rp,
                                    const std::vector<RunRecord>* runs) {
   std::vector<long long> idx(tasks.size(), -1);
-  if (!rp || !runs) return idx;
+  if (!rp || !runs || cfg.protocol || rp->protocol) return idx;  // a protocol grid is never reused
   const GridConfig& r = *rp;
   if (r.shard_count != 1 || r.base_seed != cfg.base_seed || !identical(r.params, cfg.params) ||
       runs->size() != r.cells.size() * r.scenarios.size() * r.methods.size() * r.trials)
@@ -202,6 +205,7 @@ std::vector<RunRecord> run_grid(const GridConfig& cfg, const RunReuse& reuse, co
     req.base_seed = cfg.base_seed;
     req.params = cfg.params;
     req.record_trace = trace_of[j] != nullptr;
+    req.protocol = cfg.protocol.get();
   }
   run_charges(
       std::move(reqs), cfg.threads,

@@ -25,6 +25,7 @@ struct GridRequest {
   std::vector<ComparePair> compare;      ///< extra paired tests A:B
   MethodParams<double> params{};         ///< the MPC's gain and rate limit as the policy decides
   MpcTuningPolicy mpc{};
+  std::shared_ptr<const Protocol> protocol;  ///< grid --protocol (study/grid.hpp GridConfig::protocol)
 };
 
 struct GridResult {

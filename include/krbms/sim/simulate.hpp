@@ -22,6 +22,8 @@
 
 namespace krbms {
 
+struct Protocol;  // sim/protocol.hpp
+
 /// Metrics of one charge (one row of runs.csv).
 struct RunRecord {
   std::string cell, scenario, method;
@@ -97,6 +99,10 @@ struct SimRequest {
   /// When set, asked every 4096 steps; true stops the charge with InputError
   /// "simulate: interrupted" (the Python bindings: a pending KeyboardInterrupt).
   std::function<bool()> interrupted;
+  /// When set (not owned), the charge is this protocol's one controller step
+  /// with `method` in it, and its record is that step's (sim/protocol.hpp,
+  /// simulate_protocol_charge): how a grid runs over a protocol.
+  const Protocol* protocol = nullptr;
 };
 
 /// Safety metrics of one charge (krbms faults), beside its RunRecord.

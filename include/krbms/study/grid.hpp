@@ -6,10 +6,12 @@
 #include <cstdint>
 #include <functional>
 #include <map>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
 
+#include "krbms/sim/protocol.hpp"
 #include "krbms/sim/simulate.hpp"
 #include "krbms/study/parallel.hpp"
 #include "krbms/study/stats.hpp"
@@ -54,6 +56,9 @@ struct GridConfig {
   std::size_t shard_index = 0, shard_count = 1;
   MethodParams<double> params{};
   std::vector<std::pair<std::string, std::string>> compare;  ///< extra A:B pairs for tests.csv
+  /// When set, every charge runs this protocol with the grid's method in its
+  /// one controller step, whose record is the grid's (docs/protocols.md).
+  std::shared_ptr<const Protocol> protocol;
 };
 
 /// Progress: (done, total), called from the calling thread only.

@@ -1,0 +1,43 @@
+#include "protocol_options.hpp"
+
+#include <iostream>
+
+#include "krbms/io/atomic_file.hpp"
+#include "krbms/report/protocol_records.hpp"
+
+namespace krbms::cli {
+
+void ProtocolOptions::add_to(CLI::App* app) {
+  auto* t = app->add_option("--protocol", text,
+                            "charge protocol, steps separated by ';' (PyBaMM phrasing: \"Charge at 1C until 4.2 V; "
+                            "Hold at 4.2 V until C/20; Rest for 10 minutes\"; docs/protocols.md)");
+  auto* f = app->add_option("--protocol-file", file, "charge protocol file, one step a line, '#' comments");
+  t->excludes(f);
+  app->add_option("--sign", sign,
+                  "current sign of drive-cycle CSVs read and of the protocol trace written: krbms (charge "
+                  "positive, default) or pybamm (discharge positive)");
+}
+
+std::shared_ptr<const Protocol> ProtocolOptions::load() const {
+  if (!given()) return nullptr;
+  ProtocolParseOptions opt;
+  opt.drive_sign = sign_convention();
+  if (!text.empty()) return std::make_shared<const Protocol>(parse_protocol(text, "--protocol", opt));
+  const auto slash = file.find_last_of('/');
+  if (slash != std::string::npos) opt.base_dir = file.substr(0, slash == 0 ? 1 : slash);
+  const std::string content = read_regular_file(file, 16ull << 20, "protocol file");
+  return std::make_shared<const Protocol>(parse_protocol(content, file, opt));
+}
+
+int run_protocol_simulate(const SimRequest& req, const ProtocolOptions& p, const std::string& trace_path, bool json) {
+  const SignConvention sign = p.sign_convention();
+  const std::shared_ptr<const Protocol> protocol = p.load();
+  if (!trace_path.empty()) check_output_file(trace_path);
+  const ProtocolResult r = run_protocol(req, *protocol, !trace_path.empty());
+  if (!trace_path.empty()) write_file_atomic(trace_path, protocol_trace_csv(r, sign));
+  if (json) std::cout << protocol_json(r).dump() << "\n";
+  else std::cout << protocol_table(r);
+  return 0;
+}
+
+}  // namespace krbms::cli

@@ -1,0 +1,62 @@
+#include "krbms/report/protocol_records.hpp"
+
+#include <fmt/format.h>
+
+#include "krbms/io/grid_json.hpp"
+#include "krbms/report/records.hpp"
+
+namespace krbms {
+
+std::string protocol_trace_csv(const ProtocolResult& r, SignConvention sign) {
+  const bool pybamm = sign == SignConvention::kPybamm;
+  const double s = pybamm ? -1.0 : 1.0;
+  std::string out = pybamm ? "step,time_s,current_A_discharge_positive,v_true_V,v_meas_V,i_meas_A_discharge_positive,"
+                             "soc_true,soc_meas,temp_C\n"
+                           : "step,time_s,current_A,v_true_V,v_meas_V,i_meas_A,soc_true,soc_meas,temp_C\n";
+  for (const auto& t : r.trace)
+    out += fmt::format("{},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.4f}\n", t.step, t.time_s, s * t.current_a + 0.0,
+                       t.v_true_volt, t.v_meas_volt, s * t.i_meas_a + 0.0, t.soc_true, t.soc_meas, t.temp_c);
+  return out;
+}
+
+std::string protocol_table(const ProtocolResult& r) {
+  std::string out = fmt::format("{:>4} {:<40} {:>9} {:>9} {:>8} {:>8} {:>7}  {}\n", "step", "as written", "start [s]",
+                                "dur. [s]", "Ah", "V end", "SOC end", "ended by");
+  std::vector<RunRecord> recs;
+  for (const auto& s : r.steps) {
+    const std::string text = s.text.size() > 40 ? s.text.substr(0, 37) + "..." : s.text;
+    out += fmt::format("{:>4} {:<40} {:>9.0f} {:>9.0f} {:>8.4f} {:>8.4f} {:>7.4f}  {}\n", s.index + 1, text, s.start_s,
+                       s.duration_s, s.charge_ah, s.end_v_meas_volt, s.end_soc_true, s.end_reason);
+  }
+  if (!r.records.empty()) out += "\ncontroller steps (times from the step's start):\n" + runs_table(r.records);
+  return out;
+}
+
+nlohmann::json protocol_json(const ProtocolResult& r) {
+  nlohmann::json j;
+  j["sign_convention"] = "krbms: charge current positive";
+  j["seed"] = r.seed;
+  j["steps"] = nlohmann::json::array();
+  for (const auto& s : r.steps) {
+    nlohmann::json e = {{"step", s.index + 1},
+                        {"text", s.text},
+                        {"kind", to_string(s.kind)},
+                        {"start_s", s.start_s},
+                        {"duration_s", s.duration_s},
+                        {"intervals", s.intervals},
+                        {"charge_ah", s.charge_ah},
+                        {"energy_wh", s.energy_wh},
+                        {"end_reason", s.end_reason},
+                        {"end_v_true_V", s.end_v_true_volt},
+                        {"end_v_meas_V", s.end_v_meas_volt},
+                        {"end_i_meas_A", s.end_i_meas_a},
+                        {"end_soc_true", s.end_soc_true},
+                        {"end_soc_meas", s.end_soc_meas},
+                        {"end_temp_C", s.end_temp_c}};
+    if (s.record >= 0) e["record"] = run_json(r.records[static_cast<std::size_t>(s.record)]);
+    j["steps"].push_back(e);
+  }
+  return j;
+}
+
+}  // namespace krbms

@@ -1,0 +1,503 @@
+// The protocol model and its parser (PyBaMM's Experiment step phrasing).
+//
+// PyBaMM's grammar (src/pybamm/experiment/step/steps.py string(),
+// base_step.py _convert_electric / _convert_time_to_seconds,
+// step_termination.py): "<instruction> at <value><unit> [for <duration>]
+// [or until <condition>]", instructions Charge / Discharge / Hold / Rest;
+// value units C (and C/x), A, V, W with the milli- prefix; durations in
+// second(s)/s/sec, minute(s)/m/min, hour(s)/h/hr; conditions a circuit state
+// ("4.2 V", "C/50", "50 mA") with an optional '<' or '>'. krbms adds the SOC
+// ("80 % SOC"), temperature ("45 degC") and time ("30 minutes") conditions,
+// several conditions joined by "or", "Charge with <method>" and
+// "Run <file.csv>" (docs/protocols.md).
+#include "krbms/sim/protocol.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "krbms/sim/error.hpp"
+#include "krbms/sim/limits.hpp"
+#include "krbms/sim/methods.hpp"
+#include "krbms/sim/text.hpp"
+
+namespace krbms {
+
+namespace {
+
+/// Largest drive-cycle CSV read (a 1 Hz cycle of 30 days is ~60 MB).
+constexpr std::uint64_t kMaxDriveCycleBytes = 256ull << 20;
+
+std::string lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+std::string trim(const std::string& s) {
+  const auto b = s.find_first_not_of(" \t\r\n");
+  if (b == std::string::npos) return "";
+  const auto e = s.find_last_not_of(" \t\r\n");
+  return s.substr(b, e - b + 1);
+}
+
+std::size_t edit_distance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    cur[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j)
+      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
+    std::swap(prev, cur);
+  }
+  return prev[b.size()];
+}
+
+/// " (did you mean 'x'? expected ...)" with the nearest candidate within two
+/// edits, else " (expected ...)".
+std::string hint(const std::string& word, const std::vector<std::string>& candidates, const std::string& expected) {
+  std::string best;
+  std::size_t best_d = 3;
+  for (const auto& c : candidates) {
+    const std::size_t d = edit_distance(lower(word), lower(c));
+    if (d < best_d) {
+      best_d = d;
+      best = c;
+    }
+  }
+  return " (" + (best.empty() ? std::string() : "did you mean '" + best + "'? ") + expected + ")";
+}
+
+/// Words split on blanks; a double-quoted run is one word (a file name with spaces).
+std::vector<std::string> words_of(const std::string& text, const std::string& where) {
+  std::vector<std::string> w;
+  std::size_t k = 0;
+  while (k < text.size()) {
+    if (std::isspace(static_cast<unsigned char>(text[k]))) {
+      ++k;
+      continue;
+    }
+    std::string cur;
+    if (text[k] == '"') {
+      const auto e = text.find('"', k + 1);
+      if (e == std::string::npos) throw InputError(where + " \"" + text + "\": unclosed '\"'");
+      cur = text.substr(k + 1, e - k - 1);
+      k = e + 1;
+    } else {
+      while (k < text.size() && !std::isspace(static_cast<unsigned char>(text[k]))) cur += text[k++];
+    }
+    w.push_back(cur);
+  }
+  return w;
+}
+
+/// One quantity: a number and its unit, glued ("4.2V", "1C", "80%") or
+/// apart ("4.2 V", "80 % SOC"), or PyBaMM's "C/x".
+struct Value {
+  double number = 0;
+  std::string unit;  ///< as written: "V", "mA", "C", "%SOC", "minutes", ...
+  std::string text;  ///< the words it took, joined by spaces
+};
+
+class StepParser {
+ public:
+  StepParser(const std::string& text, const std::string& where) : text_(text), where_(where), w_(words_of(text, where)) {}
+
+  [[noreturn]] void fail(const std::string& what) const { throw InputError(where_ + " \"" + text_ + "\": " + what); }
+
+  bool done() const { return pos_ >= w_.size(); }
+  const std::string& peek() const { return w_[pos_]; }
+  std::string peek_lower() const { return done() ? std::string() : lower(w_[pos_]); }
+  std::string take() {
+    if (done()) fail("ends too early");
+    return w_[pos_++];
+  }
+  void expect(const std::string& word, const std::string& after) {
+    if (done()) fail("expected '" + word + "' after '" + after + "'");
+    const std::string got = take();
+    if (lower(got) != word) fail("unexpected word '" + got + "' after '" + after + "' (expected '" + word + "')");
+  }
+
+  Value value(const std::string& after) {
+    if (done()) fail("expected a value after '" + after + "'");
+    Value v;
+    std::string tok = take();
+    v.text = tok;
+    if (tok.size() > 2 && tok[0] == 'C' && tok[1] == '/') {  // PyBaMM's C/x
+      const double d = number(tok.substr(2), tok);
+      if (!(d > 0)) fail("'" + tok + "': the divisor must be positive");
+      v.number = 1.0 / d;
+      v.unit = "C";
+      return v;
+    }
+    const char* s = tok.c_str();
+    char* end = nullptr;
+    errno = 0;
+    const double x = std::strtod(s, &end);
+    if (end == s) fail("'" + tok + "' is not a number" + (after.empty() ? "" : " (after '" + after + "')"));
+    if (errno == ERANGE || !std::isfinite(x)) fail("'" + tok + "' is out of range");
+    v.number = x;
+    v.unit = std::string(end);
+    if (v.unit.empty()) {
+      if (done()) fail("'" + tok + "' has no unit");
+      v.unit = take();
+      v.text += " " + v.unit;
+    }
+    if (v.unit == "%" || v.unit == "%SOC") {  // "80 % SOC", "80% SOC", "80%SOC"
+      if (v.unit == "%") {
+        if (done() || lower(peek()) != "soc") fail("'" + v.text + "' must be followed by 'SOC'");
+        v.text += " " + take();
+      }
+      v.unit = "%SOC";
+    }
+    return v;
+  }
+
+  double number(const std::string& s, const std::string& tok) const {
+    const char* c = s.c_str();
+    char* end = nullptr;
+    const double x = std::strtod(c, &end);
+    if (end == c || *end != '\0' || !std::isfinite(x)) fail("'" + tok + "' is not a number");
+    return x;
+  }
+
+  std::string text_;
+  std::string where_;
+  std::vector<std::string> w_;
+  std::size_t pos_ = 0;
+};
+
+const std::vector<std::string>& instructions() {
+  static const std::vector<std::string> v = {"Charge", "Discharge", "Hold", "Rest", "Run"};
+  return v;
+}
+
+/// Seconds of a duration unit (PyBaMM's _convert_time_to_seconds list), 0 if not one.
+double seconds_per(const std::string& unit) {
+  static const std::vector<std::pair<std::vector<std::string>, double>> units = {
+      {{"second", "seconds", "s", "sec", "secs"}, 1.0},
+      {{"minute", "minutes", "m", "min", "mins"}, 60.0},
+      {{"hour", "hours", "h", "hr", "hrs"}, 3600.0}};
+  for (const auto& [names, s] : units)
+    if (std::find(names.begin(), names.end(), unit) != names.end()) return s;
+  return 0.0;
+}
+
+const char* const kUnitList = "V, mV, A, mA, C (C-rate, C/x), W, mW, % SOC, degC, K, or seconds / minutes / hours";
+
+const std::vector<std::string>& all_units() {
+  static const std::vector<std::string> v = {"V",   "mV",     "A",       "mA",   "C",      "W",     "mW",
+                                             "degC", "K",     "seconds", "minutes", "hours", "%SOC"};
+  return v;
+}
+
+Until condition(StepParser& p, StepKind kind) {
+  Until u;
+  std::string op;
+  if (!p.done() && (p.peek() == "<" || p.peek() == ">" || p.peek() == "<=" || p.peek() == ">=")) op = p.take();
+  if (op.empty() && !p.done() && !p.peek().empty() && (p.peek()[0] == '<' || p.peek()[0] == '>')) {
+    std::string& tok = p.w_[p.pos_];  // "<4.2V", ">=3 V"
+    const std::size_t n = tok.size() > 1 && tok[1] == '=' ? 2 : 1;
+    op = tok.substr(0, n);
+    tok = tok.substr(n);
+  }
+  const Value v = p.value("until");
+  u.text = (op.empty() ? "" : op + " ") + v.text;
+  const bool above = op == ">" || op == ">=";
+  const bool charge_like = kind == StepKind::kCharge || kind == StepKind::kController;
+  auto level = [&](bool heats) {  // voltage / SOC / temperature
+    if (!op.empty()) return above ? Compare::kAtLeast : Compare::kAtMost;
+    if (charge_like || (heats && kind == StepKind::kDischarge)) return Compare::kAtLeast;
+    if (kind == StepKind::kDischarge) return Compare::kAtMost;
+    return Compare::kCrossing;
+  };
+  if (const double s = seconds_per(v.unit); s > 0) {
+    if (!op.empty()) p.fail("a time condition takes no '" + op + "': '" + u.text + "'");
+    if (!(v.number > 0)) p.fail("the duration '" + v.text + "' must be positive");
+    u.what = Quantity::kTime;
+    u.value = v.number * s;
+    return u;
+  }
+  if (v.unit == "V" || v.unit == "mV") {
+    u.what = Quantity::kVoltage;
+    u.value = v.unit == "mV" ? v.number / 1000.0 : v.number;
+    if (!(u.value > 0)) p.fail("the voltage '" + v.text + "' must be positive");
+    u.cmp = level(false);
+  } else if (v.unit == "A" || v.unit == "mA" || v.unit == "C") {
+    u.what = v.unit == "C" ? Quantity::kCRate : Quantity::kCurrent;
+    u.value = v.unit == "mA" ? v.number / 1000.0 : v.number;
+    if (!(u.value >= 0)) p.fail("the current '" + v.text + "' must not be negative (a cut-off is on |I|)");
+    u.cmp = above ? Compare::kMagnitudeAbove : Compare::kMagnitudeBelow;
+  } else if (v.unit == "%SOC") {
+    u.what = Quantity::kSoc;
+    u.value = v.number / 100.0;
+    if (!(u.value >= 0 && u.value <= 1)) p.fail("the SOC '" + v.text + "' is not in [0, 100] %");
+    u.cmp = level(false);
+  } else if (v.unit == "degC" || v.unit == "°C" || v.unit == "oC" || v.unit == "K") {
+    u.what = Quantity::kTemperature;
+    u.value = v.unit == "K" ? v.number - phys::kCelsiusToKelvin : v.number;
+    if (!(u.value > -phys::kCelsiusToKelvin)) p.fail("the temperature '" + v.text + "' is below absolute zero");
+    u.cmp = level(true);
+  } else if (v.unit == "W" || v.unit == "mW" || v.unit == "Ohm") {
+    p.fail("'" + v.text + "' cannot end a step (conditions: voltage, current, C-rate, SOC, temperature, time)");
+  } else {
+    p.fail("unknown unit '" + v.unit + "' in '" + v.text + "'" + hint(v.unit, all_units(), std::string("expected ") + kUnitList));
+  }
+  return u;
+}
+
+void clauses(StepParser& p, ProtocolStep& s) {
+  bool until_seen = false;
+  while (!p.done()) {
+    const std::string word = p.take();
+    const std::string w = lower(word);
+    if (w == "for") {
+      Value v = p.value("for");
+      const double sec = seconds_per(v.unit);
+      if (sec <= 0)
+        p.fail("unknown time unit '" + v.unit + "' in 'for " + v.text + "'" +
+               hint(v.unit, {"seconds", "minutes", "hours"}, "expected seconds, minutes or hours"));
+      if (!(v.number > 0)) p.fail("the duration '" + v.text + "' must be positive");
+      s.until.push_back({Quantity::kTime, Compare::kAtLeast, v.number * sec, "for " + v.text});
+    } else if (w == "until" || (w == "or" && !p.done() && lower(p.peek()) == "until")) {
+      if (w == "or") p.take();
+      if (until_seen) p.fail("a second 'until' (join conditions with 'or')");
+      until_seen = true;
+      s.until.push_back(condition(p, s.kind));
+      while (!p.done() && lower(p.peek()) == "or") {
+        p.take();
+        if (!p.done() && lower(p.peek()) == "until") p.fail("'or until' after 'until' (write 'until A or B')");
+        s.until.push_back(condition(p, s.kind));
+      }
+    } else if (!word.empty() && word[0] == '(') {
+      p.fail("'" + word + "': a recording period is not supported (the trace records every control interval)");
+    } else {
+      p.fail("unexpected word '" + word + "'" + hint(word, {"for", "until", "or"}, "expected 'for', 'until' or 'or'"));
+    }
+  }
+}
+
+}  // namespace
+
+SignConvention parse_sign_convention(const std::string& text, const std::string& where) {
+  const std::string t = lower(text);
+  if (t == "krbms") return SignConvention::kKrbms;
+  if (t == "pybamm") return SignConvention::kPybamm;
+  throw InputError(where + ": unknown sign convention '" + text +
+                   "' (krbms: charge current positive; pybamm: discharge current positive)");
+}
+
+const char* to_string(SignConvention s) { return s == SignConvention::kPybamm ? "pybamm" : "krbms"; }
+
+const char* to_string(StepKind k) {
+  switch (k) {
+    case StepKind::kCharge: return "charge";
+    case StepKind::kDischarge: return "discharge";
+    case StepKind::kHold: return "hold";
+    case StepKind::kRest: return "rest";
+    case StepKind::kDrive: return "drive";
+    case StepKind::kController: return "controller";
+  }
+  return "?";
+}
+
+std::vector<std::size_t> Protocol::controller_steps() const {
+  std::vector<std::size_t> out;
+  for (std::size_t k = 0; k < steps.size(); ++k)
+    if (steps[k].kind == StepKind::kController) out.push_back(k);
+  return out;
+}
+
+std::string Protocol::text() const {
+  std::string out;
+  for (std::size_t k = 0; k < steps.size(); ++k) out += (k ? "; " : "") + steps[k].text;
+  return out;
+}
+
+ProtocolStep parse_step(const std::string& raw, const std::string& where, const ProtocolParseOptions& opt) {
+  const std::string text = trim(raw);
+  require_printable(where, "step", text);
+  StepParser p(text, where);
+  ProtocolStep s;
+  s.text = text;
+  s.where = where;
+  if (p.done()) p.fail("empty step");
+  const std::string first = p.take();
+  const std::string w = lower(first);
+  if (w == "rest") {
+    s.kind = StepKind::kRest;
+  } else if (w == "charge" || w == "discharge") {
+    s.kind = w == "charge" ? StepKind::kCharge : StepKind::kDischarge;
+    if (w == "charge" && p.peek_lower() == "with") {
+      p.take();
+      s.kind = StepKind::kController;
+      if (p.done()) p.fail("expected a method name after 'with'");
+      s.method = p.take();
+      bool known = false;
+      std::vector<std::string> names;
+      for (const auto& m : methods()) {
+        names.push_back(m.name);
+        known = known || m.name == s.method;
+      }
+      if (!known) {
+        try {
+          s.method = method_info(s.method).name;  // an alias the registry knows
+        } catch (const UsageError&) {
+          std::string list;
+          for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
+          p.fail("unknown method '" + s.method + "'" + hint(s.method, names, "known: " + list));
+        }
+      }
+    } else {
+      p.expect("at", first);
+      const Value v = p.value("at");
+      const double milli = v.unit.size() == 2 && v.unit[0] == 'm' ? 1e-3 : 1.0;
+      s.value = v.number * milli;
+      if (v.unit == "C") s.set = SetPoint::kCRate;
+      else if (v.unit == "A" || v.unit == "mA") s.set = SetPoint::kCurrent;
+      else if (v.unit == "W" || v.unit == "mW") s.set = SetPoint::kPower;
+      else if (v.unit == "V" || v.unit == "mV")
+        p.fail("'" + first + " at " + v.text + "': a voltage is held with 'Hold at " + v.text + "'");
+      else if (v.unit == "Ohm")
+        p.fail("'" + v.text + "': resistance steps are not supported");
+      else
+        p.fail("unknown unit '" + v.unit + "' in '" + v.text + "'" +
+               hint(v.unit, {"C", "A", "mA", "W", "mW"}, "expected C, C/x, A, mA, W or mW"));
+      if (!(s.value > 0))
+        p.fail("'" + v.text + "' must be positive (the direction is the instruction's: Charge or Discharge)");
+    }
+  } else if (w == "hold") {
+    s.kind = StepKind::kHold;
+    p.expect("at", first);
+    const Value v = p.value("at");
+    if (v.unit == "V") s.value = v.number;
+    else if (v.unit == "mV") s.value = v.number / 1000.0;
+    else p.fail("'Hold at " + v.text + "': unknown unit '" + v.unit + "'" + hint(v.unit, {"V", "mV"}, "a hold is at a voltage, V or mV"));
+    if (!(s.value > 0)) p.fail("the voltage '" + v.text + "' must be positive");
+  } else if (w == "run") {
+    s.kind = StepKind::kDrive;
+    if (p.done()) p.fail("expected a drive-cycle CSV file after 'Run'");
+    std::string path = p.take();
+    if (!p.done() && p.peek() == "(A)") p.take();  // PyBaMM's "Run US06 (A)": a current cycle
+    else if (!p.done() && (p.peek() == "(V)" || p.peek() == "(W)"))
+      p.fail("'" + p.peek() + "': only current drive cycles (A) are supported");
+    if (!opt.base_dir.empty() && !path.empty() && path[0] != '/') path = opt.base_dir + "/" + path;
+    try {
+      s.drive = std::make_shared<DriveCycle>(load_drive_cycle(path, opt.drive_sign));
+    } catch (const InputError& e) {
+      p.fail(e.what());
+    }
+  } else {
+    p.fail("unknown instruction '" + first + "'" + hint(first, instructions(), "expected Charge, Discharge, Hold, Rest or Run"));
+  }
+  clauses(p, s);
+  if (s.until.empty() && s.kind != StepKind::kDrive && s.kind != StepKind::kController)
+    p.fail("a step needs 'for' or 'until', e.g. 'Rest for 10 minutes' or 'Charge at 1C until 4.2 V'");
+  return s;
+}
+
+Protocol parse_protocol(const std::string& text, const std::string& source, const ProtocolParseOptions& opt) {
+  Protocol pr;
+  const bool is_flag = !source.empty() && source[0] == '-';
+  std::istringstream in(text);
+  std::string line;
+  int line_no = 0, step_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (const auto h = line.find('#'); h != std::string::npos) line.erase(h);
+    std::size_t start = 0;
+    while (start <= line.size()) {
+      const auto semi = line.find(';', start);
+      const std::string part = trim(line.substr(start, semi == std::string::npos ? std::string::npos : semi - start));
+      if (!part.empty()) {
+        ++step_no;
+        if (pr.steps.size() >= 100000) throw InputError(source + ": more than 100000 steps");
+        const std::string where =
+            is_flag ? source + " step " + std::to_string(step_no) : source + ":" + std::to_string(line_no);
+        pr.steps.push_back(parse_step(part, where, opt));
+      }
+      if (semi == std::string::npos) break;
+      start = semi + 1;
+    }
+  }
+  if (pr.steps.empty()) throw InputError(source + ": no step (steps are separated by ';' or new lines)");
+  return pr;
+}
+
+namespace {
+std::string read_file(const std::string& path, std::uint64_t max_bytes, const std::string& what) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec))  // not a FIFO or a device (issue 19)
+    throw InputError(what + " " + path + ": " + (std::filesystem::exists(path, ec) ? "not a regular file" : "no such file"));
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw InputError(what + " " + path + ": cannot open");
+  std::string s;
+  char buf[65536];
+  while (f.read(buf, sizeof buf) || f.gcount() > 0) {
+    s.append(buf, static_cast<std::size_t>(f.gcount()));
+    if (s.size() > max_bytes)
+      throw InputError(what + " " + path + ": larger than " + std::to_string(max_bytes) + " bytes");
+  }
+  if (f.bad()) throw InputError(what + " " + path + ": read error");
+  return s;
+}
+}  // namespace
+
+Protocol load_protocol_file(const std::string& path, SignConvention drive_sign) {
+  const std::string text = read_file(path, 16ull << 20, "protocol file");
+  ProtocolParseOptions opt;
+  opt.drive_sign = drive_sign;
+  const auto slash = path.find_last_of('/');
+  if (slash != std::string::npos) opt.base_dir = path.substr(0, slash == 0 ? 1 : slash);
+  return parse_protocol(text, path, opt);
+}
+
+DriveCycle load_drive_cycle(const std::string& path, SignConvention sign) {
+  const std::string text = read_file(path, kMaxDriveCycleBytes, "drive cycle");
+  DriveCycle d;
+  d.path = path;
+  std::istringstream in(text);
+  std::string line;
+  int line_no = 0;
+  auto fail = [&](const std::string& what) {
+    throw InputError("drive cycle " + path + ":" + std::to_string(line_no) + ": " + what);
+  };
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (trim(line).empty()) continue;
+    const auto comma = line.find(',');
+    if (comma == std::string::npos) fail("expected two columns time_s,current_a, got '" + line + "'");
+    const std::string a = trim(line.substr(0, comma)), b = trim(line.substr(comma + 1));
+    char* ea = nullptr;
+    char* eb = nullptr;
+    const double t = std::strtod(a.c_str(), &ea), i = std::strtod(b.c_str(), &eb);
+    const bool numeric = !a.empty() && !b.empty() && *ea == '\0' && *eb == '\0';
+    if (!numeric) {
+      if (d.time_s.empty() && line_no == 1) continue;  // a header line
+      fail("'" + line + "' is not two numbers time_s,current_a");
+    }
+    if (!std::isfinite(t) || !std::isfinite(i)) fail("'" + line + "': not finite");
+    if (d.time_s.empty() && t != 0.0) fail("the first time is " + format_value(t) + " s; a drive cycle starts at 0 (as PyBaMM's)");
+    if (!d.time_s.empty() && !(t > d.time_s.back())) fail("time " + format_value(t) + " s is not after the previous one");
+    if (d.time_s.size() >= limits::kMaxStepsPerCharge)
+      fail("more than " + std::to_string(limits::kMaxStepsPerCharge) + " rows");
+    d.time_s.push_back(t);
+    d.current_a.push_back(sign == SignConvention::kPybamm ? -i : i);
+  }
+  if (d.time_s.size() < 2) throw InputError("drive cycle " + path + ": needs at least two rows time_s,current_a");
+  return d;
+}
+
+double step_current_a(const ProtocolStep& s, const CellParams& cell, const Scenario& sc) {
+  const double sign = s.kind == StepKind::kDischarge ? -1.0 : 1.0;
+  if (s.set == SetPoint::kCRate) return sign * s.value * one_c_a(cell, sc);
+  if (s.set == SetPoint::kCurrent) return sign * s.value;
+  throw UsageError("step_current_a: step \"" + s.text + "\" is not at a C-rate or a current");
+}
+
+}  // namespace krbms

@@ -1,0 +1,66 @@
+"""krbms.Protocol: PyBaMM's Experiment phrasing parsed and run (docs/protocols.md)."""
+import json
+
+import numpy as np
+import pytest
+
+import krbms
+from conftest import run_cli
+
+
+def test_parses_the_pybamm_phrasing_from_a_string_or_a_list():
+    text = "Charge at 1C until 4.2 V; Hold at 4.2 V until C/20; Rest for 10 minutes"
+    p = krbms.Protocol(text)
+    q = krbms.Protocol(["Charge at 1C until 4.2 V", "Hold at 4.2 V until C/20", "Rest for 10 minutes"])
+    assert len(p) == 3 and p.steps == q.steps and str(p) == text
+    cc, cv, rest = p.steps
+    assert (cc["kind"], cc["set"], cc["value"]) == ("charge", "c_rate", 1.0)
+    assert cc["until"] == [{"quantity": "voltage_V", "compare": ">=", "value": 4.2, "text": "4.2 V"}]
+    assert (cv["kind"], cv["value"]) == ("hold", 4.2)
+    assert cv["until"][0]["quantity"] == "c_rate" and cv["until"][0]["value"] == pytest.approx(0.05)
+    assert rest["until"][0] == {"quantity": "time_s", "compare": ">=", "value": 600.0, "text": "for 10 minutes"}
+
+
+def test_a_misspelt_word_raises_input_error_quoting_it():
+    with pytest.raises(krbms.InputError, match="'Chrage'"):
+        krbms.Protocol("Chrage at 1C until 4.2 V")
+    with pytest.raises(krbms.InputError, match="'minuts'"):
+        krbms.Protocol(["Rest for 10 minuts"])
+    with pytest.raises(TypeError):
+        krbms.Protocol(42)
+
+
+def test_charge_hold_rest_physics_from_the_trace():
+    p = krbms.Protocol("Charge at 1C until 4.2 V; Hold at 4.2 V until C/20; Rest for 10 minutes")
+    r = p.run("RW9", "S1", seed=3)
+    t = r.trace
+    step, i, v = t["step"], t["current_A"], t["v_true_V"]
+    dt = 1.0
+    one_c = krbms.Cell("RW9").q_fresh_ah
+    # CC: 1 C throughout; its charge is the integral of the trace's current.
+    assert np.all(i[step == 0] == pytest.approx(one_c))
+    assert r.steps[0]["charge_ah"] == pytest.approx(i[step == 0].sum() * dt / 3600, abs=1e-12)
+    assert np.all(t["v_meas_V"][step == 0][1:] < 4.2) and r.steps[0]["end_v_meas_V"] >= 4.2
+    # CV: the true voltage at 4.20 V; ends once the measured current is below C/20.
+    assert np.abs(v[step == 1][1:] - 4.2).max() < 1e-6
+    assert abs(r.steps[1]["end_i_meas_A"]) < one_c / 20 and r.steps[1]["end_reason"] == "until C/20"
+    # Rest: no current, the voltage falls monotonically.
+    assert np.all(i[step == 2] == 0.0) and np.all(np.diff(v[step == 2][1:]) <= 0)
+
+
+def test_pybamm_sign_negates_the_trace_currents():
+    p = krbms.Protocol("Discharge at 1 A for 1 minute")
+    k = p.run("RW9", "S1", seed=1).trace
+    y = p.run("RW9", "S1", seed=1, sign="pybamm").trace
+    assert np.all(k["current_A"] == -1.0)
+    np.testing.assert_array_equal(y["current_A_discharge_positive"], -k["current_A"])
+
+
+def test_controller_step_is_simulate_and_the_cli_agrees():
+    p = krbms.Protocol("Charge with kr until 80 % SOC")
+    r = p.run("RW9", "S5", seed=9)
+    s = krbms.simulate("RW9", "S5", "kr", seed=9)
+    assert r.records[0] == s.metrics
+    out = json.loads(run_cli("simulate", "--protocol", "Charge with kr until 80 % SOC", "--seed", "9", "--json").stdout)
+    assert out["steps"][0]["record"]["t80_s"] == s.metrics["t80_s"]
+    assert out["steps"][0]["end_reason"] == r.steps[0]["end_reason"] == "stop rule"
