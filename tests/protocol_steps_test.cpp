@@ -389,6 +389,13 @@ TEST(ProtocolCli, AMisspeltWordIsExitThreeAndQuoted) {
   EXPECT_EQ(r.code, 3) << r.err;
   EXPECT_NE(r.err.find("'minuts'"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(d / "g"));
+  r = cli(d, "simulate --sign pybamm --trace '" + (d / "t.csv").string() + "'");  // --sign needs a protocol
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("--sign"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(d / "t.csv"));
+  r = cli(d, "simulate --protocol 'Rest for 1 s' --sign pybam");
+  EXPECT_EQ(r.code, 3) << r.err;
+  EXPECT_NE(r.err.find("'pybam'"), std::string::npos) << r.err;
   fs::remove_all(d);
 }
 

@@ -19,9 +19,13 @@ void ProtocolOptions::add_to(CLI::App* app) {
 }
 
 std::shared_ptr<const Protocol> ProtocolOptions::load() const {
+  if (!given() && !sign.empty())
+    throw UsageError("--sign applies to a protocol's drive cycles and trace: give --protocol or --protocol-file "
+                     "(the trace of a charge without a protocol is in krbms's sign, charge positive)");
   if (!given()) return nullptr;
   ProtocolParseOptions opt;
   opt.drive_sign = sign_convention();
+  opt.name_by_line = !file.empty();
   if (!text.empty()) return std::make_shared<const Protocol>(parse_protocol(text, "--protocol", opt));
   const auto slash = file.find_last_of('/');
   if (slash != std::string::npos) opt.base_dir = file.substr(0, slash == 0 ? 1 : slash);
@@ -30,8 +34,8 @@ std::shared_ptr<const Protocol> ProtocolOptions::load() const {
 }
 
 int run_protocol_simulate(const SimRequest& req, const ProtocolOptions& p, const std::string& trace_path, bool json) {
-  const SignConvention sign = p.sign_convention();
   const std::shared_ptr<const Protocol> protocol = p.load();
+  const SignConvention sign = p.sign_convention();
   if (!trace_path.empty()) check_output_file(trace_path);
   const ProtocolResult r = run_protocol(req, *protocol, !trace_path.empty());
   if (!trace_path.empty()) write_file_atomic(trace_path, protocol_trace_csv(r, sign));

@@ -11,11 +11,16 @@
 namespace krbms::cli {
 
 struct ProtocolOptions {
-  std::string text, file, sign = "krbms";
+  std::string text, file, sign;  ///< sign "": krbms's
   void add_to(CLI::App* app);
   bool given() const { return !text.empty() || !file.empty(); }
-  SignConvention sign_convention() const { return parse_sign_convention(sign, "--sign"); }
-  /// The parsed protocol (InputError quoting the word that failed); null when not given.
+  /// A protocol, or --sign (which load() refuses without one).
+  bool wanted() const { return given() || !sign.empty(); }
+  SignConvention sign_convention() const {
+    return sign.empty() ? SignConvention::kKrbms : parse_sign_convention(sign, "--sign");
+  }
+  /// The parsed protocol (InputError quoting the word that failed); null when
+  /// not given; UsageError for --sign without a protocol.
   std::shared_ptr<const Protocol> load() const;
 };
 

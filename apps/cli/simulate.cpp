@@ -35,7 +35,7 @@ int run_simulate(const SimulateOptions& o) {
   req.scalar = o.use_float ? Scalar::kFloat : Scalar::kDouble;
   req.params = o.tune.params();
   req.record_trace = !o.trace_path.empty();
-  if (o.protocol.given()) return run_protocol_simulate(req, o.protocol, o.trace_path, o.json);
+  if (o.protocol.wanted()) return run_protocol_simulate(req, o.protocol, o.trace_path, o.json);
   const SimResult res = run_simulate_job(req);
   if (!o.trace_path.empty()) write_file_atomic(o.trace_path, trace_csv(res.trace));
   if (o.json) std::cout << run_json(res.record).dump() << "\n";

@@ -402,7 +402,6 @@ ProtocolStep parse_step(const std::string& raw, const std::string& where, const 
 
 Protocol parse_protocol(const std::string& text, const std::string& source, const ProtocolParseOptions& opt) {
   Protocol pr;
-  const bool is_flag = !source.empty() && source[0] == '-';
   std::istringstream in(text);
   std::string line;
   int line_no = 0, step_no = 0;
@@ -417,7 +416,7 @@ Protocol parse_protocol(const std::string& text, const std::string& source, cons
         ++step_no;
         if (pr.steps.size() >= 100000) throw InputError(source + ": more than 100000 steps");
         const std::string where =
-            is_flag ? source + " step " + std::to_string(step_no) : source + ":" + std::to_string(line_no);
+            opt.name_by_line ? source + ":" + std::to_string(line_no) : source + " step " + std::to_string(step_no);
         pr.steps.push_back(parse_step(part, where, opt));
       }
       if (semi == std::string::npos) break;
@@ -451,6 +450,7 @@ Protocol load_protocol_file(const std::string& path, SignConvention drive_sign) 
   const std::string text = read_file(path, 16ull << 20, "protocol file");
   ProtocolParseOptions opt;
   opt.drive_sign = drive_sign;
+  opt.name_by_line = true;
   const auto slash = path.find_last_of('/');
   if (slash != std::string::npos) opt.base_dir = path.substr(0, slash == 0 ? 1 : slash);
   return parse_protocol(text, path, opt);

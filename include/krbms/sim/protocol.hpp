@@ -92,6 +92,8 @@ struct ProtocolParseOptions {
   SignConvention drive_sign = SignConvention::kKrbms;
   /// Relative drive-cycle paths are taken from here ("": the working directory).
   std::string base_dir;
+  /// Steps named "<source>:<line>" (a file) instead of "<source> step <n>".
+  bool name_by_line = false;
 };
 
 /// One step. Throws InputError "<where> \"<text>\": <problem>" quoting the
@@ -99,8 +101,8 @@ struct ProtocolParseOptions {
 /// 'Charge'?)").
 ProtocolStep parse_step(const std::string& text, const std::string& where, const ProtocolParseOptions& opt = {});
 /// Steps separated by ';' or new lines; '#' starts a comment to the end of
-/// its line; blank steps are skipped. `source`: "--protocol" (steps named
-/// "--protocol step N") or a file name (steps named "file:line").
+/// its line; blank steps are skipped. Steps are named "<source> step N"
+/// ("--protocol step 2"), or "<source>:<line>" with opt.name_by_line (a file).
 /// Throws InputError for no step at all.
 Protocol parse_protocol(const std::string& text, const std::string& source = "--protocol",
                         const ProtocolParseOptions& opt = {});
