@@ -158,6 +158,7 @@ TEST(ProtocolParse, AMisspeltWordIsQuotedInTheError) {
   EXPECT_NE(error_of("Rest").find("'for' or 'until'"), std::string::npos);
   EXPECT_NE(error_of("Charge at -1C until 4.2 V").find("positive"), std::string::npos);
   EXPECT_NE(error_of(" ; # nothing").find("no step"), std::string::npos);
+  EXPECT_NE(error_of("Rest for 10 minutes (5 minute period)").find("'(5 minute period)'"), std::string::npos);
 }
 
 TEST(ProtocolParse, FilesTakeOneStepALineWithComments) {
@@ -252,6 +253,25 @@ TEST(ProtocolRun, DischargeLowersSocByTheIntegralOfTheCurrent) {
   for (std::size_t k = 1; k < d2.size(); ++k) {
     EXPECT_GT(d2[k].v_meas_volt, 3.5);
   }
+}
+
+TEST(ProtocolRun, PowerStepsDrawPOverTheMeasuredVoltage) {
+  const SimRequest b = base_request("S1");
+  const ProtocolResult r = run_protocol(b, parse_protocol("Charge at 5 W for 1 minute; Discharge at 2500 mW for 30 s"), true);
+  ASSERT_EQ(r.trace.size(), 90u);
+  for (const auto& t : r.trace) EXPECT_NEAR(t.current_a * t.v_meas_volt, t.step == 0 ? 5.0 : -2.5, 1e-12) << t.time_s;
+}
+
+TEST(ProtocolRun, AStepEndsWhenItsCurrentTakesTheSocOutOfRange) {
+  SimRequest b = base_request("S1");
+  b.scenario.soc0 = 0.05;
+  const ProtocolResult r = run_protocol(b, parse_protocol("Discharge at 1C for 1 hour; Charge at 1C for 1 minute"), true);
+  EXPECT_EQ(r.steps[0].end_reason, "soc limit");
+  EXPECT_LT(r.steps[0].end_soc_true, 0.0);
+  EXPECT_GE(rows_of(r, 0).back().soc_true, 0.0);  // the interval that crossed 0 is the last
+  EXPECT_EQ(r.steps[1].intervals, 60u);           // a current back into range runs normally
+  EXPECT_EQ(r.steps[1].end_reason, "for 1 minute");
+  EXPECT_GT(r.steps[1].end_soc_true, 0.0);
 }
 
 TEST(ProtocolRun, DriveCycleReproducesTheCsvCurrentInEitherSignConvention) {

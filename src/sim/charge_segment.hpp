@@ -71,6 +71,9 @@ struct ChargeSegment {
   double energy_wh = 0.0;
 };
 
+/// The true SOC beyond [0, 1] under a current driving it further (protocol_run.cpp).
+bool past_limit(double soc, double current_a);
+
 /// simulate()'s closed loop from seg.x (simulate.cpp); req.scenario's stop
 /// rule with seg.stop_soc. Validates like simulate().
 SimResult simulate_segment(const SimRequest& req, ChargeSegment& seg);

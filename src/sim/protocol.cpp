@@ -274,7 +274,9 @@ void clauses(StepParser& p, ProtocolStep& s) {
         s.until.push_back(condition(p, s.kind));
       }
     } else if (!word.empty() && word[0] == '(') {
-      p.fail("'" + word + "': a recording period is not supported (the trace records every control interval)");
+      std::string rest = word;
+      while (!p.done()) rest += " " + p.take();
+      p.fail("'" + rest + "': a recording period is not supported (the trace records every control interval)");
     } else {
       p.fail("unexpected word '" + word + "'" + hint(word, {"for", "until", "or"}, "expected 'for', 'until' or 'or'"));
     }

@@ -92,6 +92,16 @@ class Conditions {
   std::vector<Compare> cmp_;
 };
 
+}  // namespace
+
+/// The plant is not simulated past empty or full: a current that took the
+/// true SOC beyond [0, 1] (or further beyond) ends its step.
+bool past_limit(double soc, double current_a) {
+  return (soc < 0.0 && current_a < 0.0) || (soc > 1.0 && current_a > 0.0) || !std::isfinite(soc);
+}
+
+namespace {
+
 std::string reason_of(const Until& u) { return u.text.rfind("for ", 0) == 0 ? u.text : "until " + u.text; }
 
 /// The time condition that bounds the step (the shortest), as written.
@@ -293,7 +303,7 @@ ProtocolResult run_protocol(const SimRequest& base, const Protocol& protocol, bo
         sum.energy_wh += i * 0.5 * (v_start + v_end) * dt / phys::kSecondsPerHour;
         ++sum.intervals;
         i_prev = i;
-        if (!(x.soc >= 0.0 && x.soc <= 1.0)) {  // the plant is not simulated past empty or full
+        if (past_limit(x.soc, i)) {
           sum.end_reason = "soc limit";
           break;
         }

@@ -240,7 +240,7 @@ SimResult run(const SimRequest& req, ChargeSegment* seg = nullptr) {
       if (seg) seg->end = ChargeSegment::End::kStopRule;
       break;
     }
-    if (seg && !(x.soc >= 0.0 && x.soc <= 1.0)) {  // the plant is not simulated past empty or full
+    if (seg && past_limit(x.soc, i)) {  // the plant is not simulated past empty or full
       ++n;
       seg->end = ChargeSegment::End::kSocLimit;
       break;

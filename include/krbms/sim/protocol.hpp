@@ -139,7 +139,7 @@ struct StepSummary {
   /// written>", "stop rule" (a controller's own, A11), "horizon" (a
   /// controller step's scenario horizon), "default duration" (PyBaMM's: 2 h
   /// / C-rate for a C-rate step, 24 h otherwise; a drive cycle's length),
-  /// "soc limit" (the true SOC left [0, 1]).
+  /// "soc limit" (its current took the true SOC out of [0, 1]).
   std::string end_reason;
   int record = -1;  ///< kController: index into ProtocolResult::records
 };
