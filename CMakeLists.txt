@@ -108,7 +108,8 @@ add_library(krbms_io STATIC
   src/io/nasa_mat.cpp
   src/io/nasa_mat_v73.cpp
   src/io/nasa_mat_writer.cpp
-  src/io/paper_fit_toml.cpp)
+  src/io/paper_fit_toml.cpp
+  src/io/mat_table.cpp)
 target_link_libraries(krbms_io PUBLIC krbms_study PkgConfig::MATIO PkgConfig::NASA_HDF5 ZLIB::ZLIB
                       PRIVATE tomlplusplus::tomlplusplus)
 # report: reporters over records (CSV, JSON, Markdown tables, figures), written through io.
@@ -158,6 +159,7 @@ add_executable(krbms_cli
   apps/cli/simulate.cpp
   apps/cli/compare.cpp
   apps/cli/grid.cpp
+  apps/cli/grid_mpi.cpp
   apps/cli/reproduce.cpp
   apps/cli/experiment.cpp
   apps/cli/merge.cpp
@@ -168,6 +170,19 @@ add_executable(krbms_cli
 set_target_properties(krbms_cli PROPERTIES OUTPUT_NAME krbms RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}
                                            UNITY_BUILD ${KRBMS_UNITY} UNITY_BUILD_BATCH_SIZE ${KRBMS_UNITY_BATCH})
 target_link_libraries(krbms_cli PRIVATE krbms CLI11::CLI11 krbms_warnings)
+# krbms grid --mpi (docs/cluster.md): the CLI alone links MPI (the C API of
+# OpenMPI); the library does not. Without it --mpi is a usage error.
+option(KRBMS_MPI "Build krbms grid --mpi when an MPI library is found" ON)
+if(KRBMS_MPI)
+  find_package(MPI COMPONENTS C)
+  if(MPI_C_FOUND)
+    target_link_libraries(krbms_cli PRIVATE MPI::MPI_C)
+    # The C API only: no MPI C++ bindings (deprecated; they need libmpi_cxx).
+    target_compile_definitions(krbms_cli PRIVATE KRBMS_HAVE_MPI=1 OMPI_SKIP_MPICXX=1 MPICH_SKIP_MPICXX=1)
+  else()
+    message(STATUS "krbms: no MPI found; grid --mpi is off (apt-get install libopenmpi-dev openmpi-bin)")
+  endif()
+endif()
 
 if(KRBMS_BUILD_TESTS)
   enable_testing()

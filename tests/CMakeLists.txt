@@ -21,3 +21,15 @@ add_test(NAME layers.includes_point_down
 add_test(NAME layers.check_catches_upward_include
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers_test.py
                  ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers.py)
+
+# Past one machine (docs/cluster.md): the Slurm array recipe and, when built
+# with MPI, `mpirun -n 2 krbms grid --mpi` give a single process's bytes.
+add_test(NAME cluster.slurm_array_matches_single_process
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cluster/cluster_test.sh $<TARGET_FILE:krbms_cli> ${PROJECT_SOURCE_DIR} slurm)
+find_program(KRBMS_MPIRUN mpirun)
+if(MPI_C_FOUND AND KRBMS_MPIRUN)
+  add_test(NAME cluster.mpirun_matches_single_process
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cluster/cluster_test.sh $<TARGET_FILE:krbms_cli> ${PROJECT_SOURCE_DIR} mpi)
+  # OpenMPI keeps allocations until exit that LeakSanitizer would report; every other check stays on.
+  set_tests_properties(cluster.mpirun_matches_single_process PROPERTIES ENVIRONMENT "ASAN_OPTIONS=detect_leaks=0")
+endif()

@@ -9,6 +9,7 @@
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/simulate.hpp"
 #include "krbms/sim/builtin_cells.hpp"
+#include "test_support.hpp"
 
 namespace krbms {
 namespace {
@@ -33,11 +34,14 @@ class CountingKOnly final : public Controller<double> {
   }
   StepResult<double> step(const Measurement<double>& m) noexcept override { return inner_.step(m); }
   ControllerCounters counters() const noexcept override { return inner_.counters(); }
+  Estimates<double> estimates() const noexcept override { return inner_.estimates(); }
   int resets = 0;
 
  private:
   KOnlyController<double> inner_;
 };
+
+using test::bit_identical;
 
 TEST(ExternalController, RunsInTheSameLoopBitIdentically) {
   const SimRequest builtin = request("konly");
@@ -46,13 +50,13 @@ TEST(ExternalController, RunsInTheSameLoopBitIdentically) {
   r.controller = &ext;
   const SimResult a = simulate(builtin), b = simulate(r), c = simulate(r);
   ASSERT_EQ(a.trace.size(), b.trace.size());
-  EXPECT_EQ(std::memcmp(a.trace.data(), b.trace.data(), a.trace.size() * sizeof(TraceRow)), 0);
+  EXPECT_TRUE(bit_identical(a.trace, b.trace));
   EXPECT_EQ(a.record.ov_mv, b.record.ov_mv);
   EXPECT_EQ(a.record.t80_s, b.record.t80_s);
   EXPECT_EQ(b.record.method, "my-konly");
   // reset() before each charge: the reused controller replays the same charge.
   EXPECT_EQ(ext.resets, 2);
-  EXPECT_EQ(std::memcmp(b.trace.data(), c.trace.data(), b.trace.size() * sizeof(TraceRow)), 0);
+  EXPECT_TRUE(bit_identical(b.trace, c.trace));
 }
 
 TEST(ExternalController, RefusesSinglePrecision) {

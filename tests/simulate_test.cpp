@@ -6,6 +6,7 @@
 
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/simulate.hpp"
+#include "test_support.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/base/rng.hpp"
 #include "krbms/sim/sensors.hpp"
@@ -25,9 +26,7 @@ SimRequest request(const std::string& method, const char* scen = "S5", double ho
   return r;
 }
 
-bool bit_identical(const std::vector<TraceRow>& a, const std::vector<TraceRow>& b) {
-  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(TraceRow)) == 0;
-}
+using test::bit_identical;
 
 TEST(Simulate, SameSeedGivesABitIdenticalTrace) {
   for (const char* m : {"kr", "mpc", "cccv"}) {

@@ -1,12 +1,26 @@
 // Shared fixtures for the tests: a believed model and context from a built-in cell.
 #pragma once
+#include <cstring>
 #include <string>
+#include <vector>
 
 #include "krbms/sim/methods.hpp"
 #include "krbms/sim/scenario.hpp"
 #include "krbms/sim/builtin_cells.hpp"
+#include "krbms/report/records.hpp"
 
 namespace krbms::test {
+
+/// Every trace column bit for bit, NaN estimates included (not memcmp of the
+/// rows themselves: TraceRow has padding, whose bytes are unspecified).
+inline bool bit_identical(const std::vector<TraceRow>& a, const std::vector<TraceRow>& b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t k = 0; k < trace_columns().size(); ++k) {
+    const std::vector<double> x = trace_column(a, k), y = trace_column(b, k);
+    if (std::memcmp(x.data(), y.data(), x.size() * sizeof(double)) != 0) return false;
+  }
+  return true;
+}
 
 // The literature cells: the fixtures' numbers were derived for their values.
 inline EcmModel<double> model(const char* cell = "RW9", const char* scen = "S5") {

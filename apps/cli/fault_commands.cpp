@@ -122,7 +122,7 @@ int run_one(FaultCli& c) {
   }
   req.record_trace = !c.r_trace.empty();
   const SimResult res = simulate(req);
-  if (!c.r_trace.empty()) write_file_atomic(c.r_trace, trace_csv(res.trace));
+  if (!c.r_trace.empty()) write_trace(c.r_trace, res.trace);
   const FaultRunRecord rec = fault_run_record(req, res, cls);
   nlohmann::json j = fault_run_json(rec);
   if (c.r_json) {
@@ -181,7 +181,7 @@ void krbms_add_fault_commands(CLI::App& app) {
   r->add_option("--base-seed", c.r_seed, "base seed");
   r->add_flag("--supervised", c.r_supervised, "run inside the safety supervisor");
   r->add_option("--supervisor-file", c.r_supervisor_file, "TOML overrides of the supervisor settings (implies --supervised)");
-  r->add_option("--trace", c.r_trace, "write the per-step trace to this CSV file");
+  r->add_option("--trace", c.r_trace, "write the per-step trace to this file: MAT when it ends in .mat, else CSV");
   r->add_option("--mpc-gain", c.mpc_gain, "MPC gain, (0, 2]")->check(CLI::Range(1e-9, 2.0));
   r->add_option("--mpc-rate", c.mpc_rate, "MPC rate limit [A/s]")->check(CLI::Range(1e-9, 1e3));
   r->add_flag("--json", c.r_json, "print one JSON object");

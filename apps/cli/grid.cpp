@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "commands.hpp"
+#include "grid_mpi.hpp"
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/jobs/grid_job.hpp"
@@ -23,19 +24,29 @@ extern "C" void on_sigint(int) { g_interrupted.store(true); }
 
 struct GridOptions {
   std::string cells = "RW9,RW3,RW20,RW13", scenarios = "S1,S3,S5", methods = "cccv,mpc,konly,kr", out;
-  std::vector<std::string> cell_files, compare;
+  std::vector<std::string> cell_files, scenario_files, compare;
+  const CLI::Option* cells_given = nullptr;      // --cells on the command line
+  const CLI::Option* scenarios_given = nullptr;  // --scenarios on the command line
   std::uint64_t trials = 20, seed = 0, heldout = 3;
   unsigned threads = 0;
   std::string shard, scenario_set = kPaperScenarioSet, cell_set = "paper-fit";
-  bool no_tune = false;
+  bool no_tune = false, mpi = false;
   Tuning tune;
 };
 
 GridRequest grid_request(const GridOptions& o) {
   GridRequest req;
-  for (const auto& c : split_list(o.cells)) req.cells.push_back(builtin_cell(c, o.cell_set));
+  // Files alone replace the built-in list; with the list flag they are added to it.
+  if (o.cell_files.empty() || o.cells_given->count() > 0)
+    for (const auto& c : split_list(o.cells)) req.cells.push_back(builtin_cell(c, o.cell_set));
   for (const auto& f : o.cell_files) req.cells.push_back(load_cell_toml(f));
-  for (const auto& sc : split_list(o.scenarios)) req.scenarios.push_back(builtin_scenario(sc, o.scenario_set));
+  if (o.scenario_files.empty() || o.scenarios_given->count() > 0)
+    for (const auto& sc : split_list(o.scenarios)) req.scenarios.push_back(builtin_scenario(sc, o.scenario_set));
+  for (const auto& f : o.scenario_files) {
+    Scenario sc = load_scenario_toml(f);
+    validate(sc, f);
+    req.scenarios.push_back(sc);
+  }
   req.methods = split_list(o.methods);
   req.trials = o.trials;
   req.base_seed = o.seed;
@@ -50,11 +61,17 @@ GridRequest grid_request(const GridOptions& o) {
   return req;
 }
 
+int write_grid(const GridOptions& o, const GridResult& r);
+
 int run_grid_command(const GridOptions& o) {
   const GridRequest req = grid_request(o);
   grid_config(req);  // usage errors before the signal handler and any charge
   std::signal(SIGINT, on_sigint);
-  const GridResult r = run_grid_job(req, progress_bars(), &g_interrupted);
+  if (o.mpi) return run_grid_mpi(req, progress_bars(), &g_interrupted, [&o](const GridResult& r) { return write_grid(o, r); });
+  return write_grid(o, run_grid_job(req, progress_bars(), &g_interrupted));
+}
+
+int write_grid(const GridOptions& o, const GridResult& r) {
   write_grid_outputs(o.out, grid_config_json(r.config, r.mpc_tuning), r.config, r.runs, r.mpc_tuning);
   if (r.config.shard_count == 1) {
     std::cout << read_text_file(o.out + "/table.md");
@@ -70,9 +87,13 @@ int run_grid_command(const GridOptions& o) {
 void add_grid_command(CLI::App& app, Commands& commands) {
   auto o = std::make_shared<GridOptions>();
   auto* grid = app.add_subcommand("grid", "Monte-Carlo grid: cells x scenarios x methods x trials, paired tests");
-  grid->add_option("--cells", o->cells, "built-in cells, comma-separated");
-  grid->add_option("--cell-file", o->cell_files, "cell TOML files (added to --cells)");
-  grid->add_option("--scenarios", o->scenarios, "built-in scenarios, comma-separated");
+  o->cells_given = grid->add_option("--cells", o->cells, "built-in cells, comma-separated");
+  grid->add_option("--cell-file", o->cell_files,
+                   "cell TOML file (repeatable); replaces the built-in cells unless --cells is given too");
+  o->scenarios_given = grid->add_option("--scenarios", o->scenarios, "built-in scenarios, comma-separated");
+  grid->add_option("--scenario-file", o->scenario_files,
+                   "scenario TOML file (repeatable; as simulate --scenario-file); replaces the built-in scenarios "
+                   "unless --scenarios is given too");
   add_scenario_set_option(grid, o->scenario_set);
   add_cell_set_option(grid, o->cell_set);
   grid->add_option("--methods", o->methods, "methods, comma-separated");
@@ -83,6 +104,9 @@ void add_grid_command(CLI::App& app, Commands& commands) {
   grid->add_option("--compare", o->compare, "extra paired test A:B (repeatable)");
   grid->add_option("--heldout-trials", o->heldout, "held-out trials per cell for the MPC tuning")
       ->check(CLI::PositiveNumber);
+  grid->add_flag("--mpi", o->mpi,
+                 "run as one rank of an MPI job (mpirun -n N krbms grid ... --mpi): rank r runs shard r/N, rank 0 "
+                 "writes the merged result, byte-identical to one process (docs/cluster.md)");
   grid->add_flag("--no-tune", o->no_tune, "skip the MPC tuning; use --mpc-gain/--mpc-rate or the defaults");
   grid->add_option("--out", o->out, "output folder")->required();
   o->tune.add_to(grid);

@@ -34,7 +34,7 @@ int run_simulate(const SimulateOptions& o) {
   req.params = o.tune.params();
   req.record_trace = !o.trace_path.empty();
   const SimResult res = run_simulate_job(req);
-  if (!o.trace_path.empty()) write_file_atomic(o.trace_path, trace_csv(res.trace));
+  if (!o.trace_path.empty()) write_trace(o.trace_path, res.trace);
   if (o.json) std::cout << run_json(res.record).dump() << "\n";
   else std::cout << runs_table({res.record});
   return 0;
@@ -52,7 +52,7 @@ void add_simulate_command(CLI::App& app, Commands& commands) {
       ->check(CLI::NonNegativeNumber);
   sim->add_option("--base-seed", o->base_seed, "base seed of the trial schedule")->check(CLI::NonNegativeNumber);
   sim->add_option("--trial", o->trial, "trial index of the schedule")->check(CLI::NonNegativeNumber);
-  sim->add_option("--trace", o->trace_path, "write the per-step trace to this CSV file");
+  sim->add_option("--trace", o->trace_path, "write the per-step trace (truth, readings, output, the controller's internal estimates and flags) to this file: MAT (struct trace) when it ends in .mat, else CSV");
   sim->add_flag("--json", o->json, "print one JSON object instead of a table");
   sim->add_flag("--float", o->use_float, "run the controller in single precision");
   commands.push_back({sim, [o] { return run_simulate(*o); }});

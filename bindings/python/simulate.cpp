@@ -4,6 +4,7 @@
 
 #include "common.hpp"
 #include "krbms/jobs/charge_jobs.hpp"
+#include "krbms/report/records.hpp"
 
 namespace krbms_py {
 
@@ -37,24 +38,22 @@ py::dict record_dict(const krbms::RunRecord& r) {
 
 namespace {
 
-const std::vector<std::string>& trace_columns() {
-  static const std::vector<std::string> c = {"time_s", "v_true_V", "v_meas_V", "current_A", "i_k_A",
-                                             "r_A",    "ek_V",     "soc_true", "soc_obs",   "temp_C"};
-  return c;
-}
-
 py::dict trace_dict(const std::vector<krbms::TraceRow>& tr) {
-  using krbms::TraceRow;
-  static constexpr double TraceRow::*kMembers[] = {&TraceRow::time_s,    &TraceRow::v_true_volt, &TraceRow::v_meas_volt,
-                                                   &TraceRow::current_a, &TraceRow::i_k_a,       &TraceRow::r_a,
-                                                   &TraceRow::ek_v,      &TraceRow::soc_true,    &TraceRow::soc_obs,
-                                                   &TraceRow::temp_c};
+  // The columns of the CLI's trace CSV (report/records.hpp), each a NumPy
+  // array: float64, NaN where the controller does not estimate a quantity;
+  // flags as uint32 (StepFlag bits).
   py::dict d;
-  const auto& names = trace_columns();
+  const auto& names = krbms::trace_columns();
   for (std::size_t c = 0; c < names.size(); ++c) {
-    py::array_t<double> a(static_cast<py::ssize_t>(tr.size()));
-    double* p = a.mutable_data();
-    for (std::size_t k = 0; k < tr.size(); ++k) p[k] = tr[k].*kMembers[c];
+    const std::vector<double> v = krbms::trace_column(tr, c);
+    if (names[c] == "flags") {
+      py::array_t<std::uint32_t> a(static_cast<py::ssize_t>(tr.size()));
+      for (std::size_t k = 0; k < tr.size(); ++k) a.mutable_data()[k] = tr[k].flags;
+      d[names[c].c_str()] = a;
+      continue;
+    }
+    py::array_t<double> a(static_cast<py::ssize_t>(v.size()));
+    std::copy(v.begin(), v.end(), a.mutable_data());
     d[names[c].c_str()] = a;
   }
   return d;
@@ -139,8 +138,11 @@ void bind_simulate(py::module_& m) {
                     "seed, t80_s, reached_80, ov_mV, rmse_mV, throughput_ah, final_soc, peak_temp_c, time_above_s,\n"
                     "mean_abs_r_a, max_abs_r_a, end_s, peak_to_end_s, ended_rising, refits, refit_failures, bad_inputs, steps, invalid_current_steps.")
       .def_readonly("trace", &PyResult::trace,
-                    "One float64 array per column of `--trace out.csv`, one value per step: time_s, v_true_V,\n"
-                    "v_meas_V, current_A, i_k_A, r_A, ek_V, soc_true, soc_obs, temp_C. None when trace=False.")
+                    "One array per column of `--trace out.csv`, one value per step: time_s, v_true_V,\n"
+                    "v_meas_V, current_A, i_k_A, r_A, ek_V, soc_true, soc_obs, temp_C, flags (uint32 StepFlag bits,\n"
+                    "the supervisor's included), and what the controller estimates inside (NaN where it does not):\n"
+                    "est_soc, est_v_rc1_V, est_v_rc2_V, est_r0_ohm, est_r_extra_ohm, est_offset_V, est_gate. Float64\n"
+                    "but flags. None when trace=False.")
       .def("__repr__", [](const PyResult& r) {
         const auto& d = r.metrics;
         return "krbms.SimResult(" + std::string(py::str(d["cell"])) + " " + std::string(py::str(d["scenario"])) + " " +

@@ -1,8 +1,11 @@
 #include "krbms/report/records.hpp"
 
+#include <cmath>
 #include <cstdio>
 #include <fmt/format.h>
 
+#include "krbms/io/atomic_file.hpp"
+#include "krbms/io/mat_table.hpp"
 #include "krbms/sim/methods.hpp"
 
 namespace krbms {
@@ -29,12 +32,62 @@ std::string runs_csv(const std::vector<RunRecord>& runs) {
 }
 
 std::string trace_csv(const std::vector<TraceRow>& trace) {
-  std::string out = "time_s,v_true_V,v_meas_V,current_A,i_k_A,r_A,ek_V,soc_true,soc_obs,temp_C\n";
+  std::string out;
+  for (std::size_t k = 0; k < trace_columns().size(); ++k) out += (k ? "," : "") + trace_columns()[k];
+  out += "\n";
+  // A quantity the controller does not estimate is NaN: an empty field (read as missing by pandas and MATLAB).
+  auto est = [](double v) { return std::isfinite(v) ? fmt::format("{:.9g}", v) : std::string(); };
   for (const auto& t : trace)
-    out += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.4f}\n", t.time_s,
+    out += fmt::format("{},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.4f},{},{},{},{},{},{},{},{}\n", t.time_s,
                        t.v_true_volt, t.v_meas_volt, t.current_a, t.i_k_a, t.r_a, t.ek_v, t.soc_true, t.soc_obs,
-                       t.temp_c);
+                       t.temp_c, t.flags, est(t.est_soc), est(t.est_v_rc1_volt), est(t.est_v_rc2_volt),
+                       est(t.est_r0_ohm), est(t.est_r_extra_ohm), est(t.est_offset_v), est(t.est_gate));
   return out;
+}
+
+const std::vector<std::string>& trace_columns() {
+  static const std::vector<std::string> cols = {
+      "time_s",     "v_true_V",   "v_meas_V",   "current_A",  "i_k_A",          "r_A",          "ek_V",
+      "soc_true",   "soc_obs",    "temp_C",     "flags",      "est_soc",        "est_v_rc1_V",  "est_v_rc2_V",
+      "est_r0_ohm", "est_r_extra_ohm", "est_offset_V", "est_gate"};
+  return cols;
+}
+
+std::vector<double> trace_column(const std::vector<TraceRow>& trace, std::size_t k) {
+  std::vector<double> v;
+  v.reserve(trace.size());
+  for (const TraceRow& t : trace) {
+    const double row[] = {t.time_s,     t.v_true_volt, t.v_meas_volt, t.current_a,          t.i_k_a,
+                          t.r_a,        t.ek_v,        t.soc_true,    t.soc_obs,            t.temp_c,
+                          static_cast<double>(t.flags), t.est_soc,    t.est_v_rc1_volt,     t.est_v_rc2_volt,
+                          t.est_r0_ohm, t.est_r_extra_ohm, t.est_offset_v, t.est_gate};
+    static_assert(sizeof(row) / sizeof(row[0]) == 18, "one value per trace column");
+    v.push_back(row[k]);
+  }
+  return v;
+}
+
+void write_trace(const std::string& path, const std::vector<TraceRow>& trace) {
+  if (!is_mat_path(path)) return write_file_atomic(path, trace_csv(trace));
+  std::vector<MatColumn> cols;
+  for (std::size_t k = 0; k < trace_columns().size(); ++k) cols.push_back({trace_columns()[k], trace_column(trace, k), {}, false});
+  write_mat_table(path, "trace", cols);
+}
+
+void write_runs_mat(const std::string& path, const std::vector<RunRecord>& runs) {
+  std::vector<MatColumn> cols = {{"cell", {}, {}, true}, {"scenario", {}, {}, true}, {"method", {}, {}, true},
+                                 {"trial", {}, {}, false}, {"seed", {}, {}, true}};
+  for (const auto& m : metric_names()) cols.push_back({m, {}, {}, false});
+  for (const RunRecord& r : runs) {
+    cols[0].texts.push_back(r.cell);
+    cols[1].texts.push_back(r.scenario);
+    cols[2].texts.push_back(r.method);
+    cols[3].numbers.push_back(static_cast<double>(r.trial));
+    // A 64-bit seed is not exact in a double: it is kept as its decimal text.
+    cols[4].texts.push_back(std::to_string(r.seed));
+    for (std::size_t k = 0; k < metric_names().size(); ++k) cols[5 + k].numbers.push_back(metric_value(r, metric_names()[k]));
+  }
+  write_mat_table(path, "runs", cols);
 }
 
 std::string runs_table(const std::vector<RunRecord>& runs) {

@@ -92,6 +92,24 @@ void collect_sample(void* ctx, const S* f, S y) {
   sink->push_back(s);
 }
 
+/// One trace row: the step's truth, reading and output, and the controller's estimates after it.
+template <class S>
+TraceRow trace_row(double t, double v_true, double v_meas, double i, const StepResult<S>& out, double soc_true,
+                   double temp_c, const Controller<S>& ctrl) {
+  const Estimates<S> e = ctrl.estimates();
+  TraceRow row{t, v_true, v_meas, i, static_cast<double>(out.i_k_a), static_cast<double>(out.r_a),
+               static_cast<double>(out.ek_v), soc_true, static_cast<double>(out.soc_obs), temp_c};
+  row.flags = out.flags;
+  row.est_soc = static_cast<double>(e.soc);
+  row.est_v_rc1_volt = static_cast<double>(e.v_rc1_volt);
+  row.est_v_rc2_volt = static_cast<double>(e.v_rc2_volt);
+  row.est_r0_ohm = static_cast<double>(e.r0_ohm);
+  row.est_r_extra_ohm = static_cast<double>(e.r_extra_ohm);
+  row.est_offset_v = static_cast<double>(e.offset_v);
+  row.est_gate = static_cast<double>(e.gate);
+  return row;
+}
+
 template <class S>
 SimResult run(const SimRequest& req) {
   const Scenario& sc = req.scenario;
@@ -211,9 +229,7 @@ SimResult run(const SimRequest& req) {
       rec.reached_80 = true;
       rec.t80_s = t + dt * (kSocForT80 - soc_before) / (x.soc - soc_before);
     }
-    if (req.record_trace)
-      res.trace.push_back({t, v_now, md.v_volt, i, static_cast<double>(out.i_k_a), r, static_cast<double>(out.ek_v),
-                           soc_before, static_cast<double>(out.soc_obs), truth.temp_c});
+    if (req.record_trace) res.trace.push_back(trace_row(t, v_now, md.v_volt, i, out, soc_before, truth.temp_c, *active));
     i_prev = i;
     const bool full = x.soc >= sc.stop_soc;
     if ((sc.stop == StopRule::kSocHard && full) ||

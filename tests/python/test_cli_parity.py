@@ -68,13 +68,19 @@ def test_trace_equals_the_cli_trace_csv(tmp_path):
     run_cli("simulate", "--cell", "RW9", "--scenario", "S5", "--method", "kr", "--seed", "2", "--trace", out)
     with open(out) as f:
         rows = list(csv.reader(f))
-    header, data = rows[0], np.array(rows[1:], dtype=float)
+    # An empty field: a quantity the controller does not estimate (NaN in Python).
+    header = rows[0]
+    data = np.array([[float(x) if x else np.nan for x in r] for r in rows[1:]])
     tr = krbms.simulate("RW9", "S5", "kr", seed=2).trace
     assert list(tr) == header
     for k, col in enumerate(header):
-        assert tr[col].dtype == np.float64 and tr[col].shape == (len(data),)
-        tol = 5.01e-5 if col == "temp_C" else 5.01e-7  # the CSV's 4 and 6 decimals
-        np.testing.assert_allclose(tr[col], data[:, k], rtol=0, atol=tol, err_msg=col)
+        want = np.uint32 if col == "flags" else np.float64
+        assert tr[col].dtype == want and tr[col].shape == (len(data),), col
+        # the CSV's 4 and 6 decimals; the estimates' 9 significant digits
+        tol = 5.01e-5 if col == "temp_C" else 5.01e-7 if not col.startswith("est_") else 1e-9
+        np.testing.assert_allclose(tr[col], data[:, k], rtol=1e-8, atol=tol, err_msg=col)
+    # K-R estimates SOC and the RC voltages with its observer, no resistance, no offset, no gate.
+    assert np.isfinite(tr["est_soc"]).all() and np.isnan(tr["est_r0_ohm"]).all() and np.isnan(tr["est_gate"]).all()
 
 
 def test_trace_is_consistent_with_the_metrics():
@@ -95,7 +101,7 @@ def test_trace_is_consistent_with_the_metrics():
 def test_same_seed_is_bit_identical_and_seeds_differ():
     a, b = krbms.simulate("RW9", "S5", "kr", seed=3), krbms.simulate("RW9", "S5", "kr", seed=3)
     c = krbms.simulate("RW9", "S5", "kr", seed=4)
-    assert a.metrics == b.metrics and all(np.array_equal(a.trace[k], b.trace[k]) for k in a.trace)
+    assert a.metrics == b.metrics and all(np.array_equal(a.trace[k], b.trace[k], equal_nan=True) for k in a.trace)
     assert not np.array_equal(a.trace["v_meas_V"], c.trace["v_meas_V"])
     # Default seed: the trial schedule, as in the CLI.
     assert krbms.simulate("RW9", "S5", "kr", trace=False).metrics["seed"] == krbms.trial_seed(0, "RW9", "S5", 0)

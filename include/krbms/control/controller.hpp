@@ -7,6 +7,7 @@
 #pragma once
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include "krbms/base/lut.hpp"
 
@@ -159,6 +160,22 @@ inline bool admit_reading(const Measurement<S>& m, ControllerCounters& c, StepRe
   return false;
 }
 
+/// What a controller estimates inside (issue 18: traces show it), read
+/// after its step: the values that step used. NaN where the controller has
+/// no such estimate (CC-CV estimates nothing; only the EKF estimates R0
+/// itself, K-OF and K-DO an extra resistance on top of the believed R0).
+template <class S>
+struct Estimates {
+  static constexpr S kNone = std::numeric_limits<S>::quiet_NaN();
+  S soc = kNone;          ///< its SOC (observer state, EKF state)
+  S v_rc1_volt = kNone;   ///< its RC1 polarisation voltage
+  S v_rc2_volt = kNone;   ///< its RC2 polarisation voltage
+  S r0_ohm = kNone;       ///< the series resistance it now believes (EKF R0^; K-OF/K-DO R_int,m + r_x)
+  S r_extra_ohm = kNone;  ///< r_x: identified resistance above the believed R_int,m (K-OF, K-DO, EKF)
+  S offset_v = kNone;     ///< K-DO: the identified voltage offset d
+  S gate = kNone;         ///< KR_gated: the gate's value (1: correction fully on)
+};
+
 /// One interface for every controller: adding a controller is one new class;
 /// the simulator does not change.
 template <class S>
@@ -171,6 +188,8 @@ class Controller {
   /// throws or prints; the current is finite and in [0, I_max].
   virtual StepResult<S> step(const Measurement<S>& m) noexcept = 0;
   virtual ControllerCounters counters() const noexcept = 0;
+  /// Its internal estimates after the last step (NaN: not estimated). Never allocates.
+  virtual Estimates<S> estimates() const noexcept { return {}; }
 };
 
 }  // namespace krbms

@@ -137,6 +137,15 @@ class EkfController final : public Controller<S> {
   const Vec& state() const noexcept { return x_; }
   const Mat& covariance() const noexcept { return p_; }
   ControllerCounters counters() const noexcept override { return counters_; }
+  Estimates<S> estimates() const noexcept override {
+    Estimates<S> e;
+    e.soc = x_[0];
+    e.v_rc1_volt = x_[1];
+    e.v_rc2_volt = x_[2];
+    e.r0_ohm = x_[3];
+    e.r_extra_ohm = x_[3] - m_.r0_ohm;
+    return e;
+  }
 
  private:
   static S sq(S v) noexcept { return v * v; }

@@ -155,6 +155,13 @@ class KdoController final : public Controller<S> {
   S extra_resistance() const noexcept { return r_x_; }
   S offset_v() const noexcept { return d_; }
   ControllerCounters counters() const noexcept override { return counters_; }
+  Estimates<S> estimates() const noexcept override {
+    Estimates<S> e = observer_estimates(obs_);
+    e.r_extra_ohm = r_x_;
+    e.r0_ohm = obs_.model().r0_ohm + r_x_;
+    e.offset_v = d_;
+    return e;
+  }
 
  private:
   EcmObserver<S> obs_;

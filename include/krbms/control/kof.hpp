@@ -74,6 +74,12 @@ class KofController final : public Controller<S> {
   /// The identified extra series resistance [Ohm].
   S extra_resistance() const noexcept { return r_x_; }
   ControllerCounters counters() const noexcept override { return counters_; }
+  Estimates<S> estimates() const noexcept override {
+    Estimates<S> e = observer_estimates(obs_);
+    e.r_extra_ohm = r_x_;
+    e.r0_ohm = obs_.model().r0_ohm + r_x_;
+    return e;
+  }
 
  private:
   EcmObserver<S> obs_;

@@ -41,6 +41,7 @@ class KOnlyController final : public Controller<S> {
   }
 
   ControllerCounters counters() const noexcept override { return counters_; }
+  Estimates<S> estimates() const noexcept override { return observer_estimates(obs_); }
 
  private:
   EcmObserver<S> obs_;

@@ -301,6 +301,11 @@ class KrController final : public Controller<S> {
   const Eigen::Matrix<S, kN, kF>& reservoir() const noexcept { return w_res_; }
   const KrConfig<S>& config() const noexcept { return cfg_; }
   ControllerCounters counters() const noexcept override { return counters_; }
+  Estimates<S> estimates() const noexcept override {
+    Estimates<S> e = observer_estimates(obs_);
+    if (cfg_.gate) e.gate = last_gate_;
+    return e;
+  }
 
  private:
   void init_reservoir() noexcept {

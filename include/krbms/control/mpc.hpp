@@ -82,6 +82,7 @@ class MpcController final : public Controller<S> {
   }
 
   ControllerCounters counters() const noexcept override { return counters_; }
+  Estimates<S> estimates() const noexcept override { return observer_estimates(obs_); }
   const MpcConfig<S>& config() const noexcept { return cfg_; }
 
  private:

@@ -77,6 +77,16 @@ class EcmObserver {
   S soc_ = 0, soc_pred_ = 0, v1_ = 0, v2_ = 0, v1_pred_ = 0, v2_pred_ = 0, i_prev_ = 0;
 };
 
+/// The observer's part of a controller's Estimates (SOC, V1, V2).
+template <class S>
+Estimates<S> observer_estimates(const EcmObserver<S>& obs) noexcept {
+  Estimates<S> e;
+  e.soc = obs.soc();
+  e.v_rc1_volt = obs.v1();
+  e.v_rc2_volt = obs.v2();
+  return e;
+}
+
 /// The K step of a model corrected by an additive offset d and an extra
 /// series resistance r_x (K-OF: d = 0; K-DO), on an observer already
 /// corrected for this step:

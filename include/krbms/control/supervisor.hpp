@@ -493,6 +493,7 @@ class Supervisor final : public Controller<S> {
   }
 
   ControllerCounters counters() const noexcept override { return inner_->counters(); }
+  Estimates<S> estimates() const noexcept override { return inner_->estimates(); }
   const SupervisorStatus<S>& status() const noexcept { return st_; }
   const SupervisorConfig<S>& config() const noexcept { return cfg_; }
 

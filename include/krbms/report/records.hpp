@@ -13,6 +13,18 @@ namespace krbms {
 std::vector<std::string> run_columns();
 std::string runs_csv(const std::vector<RunRecord>& runs);
 std::string trace_csv(const std::vector<TraceRow>& trace);
+/// The trace's column names (the CSV header; the MAT file's field names).
+const std::vector<std::string>& trace_columns();
+/// Column k of trace_columns() as numbers (flags as their integer value; NaN: not estimated).
+std::vector<double> trace_column(const std::vector<TraceRow>& trace, std::size_t k);
+
+/// Writes a trace to `path`: a MAT file (struct `trace`, one N x 1 field per
+/// column) when the name ends in .mat, else CSV. Atomic either way.
+void write_trace(const std::string& path, const std::vector<TraceRow>& trace);
+/// Writes runs as a MAT file: struct `runs`, one N x 1 field per runs.csv column
+/// (cell, scenario, method and seed as cell arrays of text; seed as text because
+/// a 64-bit seed is not exact in a double).
+void write_runs_mat(const std::string& path, const std::vector<RunRecord>& runs);
 
 /// A readable side-by-side table of runs (one row per run).
 std::string runs_table(const std::vector<RunRecord>& runs);

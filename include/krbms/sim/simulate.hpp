@@ -47,9 +47,14 @@ struct RunRecord {
   std::uint32_t invalid_current_steps = 0;  ///< controller output non-finite or outside [0, I_max] (must be 0)
 };
 
-/// One row of a trace (--trace out.csv).
+/// One row of a trace (--trace out.csv / out.mat): the plant's truth, the
+/// readings, the step's output, and what the controller estimated inside
+/// (Estimates after its step: NaN where it has no such estimate).
 struct TraceRow {
   double time_s, v_true_volt, v_meas_volt, current_a, i_k_a, r_a, ek_v, soc_true, soc_obs, temp_c;
+  std::uint32_t flags = 0;  ///< StepFlag bits of the step, with the supervisor's (control/supervisor.hpp)
+  double est_soc = 0, est_v_rc1_volt = 0, est_v_rc2_volt = 0, est_r0_ohm = 0, est_r_extra_ohm = 0, est_offset_v = 0,
+         est_gate = 0;
 };
 
 enum class Scalar { kDouble, kFloat };
