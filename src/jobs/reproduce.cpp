@@ -226,7 +226,7 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
     if (wanted(opt, name) && name != "robustness") other.only.push_back(name);
   const bool compare = opt.compare_cell_sets && !other.only.empty();
   if (compare) other_claims = reproduce(other).claims;
-  if (opt.figures && faults) draw({{"fig10_faults", faults_figure(*faults)}});
+  if (opt.figures && faults) draw({{figure_stem("faults"), faults_figure(*faults)}});
   side.finish();  // the report below reads grid/table.md
 
   write_file_atomic(out + "/claims.json", claims_json_text(res.claims));

@@ -1,5 +1,6 @@
 #include "krbms/report/figures.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fmt/format.h>
 #include <fstream>
@@ -16,6 +17,10 @@ namespace {
 std::string quote(const std::string& s) {
   std::string r = "\"";
   for (char c : s) {
+    if (c == '\n') {  // a line break in a title: gnuplot's "\n" escape
+      r += "\\n";
+      continue;
+    }
     if (c == '"' || c == '\\') r += '\\';
     r += c;
   }
@@ -24,24 +29,53 @@ std::string quote(const std::string& s) {
 
 std::string num(double v) { return std::isfinite(v) ? fmt::format("{:.9g}", v) : "NaN"; }
 
-/// Colours that stay distinguishable in print (Okabe & Ito 2008 palette).
-const char* kColors[] = {"#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442"};
+/// Colours that stay distinguishable in print (Okabe & Ito 2008 palette; its
+/// yellow #F0E442, unreadable as a thin line on white, replaced by Tol's wine #882255).
+const char* kColors[] = {"#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#882255"};
+/// Series k of a line plot: its own dash pattern and a width that narrows
+/// with k, so lines drawn on top of each other stay visible as bands.
+const int kDash[] = {1, 2, 4, 5, 2, 1, 4, 2};
+const double kWidth[] = {5.0, 4.0, 3.4, 2.9, 2.5, 2.1, 1.8, 1.6};
+/// Reference lines (a limit, a band, zero): grey, never a series' colour.
+const char* kRefStyle = " with lines lc rgb \"#555555\" lw 1.5";
+const int kPoint[] = {7, 5, 9, 11, 13, 15, 6, 4};
 
-std::string line_data(const LinePlot& p) {
+std::string range(const char* axis, double lo, double hi) {
+  return std::string("set ") + axis + "range [" + (std::isfinite(lo) ? num(lo) : "*") + ":" +
+         (std::isfinite(hi) ? num(hi) : "*") + "]\n";
+}
+
+void require_axis_titles(const std::string& what, const std::string& x, const std::string& y) {
+  if (x.empty() || y.empty()) throw InputError(what + ": every figure titles both axes (with the unit)");
+}
+
+}  // namespace
+
+std::string terminal_commands(bool svg, const std::string& size, const std::string& output) {
+  return std::string("set terminal ") + (svg ? "svg" : "pngcairo") + " noenhanced size " + size +
+         " font \"Sans,10\"\nset output " + quote(output) + "\n";
+}
+
+std::string plot_data(const LinePlot& p) {
   std::string d;
   for (const auto& s : p.series) {
     d += "# " + s.title + "\n";
     for (size_t k = 0; k < s.x.size(); ++k)
-      d += num(s.x[k]) + " " + num(s.y[k]) + (s.err.empty() ? "" : " " + num(s.err[k])) + "\n";
+      d += num(s.x[k]) + " " + num(s.y[k]) + (s.err.empty() ? "" : " " + num(s.err[k])) +
+           (s.xerr.empty() ? "" : " " + num(s.xerr[k])) + "\n";
     d += "\n\n";
   }
   return d;
 }
 
+namespace {
+
 std::string line_commands(const LinePlot& p, const std::string& dat, size_t index_offset) {
+  require_axis_titles(dat + ": " + p.title, p.xlabel, p.ylabel);
   std::string g;
   g += "set title " + quote(p.title) + "\nset xlabel " + quote(p.xlabel) + "\nset ylabel " + quote(p.ylabel) + "\n";
   g += "set grid\nset key outside right top box\n";
+  g += range("x", p.xmin, p.xmax) + range("y", p.ymin, p.ymax);
   bool any_y2 = false;
   for (const auto& s : p.series) any_y2 |= s.y2;
   if (any_y2) g += "set y2label " + quote(p.y2label) + "\nset y2tics\nset ytics nomirror\n";
@@ -50,17 +84,26 @@ std::string line_commands(const LinePlot& p, const std::string& dat, size_t inde
   for (size_t k = 0; k < p.series.size(); ++k) {
     const Series& s = p.series[k];
     const std::string idx = std::to_string(k + index_offset);
-    const std::string color = kColors[k % 8];
+    const std::string color = quote(kColors[k % 8]);
+    const std::string axes = s.y2 ? "axes x1y2 " : "";
     if (k) plot += ", \\\n     ";
-    if (!s.err.empty()) {
-      plot += quote(dat) + " index " + idx + " using 1:2:3 with yerrorbars lc rgb " + quote(color) + " pt 7 notitle, \\\n     ";
+    if (!s.err.empty() || !s.xerr.empty()) {
+      const std::string cols = !s.err.empty() && !s.xerr.empty() ? "1:2:4:3 with xyerrorbars"
+                               : !s.err.empty()                  ? "1:2:3 with yerrorbars"
+                                                                 : "1:2:3 with xerrorbars";
+      plot += quote(dat) + " index " + idx + " using " + cols + " " + axes + "lc rgb " + color + " pt " +
+              std::to_string(kPoint[k % 8]) + " notitle, \\\n     ";
     }
-    plot += quote(dat) + " index " + idx + " using 1:2 " + (s.y2 ? "axes x1y2 " : "") + "with " + s.style +
-            " lw 2 lc rgb " + quote(color) + " pt 7 title " + quote(s.title);
+    const bool lines = s.style.find("lines") != std::string::npos;
+    plot += quote(dat) + " index " + idx + " using 1:2 " + axes + "with " + s.style + " lc rgb " + color +
+            (lines ? " dt " + std::to_string(kDash[k % 8]) + " lw " + num(kWidth[k % 8]) : "") + " pt " +
+            std::to_string(kPoint[k % 8]) + " title " + quote(s.title);
   }
   if (p.yzero) plot += ", \\\n     0 with lines lc rgb \"#777777\" dt 2 notitle";
-  if (p.yref_on)
-    plot += ", \\\n     " + num(p.yref) + " with lines lc rgb \"#cc0000\" dt 3 lw 2 title " + quote(p.yref_title);
+  if (p.yref_on) {
+    plot += ", \\\n     " + num(p.yref) + kRefStyle + " title " + quote(p.yref_title);
+    if (p.yref_both) plot += ", \\\n     " + num(-p.yref) + kRefStyle + " notitle";
+  }
   return g + plot + "\n";
 }
 
@@ -68,24 +111,26 @@ void draw(const std::string& dir, const std::string& stem, const std::string& bo
   // One gnuplot process draws both files: the PNG, then the SVG after a `reset`.
   const std::string base = dir + "/" + stem;
   run_gnuplot(base + ".gp", {base + ".png", base + ".svg"}, [&](const std::vector<std::string>& out) {
-    return "set terminal pngcairo size " + size + " font \"Sans,10\"\nset output " + quote(out[0]) + "\n" + body +
-           "unset output\nreset\nset terminal svg size " + size + " font \"Sans,10\"\nset output " + quote(out[1]) +
-           "\n" + body + "unset output\n";
+    return terminal_commands(false, size, out[0]) + body + "unset output\nreset\n" + terminal_commands(true, size, out[1]) +
+           body + "unset output\n";
   });
 }
 
-}  // namespace
-
-void render(const std::string& dir, const std::string& stem, const LinePlot& p) {
-  if (p.series.empty()) throw InputError(dir + "/" + stem + ": a plot with no data");
-  const std::string dat = dir + "/" + stem + ".dat";
-  write_file_atomic(dat, line_data(p));
-  draw(dir, stem, line_commands(p, dat, 0), "900,560");
+std::string bar_width(const BarPlot& p) {
+  const size_t w = 60 * p.categories.size() * std::max<size_t>(1, p.series.size() / 2);
+  return std::to_string(std::clamp<size_t>(w, 900, 2400));
 }
 
-void render(const std::string& dir, const std::string& stem, const BarPlot& p) {
-  if (p.categories.empty() || p.series.empty()) throw InputError(dir + "/" + stem + ": a bar chart with no data");
-  const std::string dat = dir + "/" + stem + ".dat";
+std::string panel_size(const PanelPlot& p) { return "1000," + std::to_string(260 * p.panels.size()); }
+
+}  // namespace
+
+std::string plot_commands(const LinePlot& p, const std::string& dat) {
+  if (p.series.empty()) throw InputError(dat + ": a plot with no data");
+  return line_commands(p, dat, 0);
+}
+
+std::string plot_data(const BarPlot& p) {
   std::string d = "category";
   for (const auto& s : p.series) d += " " + quote(s) + " err";
   d += "\n";
@@ -96,14 +141,17 @@ void render(const std::string& dir, const std::string& stem, const BarPlot& p) {
            num(p.errors.empty() ? 0.0 : p.errors[s][c]);
     d += "\n";
   }
-  write_file_atomic(dat, d);
-  std::string g = "set title " + quote(p.title) + "\nset ylabel " + quote(p.ylabel) + "\n";
+  return d;
+}
+
+std::string plot_commands(const BarPlot& p, const std::string& dat) {
+  if (p.categories.empty() || p.series.empty()) throw InputError(dat + ": a bar chart with no data");
+  require_axis_titles(dat + ": " + p.title, p.xlabel, p.ylabel);
+  std::string g = "set title " + quote(p.title) + "\nset xlabel " + quote(p.xlabel) + "\nset ylabel " + quote(p.ylabel) + "\n";
   g += "set style data histogram\nset style histogram errorbars gap 1 lw 1\nset style fill solid 0.85 border -1\n";
   g += "set boxwidth 0.9\nset grid ytics\nset key outside right top box\nset xtics rotate by -30 nomirror\n";
-  g += "set termoption noenhanced\n";  // method names (KR_linear) and ids keep their '_'
-
-  if (!p.xlabel.empty()) g += "set xlabel " + quote(p.xlabel) + "\n";
-  g += p.log_y ? "set logscale y\nset yrange [" + num(p.log_y_min) + ":*]\n" : "set yrange [0:*]\n";
+  // A log axis starts at half the floor, so a value drawn at the floor is a short bar, not none.
+  g += p.log_y ? "set logscale y\nset yrange [" + num(p.log_y_min / 2) + ":*]\n" : "set yrange [0:*]\n";
   g += "set datafile columnheaders\n";  // the header line is not a bar group of its own
   bool negative = false;
   for (const auto& v : p.values)
@@ -118,23 +166,49 @@ void render(const std::string& dir, const std::string& stem, const BarPlot& p) {
   }
   if (!p.yref_title.empty())  // a level line across the chart, in the key
     plot += ", \\\n     " + num(p.yref) + " with lines dt 2 lw 2 lc rgb \"black\" title " + quote(p.yref_title);
-  const std::string width = std::to_string(std::max<size_t>(900, 60 * p.categories.size() * std::max<size_t>(1, p.series.size() / 2)));
-  draw(dir, stem, g + plot + "\n", width + ",560");
+  return g + plot + "\n";
+}
+
+std::string plot_data(const PanelPlot& p) {
+  std::string data;
+  for (const auto& panel : p.panels) data += plot_data(panel);
+  return data;
+}
+
+std::string plot_commands(const PanelPlot& p, const std::string& dat) {
+  if (p.panels.empty()) throw InputError(dat + ": a panel figure with no panels");
+  std::string body;
+  size_t offset = 0;
+  body += "set multiplot layout " + std::to_string(p.panels.size()) + ",1 title " + quote(p.title) + "\n";
+  // The same plot area in every panel, so their time axes line up.
+  body += "set lmargin at screen 0.08\nset rmargin at screen 0.77\n";
+  for (const auto& panel : p.panels) {
+    if (panel.series.empty()) throw InputError(dat + ": a panel with no data");
+    body += line_commands(panel, dat, offset);
+    offset += panel.series.size();
+  }
+  return body + "unset multiplot\n";
+}
+
+void render(const std::string& dir, const std::string& stem, const LinePlot& p) {
+  const std::string dat = dir + "/" + stem + ".dat";
+  const std::string body = plot_commands(p, dat);
+  write_file_atomic(dat, plot_data(p));
+  draw(dir, stem, body, "900,560");
+}
+
+void render(const std::string& dir, const std::string& stem, const BarPlot& p) {
+  const std::string dat = dir + "/" + stem + ".dat";
+  const std::string body = plot_commands(p, dat);
+  write_file_atomic(dat, plot_data(p));
+  draw(dir, stem, body, bar_width(p) + ",560");
 }
 
 void render(const std::string& dir, const std::string& stem, const PanelPlot& p) {
   const std::string dat = dir + "/" + stem + ".dat";
-  std::string data, body;
-  size_t offset = 0;
-  body += "set multiplot layout " + std::to_string(p.panels.size()) + ",1 title " + quote(p.title) + "\n";
-  for (const auto& panel : p.panels) {
-    data += line_data(panel);
-    body += line_commands(panel, dat, offset);
-    offset += panel.series.size();
-  }
-  body += "unset multiplot\n";
-  write_file_atomic(dat, data);
-  draw(dir, stem, body, "1000," + std::to_string(260 * p.panels.size()));
+  const std::string body = plot_commands(p, dat);
+  write_file_atomic(dat, plot_data(p));
+  draw(dir, stem, body, panel_size(p));
 }
 
 bool is_png_file(const std::string& path) {

@@ -60,11 +60,11 @@ std::vector<Figure> paper_compare_figures(const std::vector<PaperComparison>& ro
     LinePlot p;
     p.title = ov ? "Overshoot: paper Table 3 vs twin (one marker per cell x scenario)"
                  : "Time to 80 % SOC: paper Table 3 vs twin (one marker per cell x scenario)";
-    p.xlabel = ov ? "paper OV [mV]" : "paper t80 [s]";
-    p.ylabel = ov ? "twin OV [mV] (mean of the trials)" : "twin t80 [s] (mean of the trials)";
+    p.xlabel = ov ? "paper OV [mV], mean ± std of its 20 trials" : "paper t80 [s], mean ± std of its 20 trials";
+    p.ylabel = ov ? "twin OV [mV], mean ± std of the trials" : "twin t80 [s], mean ± std of the trials";
     double lo = 1e300, hi = -1e300;
     for (const char* m : kMethods) {
-      Series s{method_info(m).label, {}, {}, {}, false, "points"};
+      Series s{method_info(m).label, {}, {}, {}, false, "points", {}};
       for (const auto& r : rows)
         if (r.trials > 0 && r.paper.method == m) {
           const double x = ov ? r.paper.ov_mv.mean : r.paper.t80_s.mean;
@@ -72,14 +72,15 @@ std::vector<Figure> paper_compare_figures(const std::vector<PaperComparison>& ro
           s.x.push_back(x);
           s.y.push_back(y);
           s.err.push_back(ov ? r.ov_mv.std : r.t80_s.std);
+          s.xerr.push_back(ov ? r.paper.ov_mv.std : r.paper.t80_s.std);  // both sides' ± std
           lo = std::min({lo, x, y});
           hi = std::max({hi, x, y});
         }
       if (!s.x.empty()) p.series.push_back(s);
     }
     if (p.series.empty()) continue;
-    p.series.push_back(Series{"twin = paper", {lo, hi}, {lo, hi}, {}, false, "lines"});
-    out.push_back({ov ? "paper_vs_twin_ov" : "paper_vs_twin_t80", p});
+    p.series.push_back(Series{"twin = paper", {lo, hi}, {lo, hi}, {}, false, "lines", {}});
+    out.push_back({figure_stem(ov ? "paper_vs_twin_ov" : "paper_vs_twin_t80"), p});
   }
   return out;
 }

@@ -5,6 +5,7 @@
 #include <map>
 #include <tuple>
 
+#include "krbms/report/experiment_figures.hpp"
 #include "krbms/report/experiment_tables.hpp"
 #include "krbms/report/fault_report.hpp"
 #include "krbms/report/paper_compare.hpp"
@@ -25,28 +26,75 @@ std::string configuration_md(const ReportInputs& in) {
                      in.tuning.rate_limit_a_per_s, in.seconds);
 }
 
-/// The embedded figure and its caption, when it was drawn.
-std::string figure_md(const ReportInputs& in, const std::string& stem, const std::string& caption) {
+/// The embedded figure (figure_stem(name)) and its numbered caption, when it was drawn.
+/// `alt` is a few words; `caption` two or three sentences saying what to look at.
+std::string figure_md(const ReportInputs& in, const std::string& name, const std::string& alt, const std::string& caption) {
+  const std::string stem = figure_stem(name);
   if (std::find(in.figures.begin(), in.figures.end(), "figures/" + stem + ".png") == in.figures.end()) return "";
-  return "![" + caption + "](figures/" + stem + ".png)\n\n*" + caption + "* (also figures/" + stem + ".svg)\n\n";
+  const std::string label = fmt::format("Figure {}", figure_number(name));
+  return "![" + label + ": " + alt + "](figures/" + stem + ".png)\n\n*" + label + ".* " + caption + " (also figures/" +
+         stem + ".svg)\n\n";
+}
+
+/// Each experiment's figure: its name in figure_order(), alt text and caption.
+struct FigureText {
+  std::string name, alt, caption;
+};
+
+std::string sweep_caption(const std::string& what) {
+  return "K-R's mean correction |R| (left axis; the dotted line is its clamp R_max = 0.5 A) and its overshoot "
+         "reduction against K-only (right axis) as " + what + ", mean over cells with ± sd error bars. Where |R| sits "
+         "at the clamp, K-R's correction is saturated and cannot grow with the error it is meant to cancel.";
 }
 
 std::string experiments_md(const ReportInputs& in) {
-  const std::map<std::string, std::pair<std::string, std::string>> figmap = {
-      {"crosscell", {"fig1_crosscell", "Figure 1: cross-cell online vs frozen"}},
-      {"mismatch", {"fig2_mismatch", "Figure 2: OV reduction vs mismatch"}},
-      {"noise", {"fig3_noise", "Figure 3: OV reduction under 1x/2x/4x noise"}},
-      {"drift", {"fig4_drift", "Figure 4: drift test"}},
-      {"ablation", {"fig5_ablation", "Figure 5: ablation"}},
-      {"sohsweep", {"fig6_soh", "Figure 6: |R| and OV reduction vs SOH"}},
-      {"tempsweep", {"fig7_temperature", "Figure 7: |R| and OV reduction vs ambient temperature"}},
-      {"residual", {"fig8_residual_acf", "Residual autocorrelation"}},
-      {"robustness", {"fig9_robustness", "p95 overshoot per mismatch class: K-only, K-R, KR_linear, MPC, K-OF, EKF and K-DO"}}};
+  const std::map<std::string, FigureText> figmap = {
+      {"crosscell",
+       {"crosscell", "cross-cell online vs frozen",
+        "Mean overshoot over the trials of online K-R and of K-R whose read-out was trained offline on two other cells "
+        "and then frozen, for every unseen test cell and scenario of the three splits. Where the two bars of a group "
+        "have the same height, training on other cells loses nothing; the table above gives the paired difference "
+        "and its p."}},
+      {"mismatch",
+       {"mismatch", "OV reduction vs mismatch",
+        "Overshoot reduction of K-R against K-only (above the dashed zero line: K-R overshoots less) as the "
+        "controllers' believed resistances are made lower than the plant's, one line per cell and scenario, each "
+        "point a mean over the trials. Look at whether the lines rise with the mismatch: whether the learned "
+        "correction pays off more the wronger the model."}},
+      {"noise",
+       {"noise", "OV reduction under 1x/2x/4x noise",
+        "Overshoot reduction of K-R against K-only per base scenario with every sensor's noise sigma at x1, x2 and "
+        "x4, mean over cells with ± sd error bars. A bar above zero means K-R overshoots less; compare the three bars "
+        "of a scenario to see whether that survives more noise."}},
+      {"drift",
+       {"drift", "drift test",
+        "Mean overshoot of K-only and K-R per base scenario without drift and with the plant's internal resistance "
+        "ramping to +30 % over the charge (the controllers are not told), mean over cells with ± sd error bars. The "
+        "rise from a method's no-drift bar to its +30 % bar is what the drift costs it."}},
+      {"ablation",
+       {"ablation", "ablation",
+        "Mean overshoot per base scenario of K-only, of K-R without its cross features (KR_no_cross), without the "
+        "SOH feature (KR_no_SOH), with ridge on the raw features instead of the reservoir (KR_linear), and of the full "
+        "K-R (KR_full), mean over cells with ± sd error bars. A reduced variant as low as K-R shows that the part it "
+        "drops is not what lowers the overshoot."}},
+      {"residual",
+       {"residual_acf", "residual autocorrelation, every cell",
+        "Sample autocorrelation of K-R's causal residual eK at lags 1 to 60 s, one panel per cell and one line per "
+        "scenario, with the white-noise band ±1.96/sqrt(N) dotted on both sides of zero. Lines far outside the band "
+        "mean the residual is correlated in time rather than white; the table above counts the lags outside it."}},
+      {"sohsweep", {"soh", "|R| and OV reduction vs SOH", sweep_caption("the state of health falls")}},
+      {"tempsweep", {"temperature", "|R| and OV reduction vs ambient temperature", sweep_caption("the ambient temperature changes")}},
+      {"robustness",
+       {"robustness", "p95 overshoot per mismatch class and method",
+        "p95 overshoot over every cell, scenario and trial of each mismatch class, per method, on a log axis with the "
+        "5 mV goal dashed; a zero (the oracle, in every class) is drawn as a short bar at the 0.1 mV floor. Bars "
+        "under the dashed line meet the overshoot half of the goal. The tick codes: " + robustness_codes_text() + "."}}};
   std::string r;
   for (const auto& x : *in.experiments) {
     const ExperimentOutput& e = output_of(x);
     r += "## " + e.title + "\n\nData: `" + e.name + "/`.\n\n" + experiment_table_md(x) + "\n";
-    if (auto it = figmap.find(e.name); it != figmap.end()) r += figure_md(in, it->second.first, it->second.second);
+    if (auto it = figmap.find(e.name); it != figmap.end())
+      r += figure_md(in, it->second.name, it->second.alt, it->second.caption);
   }
   return r;
 }
@@ -54,12 +102,28 @@ std::string experiments_md(const ReportInputs& in) {
 std::string faults_md(const ReportInputs& in) {
   const auto summary = summarize_faults(*in.faults);
   const auto goals = evaluate_safety_goals(*in.faults, summary);
+  const FaultsConfig& c = in.faults->config;
   return "## Sensor faults and the safety supervisor (reduced campaign)\n\nData: `faults/` (faults.json, runs.csv, "
          "summary.csv, fuzz.csv). Rules, thresholds and sources: docs/safety.md. This is the reduced form (one trial "
          "per cell and scenario, 500 fuzz sequences per group); the full campaign is `krbms faults --out DIR` (20 "
          "trials per cell and scenario, 1e5 fuzz sequences per group).\n\n" +
          faults_table_md(*in.faults, summary, goals) + "\n" +
-         figure_md(in, "fig10_faults", "Worst true overshoot per fault class, without and with the safety supervisor");
+         figure_md(in, "faults", "worst true overshoot per fault class (reduced campaign)",
+                   fmt::format("Worst true overshoot over every controller and trial for each injected sensor fault, "
+                               "without (left bar) and with (right bar) the safety supervisor. It comes from the reduced "
+                               "campaign ({} trial{} per cell and scenario, {} fuzz sequences per group), not from the "
+                               "full `krbms faults` run. A supervisor bar lower than its neighbour is overshoot the "
+                               "supervisor prevented.",
+                               c.trials, c.trials == 1 ? "" : "s", c.fuzz_sequences));
+}
+
+std::string trajectory_md(const ReportInputs& in, const std::string& scen, const std::string& what) {
+  return figure_md(in, "trajectory_" + scen, "one charge of RW9 in " + scen,
+                   "One charge of RW9 in " + scen + " (" + what + "), trial 0, every method with the same sensor "
+                   "noise; each method has its own colour, dash and width (the oracle widest, underneath). The second "
+                   "panel is the true voltage minus 4.20 V in mV over the end of the charge: a line above zero is "
+                   "overshoot, the OV of the tables. The lower panels show how each controller gets there: its "
+                   "current, the heating, and the SOC reaching 80 %.");
 }
 
 }  // namespace
@@ -155,12 +219,19 @@ std::string report_md(const ReportInputs& in) {
          "cell, scenario and method); Δ = twin − paper. A row is *fitted* when the cell set's unpublished values "
          "were fitted to it (`krbms fit-paper`), *predicted* otherwise.\n\n" +
          paper_compare_short_md(in.paper) + "\n" +
-         figure_md(in, "paper_vs_twin_ov", "Overshoot, paper vs twin: one marker per cell x scenario, the line is twin = paper") +
-         figure_md(in, "paper_vs_twin_t80", "Time to 80 % SOC, paper vs twin: one marker per cell x scenario") +
+         figure_md(in, "paper_vs_twin_ov", "overshoot, paper vs twin",
+                   "Each marker is one cell and scenario of one method: the paper's Table 3 mean overshoot across, the "
+                   "twin's up, each with its ± std as error bars. Markers on the line twin = paper are reproduced; "
+                   "markers below it are where the twin overshoots less than the paper reports.") +
+         figure_md(in, "paper_vs_twin_t80", "time to 80 % SOC, paper vs twin",
+                   "The same comparison for the time to 80 % SOC: the paper's mean across, the twin's up, ± std as "
+                   "error bars. A method whose markers sit off the line as a group charges faster or slower in the twin "
+                   "than in the paper.") +
          "Every row:\n\n" + paper_compare_md(in.paper) + "\n";
   }
-  for (const char* sc : {"S1", "S3", "S5"})
-    r += figure_md(in, std::string("trajectory_") + sc, std::string("One charge of RW9 in ") + sc);
+  r += trajectory_md(in, "S1", "standard: 25 °C, fresh, 15 % resistance mismatch, 1 C") +
+       trajectory_md(in, "S3", "cold start: 5 °C, 25 % mismatch, 0.5 C") +
+       trajectory_md(in, "S5", "aged: SOH 0.80, 35 % mismatch, 1 C");
   if (!in.real_cell_table_md.empty()) {
     const std::string& t = in.real_cell_table_md;
     r += "## On a real cell: RW26\n\nThe main grid's methods, parameters and seeds on the built-in cell RW26, calibrated "
