@@ -42,7 +42,7 @@ struct FigureText {
 };
 
 std::string sweep_caption(const std::string& what) {
-  return "K-R's mean correction |R| (left axis; the dotted line is its clamp R_max = 0.5 A) and its overshoot "
+  return "K-R's mean correction |R| (left axis; the grey line is its clamp R_max = 0.5 A) and its overshoot "
          "reduction against K-only (right axis) as " + what + ", mean over cells with ± sd error bars. Where |R| sits "
          "at the clamp, K-R's correction is saturated and cannot grow with the error it is meant to cancel.";
 }
@@ -80,7 +80,7 @@ std::string experiments_md(const ReportInputs& in) {
       {"residual",
        {"residual_acf", "residual autocorrelation, every cell",
         "Sample autocorrelation of K-R's causal residual eK at lags 1 to 60 s, one panel per cell and one line per "
-        "scenario, with the white-noise band ±1.96/sqrt(N) dotted on both sides of zero. Lines far outside the band "
+        "scenario, with the white-noise band ±1.96/sqrt(N) as grey lines on both sides of zero. Lines far outside the band "
         "mean the residual is correlated in time rather than white; the table above counts the lags outside it."}},
       {"sohsweep", {"soh", "|R| and OV reduction vs SOH", sweep_caption("the state of health falls")}},
       {"tempsweep", {"temperature", "|R| and OV reduction vs ambient temperature", sweep_caption("the ambient temperature changes")}},
