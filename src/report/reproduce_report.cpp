@@ -112,8 +112,8 @@ std::string faults_md(const ReportInputs& in) {
                    fmt::format("Worst true overshoot over every controller and trial for each injected sensor fault, "
                                "without (left bar) and with (right bar) the safety supervisor. It comes from the reduced "
                                "campaign ({} trial{} per cell and scenario, {} fuzz sequences per group), not from the "
-                               "full `krbms faults` run. A supervisor bar lower than its neighbour is overshoot the "
-                               "supervisor prevented.",
+                               "full `krbms faults` run. A supervisor bar lower than its neighbour (or none at all: 0 mV) "
+                               "is overshoot the supervisor prevented.",
                                c.trials, c.trials == 1 ? "" : "s", c.fuzz_sequences));
 }
 
