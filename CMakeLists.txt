@@ -1,5 +1,6 @@
 cmake_minimum_required(VERSION 3.25)
 project(krbms VERSION 0.1.0 LANGUAGES C CXX)
+include(GNUInstallDirs)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -10,8 +11,23 @@ endif()
 
 option(KRBMS_WERROR "Treat warnings as errors" OFF)
 option(KRBMS_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
-option(KRBMS_BUILD_TESTS "Build the GoogleTest suite" ON)
-option(KRBMS_BUILD_BENCH "Build the Google Benchmark suite" ON)
+# The front ends, tests and benchmarks default to ON only when krbms is the
+# top-level project: add_subdirectory(krbms) from a parent builds the library
+# alone (no CLI11, GoogleTest, Google Benchmark, gnuplot; no `krbms` binary
+# in the parent's build) unless asked (README "Install and use as a library").
+option(KRBMS_BUILD_TESTS "Build the GoogleTest suite (needs GoogleTest, libmatio, the CLI)" ${PROJECT_IS_TOP_LEVEL})
+option(KRBMS_BUILD_BENCH "Build the Google Benchmark suite" ${PROJECT_IS_TOP_LEVEL})
+option(KRBMS_BUILD_CLI "Build the krbms command-line program (needs CLI11 and libmatio)" ${PROJECT_IS_TOP_LEVEL})
+option(KRBMS_INSTALL "Generate install rules and the exported CMake package" ${PROJECT_IS_TOP_LEVEL})
+# libmatio (the NASA RW .mat writer) and libhdf5 (the MAT 7.3 reader): AUTO
+# uses them when pkg-config finds them, ON requires them, OFF leaves them out.
+set(KRBMS_WITH_MATIO AUTO CACHE STRING "Build the NASA .mat writer with libmatio (AUTO, ON, OFF)")
+set(KRBMS_WITH_HDF5 AUTO CACHE STRING "Read MAT 7.3 files with libhdf5 (AUTO, ON, OFF)")
+set_property(CACHE KRBMS_WITH_MATIO PROPERTY STRINGS AUTO ON OFF)
+set_property(CACHE KRBMS_WITH_HDF5 PROPERTY STRINGS AUTO ON OFF)
+if(KRBMS_BUILD_TESTS AND NOT KRBMS_BUILD_CLI)
+  message(FATAL_ERROR "krbms: KRBMS_BUILD_TESTS=ON needs KRBMS_BUILD_CLI=ON (the tests run the CLI)")
+endif()
 # The front ends compile as a few unity batches: each of their files parsed
 # CLI11 or pybind11 again. (A precompiled GoogleTest did not shorten the
 # tests' build: their time is in instantiation, not parsing.)
@@ -20,7 +36,13 @@ set(KRBMS_UNITY_BATCH 6 CACHE STRING "Source files per unity batch (KRBMS_UNITY)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)
-find_package(CLI11 REQUIRED)
+if(KRBMS_BUILD_CLI)
+  find_package(CLI11)
+  if(NOT CLI11_FOUND)
+    message(FATAL_ERROR "krbms: the CLI needs CLI11 (libcli11-dev; scripts/install-deps.sh), or configure "
+                        "-DKRBMS_BUILD_CLI=OFF -DKRBMS_BUILD_TESTS=OFF for the library alone")
+  endif()
+endif()
 find_package(nlohmann_json 3 REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(Boost 1.74 REQUIRED)
@@ -38,14 +60,14 @@ endif()
 # layers.includes_point_down) fails on any include that points up a layer.
 #   base < control < sim < study < io < report < jobs < front ends (apps/, bindings/)
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)       # writes RW files (tests, benchmark)
-pkg_check_modules(NASA_HDF5 REQUIRED IMPORTED_TARGET hdf5)    # reads MAT 7.3 (libmatio's own dependency)
+include(cmake/optional_deps.cmake)  # KRBMS_HAVE_MATIO: writes RW files (CLI, tests); KRBMS_HAVE_HDF5: reads MAT 7.3
 find_package(ZLIB REQUIRED)                                   # inflates compressed MAT v5 variables
 find_package(NLopt REQUIRED)                                  # least-squares fit of R0..C2 to measured voltage (libnlopt-cxx-dev)
 
 # base: units, constants, the OCV table, RC decay, SplitMix64, the RNG. Header-only; no heap, no strings.
 add_library(krbms_base INTERFACE)
-target_include_directories(krbms_base INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(krbms_base INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                                $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # control: the controller core (interface, observer, controllers, ridge, supervisor). Header-only,
 # firmware rules: no heap in step, no exceptions, no I/O (bindings/c compiles it -fno-exceptions -fno-rtti).
 add_library(krbms_control INTERFACE)
@@ -106,11 +128,9 @@ add_library(krbms_io STATIC
   src/io/calibration_json.cpp
   src/io/gnuplot.cpp
   src/io/nasa_mat.cpp
-  src/io/nasa_mat_v73.cpp
-  src/io/nasa_mat_writer.cpp
   src/io/paper_fit_toml.cpp)
-target_link_libraries(krbms_io PUBLIC krbms_study PkgConfig::MATIO PkgConfig::NASA_HDF5 ZLIB::ZLIB
-                      PRIVATE tomlplusplus::tomlplusplus)
+target_link_libraries(krbms_io PUBLIC krbms_study ZLIB::ZLIB PRIVATE tomlplusplus::tomlplusplus)
+krbms_io_optional_sources()  # nasa_mat_v73.cpp (libhdf5) and nasa_mat_writer.cpp (libmatio) when found
 # report: reporters over records (CSV, JSON, Markdown tables, figures), written through io.
 add_library(krbms_report STATIC
   src/report/records.cpp
@@ -140,7 +160,7 @@ target_link_libraries(krbms_jobs PUBLIC krbms_report)
 
 set(KRBMS_LAYER_LIBRARIES krbms_sim krbms_study krbms_io krbms_report krbms_jobs)
 foreach(lib IN LISTS KRBMS_LAYER_LIBRARIES)
-  target_link_libraries(${lib} PRIVATE krbms_warnings)
+  target_link_libraries(${lib} PRIVATE $<BUILD_INTERFACE:krbms_warnings>)
 endforeach()
 # The whole host library, for the front ends.
 add_library(krbms INTERFACE)
@@ -150,6 +170,7 @@ foreach(layer base control sim study io report jobs)
 endforeach()
 add_library(krbms::krbms ALIAS krbms)
 
+if(KRBMS_BUILD_CLI)
 # The CLI: main.cpp registers the subcommands, one file each (apps/cli/commands.hpp).
 add_executable(krbms_cli
   apps/cli/main.cpp
@@ -168,6 +189,11 @@ add_executable(krbms_cli
 set_target_properties(krbms_cli PROPERTIES OUTPUT_NAME krbms RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}
                                            UNITY_BUILD ${KRBMS_UNITY} UNITY_BUILD_BATCH_SIZE ${KRBMS_UNITY_BATCH})
 target_link_libraries(krbms_cli PRIVATE krbms CLI11::CLI11 krbms_warnings)
+if(NOT KRBMS_HAVE_MATIO)
+  message(FATAL_ERROR "krbms: the CLI needs libmatio (krbms extract writes .mat files): install libmatio-dev, or "
+                      "configure -DKRBMS_BUILD_CLI=OFF -DKRBMS_BUILD_TESTS=OFF for the library alone")
+endif()
+endif()
 
 if(KRBMS_BUILD_TESTS)
   enable_testing()
@@ -183,3 +209,5 @@ include(cmake/nasa.cmake OPTIONAL)
 include(cmake/core.cmake OPTIONAL)
 include(cmake/python.cmake OPTIONAL)
 include(cmake/faults.cmake OPTIONAL)
+# install() rules, krbmsConfig.cmake, krbms.pc / krbms-core.pc (README "Install and use as a library").
+include(cmake/install.cmake)

@@ -7,12 +7,30 @@
 # compiled -fno-exceptions -fno-rtti, depending on Eigen (headers) and libm only.
 function(krbms_add_core_library name)
   add_library(${name} STATIC ${PROJECT_SOURCE_DIR}/bindings/c/krbms_core.cpp)
-  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR}/bindings/c/include ${PROJECT_SOURCE_DIR}/include)
-  target_link_libraries(${name} PRIVATE Eigen3::Eigen krbms_warnings m)
+  target_include_directories(${name} PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/bindings/c/include>
+                                            $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+                                            $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_link_libraries(${name} PRIVATE Eigen3::Eigen $<BUILD_INTERFACE:krbms_warnings> m)
   target_compile_options(${name} PRIVATE -fno-exceptions -fno-rtti ${ARGN})
 endfunction()
 
 krbms_add_core_library(krbms_core)
+set_target_properties(krbms_core PROPERTIES EXPORT_NAME core)
+
+# libkrbms_core_c.a: `operator delete(void*, size_t)` for C programs, so that
+# `cc app.c $(pkg-config --libs krbms-core)` links without -lstdc++
+# (bindings/c/c_runtime.cpp; installed, listed in krbms-core.pc only).
+add_library(krbms_core_c STATIC ${PROJECT_SOURCE_DIR}/bindings/c/c_runtime.cpp)
+target_compile_options(krbms_core_c PRIVATE -fno-exceptions -fno-rtti)
+target_link_libraries(krbms_core_c PRIVATE $<BUILD_INTERFACE:krbms_warnings>)
+
+# The examples (the C charge, the C++ firmware consumer) are built only when
+# krbms is the top-level project (or asked for): not in a parent's build.
+option(KRBMS_BUILD_EXAMPLES "Build the firmware examples (examples/firmware)" ${PROJECT_IS_TOP_LEVEL})
+if(NOT KRBMS_BUILD_EXAMPLES AND KRBMS_BUILD_TESTS)
+  message(FATAL_ERROR "krbms: KRBMS_BUILD_TESTS=ON needs KRBMS_BUILD_EXAMPLES=ON (the tests run the C example)")
+endif()
+if(KRBMS_BUILD_EXAMPLES)
 
 # The C example: a whole charge through the C API, in C99 with the project's warnings.
 function(krbms_add_firmware_example name core)
@@ -39,12 +57,15 @@ add_executable(krbms_core_cpp_consumer ${PROJECT_SOURCE_DIR}/examples/firmware/c
 set_target_properties(krbms_core_cpp_consumer PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/examples/firmware)
 target_compile_options(krbms_core_cpp_consumer PRIVATE -fno-exceptions -fno-rtti)
 target_link_libraries(krbms_core_cpp_consumer PRIVATE krbms_core Eigen3::Eigen krbms_warnings)
+endif()
 
 # The CLI: `krbms bench` and `krbms firmware-trace`.
-target_sources(krbms_cli PRIVATE ${PROJECT_SOURCE_DIR}/apps/cli/core_commands.cpp
-                                 ${PROJECT_SOURCE_DIR}/apps/cli/bench_command.cpp
-                                 ${PROJECT_SOURCE_DIR}/apps/cli/firmware_trace.cpp)
-target_link_libraries(krbms_cli PRIVATE krbms_core)
+if(TARGET krbms_cli)
+  target_sources(krbms_cli PRIVATE ${PROJECT_SOURCE_DIR}/apps/cli/core_commands.cpp
+                                   ${PROJECT_SOURCE_DIR}/apps/cli/bench_command.cpp
+                                   ${PROJECT_SOURCE_DIR}/apps/cli/firmware_trace.cpp)
+  target_link_libraries(krbms_cli PRIVATE krbms_core)
+endif()
 
 if(TARGET krbms_bench)
   target_link_libraries(krbms_bench PRIVATE krbms_core)

@@ -2,7 +2,9 @@
 # docs/safety.md): library sources, `krbms faults` / `krbms fault-run`, the
 # no-exceptions/no-RTTI build of the supervisor and (with clang) the
 # libFuzzer target for the TOML loaders. Included by the top-level CMakeLists.txt.
-target_sources(krbms_cli PRIVATE ${CMAKE_CURRENT_LIST_DIR}/../apps/cli/fault_commands.cpp)
+if(TARGET krbms_cli)
+  target_sources(krbms_cli PRIVATE ${CMAKE_CURRENT_LIST_DIR}/../apps/cli/fault_commands.cpp)
+endif()
 
 if(KRBMS_BUILD_TESTS AND TARGET krbms_tests)
   # tests/faults_test.cpp reads the example files under examples/faults.

@@ -6,8 +6,13 @@ set(KRBMS_NASA_READER_SOURCES
   ${CMAKE_CURRENT_LIST_DIR}/../src/io/nasa_mat_v73.cpp
   ${CMAKE_CURRENT_LIST_DIR}/../src/study/rw_data.cpp)
 
-target_sources(krbms_cli PRIVATE ${CMAKE_CURRENT_LIST_DIR}/../apps/cli/nasa_commands.cpp
-                                 ${CMAKE_CURRENT_LIST_DIR}/../apps/cli/validate.cpp)
+if(TARGET krbms_cli)
+  target_sources(krbms_cli PRIVATE ${CMAKE_CURRENT_LIST_DIR}/../apps/cli/nasa_commands.cpp
+                                   ${CMAKE_CURRENT_LIST_DIR}/../apps/cli/validate.cpp)
+endif()
+if(NOT KRBMS_HAVE_MATIO OR NOT KRBMS_HAVE_HDF5)
+  return()  # the benchmark writes files with libmatio; the fuzz target builds the MAT 7.3 reader
+endif()
 
 # Read + calibrate throughput and peak memory on a generated realistic file;
 # `krbms_nasa_bench corpus DIR` writes the fuzzer's seed files.

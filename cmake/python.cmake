@@ -3,7 +3,12 @@
 # (tests/python) as the ctest test python.pytest. Included at the end of the
 # top-level CMakeLists.txt; on by default when Debian's python3 and pybind11
 # are found. Use: PYTHONPATH=build/python python3 -c 'import krbms' (docs/python.md).
-option(KRBMS_PYTHON "Build the Python module krbms (pybind11)" ON)
+# Off by default under add_subdirectory(krbms). `cmake --install` leaves the
+# module out unless KRBMS_INSTALL_PYTHON=ON (then into KRBMS_PYTHON_INSTALL_DIR,
+# relative to the prefix); `pip install .` (setup.py) builds and installs it.
+option(KRBMS_PYTHON "Build the Python module krbms (pybind11)" ${PROJECT_IS_TOP_LEVEL})
+option(KRBMS_PYTHON_REQUIRED "Fail the configuration when the Python module cannot be built (setup.py sets it)" OFF)
+option(KRBMS_INSTALL_PYTHON "cmake --install also installs the Python module" OFF)
 if(NOT KRBMS_PYTHON)
   return()
 endif()
@@ -20,6 +25,9 @@ endif()
 find_package(Python3 COMPONENTS Interpreter Development.Module)
 find_package(pybind11 2.6 CONFIG QUIET)
 if(NOT Python3_FOUND OR NOT pybind11_FOUND)
+  if(KRBMS_PYTHON_REQUIRED)
+    message(FATAL_ERROR "krbms Python module: needs python3-dev and pybind11-dev (scripts/install-deps.sh)")
+  endif()
   message(STATUS "krbms Python module: skipped (needs python3-dev and pybind11-dev; scripts/install-deps.sh installs them)")
   return()
 endif()
@@ -56,8 +64,15 @@ target_link_libraries(krbms_python PRIVATE krbms krbms_warnings)
 # The library's own symbols stay inside the module.
 target_link_options(krbms_python PRIVATE -Wl,--exclude-libs,ALL)
 message(STATUS "krbms Python module: ${CMAKE_BINARY_DIR}/python (Python ${Python3_VERSION}, pybind11 ${pybind11_VERSION})")
+if(KRBMS_INSTALL_PYTHON)
+  # Python3_SITEARCH without /usr or /usr/local: lib/python3/dist-packages on Debian.
+  string(REGEX REPLACE "^/usr(/local)?/" "" _krbms_py_site "${Python3_SITEARCH}")
+  set(KRBMS_PYTHON_INSTALL_DIR "${_krbms_py_site}" CACHE STRING "Where cmake --install puts the Python module (KRBMS_INSTALL_PYTHON)")
+  install(TARGETS krbms_python LIBRARY DESTINATION ${KRBMS_PYTHON_INSTALL_DIR} COMPONENT python)
+  message(STATUS "krbms Python module: cmake --install puts it in <prefix>/${KRBMS_PYTHON_INSTALL_DIR}")
+endif()
 
-if(KRBMS_BUILD_TESTS)
+if(KRBMS_BUILD_TESTS AND TARGET krbms_cli)
   execute_process(COMMAND ${Python3_EXECUTABLE} -c "import pytest, numpy" RESULT_VARIABLE _krbms_py_ok
                   OUTPUT_QUIET ERROR_QUIET)
   if(NOT _krbms_py_ok EQUAL 0)
