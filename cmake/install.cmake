@@ -68,3 +68,7 @@ if(TARGET krbms_core)
   list(APPEND _krbms_pc ${CMAKE_BINARY_DIR}/install/krbms-core.pc)
 endif()
 install(FILES ${_krbms_pc} DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig COMPONENT devel)
+
+if(KRBMS_BUILD_TESTS AND NOT KRBMS_SANITIZE)
+  add_subdirectory(${PROJECT_SOURCE_DIR}/tests/install ${CMAKE_BINARY_DIR}/tests/install)
+endif()
