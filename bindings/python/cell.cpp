@@ -122,8 +122,13 @@ void bind_cell(py::module_& m) {
       .def_property_readonly("ocv_v_volt",
                              [](const CellParams& c) { return to_array(c.ocv.v_volt.data(), c.ocv.v_volt.size()); },
                              "OCV table voltages [V] (a copy)")
-      .def("ocv", [](const CellParams& c, double soc) { return krbms::ocv_at(c.ocv, soc); }, py::arg("soc"),
-           "The plant's OCV(SOC) [V]: linear interpolation, end segments extrapolated.")
+      .def("ocv",
+           [](const CellParams& c, const py::object& soc) {
+             return map_numbers(soc, "Cell.ocv: soc", [&c](double x) { return krbms::ocv_at(c.ocv, x); });
+           },
+           py::arg("soc"),
+           "ocv(soc) -> float, or an array for an array (or list) of SOC values\n\n"
+           "The plant's OCV(SOC) [V]: linear interpolation, end segments extrapolated (NaN gives NaN).")
       // Pickled at every protocol as functools.partial(Cell, **fields)(): the
       // fields are validated again on loading (issue 19; protocols 0 and 1
       // cannot rebuild a pybind11 object from __getstate__).

@@ -24,6 +24,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <utility>
@@ -68,13 +69,22 @@ extern PyObject* g_controller_error;
 // ---- convert.cpp
 std::string type_name(const py::handle& h);
 std::string fmt_num(double v);
-/// A Python number as a double; TypeError naming `what` otherwise (bool and str are refused).
+/// A Python or NumPy number as a double; TypeError naming `what` otherwise (bool, numpy.bool_ and str are refused).
 double to_number(const py::handle& v, const std::string& what);
+/// True for bool and numpy.bool_.
+bool is_bool(const py::handle& v);
+/// A Python int or NumPy integer scalar as a Python int; an empty object for anything else (bool included).
+py::object as_int(const py::handle& v);
 std::string to_string(const py::handle& v, const std::string& what);
 std::vector<double> to_vector(const py::handle& v, const std::string& what);
-/// A non-negative integer below 2^64 (seeds, trials); UsageError otherwise.
+/// A non-negative int or NumPy integer below 2^64 (seeds, trials); TypeError (bool too), UsageError out of range.
 std::uint64_t to_u64(const py::handle& v, const std::string& what);
 py::array_t<double> to_array(const double* p, std::size_t n);
+/// f applied to a number (-> float), to each element of a NumPy array of
+/// integers or floats (-> a float64 array of its shape; a 0-d array -> float) or
+/// of a list/tuple of numbers (-> a 1-d array). TypeError naming `what` for
+/// anything else (bool arrays, strings, bools).
+py::object map_numbers(const py::object& x, const std::string& what, const std::function<double(double)>& f);
 /// (functools.partial(type(self), **fields), ()): a pickle reduction that
 /// works at every protocol and validates the fields when loaded (issue 19).
 py::tuple reduce_by_fields(const py::object& self, const py::dict& fields);

@@ -14,7 +14,12 @@ void bind_model(py::module_& m) {
       .def_property_readonly("q_ah", [](const EcmModel<double>& e) { return e.q_ah; }, "believed capacity [Ah]")
       .def_property_readonly("ocv_soc", [](const EcmModel<double>& e) { return to_array(e.ocv.x, static_cast<std::size_t>(e.ocv.n)); })
       .def_property_readonly("ocv_v_volt", [](const EcmModel<double>& e) { return to_array(e.ocv.y, static_cast<std::size_t>(e.ocv.n)); })
-      .def("ocv", [](const EcmModel<double>& e, double soc) { return e.ocv(soc); }, py::arg("soc"),
+      .def("ocv",
+           [](const EcmModel<double>& e, const py::object& soc) {
+             return map_numbers(soc, "EcmModel.ocv: soc", [&e](double x) { return e.ocv(x); });
+           },
+           py::arg("soc"),
+           "ocv(soc) -> float, or an array for an array (or list) of SOC values\n\n"
            "The controllers' OCV(SOC) [V]: linear interpolation y[lo] + t (y[hi] - y[lo]),\n"
            "t = (soc - x[lo]) / (x[hi] - x[lo]), held constant outside the table (NaN -> first point).")
       .def("__repr__", [](const EcmModel<double>& e) {

@@ -12,8 +12,8 @@ Tuning tuning_of(const py::kwargs& kw, const char* fn) {
     std::string key = py::cast<std::string>(k);
     if (v.is_none()) continue;
     if (key == "kr_raw_ik") {
-      if (!PyBool_Check(v.ptr())) throw py::type_error(std::string(fn) + ": kr_raw_ik must be a bool, got " + type_name(v));
-      if (v.ptr() == Py_True) t.p.kr.saturate_ik_first = false;
+      if (!is_bool(v)) throw py::type_error(std::string(fn) + ": kr_raw_ik must be a bool, got " + type_name(v));
+      if (PyObject_IsTrue(v.ptr()) == 1) t.p.kr.saturate_ik_first = false;
       continue;
     }
     for (const auto& [alias, name] : kAliases)

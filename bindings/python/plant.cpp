@@ -17,8 +17,8 @@ namespace {
 /// (krbms.Plant): the same operations, in the same order, as simulate().
 class PyPlant {
  public:
-  PyPlant(const CellParams& cell, const Scenario& sc)
-      : cell_(cell), sc_(validated(cell, sc)), plant_(cell_, krbms::plant_conditions(sc_)),
+  PyPlant(const CellParams& cell, const Scenario& sc, bool allow_discharge)
+      : allow_discharge_(allow_discharge), cell_(cell), sc_(validated(cell, sc)), plant_(cell_, krbms::plant_conditions(sc_)),
         ctx_(krbms::charge_context(cell_, sc_)), noise_(krbms::sensor_noise(sc_)),
         a_th_(plant_.thermal_decay(sc_.dt_s)), rng_(0) {}
 
@@ -37,9 +37,15 @@ class PyPlant {
   Measurement<double> step(double current) {
     if (!std::isfinite(current)) krbms::fail_field("Plant.step", "current", current, "must be a finite number [A]");
     double i = current;
-    if (i < 0.0 || i > ctx_.i_max_amp) {
+    // krbms's sign convention: charge positive, discharge negative.
+    if (i < 0.0 && !allow_discharge_)
+      throw InputError("Plant.step: current = " + fmt_num(i) +
+                       " A is a discharge (krbms: charge positive), but this Plant is charge-only like "
+                       "simulate()'s charger; make it with Plant(cell, scenario, allow_discharge=True) to "
+                       "apply negative currents");
+    if (i > ctx_.i_max_amp) {
       ++invalid_;  // simulate()'s charger clamp, counted like invalid_current_steps
-      i = std::clamp(i, 0.0, ctx_.i_max_amp);
+      i = ctx_.i_max_amp;
     }
     plant_.step(x_, i, sc_.dt_s, rx_, a_th_);
     rx_ = plant_.resistances(x_.temp_k, x_.time_s);
@@ -48,6 +54,7 @@ class PyPlant {
     return read();
   }
 
+  bool allow_discharge() const { return allow_discharge_; }
   const CellParams& cell() const { return cell_; }
   const Scenario& scenario() const { return sc_; }
   const ChargeContext<double>& context() const { return ctx_; }
@@ -77,6 +84,7 @@ class PyPlant {
     return last_;
   }
 
+  bool allow_discharge_;
   CellParams cell_;
   Scenario sc_;
   krbms::TheveninPlant plant_;
@@ -102,14 +110,18 @@ void bind_plant(py::module_& m) {
                       "    for _ in range(plant.horizon_steps): m = plant.step(controller(m))\n"
                       "feeds a controller exactly the readings simulate() would.")
       .def(py::init([](const py::object& cell, const py::object& scenario, const py::object& seed,
-                       const py::object& base_seed, const py::object& trial) {
-             auto p = std::make_unique<PyPlant>(to_cell(cell), to_scenario(scenario));
+                       const py::object& base_seed, const py::object& trial, const py::object& allow_discharge) {
+             if (!is_bool(allow_discharge))
+               throw py::type_error("Plant: allow_discharge must be a bool, got " + type_name(allow_discharge));
+             auto p = std::make_unique<PyPlant>(to_cell(cell), to_scenario(scenario),
+                                                PyObject_IsTrue(allow_discharge.ptr()) == 1);
              p->reset(seed, base_seed, trial);
              return p;
            }),
            py::arg("cell"), py::arg("scenario"), py::kw_only(), py::arg("seed") = py::none(),
-           py::arg("base_seed") = 0, py::arg("trial") = 0,
-           "Plant(cell, scenario, *, seed=None, base_seed=0, trial=0): built and reset (see reset()).")
+           py::arg("base_seed") = 0, py::arg("trial") = 0, py::arg("allow_discharge") = false,
+           "Plant(cell, scenario, *, seed=None, base_seed=0, trial=0, allow_discharge=False): built and reset\n"
+           "(see reset()). allow_discharge=True: step() also applies negative (discharge) currents.")
       .def("reset", &PyPlant::reset, py::arg("seed") = py::none(), py::kw_only(), py::arg("base_seed") = 0,
            py::arg("trial") = 0,
            "reset(seed=None, *, base_seed=0, trial=0) -> Measurement\n\n"
@@ -118,8 +130,10 @@ void bind_plant(py::module_& m) {
       .def("step", &PyPlant::step, py::arg("current"),
            "step(current) -> Measurement\n\n"
            "Applies `current` [A] over [t, t + dt] (zero-order hold) and returns the reading at t + dt.\n"
-           "Non-finite: InputError. Outside [0, I_max]: clamped like simulate()'s charger and counted in\n"
-           "invalid_current_steps.")
+           "Sign: charge positive, discharge negative (SOC changes by current * dt / (3600 * capacity_ah)).\n"
+           "Non-finite: InputError. Above I_max: clamped like simulate()'s charger and counted in\n"
+           "invalid_current_steps. Negative: InputError (ValueError) unless made with allow_discharge=True,\n"
+           "then applied as given.")
       .def_property_readonly("measurement", &PyPlant::measurement, "The latest reading.")
       .def_property_readonly("time_s", [](const PyPlant& p) { return p.state().time_s; }, "true time [s]")
       .def_property_readonly("soc", [](const PyPlant& p) { return p.state().soc; }, "true SOC")
@@ -151,7 +165,8 @@ void bind_plant(py::module_& m) {
       .def_property_readonly("seed", &PyPlant::seed, "the sensor-noise seed of this charge")
       .def_property_readonly("steps_taken", &PyPlant::steps_taken, "steps since reset()")
       .def_property_readonly("horizon_steps", &PyPlant::horizon_steps, "steps in the scenario's window (simulate's count)")
-      .def_property_readonly("invalid_current_steps", &PyPlant::invalid, "clamped currents since reset()")
+      .def_property_readonly("invalid_current_steps", &PyPlant::invalid, "clamped currents (above I_max) since reset()")
+      .def_property_readonly("allow_discharge", &PyPlant::allow_discharge, "whether step() applies negative currents")
       .def_property_readonly("cell", &PyPlant::cell)
       .def_property_readonly("scenario", &PyPlant::scenario)
       .def_property_readonly("context", &PyPlant::context, "the ChargeContext (V_target, I_max, dt, SOH estimate)")

@@ -31,9 +31,10 @@ struct PySetter {
   template <class M>
   void integer(const char* n, M& m, const char*, krbms::schema::Range r, const char*) {
     if (!is(n)) return;
-    if (PyBool_Check(v.ptr()) || !PyLong_Check(v.ptr())) throw py::type_error(what() + " must be an int, got " + type_name(v));
+    const py::object iv = as_int(v);  // an int or a NumPy integer scalar
+    if (!iv) throw py::type_error(what() + " must be an int, got " + type_name(v));
     // Checked before it is narrowed to the member's type.
-    double d = PyLong_AsDouble(v.ptr());
+    double d = PyLong_AsDouble(iv.ptr());
     if (d == -1.0 && PyErr_Occurred()) {
       PyErr_Clear();
       d = krbms::schema::kInf;  // beyond a double: out of every range
@@ -41,13 +42,13 @@ struct PySetter {
     if (!r.contains(d))
       throw InputError(what() + " = " + std::string(py::str(v)) + ": must be in " +
                        krbms::schema::range_text(r, krbms::format_value));
-    if constexpr (std::is_same_v<M, std::uint64_t>) m = to_u64(v, what());
-    else m = static_cast<M>(PyLong_AsLongLong(v.ptr()));
+    if constexpr (std::is_same_v<M, std::uint64_t>) m = to_u64(iv, what());
+    else m = static_cast<M>(PyLong_AsLongLong(iv.ptr()));
   }
   void flag(const char* n, bool& m, const char*) {
     if (!is(n)) return;
-    if (!PyBool_Check(v.ptr())) throw py::type_error(what() + " must be a bool, got " + type_name(v));
-    m = v.ptr() == Py_True;
+    if (!is_bool(v)) throw py::type_error(what() + " must be a bool, got " + type_name(v));
+    m = PyObject_IsTrue(v.ptr()) == 1;  // True or numpy.True_
   }
   template <class M, std::size_t N>
   void choice(const char* n, M&, const krbms::schema::Choice<M> (&)[N], const char*) {
