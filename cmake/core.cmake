@@ -16,6 +16,7 @@ endfunction()
 
 krbms_add_core_library(krbms_core)
 set_target_properties(krbms_core PROPERTIES EXPORT_NAME core)
+add_library(krbms::core ALIAS krbms_core)  # the name find_package(krbms) gives it
 
 # libkrbms_core_c.a: `operator delete(void*, size_t)` for C programs, so that
 # `cc app.c $(pkg-config --libs krbms-core)` links without -lstdc++

@@ -84,4 +84,20 @@ if(KRBMS_BUILD_TESTS AND TARGET krbms_cli)
   set_tests_properties(python.pytest PROPERTIES
     ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;KRBMS_CLI=$<TARGET_FILE:krbms_cli>;MPLBACKEND=Agg;PYTHONDONTWRITEBYTECODE=1"
     TIMEOUT 300)
+
+  # pip install --no-build-isolation of the source tree (pyproject.toml, setup.py) into a scratch
+  # directory, imported from there: setup.py reuses this build tree (a few seconds).
+  add_test(NAME python.pip_install
+           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tests/python/pip_install.py ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_BINARY_DIR}/tests/pip_install ${CMAKE_BINARY_DIR})
+  set_tests_properties(python.pip_install PROPERTIES TIMEOUT 120)
+  # The same from scratch: setup.py configures and compiles the module and the whole library
+  # (minutes on two cores), so only when asked (docs/python.md).
+  option(KRBMS_TEST_PIP_FRESH "ctest python.pip_install_fresh: pip install compiling from scratch (slow)" OFF)
+  if(KRBMS_TEST_PIP_FRESH)
+    add_test(NAME python.pip_install_fresh
+             COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tests/python/pip_install.py ${PROJECT_SOURCE_DIR}
+                     ${CMAKE_BINARY_DIR}/tests/pip_install_fresh)
+    set_tests_properties(python.pip_install_fresh PROPERTIES TIMEOUT 1800)
+  endif()
 endif()

@@ -1,5 +1,5 @@
 // libkrbms_core_c.a: lets a C program link libkrbms_core.a with a C compiler
-// and no -lstdc++ (krbms-core.pc lists it after -lkrbms_core; docs/firmware.md).
+// and no -lstdc++ (krbms-core.pc lists it after -lkrbms_core; README "Install and use as a library").
 //
 // The core needs one symbol from the C++ runtime: `operator delete(void*,
 // std::size_t)`, named by the deleting destructors in the controllers'
