@@ -1,7 +1,9 @@
 # Driver of the install-and-consume tests (tests/install/CMakeLists.txt):
 #   cmake -DSTEP=<step> -DBUILD=<krbms build dir> -DWORK=<scratch dir> ... -P run.cmake
 # Steps: install, cxx_find_package, c_pkg_config, cxx_pkg_config, subproject, cli_needs_cli11.
-# Each fails (message(FATAL_ERROR)) naming the command that failed.
+# Each fails (message(FATAL_ERROR)) naming the command that failed. The outside
+# projects compile without optimisation (build type None): what they test is
+# the package, and -O0 keeps the four compiles inside the tests' time budget.
 function(run)
   execute_process(COMMAND ${ARGN} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
   if(NOT rc EQUAL 0)
@@ -29,7 +31,7 @@ if(STEP STREQUAL "install")
   endif()
 elseif(STEP STREQUAL "cxx_find_package")
   file(REMOVE_RECURSE ${WORK}/cxx)
-  run(${CMAKE_COMMAND} -S ${SRC}/cxx_consumer -B ${WORK}/cxx -G ${GENERATOR} -DCMAKE_BUILD_TYPE=Release
+  run(${CMAKE_COMMAND} -S ${SRC}/cxx_consumer -B ${WORK}/cxx -G ${GENERATOR} -DCMAKE_BUILD_TYPE=None
       -DCMAKE_CXX_COMPILER=${CXX} -DCMAKE_PREFIX_PATH=${PREFIX})
   run(${CMAKE_COMMAND} --build ${WORK}/cxx)
   run(${WORK}/cxx/cxx_consumer)
@@ -41,7 +43,7 @@ elseif(STEP STREQUAL "c_pkg_config" OR STEP STREQUAL "cxx_pkg_config")
     set(source ${SRC}/c_consumer/main.c)
   else()
     set(pkg krbms)
-    set(compiler ${CXX} -std=c++17 -O1)
+    set(compiler ${CXX} -std=c++17)
     set(source ${SRC}/cxx_consumer/main.cpp)
   endif()
   run(${PKG_CONFIG} --cflags --libs ${pkg})
@@ -56,7 +58,7 @@ elseif(STEP STREQUAL "c_pkg_config" OR STEP STREQUAL "cxx_pkg_config")
   message(STATUS "${pkg}: ${flags}\n${run_out}")
 elseif(STEP STREQUAL "subproject")
   file(REMOVE_RECURSE ${WORK}/sub)
-  run(${CMAKE_COMMAND} -S ${SRC}/subproject -B ${WORK}/sub -G ${GENERATOR} -DCMAKE_BUILD_TYPE=Release
+  run(${CMAKE_COMMAND} -S ${SRC}/subproject -B ${WORK}/sub -G ${GENERATOR} -DCMAKE_BUILD_TYPE=None
       -DCMAKE_C_COMPILER=${CC} -DCMAKE_CXX_COMPILER=${CXX} -DKRBMS_SOURCE_DIR=${KRBMS_SOURCE_DIR}
       -DCMAKE_DISABLE_FIND_PACKAGE_CLI11=ON -DCMAKE_DISABLE_FIND_PACKAGE_GTest=ON
       -DCMAKE_DISABLE_FIND_PACKAGE_benchmark=ON -DCMAKE_DISABLE_FIND_PACKAGE_pybind11=ON
