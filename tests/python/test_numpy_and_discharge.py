@@ -29,6 +29,13 @@ def test_numpy_scalars_in_grid_method_params_scenario_and_plant():
     p, q = krbms.Plant("RW9", "S5", seed=np.int64(4)), krbms.Plant("RW9", "S5", seed=4)
     assert p.step(np.float64(1.25)).v_volt == q.step(1.25).v_volt
     assert krbms.Plant("RW9", "S5", trial=np.int8(2)).seed == krbms.Plant("RW9", "S5", trial=2).seed
+    assert krbms.Cell("RW9", r0_ohm=np.float64(0.01)) == krbms.Cell("RW9", r0_ohm=0.01)
+    m = krbms.Measurement(time_s=np.int64(2), v_volt=np.float64(3.7), i_amp=np.float64(1.5), temp_c=np.int32(25),
+                          soc=np.float64(0.5))
+    assert (m.time_s, m.v_volt, m.i_amp, m.temp_c, m.soc) == (2.0, 3.7, 1.5, 25.0, 0.5)
+    a = krbms.Controller("kr", "RW9", "S5", kr_lambda=np.float64(0.5), kr_window=np.int64(20))
+    b = krbms.Controller("kr", "RW9", "S5", kr_lambda=0.5, kr_window=20)
+    assert a(m) == b(m)
 
 
 def test_bools_and_floats_are_still_not_ints():
