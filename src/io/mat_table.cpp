@@ -58,12 +58,7 @@ matvar_t* column_var(const MatColumn& c) {
 
 }  // namespace
 
-bool is_mat_path(const std::string& path) {
-  if (path.size() < 4) return false;
-  std::string ext = path.substr(path.size() - 4);
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext == ".mat";
-}
+bool mat_export_built() { return true; }
 
 void write_mat_table(const std::string& path, const std::string& var, const std::vector<MatColumn>& columns) {
   check_name(var, "variable name");

@@ -7,6 +7,7 @@
 // scipy.io.loadmat), atomically (io/atomic_file.hpp) and bit-reproducibly:
 // the 116-byte header text is fixed (no creation date).
 #pragma once
+#include <cctype>
 #include <string>
 #include <vector>
 
@@ -19,12 +20,21 @@ struct MatColumn {
   bool text = false;
 };
 
+/// True when this build writes MAT files (built with libmatio, KRBMS_WITH_MATIO).
+bool mat_export_built();
+
 /// True when `path` ends in ".mat" (case-insensitive): the file-name rule of --trace.
-bool is_mat_path(const std::string& path);
+inline bool is_mat_path(const std::string& path) {
+  if (path.size() < 4) return false;
+  std::string ext = path.substr(path.size() - 4);
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext == ".mat";
+}
 
 /// Writes the columns as struct `var` to `path`. Throws UsageError for an
 /// invalid variable or field name or columns of unequal length, InputError
-/// naming the path when it cannot be written (as write_file_atomic).
+/// naming the path when it cannot be written (as write_file_atomic) or when
+/// this build has no libmatio.
 void write_mat_table(const std::string& path, const std::string& var, const std::vector<MatColumn>& columns);
 
 }  // namespace krbms
