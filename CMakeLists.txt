@@ -207,6 +207,7 @@ if(KRBMS_MPI)
     message(STATUS "krbms: no MPI found; grid --mpi is off (apt-get install libopenmpi-dev openmpi-bin)")
   endif()
 endif()
+endif()  # KRBMS_BUILD_CLI
 
 if(KRBMS_BUILD_TESTS)
   enable_testing()
