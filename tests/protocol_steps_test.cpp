@@ -3,6 +3,7 @@
 // quantities derived from the trace alone, a controller step against
 // simulate(), the grid over a protocol, and the CLI's options.
 #include <gtest/gtest.h>
+#include <matio.h>
 #include <sys/wait.h>
 
 #include <cmath>
@@ -14,6 +15,8 @@
 #include <string>
 #include <vector>
 
+#include "krbms/io/mat_table.hpp"
+#include "krbms/report/protocol_records.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/protocol.hpp"
@@ -373,6 +376,30 @@ TEST(ProtocolGrid, TheGridsMethodsRunInTheControllerStep) {
   EXPECT_NE(after_rest[0].t80_s, plain[0].t80_s);
   cfg.protocol = std::make_shared<const Protocol>(parse_protocol("Rest for 1 minute"));
   EXPECT_THROW(run_grid(cfg), UsageError);
+}
+
+TEST(ProtocolExport, AMatTraceHoldsTheCsvColumnsInEitherSign) {
+  if (!mat_export_built()) GTEST_SKIP() << "built without libmatio";
+  const fs::path d = temp_dir();
+  const ProtocolResult r = run_protocol(base_request(), parse_protocol("Charge at 1C for 5 s; Discharge at 2 A for 5 s"), true);
+  for (SignConvention sign : {SignConvention::kKrbms, SignConvention::kPybamm}) {
+    const std::string path = (d / "t.mat").string();
+    write_protocol_trace(path, r, sign);
+    mat_t* mat = Mat_Open(path.c_str(), MAT_ACC_RDONLY);
+    ASSERT_NE(mat, nullptr);
+    matvar_t* v = Mat_VarRead(mat, "trace");
+    ASSERT_NE(v, nullptr);
+    const char* name = sign == SignConvention::kPybamm ? "current_A_discharge_positive" : "current_A";
+    const matvar_t* f = Mat_VarGetStructFieldByName(v, name, 0);
+    ASSERT_NE(f, nullptr) << name;
+    ASSERT_EQ(f->dims[0], r.trace.size());
+    const double* i = static_cast<const double*>(f->data);
+    for (std::size_t k = 0; k < r.trace.size(); ++k)
+      EXPECT_EQ(i[k], (sign == SignConvention::kPybamm ? -1.0 : 1.0) * r.trace[k].current_a) << k;
+    Mat_VarFree(v);
+    Mat_Close(mat);
+  }
+  fs::remove_all(d);
 }
 
 // ---- the CLI

@@ -38,7 +38,7 @@ int run_protocol_simulate(const SimRequest& req, const ProtocolOptions& p, const
   const SignConvention sign = p.sign_convention();
   if (!trace_path.empty()) check_output_file(trace_path);
   const ProtocolResult r = run_protocol(req, *protocol, !trace_path.empty());
-  if (!trace_path.empty()) write_file_atomic(trace_path, protocol_trace_csv(r, sign));
+  if (!trace_path.empty()) write_protocol_trace(trace_path, r, sign);
   if (json) std::cout << protocol_json(r).dump() << "\n";
   else std::cout << protocol_table(r);
   return 0;

@@ -2,7 +2,9 @@
 
 #include <fmt/format.h>
 
+#include "krbms/io/atomic_file.hpp"
 #include "krbms/io/grid_json.hpp"
+#include "krbms/io/mat_table.hpp"
 #include "krbms/report/records.hpp"
 
 namespace krbms {
@@ -17,6 +19,22 @@ std::string protocol_trace_csv(const ProtocolResult& r, SignConvention sign) {
     out += fmt::format("{},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.4f}\n", t.step, t.time_s, s * t.current_a + 0.0,
                        t.v_true_volt, t.v_meas_volt, s * t.i_meas_a + 0.0, t.soc_true, t.soc_meas, t.temp_c);
   return out;
+}
+
+void write_protocol_trace(const std::string& path, const ProtocolResult& r, SignConvention sign) {
+  if (!is_mat_path(path)) return write_file_atomic(path, protocol_trace_csv(r, sign));
+  const bool pybamm = sign == SignConvention::kPybamm;
+  const double s = pybamm ? -1.0 : 1.0;
+  std::vector<MatColumn> cols;
+  for (const char* name : {"step", "time_s", pybamm ? "current_A_discharge_positive" : "current_A", "v_true_V", "v_meas_V",
+                           pybamm ? "i_meas_A_discharge_positive" : "i_meas_A", "soc_true", "soc_meas", "temp_C"})
+    cols.push_back({name, {}, {}, false});
+  for (const auto& t : r.trace) {
+    const double v[9] = {static_cast<double>(t.step), t.time_s, s * t.current_a + 0.0, t.v_true_volt, t.v_meas_volt,
+                         s * t.i_meas_a + 0.0, t.soc_true, t.soc_meas, t.temp_c};
+    for (std::size_t c = 0; c < cols.size(); ++c) cols[c].numbers.push_back(v[c]);
+  }
+  write_mat_table(path, "trace", cols);
 }
 
 std::string protocol_table(const ProtocolResult& r) {

@@ -15,6 +15,11 @@ namespace krbms {
 /// i_meas_A_discharge_positive (PyBaMM's "Current [A]" sign).
 std::string protocol_trace_csv(const ProtocolResult& r, SignConvention sign = SignConvention::kKrbms);
 
+/// The trace to `path`: a MAT file (struct `trace`, one field per column)
+/// when it ends in .mat (as simulate's --trace), else protocol_trace_csv;
+/// written atomically.
+void write_protocol_trace(const std::string& path, const ProtocolResult& r, SignConvention sign = SignConvention::kKrbms);
+
 /// One line per step: duration, charge, end reading and end reason; then the
 /// controller steps' records (records.hpp runs_table).
 std::string protocol_table(const ProtocolResult& r);
