@@ -3,6 +3,9 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <csignal>
+#include <exception>
+#include <memory>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -16,16 +19,64 @@
 
 namespace krbms::cli {
 
+namespace {
+
+// Set by the SIGINT/SIGTERM handler: a lock-free atomic is safe to store from
+// a signal handler (C++17 [support.signal]).
+std::atomic<bool> g_interrupted{false};
+static_assert(std::atomic<bool>::is_always_lock_free, "the signal handler stores to it");
+volatile std::sig_atomic_t g_signal = 0;
+extern "C" void on_interrupt(int sig) {
+  g_signal = sig;
+  g_interrupted.store(true);
+}
+
+bool g_quiet = false;
+bool g_bar_open = false;  // a terminal bar ends without a newline until its stage is done
+
+int interrupted() {
+  if (g_bar_open) std::fputc('\n', stderr);
+  std::fprintf(stderr, "krbms: interrupted (%s): stopped; no results written, an existing output folder is as it was\n",
+               g_signal == SIGTERM ? "SIGTERM" : "SIGINT");
+  return kExitInterrupted;
+}
+
+}  // namespace
+
+const std::atomic<bool>* catch_interrupts() {
+  static const bool installed = [] {
+    struct sigaction sa {};
+    sa.sa_handler = on_interrupt;
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = SA_RESETHAND | SA_RESTART;  // the second signal takes its default action
+    sigaction(SIGINT, &sa, nullptr);
+    sigaction(SIGTERM, &sa, nullptr);
+    return true;
+  }();
+  (void)installed;
+  return &g_interrupted;
+}
+
+void add_quiet_flag(CLI::App* app) {
+  app->add_flag("--quiet", g_quiet, "print no progress on stderr (errors still are)");
+}
+
 int run_mapped(const std::function<int()>& fn) {
   const InputScope inputs;  // the command's input files are never overwritten (io/atomic_file.hpp)
+  std::exception_ptr error;
   try {
     return fn();
+  } catch (const Cancelled&) {
+    return interrupted();
+  } catch (...) {
+    if (g_interrupted.load()) return interrupted();  // e.g. gnuplot, killed by the terminal's Ctrl-C too
+    error = std::current_exception();
+  }
+  try {
+    std::rethrow_exception(error);
   } catch (const UsageError& e) {
     std::fprintf(stderr, "krbms: %s\n", e.what());
     return static_cast<int>(ExitCode::kUsage);
-  } catch (const Cancelled&) {
-    std::fprintf(stderr, "krbms: interrupted: nothing written\n");
-    return static_cast<int>(ExitCode::kBadInput);
   } catch (const InputError& e) {
     std::fprintf(stderr, "krbms: %s\n", e.what());
     return static_cast<int>(ExitCode::kBadInput);
@@ -85,27 +136,59 @@ void Tuning::add_to(CLI::App* app) {
 }
 
 Progress progress_bar(const std::string& label) {
-  if (!::isatty(STDERR_FILENO)) return {};
-  const auto start = std::chrono::steady_clock::now();
-  return [label, start](std::size_t done, std::size_t total) {
-    const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    const double rate = el > 0 ? done / el : 0.0;
-    const double eta = rate > 0 ? (total - done) / rate : 0.0;
-    const int width = 30;
-    const int fill = total ? static_cast<int>(width * done / total) : width;
-    std::fprintf(stderr, "\r%-10s [%s%s] %zu/%zu  %.0f/s  ETA %.1fs ", label.c_str(), std::string(fill, '#').c_str(),
-                 std::string(width - fill, ' ').c_str(), done, total, rate, eta);
-    if (done == total) std::fprintf(stderr, "\n");
+  if (g_quiet) return {};
+  using Clock = std::chrono::steady_clock;
+  const auto start = Clock::now();
+  auto seconds = [start] { return std::chrono::duration<double>(Clock::now() - start).count(); };
+  if (::isatty(STDERR_FILENO)) {
+    return [label, seconds](std::size_t done, std::size_t total) {
+      const double el = seconds();
+      const double rate = el > 0 ? done / el : 0.0;
+      const double eta = rate > 0 ? (total - done) / rate : 0.0;
+      const int width = 30;
+      const int fill = total ? static_cast<int>(width * done / total) : width;
+      std::fprintf(stderr, "\r%-10s [%s%s] %zu/%zu  %.0f/s  ETA %.1fs ", label.c_str(), std::string(fill, '#').c_str(),
+                   std::string(width - fill, ' ').c_str(), done, total, rate, eta);
+      g_bar_open = done != total;
+      if (done == total) std::fprintf(stderr, "\n");
+      std::fflush(stderr);
+    };
+  }
+  // Not a terminal (a pipe, a CI log): whole lines, throttled. The state is
+  // shared by the copies std::function makes.
+  struct Lines {
+    double last = -1;  // seconds of the last line; < 0: none yet
+    bool ended = false;
+  };
+  auto st = std::make_shared<Lines>();
+  return [label, seconds, st](std::size_t done, std::size_t total) {
+    constexpr double kInterval = 5.0;  // at most one line every 5 s while the stage runs
+    const double el = seconds();
+    const bool end = done >= total;
+    if (st->ended || (!end && st->last >= 0 && el - st->last < kInterval)) return;
+    st->last = el;
+    st->ended = end;
+    const double pct = total ? 100.0 * static_cast<double>(done) / static_cast<double>(total) : 100.0;
+    if (end) {
+      std::fprintf(stderr, "krbms: %s %zu/%zu (100 %%), done in %.1f s\n", label.c_str(), done, total, el);
+    } else if (done == 0) {
+      std::fprintf(stderr, "krbms: %s 0/%zu (0 %%), started\n", label.c_str(), total);
+    } else {
+      const double eta = el * static_cast<double>(total - done) / static_cast<double>(done);
+      std::fprintf(stderr, "krbms: %s %zu/%zu (%.0f %%), %.1f s elapsed, ETA %.1f s\n", label.c_str(), done, total, pct,
+                   el, eta);
+    }
     std::fflush(stderr);
   };
 }
 
 StageProgress progress_bars() {
-  return [](const std::string& stage) {
+  StageProgress bars = [](const std::string& stage) {
     if (stage == kStageMpcTuning) return progress_bar("MPC tuning");
     if (stage == kStageEkfTuning) return progress_bar("EKF tuning");
     return progress_bar(stage);
   };
+  return cancellable(std::move(bars), catch_interrupts());
 }
 
 namespace {
@@ -139,7 +222,72 @@ CLI::Validator count_check(std::uint64_t limit, const char* why) {
                  "; include/krbms/sim/limits.hpp)";
         return {};
       },
-      "1.." + std::to_string(limit), "count_limit");
+      "in [1, " + std::to_string(limit) + "]", "count_limit");
+}
+
+/// The option's validators, in its order (CLI11 2.1 offers them by index).
+std::vector<CLI::Validator*> validators_of(CLI::Option* opt) {
+  std::vector<CLI::Validator*> v;
+  for (int k = 0;; ++k) {
+    try {
+      v.push_back(opt->get_validator(k));
+    } catch (const CLI::OptionNotFound&) {
+      return v;
+    }
+  }
+}
+
+bool has_validator(CLI::Option* opt, const std::string& name) {
+  for (CLI::Validator* v : validators_of(opt))
+    if (v->get_name() == name && v->get_active()) return true;
+  return false;
+}
+
+/// CLI11's PositiveNumber / NonNegativeNumber (a Range up to DBL_MAX, which
+/// its message prints in 309 digits) replaced by the same bound, readable:
+/// "must be an integer >= 1, not 0".
+void replace_cli11_bounds(CLI::Option* opt, bool integer) {
+  bool positive = false, nonneg = false;
+  for (CLI::Validator* v : validators_of(opt)) {
+    // CLI11 2.1 names neither; they describe themselves as "POSITIVE" / "NONNEGATIVE".
+    const std::string what = v->get_description();
+    if (what != "POSITIVE" && what != "NONNEGATIVE") continue;
+    (what == "POSITIVE" ? positive : nonneg) = true;
+    v->active(false);
+  }
+  // Added after the loop: check() may move the validators the pointers point to.
+  if ((!positive && !nonneg) || has_validator(opt, "count_limit") || has_validator(opt, "uint64")) return;
+  const std::string bound = integer ? (positive ? ">= 1" : ">= 0") : (positive ? "> 0" : ">= 0");
+  opt->check(CLI::Validator(
+      [positive, integer, bound](std::string& s) -> std::string {
+        char* end = nullptr;
+        const double x = std::strtod(s.c_str(), &end);
+        const bool ok = !s.empty() && *end == '\0' && (positive ? x > 0 : x >= 0) &&
+                        (!integer || (x == std::floor(x) && s.find_first_not_of("+0123456789") == std::string::npos));
+        return ok ? std::string() : std::string("must be ") + (integer ? "an integer " : "a number ") + bound + ", not " + s;
+      },
+      bound, positive ? "positive" : "nonnegative"));
+}
+
+/// The type column of the help: "UINT in [1, 10000]", "FLOAT in (0, 1.2]"
+/// instead of CLI11's "UINT:1..10000:POSITIVE" and "TEXT:RANGE". The bounds
+/// krbms's own validators describe join the type name; other descriptions
+/// (a choice's "{a,b}") stay as CLI11 shows them.
+void readable_type(CLI::Option* opt) {
+  const std::string full = opt->get_type_name();
+  std::string type = full.substr(0, full.find(':'));
+  const bool own_bounds = has_validator(opt, "between");  // narrower than the count limit: shown alone
+  for (CLI::Validator* v : validators_of(opt)) {
+    const std::string n = v->get_name();
+    if (n == "count_limit" && own_bounds) v->description("");
+    if (n != "range" && n != "between" && n != "count_limit" && n != "uint64" && n != "positive" &&
+        n != "nonnegative" && n != "output_path")
+      continue;
+    const std::string d = v->get_description();
+    if (!d.empty()) type += " " + d;
+    v->description("");
+  }
+  opt->type_name(type);
 }
 
 }  // namespace
@@ -153,7 +301,7 @@ void harden_options(CLI::App& app) {
       if (has("--trials")) opt->transform(count_check(limits::kMaxTrials, "trials"));
       if (has("--heldout-trials")) opt->transform(count_check(limits::kMaxHeldoutTrials, "held-out trials"));
       if (has("--seed") || has("--base-seed") || has("--trial"))
-        opt->check(CLI::Validator([](std::string& v) { return uint64_error(v); }, "UINT64", "uint64"));
+        opt->check(CLI::Validator([](std::string& v) { return uint64_error(v); }, "in [0, 2^64)", "uint64"));
       if (has("--out") || has("--out-dir") || has("--trace") || has("--plot"))
         opt->check(CLI::Validator(
             [](std::string& v) -> std::string {
@@ -164,7 +312,7 @@ void harden_options(CLI::App& app) {
               }
               return {};
             },
-            "PATH", "output_path"));
+            "", "output_path"));
       // Appended: an option's own check (a schema range) speaks first.
       opt->check(CLI::Validator(
           [](std::string& v) -> std::string {
@@ -175,6 +323,9 @@ void harden_options(CLI::App& app) {
             return {};
           },
           "", "hostile"));
+      const std::string type = opt->get_type_name();
+      replace_cli11_bounds(opt, type.rfind("INT", 0) == 0 || type.rfind("UINT", 0) == 0);
+      readable_type(opt);
     }
   }
 }

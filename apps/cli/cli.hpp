@@ -8,7 +8,12 @@
 // job, hand the records to reporters (report/), return the exit code.
 #pragma once
 #include <CLI/CLI.hpp>
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
 #include <functional>
+#include <sstream>
+#include <type_traits>
 #include <string>
 #include <vector>
 
@@ -26,10 +31,46 @@ struct Command {
 };
 using Commands = std::vector<Command>;
 
+/// Exit code of a run stopped by SIGINT or SIGTERM: 128 + SIGINT, what a
+/// shell reports for a command killed by Ctrl-C.
+inline constexpr int kExitInterrupted = 130;
+
 /// Runs `fn` and maps its exceptions to exit codes (printing "krbms: ..." on
-/// stderr): UsageError 2, InputError 3 (Cancelled: "interrupted: nothing
-/// written"), any other exception 4.
+/// stderr): UsageError 2, InputError 3, any other exception 4; Cancelled, or
+/// any exception once SIGINT/SIGTERM arrived, 130 ("krbms: interrupted ...").
 int run_mapped(const std::function<int()>& fn);
+
+/// Installs (once) the SIGINT and SIGTERM handler of a long command and
+/// returns the flag it sets. The handler only sets the flag (the job stops at
+/// its next check and its results folder is removed, jobs/results_folder.hpp);
+/// it is reset on entry (SA_RESETHAND), so a second Ctrl-C kills at once.
+const std::atomic<bool>* catch_interrupts();
+
+/// --quiet on a long command: no progress on stderr (errors still are).
+void add_quiet_flag(CLI::App* app);
+
+/// A number in [lo, hi] (an integer when T is): shown in the type column as
+/// "in [1, 10000]" (harden_options), refused as "must be an integer in
+/// [1, 10000], not 0" (CLI::Range prints "Value 0 not in range 0.000000 to ...").
+template <class T>
+CLI::Validator between(T lo, T hi) {
+  const bool integer = std::is_integral_v<T>;
+  auto text = [](T v) {
+    std::ostringstream o;
+    o << v;
+    return o.str();
+  };
+  const std::string range = "[" + text(lo) + ", " + text(hi) + "]";
+  return CLI::Validator(
+      [lo, hi, integer, range](std::string& v) -> std::string {
+        char* end = nullptr;
+        const double x = std::strtod(v.c_str(), &end);
+        const bool ok = !v.empty() && *end == '\0' && x >= static_cast<double>(lo) && x <= static_cast<double>(hi) &&
+                        (!integer || (x == std::floor(x) && v.find_first_not_of("+-0123456789") == std::string::npos));
+        return ok ? std::string() : std::string("must be ") + (integer ? "an integer" : "a number") + " in " + range + ", not " + v;
+      },
+      "in " + range, "between");
+}
 
 /// --scenario-set: which built-in S1, S3, S5 (sim/scenario.hpp, A11).
 CLI::Option* add_scenario_set_option(CLI::App* app, std::string& set);
@@ -61,10 +102,15 @@ struct Tuning {
   bool mpc_given() const { return options.given("mpc_gain") || options.given("mpc_rate_limit_a_per_s"); }
 };
 
-/// A progress bar on stderr when it is a terminal; nothing otherwise.
+/// Progress of one stage on stderr: a bar redrawn in place when stderr is a
+/// terminal; otherwise plain lines "krbms: <label> 1200/4800 (25 %), 3.1 s
+/// elapsed, ETA 9.4 s", one when the stage starts, then at most one every
+/// 5 s, and one when it ends. Nothing with --quiet.
 Progress progress_bar(const std::string& label);
-/// Progress bars for the stages of a job (jobs/job.hpp stage names shown as
-/// "MPC tuning", "EKF tuning"; other labels as they are).
+/// The progress of a long command's stages (jobs/job.hpp stage names shown as
+/// "MPC tuning", "EKF tuning"; other labels as they are), cancellable: it
+/// installs the SIGINT/SIGTERM handler (catch_interrupts) and every stage
+/// throws Cancelled once it fired (jobs/job.hpp cancellable).
 StageProgress progress_bars();
 
 /// Hostile-input checks added to every subcommand's options by name, after

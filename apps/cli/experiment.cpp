@@ -11,6 +11,7 @@
 #include "krbms/io/toml_io.hpp"
 #include "krbms/jobs/experiment_job.hpp"
 #include "krbms/jobs/parse.hpp"
+#include "krbms/jobs/results_folder.hpp"
 #include "krbms/report/experiment_report.hpp"
 #include "krbms/report/experiment_tables.hpp"
 
@@ -42,8 +43,11 @@ int run_experiment_command(const ExperimentOptions& o) {
   req.mpc.heldout_trials = o.heldout;
   req.scenario_set = o.scenario_set;
   req.cell_set = o.cell_set;
-  const ExperimentJobResult r = run_experiment_job(req, progress_bars());
-  write_experiment(o.out, r.result, r.mpc_tuning);
+  ResultsFolder folder(o.out, "--out");  // built under a temporary name (jobs/results_folder.hpp)
+  const StageProgress progress = progress_bars();  // SIGINT/SIGTERM stop it: exit 130
+  const ExperimentJobResult r = run_experiment_job(req, progress, catch_interrupts());
+  write_experiment(folder.path(), r.result, r.mpc_tuning);
+  folder.commit();
   std::cout << "# " << output_of(r.result).title << "\n\n" << experiment_table_md(r.result);
   return 0;
 }
@@ -66,6 +70,7 @@ void add_experiment_commands(CLI::App& app, Commands& commands) {
         ->check(CLI::PositiveNumber);
     e->add_flag("--no-tune", o->no_tune, "skip the MPC tuning; run the MPC at its defaults");
     e->add_flag("--quick", o->quick, "at most 5 trials (the reduced form krbms reproduce runs of robustness)");
+    add_quiet_flag(e);
     add_scenario_set_option(e, o->scenario_set);
     add_cell_set_option(e, o->cell_set);
     commands.push_back({e, [o] { return run_experiment_command(*o); }});

@@ -1,14 +1,13 @@
 #include "fault_commands.hpp"
 
+#include "cli.hpp"
+#include "krbms/jobs/results_folder.hpp"
+
 #include <CLI/CLI.hpp>
-#include <atomic>
-#include <chrono>
-#include <csignal>
 #include <cstdio>
 #include <iostream>
 #include <optional>
 #include <string>
-#include <unistd.h>
 #include <vector>
 
 #include "krbms/report/fault_report.hpp"
@@ -24,9 +23,6 @@
 namespace {
 
 using namespace krbms;
-
-std::atomic<bool> g_stop{false};
-extern "C" void on_fault_sigint(int) { g_stop.store(true); }
 
 struct FaultCli {
   CLI::App* faults = nullptr;
@@ -51,19 +47,6 @@ struct FaultCli {
 FaultCli& state() {
   static FaultCli s;
   return s;
-}
-
-/// A progress bar on stderr when it is a terminal; nothing otherwise.
-Progress bar(const std::string& label) {
-  if (!::isatty(STDERR_FILENO)) return {};
-  const auto start = std::chrono::steady_clock::now();
-  return [label, start](std::size_t done, std::size_t total) {
-    const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    const double eta = done > 0 ? el * static_cast<double>(total - done) / static_cast<double>(done) : 0.0;
-    std::fprintf(stderr, "\r%-8s %zu/%zu  ETA %.0fs   ", label.c_str(), done, total, eta);
-    if (done == total) std::fprintf(stderr, "\n");
-    std::fflush(stderr);
-  };
 }
 
 MethodParams<double> params(const FaultCli& c) {
@@ -96,9 +79,11 @@ int run_campaign(FaultCli& c) {
   cfg.params = params(c);
   if (!c.supervisor_file.empty()) cfg.supervisor = load_supervisor_toml(c.supervisor_file);
   validate(cfg);  // every input checked before the first charge
-  std::signal(SIGINT, on_fault_sigint);
-  const FaultsResult r = run_faults(cfg, [](const std::string& l) { return bar(l); }, &g_stop);
-  write_faults(c.out, r);
+  ResultsFolder folder(c.out, "--out");  // built under a temporary name (jobs/results_folder.hpp)
+  const StageProgress progress = cli::progress_bars();  // SIGINT/SIGTERM stop it: exit 130
+  const FaultsResult r = run_faults(cfg, progress, cli::catch_interrupts());
+  write_faults(folder.path(), r);
+  folder.commit();
   std::cout << read_text_file(c.out + "/table.md");
   std::cout << "\nwrote " << c.out << "/faults.json, runs.csv, summary.csv, fuzz.csv, table.md (" << r.runs.size()
             << " charges, " << r.fuzz.size() << " fuzz groups) in " << static_cast<int>(r.seconds + 0.5) << " s\n";
@@ -149,23 +134,25 @@ void krbms_add_fault_commands(CLI::App& app) {
   f->add_option("--out", c.out, "output folder (faults.json, runs.csv, summary.csv, fuzz.csv, table.md)")->required();
   f->add_flag("--quick", c.quick, "1 trial per cell and scenario, 2000 fuzz sequences per group: a fast look");
   f->add_option("--trials", c.trials, "trials per (cell, scenario): x 12 = charges per controller, class and mode (default 20)")
-      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{100000}));
+      ;  // bounds: the trials limit (cli.cpp harden_options)
   f->add_option("--seed", c.seed, "base seed (the main grid's schedule)");
-  f->add_option("--threads", c.threads, "worker threads (0: all cores)")->check(CLI::Range(0u, 1024u));
+  f->add_option("--threads", c.threads, "worker threads (0: all cores)")->check(cli::between(0u, 1024u));
   f->add_option("--cells", c.cells, "built-in cells, comma-separated (default: all four)");
   f->add_option("--cell-file", c.cell_files, "cell TOML files (with --cells: added to them)");
   f->add_option("--scenarios", c.scenarios, "built-in scenarios, comma-separated (default S1,S3,S5)");
-  f->add_option("--horizon-s", c.horizon_s, "override every scenario's window [s], (0, 2592000]")
-      ->check(CLI::Range(1e-9, 2592000.0));
+  f->add_option("--horizon-s", c.horizon_s, "override every scenario's window [s]")
+      ->check(cli::in_range(schema::lo_open(0, 2592000.0), false));
   f->add_option("--methods", c.methods, "controllers, comma-separated (default cccv,mpc,konly,kr,kof,oracle)");
   f->add_option("--faults", c.classes, "fault classes, comma-separated (default: all; see docs/safety.md)");
   f->add_option("--fuzz-sequences", c.fuzz_sequences, "open-loop fuzz sequences per (method, scalar, mode); 0 skips (default 100000)")
-      ->check(CLI::Range(std::uint64_t{0}, std::uint64_t{100000000}));
-  f->add_option("--fuzz-steps", c.fuzz_steps, "steps per fuzz sequence (default 64)")->check(CLI::Range(1, 100000));
+      ->check(cli::between(std::uint64_t{0}, std::uint64_t{100000000}));
+  f->add_option("--fuzz-steps", c.fuzz_steps, "steps per fuzz sequence (default 64)")->check(cli::between(1, 100000));
   f->add_option("--supervisor-file", c.supervisor_file, "TOML overrides of the supervisor settings");
-  f->add_option("--mpc-gain", c.mpc_gain, "MPC gain, (0, 2] (default 0.5; krbms reproduce uses the tuned value)")
-      ->check(CLI::Range(1e-9, 2.0));
-  f->add_option("--mpc-rate", c.mpc_rate, "MPC rate limit [A/s], > 0 (default 0.2)")->check(CLI::Range(1e-9, 1e3));
+  f->add_option("--mpc-gain", c.mpc_gain, "MPC gain (default 0.5; krbms reproduce uses the tuned value)")
+      ->check(cli::in_range(schema::lo_open(0, 2.0), false));
+  cli::add_quiet_flag(f);
+  f->add_option("--mpc-rate", c.mpc_rate, "MPC rate limit [A/s] (default 0.2)")
+      ->check(cli::in_range(schema::lo_open(0, 1e3), false));
 
   c.run = app.add_subcommand("fault-run", "one charge of the fault campaign, replayed exactly (or with a fault file)");
   auto* r = c.run;
@@ -182,8 +169,8 @@ void krbms_add_fault_commands(CLI::App& app) {
   r->add_flag("--supervised", c.r_supervised, "run inside the safety supervisor");
   r->add_option("--supervisor-file", c.r_supervisor_file, "TOML overrides of the supervisor settings (implies --supervised)");
   r->add_option("--trace", c.r_trace, "write the per-step trace to this CSV file");
-  r->add_option("--mpc-gain", c.mpc_gain, "MPC gain, (0, 2]")->check(CLI::Range(1e-9, 2.0));
-  r->add_option("--mpc-rate", c.mpc_rate, "MPC rate limit [A/s]")->check(CLI::Range(1e-9, 1e3));
+  r->add_option("--mpc-gain", c.mpc_gain, "MPC gain")->check(cli::in_range(schema::lo_open(0, 2.0), false));
+  r->add_option("--mpc-rate", c.mpc_rate, "MPC rate limit [A/s]")->check(cli::in_range(schema::lo_open(0, 1e3), false));
   r->add_flag("--json", c.r_json, "print one JSON object");
 }
 

@@ -28,7 +28,7 @@ int run_fit_paper(const FitPaperOptions& o) {
   opt.trials = o.trials;
   opt.threads = o.threads;
   opt.max_evaluations = o.max_evaluations;
-  const PaperFit f = fit_paper(cells, opt);
+  const PaperFit f = fit_paper(cells, opt, stage_progress(progress_bars(), "paper fit"));
   const std::string text = paper_fit_to_toml(f, cells);
   write_file_atomic(o.out, text);
   for (const auto& c : f.cells) {
@@ -53,10 +53,11 @@ void add_fit_paper_command(CLI::App& app, Commands& commands) {
   cmd->add_option("--out", o->out, "the fitted set as TOML (the checked-in one is data/paper_fit.toml)")->required();
   cmd->add_option("--cells", o->cells, "literature cells to fit, comma-separated");
   cmd->add_option("--trials", o->trials, "trials per row at every evaluation (common random numbers)")
-      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{200}));
+      ->check(between(std::uint64_t{1}, std::uint64_t{200}));
   cmd->add_option("--max-evaluations", o->max_evaluations, "BOBYQA's evaluation budget per cell")
-      ->check(CLI::Range(10, 100000));
+      ->check(between(10, 100000));
   cmd->add_option("--threads", o->threads, "worker threads (0: all cores)");
+  add_quiet_flag(cmd);
   commands.push_back({cmd, [o] { return run_fit_paper(*o); }});
 }
 

@@ -1,8 +1,6 @@
 // krbms grid: the Monte-Carlo grid (jobs/grid_job) written as runs.csv,
-// summary.csv, tests.csv, table.md and grid.json; Ctrl-C stops it with
-// nothing written.
-#include <atomic>
-#include <csignal>
+// summary.csv, tests.csv, table.md and grid.json; SIGINT/SIGTERM stop it
+// (exit 130) with nothing written (jobs/results_folder.hpp).
 #include <cstdint>
 #include <iostream>
 #include <memory>
@@ -11,15 +9,13 @@
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/jobs/grid_job.hpp"
+#include "krbms/jobs/results_folder.hpp"
 #include "krbms/report/grid_report.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 
 namespace krbms::cli {
 
 namespace {
-
-std::atomic<bool> g_interrupted{false};
-extern "C" void on_sigint(int) { g_interrupted.store(true); }
 
 struct GridOptions {
   std::string cells = "RW9,RW3,RW20,RW13", scenarios = "S1,S3,S5", methods = "cccv,mpc,konly,kr", out;
@@ -53,9 +49,11 @@ GridRequest grid_request(const GridOptions& o) {
 int run_grid_command(const GridOptions& o) {
   const GridRequest req = grid_request(o);
   grid_config(req);  // usage errors before the signal handler and any charge
-  std::signal(SIGINT, on_sigint);
-  const GridResult r = run_grid_job(req, progress_bars(), &g_interrupted);
-  write_grid_outputs(o.out, grid_config_json(r.config, r.mpc_tuning), r.config, r.runs, r.mpc_tuning);
+  ResultsFolder folder(o.out, "--out");
+  const StageProgress progress = progress_bars();  // installs the SIGINT/SIGTERM handler
+  const GridResult r = run_grid_job(req, progress, catch_interrupts());
+  write_grid_outputs(folder.path(), grid_config_json(r.config, r.mpc_tuning), r.config, r.runs, r.mpc_tuning);
+  folder.commit();
   if (r.config.shard_count == 1) {
     std::cout << read_text_file(o.out + "/table.md");
   } else {
@@ -85,6 +83,7 @@ void add_grid_command(CLI::App& app, Commands& commands) {
       ->check(CLI::PositiveNumber);
   grid->add_flag("--no-tune", o->no_tune, "skip the MPC tuning; use --mpc-gain/--mpc-rate or the defaults");
   grid->add_option("--out", o->out, "output folder")->required();
+  add_quiet_flag(grid);
   o->tune.add_to(grid);
   commands.push_back({grid, [o] { return run_grid_command(*o); }});
 }

@@ -2,7 +2,7 @@
 // apps/cli/<name>.cpp; commands.hpp lists them) and runs the parsed one.
 // Each subcommand parses its flags, builds a job request (jobs/), calls the
 // job and hands the records to reporters; exit codes: 0 ok, 2 usage, 3 bad
-// input file or value, 4 internal error.
+// input file or value, 4 internal error, 130 interrupted (SIGINT, SIGTERM).
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <string>
@@ -58,6 +58,19 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "krbms: unknown command '%s' (commands: %s; krbms --help)\n", argv[1], known.c_str());
     return static_cast<int>(krbms::ExitCode::kUsage);
   }
+  // CLI11's own errors ("The following argument was not expected: --bogus")
+  // in krbms's form: "krbms: <message> (krbms <command> --help)"; --help and
+  // --version print as CLI11 prints them.
+  app.failure_message([](const CLI::App* top, const CLI::Error& e) {
+    std::string cmd = "krbms";
+    for (const CLI::App* a = top;;) {
+      const auto parsed = a->get_subcommands([](const CLI::App* s) { return s->parsed(); });
+      if (parsed.empty()) break;
+      a = parsed.front();
+      cmd += " " + a->get_name();
+    }
+    return "krbms: " + std::string(e.what()) + " (" + cmd + " --help)\n";
+  });
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

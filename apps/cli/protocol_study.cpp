@@ -22,7 +22,8 @@ struct ProtocolStudyOptions {
 int run_protocol_study_command(const ProtocolStudyOptions& o) {
   std::vector<CellParams> cells;
   for (const auto& n : builtin_cell_names()) cells.push_back(builtin_cell(n, o.cell_set));
-  const ProtocolStudy s = run_protocol_study(cells, o.trials, o.seed, o.threads);
+  const ProtocolStudy s = run_protocol_study(cells, o.trials, o.seed, o.threads,
+                                             stage_progress(progress_bars(), "protocol study"));
   const std::string md = protocol_study_md(s, o.trials);
   if (!o.out.empty()) write_file_atomic(o.out, md);
   std::cout << md;
@@ -36,11 +37,12 @@ void add_protocol_study_command(CLI::App& app, Commands& commands) {
   auto* cmd = app.add_subcommand("protocol-study",
                                  "compare readings of the paper's stop rule and metric window with its Table 3");
   cmd->add_option("--trials", o->trials, "trials per (cell, scenario, method)")
-      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1000}));
+      ->check(between(std::uint64_t{1}, std::uint64_t{1000}));
   cmd->add_option("--seed", o->seed, "base seed")->check(CLI::NonNegativeNumber);
   cmd->add_option("--threads", o->threads, "worker threads (0: all cores)");
   cmd->add_option("--out", o->out, "also write the tables to this Markdown file");
   add_cell_set_option(cmd, o->cell_set)->default_str(kLiteratureCellSet);
+  add_quiet_flag(cmd);
   commands.push_back({cmd, [o] { return run_protocol_study_command(*o); }});
 }
 

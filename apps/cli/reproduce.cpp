@@ -1,5 +1,7 @@
 // krbms reproduce: the main grid, every experiment, the figures and the
-// report with the claim verdicts (jobs/reproduce).
+// report with the claim verdicts (jobs/reproduce), built under a temporary
+// folder name and put in place at the end; SIGINT/SIGTERM stop it (exit 130)
+// leaving the output folder as it was.
 #include <cstdio>
 #include <memory>
 
@@ -21,7 +23,8 @@ int run_reproduce(ReproduceCommand& o) {
   ReproduceOptions rep = o.rep;
   rep.only = split_list(o.only);
   rep.figures = !o.no_figures;
-  rep.progress = progress_bars();
+  rep.progress = progress_bars();  // installs the SIGINT/SIGTERM handler
+  rep.cancel = catch_interrupts();
   const ReproduceResult r = reproduce(rep);
   std::printf("wrote %s/report.md (%zu figures) in %.1f s\n\n", rep.out_dir.c_str(), r.figures.size(), r.seconds);
   for (const auto& c : r.claims) std::printf("  %-4s %-14s %s\n", c.id.c_str(), c.verdict.c_str(), c.claim.c_str());
@@ -43,13 +46,14 @@ void add_reproduce_command(CLI::App& app, Commands& commands) {
   repro->add_flag("!--no-compare-cell-sets", rep.compare_cell_sets,
                   "skip the second run on the other cell set (the report's verdict comparison)");
   repro->add_option("--compare-trials", rep.compare_trials, "trials of that second run (default 5)")
-      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{10000}));
+      ->check(between(std::uint64_t{1}, std::uint64_t{10000}));
   repro->add_option("--robustness-trials", rep.robustness_trials,
                     "trials per row of the robustness experiment (default 3; krbms robustness runs 20)")
-      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{10000}));
+      ->check(between(std::uint64_t{1}, std::uint64_t{10000}));
   repro->add_option("--only", o->only, "experiments to run, comma-separated (the main grid always runs)");
   repro->add_flag("--quick", rep.quick, "3 trials: a fast look");
   repro->add_flag("--no-figures", o->no_figures, "skip gnuplot");
+  add_quiet_flag(repro);
   commands.push_back({repro, [o] { return run_reproduce(*o); }});
 }
 

@@ -24,9 +24,22 @@ inline std::string flag_of(const std::string& name) {
   return f;
 }
 
+/// The range as the help shows it: "in (0, 1.2]", "> 0", "any number".
+inline std::string range_help(schema::Range r) {
+  const std::string t = schema::range_text(r, [](double b) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%g", b);
+    return std::string(buf);
+  });
+  if (std::isfinite(r.lo) && std::isfinite(r.hi)) return "in " + t;
+  return t == "a finite number" ? "finite" : t;
+}
+
 /// A finite number in the range (CLI11's PositiveNumber lets NaN and Inf through);
 /// `integer`: also a whole number. check = false: any number (NaN and Inf
-/// included: the library's validation names them).
+/// included: the library's validation names them). Named "range"; its
+/// description is range_help (cli.cpp harden_options puts it in the type
+/// column: "FLOAT in (0, 1.2]").
 inline CLI::Validator in_range(schema::Range r, bool integer, bool check = true) {
   return CLI::Validator(
       [r, integer, check](std::string& s) -> std::string {
@@ -34,18 +47,11 @@ inline CLI::Validator in_range(schema::Range r, bool integer, bool check = true)
         const double v = std::strtod(s.c_str(), &end);
         const bool parsed = !s.empty() && *end == '\0';
         if (!check) return parsed ? std::string() : "value " + s + " must be a number";
-        if (!parsed || !r.contains(v) || (integer && v != std::floor(v))) {
-          const std::string range = schema::range_text(r, [](double b) {
-            char buf[32];
-            std::snprintf(buf, sizeof buf, "%g", b);
-            return std::string(buf);
-          });
-          return "value " + s + " must be a finite " + (integer ? "integer" : "number") + " " +
-                 (std::isfinite(r.lo) && std::isfinite(r.hi) ? "in " : "") + range;
-        }
+        if (!parsed || !r.contains(v) || (integer && v != std::floor(v)))
+          return "value " + s + " must be a finite " + (integer ? "integer" : "number") + " " + range_help(r);
         return {};
       },
-      "RANGE");
+      range_help(r), "range");
 }
 
 /// Another spelling of a field's option. value_if_flag: the alias is a flag
@@ -79,8 +85,10 @@ class SchemaOptions {
         s.opt = app->add_flag(a.flag, s.flag, a.help);
       } else {
         s.opt = app->add_option(a.flag, s.text, a.help);
-        if (s.info.kind == schema::Kind::kNumber || s.info.kind == schema::Kind::kInteger)
+        if (s.info.kind == schema::Kind::kNumber || s.info.kind == schema::Kind::kInteger) {
+          s.opt->type_name(s.info.kind == schema::Kind::kInteger ? "INT" : "FLOAT");
           s.opt->check(in_range(s.info.range, s.info.kind == schema::Kind::kInteger, check_));
+        }
       }
       s.opt->excludes(primary->opt);
     }
@@ -119,15 +127,10 @@ class SchemaOptions {
     return nullptr;
   }
 
-  std::string help_of(const char* doc, const char* unit, const schema::FieldInfo& f) const {
+  /// The range is in the type column ("FLOAT in (0, 1.2]").
+  std::string help_of(const char* doc, const char* unit) const {
     std::string h = help_ + doc;
     if (*unit) h += std::string(" [") + unit + "]";
-    if (f.kind == schema::Kind::kNumber || f.kind == schema::Kind::kInteger)
-      h += ", " + schema::range_text(f.range, [](double b) {
-        char buf[32];
-        std::snprintf(buf, sizeof buf, "%g", b);
-        return std::string(buf);
-      });
     return h;
   }
 
@@ -143,7 +146,8 @@ class SchemaOptions {
     }
     void numeric(const char* n, const char* unit, const char* doc, bool integer) {
       Slot& s = add(n);
-      s.opt = app->add_option(flag_of(n), s.text, o.help_of(doc, unit, s.info));
+      s.opt = app->add_option(flag_of(n), s.text, o.help_of(doc, unit));
+      s.opt->type_name(integer ? "INT" : "FLOAT");
       s.opt->check(in_range(s.info.range, integer, o.check_));
     }
     template <class M>

@@ -50,10 +50,11 @@ void add_tune_ekf_command(CLI::App& app, Commands& commands) {
   auto* cmd = app.add_subcommand(
       "tune-ekf", "choose the EKF baseline's process noise on held-out seeds (the values behind its defaults)");
   cmd->add_option("--heldout-trials", o->trials, "held-out trials per (cell, scenario)")
-      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1000}));
+      ->check(between(std::uint64_t{1}, std::uint64_t{1000}));
   cmd->add_option("--seed", o->seed, "evaluation base seed (the held-out seeds derive from it)");
   cmd->add_option("--threads", o->threads, "worker threads (0: all cores)");
   cmd->add_option("--out", o->out, "also write the candidates as JSON to this file");
+  add_quiet_flag(cmd);
   commands.push_back({cmd, [o] { return run_tune_ekf(*o); }});
 }
 

@@ -54,7 +54,7 @@ void add_validate_command(CLI::App& app, Commands& commands) {
   cmd->add_option("--to-step", o->to_step, "last step of the window (default: the default window, or the end of the file)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--soh", o->soh, "plant SOH (default: capacity of the last reference discharge before the window / q_fresh)")
-      ->check(CLI::Range(0.05, 1.2));
+      ->check(between(0.05, 1.2));
   cmd->add_option("--plot", o->plot, "folder for validation.png (measured vs simulated voltage, error below)");
   cmd->add_flag("--json", o->json, "print one JSON object");
   commands.push_back({cmd, [o] { return run_validate(*o); }});

@@ -39,7 +39,14 @@ nlohmann::json run_json(const RunRecord& r) {
   j["trial"] = r.trial;
   j["seed"] = r.seed;
   for (const auto& m : metric_names()) j[m] = metric_value(r, m);
+  // Counts as JSON integers, flags as booleans (issue 18: "refits": 720, not 720.0).
   j["reached_80"] = r.reached_80;
+  j["ended_rising"] = r.ended_rising;
+  j["refits"] = r.refits;
+  j["refit_failures"] = r.refit_failures;
+  j["bad_inputs"] = r.bad_inputs;
+  j["steps"] = r.steps;
+  j["invalid_current_steps"] = r.invalid_current_steps;
   return j;
 }
 
@@ -128,7 +135,8 @@ RunRecord run_from_json(const nlohmann::json& j, const std::string& where) {
     r.max_abs_r_a = num("max_abs_r_a");
     r.end_s = num("end_s");
     r.peak_to_end_s = num("peak_to_end_s");
-    r.ended_rising = num("ended_rising") != 0.0;
+    const auto& rising = field(j, "ended_rising", where);  // a number in files before issue 18
+    r.ended_rising = rising.is_boolean() ? rising.get<bool>() : num("ended_rising") != 0.0;
     r.refits = static_cast<std::uint32_t>(num("refits"));
     r.refit_failures = static_cast<std::uint32_t>(num("refit_failures"));
     r.bad_inputs = static_cast<std::uint32_t>(num("bad_inputs"));

@@ -11,6 +11,7 @@
 #include "krbms/io/experiment_json.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/jobs/mpc_tuning.hpp"
+#include "krbms/jobs/results_folder.hpp"
 #include "krbms/study/parallel.hpp"
 #include "krbms/report/experiment_figures.hpp"
 #include "krbms/report/experiment_report.hpp"
@@ -47,19 +48,20 @@ void check_only(const ReproduceOptions& opt) {
 }
 
 /// With --only, the folders of experiments not run this time are removed
-/// after the run succeeded, so the folder holds only what report.md
-/// describes (issue 19). Only a folder krbms wrote (it holds table.md) goes.
-void remove_stale_experiments(const ReproduceOptions& opt, const std::string& out) {
+/// from an existing output folder when the run is put in place, so the
+/// folder holds only what report.md describes (issue 19). Only a folder krbms
+/// wrote (it holds table.md) goes.
+void remove_stale_experiments(const ReproduceOptions& opt, ResultsFolder& folder) {
   namespace fs = std::filesystem;
   if (opt.only.empty()) return;
   std::vector<std::string> all = experiment_names();
   all.push_back("faults");
   for (const auto& n : all) {
     if (wanted(opt, n)) continue;
-    const fs::path dir = fs::path(out) / n;
+    const fs::path dir = fs::path(folder.final_path()) / n;
     std::error_code ec;
     if (fs::is_directory(fs::symlink_status(dir, ec)) && fs::is_regular_file(dir / "table.md", ec))
-      fs::remove_all(dir, ec);
+      folder.remove_on_commit(n);
   }
 }
 
@@ -95,7 +97,7 @@ MainGrid run_main_grid(const ReproduceOptions& opt, std::uint64_t trials) {
   // The trajectories (one charge per scenario and method: RW9, trial 0) are main-grid charges, traced.
   GridTraces traced;
   traced.want = [](const GridTask& t) { return t.cell == 0 && t.trial == 0; };
-  m.runs = run_grid(grid, RunReuse{}, opt.progress ? opt.progress("main grid") : Progress{}, nullptr, &traced);
+  m.runs = run_grid(grid, RunReuse{}, opt.progress ? opt.progress("main grid") : Progress{}, opt.cancel, &traced);
   for (const GridTask& t : grid_tasks(grid))
     if (traced.want(t)) {
       const std::string key = grid.scenarios[t.scenario].id + "/" + grid.methods[t.method];
@@ -147,8 +149,10 @@ std::vector<std::function<void()>> render_jobs(const std::string& dir, std::vect
 
 }  // namespace
 
-ReproduceResult reproduce(const ReproduceOptions& opt) {
+ReproduceResult reproduce(const ReproduceOptions& given) {
   namespace fs = std::filesystem;
+  ReproduceOptions opt = given;
+  opt.progress = cancellable(std::move(opt.progress), opt.cancel);  // every stage checks opt.cancel
   const auto t0 = std::chrono::steady_clock::now();
   check_output_path(opt.out_dir, "--out");
   check_only(opt);
@@ -156,7 +160,10 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
   limits::check_limit("--trials", opt.trials, limits::kMaxTrials, "trials per cell, scenario and method");
   limits::check_limit("--heldout-trials", opt.heldout_trials, limits::kMaxHeldoutTrials, "held-out trials per cell");
   const std::uint64_t trials = opt.quick ? std::min<std::uint64_t>(opt.trials, 3) : opt.trials;
-  const std::string out = opt.out_dir;
+  // Built under a temporary name, put in place at the end (jobs/results_folder.hpp);
+  // declared before the side jobs, so they stop before it is removed.
+  ResultsFolder folder(opt.out_dir, "--out");
+  const std::string out = folder.path();
   std::error_code ec;
   fs::create_directories(out + "/figures", ec);
   if (ec) throw InputError(out + ": cannot create output folder (" + ec.message() + ")");
@@ -252,8 +259,11 @@ ReproduceResult reproduce(const ReproduceOptions& opt) {
     ri.other_claims = &other_claims;
   }
   ri.paper = paper;
-  remove_stale_experiments(opt, out);
+  remove_stale_experiments(opt, folder);
   write_file_atomic(out + "/report.md", report_md(ri));
+  folder.retarget_paths_in(".gp");
+  throw_if_cancelled(opt.cancel, "interrupted");
+  folder.commit();
   return res;
 }
 

@@ -28,14 +28,24 @@ void parallel_for(std::size_t n, unsigned threads, const std::function<void(std:
   };
   std::vector<std::thread> pool;
   for (unsigned t = 0; t < threads; ++t) pool.emplace_back(worker);
-  if (progress) {  // the calling thread only reports
-    while (done.load() < n && !stopped()) {
+  // The calling thread only reports. A callback that throws (a cancelled
+  // job's, jobs/job.hpp cancellable) stops the workers like a failed job:
+  // they finish their current charge, are joined, and its exception is rethrown.
+  auto report = [&] {
+    try {
       progress(done.load(), n);
+    } catch (...) {
+      error.capture();
+    }
+  };
+  if (progress) {
+    while (done.load() < n && !stopped()) {
+      report();
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
   }
   for (auto& th : pool) th.join();
-  if (progress) progress(done.load(), n);
+  if (progress && !error.failed()) report();
   error.rethrow();
   if (cancel && cancel->load()) throw InputError("interrupted");
 }

@@ -1,10 +1,12 @@
 // `krbms reproduce`: the main grid, every experiment, the figures, and a
 // report whose claim verdicts are computed from the data (study/claims).
 #pragma once
+#include <atomic>
 #include <functional>
 #include <string>
 #include <vector>
 
+#include "krbms/jobs/job.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 
 #include "krbms/report/reproduce_report.hpp"
@@ -34,6 +36,9 @@ struct ReproduceOptions {
   /// to keep reproduce within ~10 s; `krbms robustness` runs 20.
   std::uint64_t robustness_trials = 3;
   std::function<Progress(const std::string&)> progress;
+  /// When it turns true the run stops (Cancelled) at the next progress report
+  /// of any stage, and the output folder is left as it was.
+  const std::atomic<bool>* cancel = nullptr;
 };
 
 struct ReproduceResult {
@@ -42,6 +47,9 @@ struct ReproduceResult {
   double seconds = 0;
 };
 
+/// Writes everything under a temporary folder and puts it in place as
+/// out_dir at the end (jobs/results_folder.hpp: a new folder is renamed, an
+/// existing one gets the run's entries replaced, its other entries kept).
 ReproduceResult reproduce(const ReproduceOptions& opt);
 
 }  // namespace krbms

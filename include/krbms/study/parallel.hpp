@@ -46,7 +46,8 @@ class FirstError {
 /// Runs `n` independent jobs on `threads` threads (0: all cores); job k
 /// writes only its own result slot, so the outcome is order-independent.
 /// Rethrows the first job's exception; throws InputError("interrupted") when
-/// `cancel` was set. `progress` is called from the calling thread.
+/// `cancel` was set. `progress` is called from the calling thread; an
+/// exception it throws stops the workers as a job's does and is rethrown.
 void parallel_for(std::size_t n, unsigned threads, const std::function<void(std::size_t)>& job,
                   const Progress& progress = {}, const std::atomic<bool>* cancel = nullptr);
 

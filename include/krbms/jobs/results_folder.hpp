@@ -1,0 +1,165 @@
+// A results folder built under a temporary name and put in place at the end,
+// so a run that fails or is interrupted leaves nothing half-written under
+// the folder's name (issue 18; files inside are written atomically too,
+// io/atomic_file.hpp).
+//
+//   * DIR does not exist: the run writes into "DIR.partial-<pid>" beside it
+//     (the same parent, so the same file system); commit() renames it to DIR.
+//   * DIR exists (a folder, or a link to one): the run writes into
+//     "DIR/.partial-<pid>"; commit() moves each entry it holds into DIR,
+//     replacing the file or folder of that name (a folder is moved aside and
+//     then removed), and leaves every other entry of DIR as it was -- what
+//     the commands did before, writing their files into DIR, so
+//     `--out .` never deletes anything the run did not write.
+//   * Not committed (an exception, a Cancelled job): the destructor removes
+//     the temporary folder; DIR is as it was before the run.
+//   * A process killed before it could clean up (SIGKILL, a second Ctrl-C)
+//     leaves its "<name>.partial-<pid>"; the next ResultsFolder for the same
+//     DIR removes those whose process is gone.
+#pragma once
+#include <signal.h>
+#include <sys/types.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <filesystem>
+#include <string>
+#include <system_error>
+#include <vector>
+
+#include "krbms/io/atomic_file.hpp"
+#include "krbms/io/toml_io.hpp"  // read_text_file
+#include "krbms/sim/error.hpp"
+
+namespace krbms {
+
+class ResultsFolder {
+ public:
+  /// Creates the temporary folder (and DIR's missing parents). `what` names
+  /// the flag in messages ("--out"). Throws UsageError for an empty path or
+  /// the root, InputError when DIR is not a folder or cannot be created.
+  ResultsFolder(const std::string& dir, const std::string& what) : dir_(dir) {
+    namespace fs = std::filesystem;
+    check_output_path(dir, what);
+    while (dir_.size() > 1 && dir_.back() == '/') dir_.pop_back();
+    std::error_code ec;
+    const fs::file_status st = fs::status(dir_, ec);
+    if (fs::exists(st) && !fs::is_directory(st))
+      throw InputError(what + " '" + dir + "': exists and is not a folder");
+    existing_ = fs::is_directory(st);
+    const std::string tag = ".partial-";
+    if (existing_) {
+      parent_ = dir_;
+      prefix_ = tag;
+    } else {
+      const fs::path p(dir_);
+      parent_ = p.has_parent_path() ? p.parent_path().string() : ".";
+      prefix_ = p.filename().string() + tag;
+      fs::create_directories(parent_, ec);
+      if (ec) throw InputError(dir + ": cannot create output folder (" + ec.message() + ")");
+    }
+    remove_stale();
+    path_ = parent_ + "/" + prefix_ + std::to_string(::getpid());
+    fs::remove_all(path_, ec);  // a nested run of this process that failed to clean up
+    if (!fs::create_directory(path_, ec) || ec)
+      throw InputError(dir + ": cannot create output folder " + path_ + " (" + (ec ? ec.message() : "exists") + ")");
+  }
+  ResultsFolder(const ResultsFolder&) = delete;
+  ResultsFolder& operator=(const ResultsFolder&) = delete;
+  ~ResultsFolder() {
+    std::error_code ec;
+    if (!committed_) std::filesystem::remove_all(path_, ec);
+  }
+
+  /// Where the run writes its files.
+  const std::string& path() const { return path_; }
+  /// DIR as given (without trailing '/').
+  const std::string& final_path() const { return dir_; }
+
+  /// An entry of an existing DIR that commit() removes (reproduce --only:
+  /// the folders of experiments not run this time).
+  void remove_on_commit(const std::string& name) { stale_.push_back(name); }
+
+  /// In every file under path() whose name ends in `ext` (gnuplot scripts,
+  /// which name their data and figure files by path), path() is rewritten
+  /// as the final DIR, so they still run after commit().
+  void retarget_paths_in(const std::string& ext) const {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    const std::string from = path_ + "/", to = dir_ + "/";
+    for (auto it = fs::recursive_directory_iterator(path_, ec); !ec && it != fs::recursive_directory_iterator();
+         it.increment(ec)) {
+      const std::string f = it->path().string();
+      if (!it->is_regular_file() || f.size() < ext.size() || f.compare(f.size() - ext.size(), ext.size(), ext) != 0)
+        continue;
+      std::string text = read_text_file(f);
+      bool changed = false;
+      for (std::size_t at = text.find(from); at != std::string::npos; at = text.find(from, at + to.size())) {
+        text.replace(at, from.size(), to);
+        changed = true;
+      }
+      if (changed) write_file_atomic(f, text);
+    }
+  }
+
+  /// Puts the results in place (see the file comment); throws InputError
+  /// naming the entry when a rename fails.
+  void commit() {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    if (!existing_) {
+      fs::rename(path_, dir_, ec);
+      if (ec) throw InputError(dir_ + ": cannot move the results from " + path_ + " into place (" + ec.message() + ")");
+      committed_ = true;
+      return;
+    }
+    const fs::path aside = fs::path(path_) / ".replaced";
+    std::vector<fs::path> entries;
+    for (const auto& e : fs::directory_iterator(path_, ec)) entries.push_back(e.path().filename());
+    if (ec) throw InputError(path_ + ": cannot list the results (" + ec.message() + ")");
+    for (const fs::path& name : entries) {
+      const fs::path target = fs::path(dir_) / name;
+      const fs::file_status old = fs::symlink_status(target, ec);
+      if (fs::is_directory(old)) {  // rename() replaces files and empty folders only
+        fs::create_directory(aside, ec);
+        fs::rename(target, aside / name, ec);
+        if (ec) throw InputError(target.string() + ": cannot replace it (" + ec.message() + ")");
+      } else if (fs::exists(old)) {
+        check_output_file(target.string());  // never over an input of the command, a device or a FIFO
+      }
+      fs::rename(fs::path(path_) / name, target, ec);
+      if (ec) throw InputError(target.string() + ": cannot move the new one into place (" + ec.message() + ")");
+    }
+    for (const std::string& name : stale_) {
+      const fs::path target = fs::path(dir_) / name;
+      if (fs::is_directory(fs::symlink_status(target, ec))) fs::remove_all(target, ec);
+    }
+    committed_ = true;
+    fs::remove_all(path_, ec);
+  }
+
+ private:
+  /// "<prefix><pid>" folders of processes that are gone.
+  void remove_stale() const {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(parent_, ec)) {
+      const std::string name = e.path().filename().string();
+      if (name.size() <= prefix_.size() || name.compare(0, prefix_.size(), prefix_) != 0) continue;
+      const std::string digits = name.substr(prefix_.size());
+      if (digits.size() > 9 || digits.find_first_not_of("0123456789") != std::string::npos) continue;
+      const long pid = std::stol(digits);
+      if (pid <= 0 || pid == ::getpid()) continue;
+      if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // running, or not ours to judge
+      std::error_code ec2;
+      if (fs::is_directory(fs::symlink_status(e.path(), ec2))) fs::remove_all(e.path(), ec2);
+    }
+  }
+
+  std::string dir_, parent_, prefix_, path_;
+  bool existing_ = false;
+  bool committed_ = false;
+  std::vector<std::string> stale_;
+};
+
+}  // namespace krbms
