@@ -166,13 +166,14 @@ Progress progress_bar(const std::string& label) {
     const double el = seconds();
     const bool end = done >= total;
     if (st->ended || (!end && st->last >= 0 && el - st->last < kInterval)) return;
+    const bool first = st->last < 0;
     st->last = el;
     st->ended = end;
     const double pct = total ? 100.0 * static_cast<double>(done) / static_cast<double>(total) : 100.0;
     if (end) {
       std::fprintf(stderr, "krbms: %s %zu/%zu (100 %%), done in %.1f s\n", label.c_str(), done, total, el);
-    } else if (done == 0) {
-      std::fprintf(stderr, "krbms: %s 0/%zu (0 %%), started\n", label.c_str(), total);
+    } else if (first) {  // too early for a rate
+      std::fprintf(stderr, "krbms: %s %zu/%zu (%.0f %%), started\n", label.c_str(), done, total, pct);
     } else {
       const double eta = el * static_cast<double>(total - done) / static_cast<double>(done);
       std::fprintf(stderr, "krbms: %s %zu/%zu (%.0f %%), %.1f s elapsed, ETA %.1f s\n", label.c_str(), done, total, pct,

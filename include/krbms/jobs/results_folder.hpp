@@ -23,12 +23,13 @@
 
 #include <cerrno>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <string>
 #include <system_error>
 #include <vector>
 
 #include "krbms/io/atomic_file.hpp"
-#include "krbms/io/toml_io.hpp"  // read_text_file
 #include "krbms/sim/error.hpp"
 
 namespace krbms {
@@ -92,7 +93,8 @@ class ResultsFolder {
       const std::string f = it->path().string();
       if (!it->is_regular_file() || f.size() < ext.size() || f.compare(f.size() - ext.size(), ext.size(), ext) != 0)
         continue;
-      std::string text = read_text_file(f);
+      std::ifstream in(f, std::ios::binary);  // not read_text_file: that marks it an input, never to be written
+      std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
       bool changed = false;
       for (std::size_t at = text.find(from); at != std::string::npos; at = text.find(from, at + to.size())) {
         text.replace(at, from.size(), to);
