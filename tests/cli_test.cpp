@@ -18,6 +18,7 @@
 #include "krbms/sim/methods.hpp"
 #include "krbms/sim/scenario.hpp"
 #include "krbms/sim/builtin_cells.hpp"
+#include "temp_dir.hpp"
 
 #ifndef KRBMS_CLI
 #error "KRBMS_CLI must be defined as the path of the built krbms binary"
@@ -62,13 +63,7 @@ class CliTest : public ::testing::Test {
   };
 
   void SetUp() override {
-    std::string tmpl = ::testing::TempDir();
-    if (tmpl.empty() || tmpl.back() != '/') tmpl += '/';
-    tmpl += "krbms_cli_test_XXXXXX";
-    std::vector<char> buf(tmpl.begin(), tmpl.end());
-    buf.push_back('\0');
-    ASSERT_NE(::mkdtemp(buf.data()), nullptr) << "mkdtemp " << tmpl;
-    dir_ = buf.data();
+    dir_ = krbms::test::make_temp_dir("krbms_cli_test");
   }
   void TearDown() override {
     std::error_code ec;

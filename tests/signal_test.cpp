@@ -28,6 +28,7 @@
 #include "krbms/jobs/job.hpp"
 #include "krbms/jobs/results_folder.hpp"
 #include "krbms/study/parallel.hpp"
+#include "temp_dir.hpp"
 
 #ifndef KRBMS_CLI
 #error "KRBMS_CLI must be defined as the path of the built krbms binary"
@@ -139,13 +140,7 @@ class Child {
 class SignalTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    std::string tmpl = ::testing::TempDir();
-    if (tmpl.empty() || tmpl.back() != '/') tmpl += '/';
-    tmpl += "krbms_signal_test_XXXXXX";
-    std::vector<char> buf(tmpl.begin(), tmpl.end());
-    buf.push_back('\0');
-    ASSERT_NE(::mkdtemp(buf.data()), nullptr);
-    root_ = buf.data();
+    root_ = krbms::test::make_temp_dir("krbms_signal_test");
     work_ = root_ / "work";  // the outputs' parent: holds only what krbms writes there
     fs::create_directory(work_);
   }
