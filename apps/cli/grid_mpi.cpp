@@ -91,7 +91,8 @@ int run_grid_mpi(GridRequest req, const StageProgress& progress, const std::atom
   try {
     req.shard = {static_cast<std::size_t>(rank), static_cast<std::size_t>(size)};
     // Every rank tunes the MPC by the same deterministic rule (same seeds, same result), so none waits on another.
-    GridResult mine = run_grid_job(req, rank == 0 ? progress : StageProgress{}, cancel);
+    // Rank 0 shows progress; every rank stops on a signal (mpirun forwards SIGINT and SIGTERM to each).
+    GridResult mine = run_grid_job(req, rank == 0 ? progress : cancellable(StageProgress{}, cancel), cancel);
     const std::vector<std::string> texts = gather(pack(mine.runs), rank, size);
     if (rank == 0) {
       GridResult merged = std::move(mine);
