@@ -224,7 +224,7 @@ TEST_F(SignalTest, GridIntoAnExistingFolderKeepsItsOtherFiles) {
   const Run r = run({"grid", "--cells", "RW9", "--scenarios", "S1", "--methods", "cccv,kr", "--trials", "2", "--no-tune",
                      "--out", "G"});
   ASSERT_EQ(r.code, 0) << r.err;
-  const std::set<std::string> want = {"notes.txt", "grid.json", "runs.csv", "summary.csv", "tests.csv", "table.md"};
+  const std::set<std::string> want = {"notes.txt", "grid.json", "runs.csv", "runs.mat", "summary.csv", "tests.csv", "table.md"};
   EXPECT_EQ(entries(work_ / "G"), want);
   EXPECT_EQ(slurp(work_ / "G" / "notes.txt"), "mine");
   EXPECT_EQ(entries(work_), std::set<std::string>{"G"});
