@@ -32,6 +32,7 @@
 
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/methods.hpp"
+#include "krbms/sim/protocol.hpp"
 #include "krbms/sim/scenario.hpp"
 #include "krbms/sim/simulate.hpp"
 
@@ -61,6 +62,8 @@ void bind_controller(py::module_& m);
 void bind_plant(py::module_& m);
 void bind_grid(py::module_& m);
 void bind_protocol(py::module_& m);  // protocol.cpp: krbms.Protocol, krbms.ProtocolResult
+/// A protocol argument: None (no protocol), a krbms.Protocol, a str or a list of str steps (parsed; errors name `where`).
+std::shared_ptr<const krbms::Protocol> protocol_arg(const py::object& protocol, const std::string& where);
 
 // ---- errors.cpp
 /// krbms.ControllerError, created by bind_errors.

@@ -157,9 +157,10 @@ PyGridResult py_grid(const py::object& cells, const py::object& scenarios, const
                      const py::object& trials, const py::object& base_seed, unsigned threads,
                      const py::object& compare, bool tune_mpc, const py::object& heldout_trials,
                      const py::object& dataframe, const py::object& progress, const std::string& scenario_set,
-                     const Tuning& tuning) {
+                     const py::object& protocol, const Tuning& tuning) {
   krbms::GridRequest req =
       grid_request(cells, scenarios, methods, trials, base_seed, threads, compare, scenario_set, tuning);
+  req.protocol = protocol_arg(protocol, "grid(protocol=...)");
   req.mpc.tune = tune_mpc;
   req.mpc.heldout_trials = to_u64(heldout_trials, "heldout_trials");
   if (req.mpc.heldout_trials < 1) throw UsageError("grid: heldout_trials must be >= 1");
@@ -216,24 +217,26 @@ void bind_grid(py::module_& m) {
       [](const py::object& cells, const py::object& scenarios, const py::object& methods, const py::object& trials,
          const py::object& base_seed, unsigned threads, const py::object& compare, bool tune_mpc,
          const py::object& heldout_trials, const py::object& dataframe, const py::object& progress,
-         const std::string& scenario_set, const py::kwargs& params) {
+         const std::string& scenario_set, const py::object& protocol, const py::kwargs& params) {
         return py_grid(cells, scenarios, methods, trials, base_seed, threads, compare, tune_mpc, heldout_trials,
-                       dataframe, progress, scenario_set, tuning_of(params, "grid()"));
+                       dataframe, progress, scenario_set, protocol, tuning_of(params, "grid()"));
       },
       py::arg("cells") = py::none(), py::arg("scenarios") = py::none(), py::arg("methods") = py::none(),
       py::kw_only(), py::arg("trials") = 20, py::arg("base_seed") = 0, py::arg("threads") = 0,
       py::arg("compare") = py::list(), py::arg("tune_mpc") = true, py::arg("heldout_trials") = 3,
       py::arg("dataframe") = py::none(), py::arg("progress") = py::none(),
-      py::arg("scenario_set") = std::string(krbms::kPaperScenarioSet),
+      py::arg("scenario_set") = std::string(krbms::kPaperScenarioSet), py::arg("protocol") = py::none(),
       "grid(cells=None, scenarios=None, methods=None, *, trials=20, base_seed=0, threads=0, compare=[],\n"
       "     tune_mpc=True, heldout_trials=3, dataframe=None, progress=None, scenario_set='paper',\n"
-      "     **method_params) -> GridResult\n\n"
+      "     protocol=None, **method_params) -> GridResult\n\n"
       "The Monte-Carlo grid of `krbms grid` (defaults: the 4 built-in cells, S1 S3 S5 of scenario_set,\n"
       "cccv mpc konly kr, 20 trials; base_seed is the CLI's --seed). cells / scenarios may hold names or Cell / Scenario\n"
       "objects. compare: extra paired tests, ('A', 'B') or 'A:B'. The MPC is tuned on held-out seeds as in\n"
       "the CLI unless tune_mpc=False or mpc_gain / mpc_rate_limit_a_per_s is given. dataframe: None = pandas when\n"
       "importable, True = require pandas, False = lists of dicts. progress(done, total, stage) is called\n"
-      "about every 50 ms; Ctrl-C stops the grid (KeyboardInterrupt). The GIL is released while it runs.");
+      "about every 50 ms; Ctrl-C stops the grid (KeyboardInterrupt). The GIL is released while it runs.\n"
+      "protocol: a krbms.Protocol or its text (as `krbms grid --protocol`): every charge runs it with the grid's\n"
+      "method in its one 'Charge with' step, whose record is the run (docs/protocols.md).");
 }
 
 }  // namespace krbms_py

@@ -176,6 +176,12 @@ PyProtocolResult run(const PyProtocol& self, const py::object& cell, const py::o
 
 }  // namespace
 
+std::shared_ptr<const Protocol> protocol_arg(const py::object& protocol, const std::string& where) {
+  if (protocol.is_none()) return nullptr;
+  if (py::isinstance<PyProtocol>(protocol)) return std::make_shared<const Protocol>(protocol.cast<const PyProtocol&>().p);
+  return std::make_shared<const Protocol>(krbms::parse_protocol(protocol_text(protocol), where));
+}
+
 void bind_protocol(py::module_& m) {
   py::class_<PyProtocolResult>(m, "ProtocolResult", guarded_metaclass(),
                                "A protocol run: steps (list of dict), records (the controller steps' run records),\n"

@@ -68,8 +68,15 @@ elseif(STEP STREQUAL "subproject")
     message(FATAL_ERROR "the configuration does not say what is off:\n${cfg}")
   endif()
   # The C program on the core, and the MAT 7.3 stand-in that replaces the libhdf5 reader.
-  run(${CMAKE_COMMAND} --build ${WORK}/sub --target parent_app
-      krbms/CMakeFiles/krbms_io.dir/src/io/nasa_mat_v73_none.cpp.o)
+  run(${CMAKE_COMMAND} --build ${WORK}/sub --target parent_app)
+  # One object alone: its target name depends on the generator (make test configures Unix Makefiles).
+  if(GENERATOR MATCHES "Ninja")
+    run(${CMAKE_COMMAND} --build ${WORK}/sub --target krbms/CMakeFiles/krbms_io.dir/src/io/nasa_mat_v73_none.cpp.o)
+  else()
+    # Makefiles: the object's rule is in the Makefile of the folder that defines krbms_io.
+    find_program(MAKE_PROGRAM NAMES gmake make REQUIRED)
+    run(${MAKE_PROGRAM} -C ${WORK}/sub/krbms src/io/nasa_mat_v73_none.cpp.o)
+  endif()
   run(${WORK}/sub/parent_app)
   file(GLOB_RECURSE bins ${WORK}/sub/krbms ${WORK}/sub/krbms/krbms)
   if(bins)

@@ -64,3 +64,16 @@ def test_controller_step_is_simulate_and_the_cli_agrees():
     out = json.loads(run_cli("simulate", "--protocol", "Charge with kr until 80 % SOC", "--seed", "9", "--json").stdout)
     assert out["steps"][0]["record"]["t80_s"] == s.metrics["t80_s"]
     assert out["steps"][0]["end_reason"] == r.steps[0]["end_reason"] == "stop rule"
+
+
+def test_grid_takes_a_protocol_as_text_or_object():
+    kw = dict(cells=["RW9"], scenarios=["S3"], methods=["konly", "kdo"], trials=2, tune_mpc=False, dataframe=False)
+    plain = krbms.grid(**kw).runs
+    by_text = krbms.grid(protocol="Charge with kdo until 80 % SOC", **kw).runs
+    by_object = krbms.grid(protocol=krbms.Protocol(["Charge with kdo until 80 % SOC"]), **kw).runs
+    # The one controller step runs each grid method (its name in the step only labels it): the plain grid's runs.
+    assert by_text == by_object == plain and len(plain) == 4
+    with pytest.raises(krbms.InputError, match="Chrage"):
+        krbms.grid(protocol="Chrage with kdo until 80 % SOC", **kw)
+    with pytest.raises(TypeError):
+        krbms.grid(protocol=3, **kw)
