@@ -4,9 +4,10 @@
 JOBS ?= $(shell nproc)
 BUILD ?= build
 ASAN_BUILD ?= build-asan
-# The sanitized build: -O1 with line tables (-g1) compiles in about half the
-# time of -O2 -g and still gives file:line in every ASan/UBSan report.
-ASAN_OPT ?= -O1 -g1 -DNDEBUG
+# The sanitized build: -Og with line tables (-g1) compiles in 40 % less CPU
+# time than -O1 (g++ 12, krbms_study: 160 s against 267 s) and still gives
+# file:line in every ASan/UBSan report; its tests run in about 2.5 min.
+ASAN_OPT ?= -Og -g1 -DNDEBUG
 
 .PHONY: run test deps build build-asan bench clean python python-bench
 
