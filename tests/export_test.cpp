@@ -24,6 +24,7 @@
 #include "krbms/sim/scenario.hpp"
 #include "krbms/sim/simulate.hpp"
 #include "krbms/sim/supervisor_config.hpp"
+#include "temp_dir.hpp"
 
 namespace krbms {
 namespace {
@@ -39,13 +40,7 @@ std::string slurp(const std::string& path) {
 
 class ExportTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    std::string tmpl = ::testing::TempDir();
-    if (tmpl.empty() || tmpl.back() != '/') tmpl += '/';
-    tmpl += "krbms_export_test_XXXXXX";
-    ASSERT_NE(::mkdtemp(tmpl.data()), nullptr);
-    dir_ = tmpl;
-  }
+  void SetUp() override { dir_ = test::make_temp_dir("krbms_export_test"); }
   void TearDown() override {
     std::error_code ec;
     fs::remove_all(dir_, ec);

@@ -151,6 +151,13 @@ class PythonController : public krbms::Controller<double> {
 };
 std::unique_ptr<PythonController> make_python_controller(py::object fn);
 
+// ---- simulate.cpp
+/// The request of one charge from simulate()'s and Protocol.run()'s common
+/// arguments (cell, scenario, noise seed or schedule, precision, parameters).
+krbms::SimRequest charge_request(const py::object& cell, const py::object& scenario, const py::object& seed,
+                                 const py::object& base_seed, const py::object& trial, bool float32,
+                                 const Tuning& tuning);
+
 // ---- controller.cpp
 /// The keys of a controller step's dict, interned once at import (a
 /// controller's dict is built or read every step).

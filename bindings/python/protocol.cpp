@@ -123,14 +123,7 @@ PyProtocolResult run(const PyProtocol& self, const py::object& cell, const py::o
                      const py::object& seed, const py::object& base_seed, const py::object& trial, bool float32,
                      bool trace, const std::string& sign_text, const Tuning& tuning) {
   const SignConvention sign = krbms::parse_sign_convention(sign_text, "sign");
-  krbms::SimRequest req;
-  req.cell = to_cell(cell);
-  req.scenario = to_scenario(scenario);
-  req.base_seed = to_u64(base_seed, "base_seed");
-  req.trial = to_u64(trial, "trial");
-  if (!seed.is_none()) req.noise_seed = seed_or(seed);
-  req.scalar = float32 ? krbms::Scalar::kFloat : krbms::Scalar::kDouble;
-  req.params = tuning.params();
+  krbms::SimRequest req = charge_request(cell, scenario, seed, base_seed, trial, float32, tuning);
   std::optional<py::error_already_set> signal_error;  // Ctrl-C, as simulate()
   req.interrupted = [&signal_error]() {
     py::gil_scoped_acquire gil;

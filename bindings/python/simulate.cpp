@@ -65,10 +65,11 @@ struct PyResult {
   py::object trace;  ///< dict of column -> ndarray, or None
 };
 
-PyResult py_simulate(const py::object& cell, const py::object& scenario, const py::object& method,
-                     const py::object& controller, const py::object& seed, const py::object& base_seed,
-                     const py::object& trial, bool float32, bool trace, const py::object& label,
-                     const Tuning& tuning) {
+}  // namespace
+
+krbms::SimRequest charge_request(const py::object& cell, const py::object& scenario, const py::object& seed,
+                                 const py::object& base_seed, const py::object& trial, bool float32,
+                                 const Tuning& tuning) {
   krbms::SimRequest req;
   req.cell = to_cell(cell);
   req.scenario = to_scenario(scenario);
@@ -77,6 +78,16 @@ PyResult py_simulate(const py::object& cell, const py::object& scenario, const p
   if (!seed.is_none()) req.noise_seed = seed_or(seed);
   req.scalar = float32 ? krbms::Scalar::kFloat : krbms::Scalar::kDouble;
   req.params = tuning.params();
+  return req;
+}
+
+namespace {
+
+PyResult py_simulate(const py::object& cell, const py::object& scenario, const py::object& method,
+                     const py::object& controller, const py::object& seed, const py::object& base_seed,
+                     const py::object& trial, bool float32, bool trace, const py::object& label,
+                     const Tuning& tuning) {
+  krbms::SimRequest req = charge_request(cell, scenario, seed, base_seed, trial, float32, tuning);
   req.record_trace = trace;
   std::unique_ptr<PythonController> pyc;
   if (!controller.is_none()) {
