@@ -19,6 +19,7 @@
 #include "krbms/sim/scenario.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "temp_dir.hpp"
+#include "text_files.hpp"
 
 #ifndef KRBMS_CLI
 #error "KRBMS_CLI must be defined as the path of the built krbms binary"
@@ -29,30 +30,14 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-bool contains(const std::string& s, const std::string& sub) { return s.find(sub) != std::string::npos; }
+using krbms::test::contains;
 
-#define EXPECT_CONTAINS(s, sub) EXPECT_TRUE(contains((s), (sub))) << "text: \"" << (s) << "\"\nexpected to contain: \"" << (sub) << "\""
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using krbms::test::slurp;
 
-void spit(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-}
+using krbms::test::spit;
 
-std::string quote(const std::string& s) {
-  std::string r = "'";
-  for (char c : s) {
-    if (c == '\'') r += "'\\''";
-    else r += c;
-  }
-  return r + "'";
-}
+using krbms::test::quote;
 
 /// A unique folder per test for the CLI's output files, removed afterwards.
 class CliTest : public ::testing::Test {
@@ -115,11 +100,7 @@ std::vector<std::string> split(const std::string& s, char sep) {
   return out;
 }
 
-std::vector<std::string> lines_of(const std::string& s) {
-  std::vector<std::string> l = split(s, '\n');
-  if (!l.empty() && l.back().empty()) l.pop_back();
-  return l;
-}
+using krbms::test::lines_of;
 
 /// Steps of the default window of a built-in scenario (the library's value:
 /// the window is a documented, configurable choice, OPEN A11).

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "krbms/control/cccv.hpp"
+#include "krbms/base/constants.hpp"
 #include "krbms/control/kof.hpp"
 #include "krbms/control/konly.hpp"
 #include "krbms/control/kr.hpp"
@@ -29,8 +30,6 @@
 namespace krbms {
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 /// Precision-generic access to the C API.
 template <class S>

@@ -25,18 +25,14 @@
 #include "krbms/sim/simulate.hpp"
 #include "krbms/sim/supervisor_config.hpp"
 #include "temp_dir.hpp"
+#include "text_files.hpp"
 
 namespace krbms {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using krbms::test::slurp;
 
 class ExportTest : public ::testing::Test {
  protected:

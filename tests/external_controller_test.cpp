@@ -14,7 +14,7 @@
 namespace krbms {
 namespace {
 
-SimRequest request(const std::string& method) {
+SimRequest external_request(const std::string& method) {
   SimRequest r;
   r.cell = builtin_cell("RW3");
   r.scenario = builtin_scenario("S5");
@@ -44,9 +44,9 @@ class CountingKOnly final : public Controller<double> {
 using test::bit_identical;
 
 TEST(ExternalController, RunsInTheSameLoopBitIdentically) {
-  const SimRequest builtin = request("konly");
+  const SimRequest builtin = external_request("konly");
   CountingKOnly ext(believed_model(builtin.cell, builtin.scenario), charge_context(builtin.cell, builtin.scenario));
-  SimRequest r = request("my-konly");  // only a label now
+  SimRequest r = external_request("my-konly");  // only a label now
   r.controller = &ext;
   const SimResult a = simulate(builtin), b = simulate(r), c = simulate(r);
   ASSERT_EQ(a.trace.size(), b.trace.size());
@@ -62,7 +62,7 @@ TEST(ExternalController, RunsInTheSameLoopBitIdentically) {
 TEST(ExternalController, RefusesSinglePrecision) {
   CountingKOnly ext(believed_model(builtin_cell("RW3"), builtin_scenario("S5")),
                     charge_context(builtin_cell("RW3"), builtin_scenario("S5")));
-  SimRequest r = request("x");
+  SimRequest r = external_request("x");
   r.controller = &ext;
   r.scalar = Scalar::kFloat;
   EXPECT_THROW(simulate(r), UsageError);

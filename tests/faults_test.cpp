@@ -18,6 +18,7 @@
 #include <sstream>
 
 #include "krbms/report/fault_report.hpp"
+#include "krbms/base/constants.hpp"
 #include "krbms/control/kr.hpp"
 #include "krbms/control/supervisor.hpp"
 #include "krbms/sim/error.hpp"
@@ -27,6 +28,7 @@
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/sensor_faults.hpp"
 #include "test_support.hpp"
+#include "text_files.hpp"
 
 #ifndef KRBMS_CLI
 #error "KRBMS_CLI must be defined as the path of the built krbms binary"
@@ -37,11 +39,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
-bool contains(const std::string& s, const std::string& sub) { return s.find(sub) != std::string::npos; }
-#define EXPECT_CONTAINS(s, sub) EXPECT_TRUE(contains((s), (sub))) << "text: \"" << (s) << "\"\nexpected: \"" << (sub) << "\""
+using krbms::test::contains;
 
 template <class F>
 std::string error_of(F&& f) {

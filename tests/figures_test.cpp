@@ -19,7 +19,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::vector<std::string> lines_of(const std::string& text) {
+std::vector<std::string> raw_lines(const std::string& text) {
   std::vector<std::string> v;
   size_t a = 0;
   while (a <= text.size()) {
@@ -49,7 +49,7 @@ bool has_unit(const std::string& label) {
 void expect_readable_script(const std::string& gp, const std::string& what) {
   std::string xl, yl;
   int plots = 0, terminals = 0;
-  for (const std::string& line : lines_of(gp)) {
+  for (const std::string& line : raw_lines(gp)) {
     if (line.rfind("set terminal", 0) == 0) {
       ++terminals;
       EXPECT_NE(line.find(" noenhanced"), std::string::npos) << what << ": " << line;
@@ -131,7 +131,7 @@ TEST(Figures, TrajectoryHasAMillivoltPanelOfVoltageMinus420AndDistinctLineStyles
   expect_readable_script(terminal_commands(false, "1,1", "a.png") + gp + terminal_commands(true, "1,1", "a.svg"), "trajectory");
   // The two methods' lines differ in colour, dash and width in every panel.
   std::set<std::string> styles;
-  for (const std::string& line : lines_of(gp)) {
+  for (const std::string& line : raw_lines(gp)) {
     std::smatch m;
     if (std::regex_search(line, m, std::regex(R"(lc rgb "#[0-9A-Fa-f]{6}" dt \d+ lw [0-9.]+)"))) styles.insert(m.str(0));
   }

@@ -13,6 +13,7 @@
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/report/grid_report.hpp"
 #include "krbms/report/records.hpp"
+#include "text_files.hpp"
 
 namespace krbms {
 namespace {
@@ -33,13 +34,13 @@ GridConfig mini(std::vector<std::string> methods = {"cccv", "konly", "kr"}) {
   return c;
 }
 
-std::string tmpdir(const std::string& name) {
+std::string grid_dir(const std::string& name) {
   const fs::path p = fs::temp_directory_path() / ("krbms_grid_test_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(p);
   return p.string();
 }
 
-std::string first_line(const std::string& text) { return text.substr(0, text.find('\n')); }
+using krbms::test::first_line;
 
 TEST(Grid, TasksEnumerateCellScenarioMethodTrialInOrder) {
   const GridConfig c = mini();
@@ -215,7 +216,7 @@ TEST(Grid, EveryRowReplaysAloneFromItsSeed) {
 TEST(Grid, TwoShardsMergedEqualTheUnshardedRun) {
   const GridConfig full = mini();
   MpcTuning tu;
-  const std::string d_full = tmpdir("full"), d0 = tmpdir("s0"), d1 = tmpdir("s1"), d_m = tmpdir("merged");
+  const std::string d_full = grid_dir("full"), d0 = grid_dir("s0"), d1 = grid_dir("s1"), d_m = grid_dir("merged");
   write_grid_outputs(d_full, grid_config_json(full, tu), full, run_grid(full), tu);
   for (size_t i = 0; i < 2; ++i) {
     GridConfig s = mini();
@@ -228,25 +229,25 @@ TEST(Grid, TwoShardsMergedEqualTheUnshardedRun) {
   merge_grids({d1, d0}, d_m);  // any order
   for (const char* f : {"runs.csv", "summary.csv", "tests.csv", "grid.json", "table.md"})
     EXPECT_EQ(read_text_file(d_full + "/" + f), read_text_file(d_m + "/" + f)) << f;
-  EXPECT_THROW(merge_grids({d0}, tmpdir("incomplete")), InputError);      // a shard is missing
-  EXPECT_THROW(merge_grids({d0, d0}, tmpdir("dup")), InputError);         // the same shard twice
-  EXPECT_THROW(merge_grids({d_full, d0}, tmpdir("mixed")), InputError);   // not shards of one run
+  EXPECT_THROW(merge_grids({d0}, grid_dir("incomplete")), InputError);      // a shard is missing
+  EXPECT_THROW(merge_grids({d0, d0}, grid_dir("dup")), InputError);         // the same shard twice
+  EXPECT_THROW(merge_grids({d_full, d0}, grid_dir("mixed")), InputError);   // not shards of one run
   fs::remove_all(d_full); fs::remove_all(d0); fs::remove_all(d1); fs::remove_all(d_m);
 }
 
 TEST(Grid, MergeRejectsMalformedShardFiles) {
-  const std::string d = tmpdir("bad");
+  const std::string d = grid_dir("bad");
   fs::create_directories(d);
   write_file_atomic(d + "/grid.json", "{ not json");
   try {
-    merge_grids({d}, tmpdir("bad_out"));
+    merge_grids({d}, grid_dir("bad_out"));
     FAIL();
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("grid.json"), std::string::npos) << e.what();
   }
   write_file_atomic(d + "/grid.json", R"({"version": "something-else"})");
-  EXPECT_THROW(merge_grids({d}, tmpdir("bad_out")), InputError);
-  EXPECT_THROW(merge_grids({tmpdir("does_not_exist")}, tmpdir("bad_out")), InputError);
+  EXPECT_THROW(merge_grids({d}, grid_dir("bad_out")), InputError);
+  EXPECT_THROW(merge_grids({grid_dir("does_not_exist")}, grid_dir("bad_out")), InputError);
   fs::remove_all(d);
 }
 
@@ -255,7 +256,7 @@ TEST(Grid, MiniGridWritesEveryFileWithTheDocumentedColumns) {
   c.trials = 2;
   c.compare = {{"mpc", "cccv"}};
   MpcTuning tu;
-  const std::string d = tmpdir("files");
+  const std::string d = grid_dir("files");
   const auto runs = run_grid(c);
   write_grid_outputs(d, grid_config_json(c, tu), c, runs, tu);
   EXPECT_EQ(first_line(read_text_file(d + "/runs.csv")),

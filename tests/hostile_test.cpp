@@ -25,6 +25,7 @@
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/limits.hpp"
+#include "text_files.hpp"
 
 #ifndef KRBMS_CLI
 #error "KRBMS_CLI must be defined as the path of the built krbms binary"
@@ -34,26 +35,11 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using krbms::test::slurp;
 
-void spit(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-}
+using krbms::test::spit;
 
-std::string quote(const std::string& s) {
-  std::string r = "'";
-  for (char c : s) {
-    if (c == '\'') r += "'\\''";
-    else r += c;
-  }
-  return r + "'";
-}
+using krbms::test::quote;
 
 /// Peak memory a probe may use: 256 MB (issue 19), 1 GB under ASan, whose
 /// shadow memory and quarantine inflate every allocation.

@@ -16,12 +16,15 @@
 #include <vector>
 
 #include "krbms/sim/error.hpp"
+#include "krbms/base/constants.hpp"
 #include "krbms/sim/scenario.hpp"
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/gnuplot.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/cell.hpp"
+#include "test_support.hpp"
+#include "text_files.hpp"
 
 namespace {
 
@@ -31,8 +34,8 @@ using krbms::InputError;
 using krbms::Scenario;
 using krbms::UsageError;
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kInf = std::numeric_limits<double>::infinity();
+using krbms::kNaN;
+using krbms::kInf;
 
 /// Runs `f`, expects an InputError and returns its message ("" after a failure).
 std::string input_error(const std::function<void()>& f) {
@@ -48,9 +51,8 @@ std::string input_error(const std::function<void()>& f) {
   return {};
 }
 
-bool contains(const std::string& s, const std::string& sub) { return s.find(sub) != std::string::npos; }
+using krbms::test::contains;
 
-#define EXPECT_CONTAINS(s, sub) EXPECT_TRUE(contains((s), (sub))) << "message: \"" << (s) << "\"\nexpected to contain: \"" << (sub) << "\""
 
 /// A unique, empty folder, removed at the end of the test.
 class TempDir {
@@ -82,39 +84,11 @@ class TempDir {
   fs::path path_;
 };
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using krbms::test::slurp;
 
-void spit(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-}
+using krbms::test::spit;
 
-void expect_same_cell(const CellParams& a, const CellParams& b) {
-  EXPECT_EQ(a.name, b.name);
-  EXPECT_EQ(a.source, b.source);
-  EXPECT_EQ(a.q_fresh_ah, b.q_fresh_ah);
-  EXPECT_EQ(a.r0_ohm, b.r0_ohm);
-  EXPECT_EQ(a.r1_ohm, b.r1_ohm);
-  EXPECT_EQ(a.c1_farad, b.c1_farad);
-  EXPECT_EQ(a.r2_ohm, b.r2_ohm);
-  EXPECT_EQ(a.c2_farad, b.c2_farad);
-  EXPECT_EQ(a.mass_kg, b.mass_kg);
-  EXPECT_EQ(a.cp_j_per_kg_k, b.cp_j_per_kg_k);
-  EXPECT_EQ(a.ha_w_per_k, b.ha_w_per_k);
-  EXPECT_EQ(a.ea_j_per_mol, b.ea_j_per_mol);
-  EXPECT_EQ(a.t_ref_k, b.t_ref_k);
-  EXPECT_EQ(a.r0_growth_at_soh80, b.r0_growth_at_soh80);
-  EXPECT_EQ(a.rrc_growth_at_soh80, b.rrc_growth_at_soh80);
-  EXPECT_EQ(a.soh_min, b.soh_min);
-  EXPECT_EQ(a.soh_max, b.soh_max);
-  EXPECT_EQ(a.ocv.soc, b.ocv.soc);
-  EXPECT_EQ(a.ocv.v_volt, b.ocv.v_volt);
-}
+using krbms::test::expect_same_cell;
 
 void expect_same_scenario(const Scenario& a, const Scenario& b) {
   EXPECT_EQ(a.id, b.id);

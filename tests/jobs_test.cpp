@@ -34,7 +34,7 @@ namespace {
 using namespace krbms;
 namespace fs = std::filesystem;
 
-std::string tmpdir(const std::string& name) {
+std::string jobs_dir(const std::string& name) {
   const fs::path p = fs::temp_directory_path() / ("krbms_jobs_test_" + std::to_string(::getpid()) + "_" + name);
   fs::remove_all(p);
   fs::create_directories(p);
@@ -139,7 +139,7 @@ TEST(JobsGrid, CancelledBeforeTheGridRunsNothing) {
 // One request, two front ends: `krbms grid ... --out D` writes what the C++
 // job returns, and chooses the same MPC tuning.
 TEST(JobsGrid, TheCliGridIsTheJob) {
-  const std::string d = tmpdir("grid");
+  const std::string d = jobs_dir("grid");
   ASSERT_EQ(run_cli("grid --cells RW20,RW9 --scenarios S5 --methods mpc,kr,konly --trials 2 --seed 3 "
                     "--heldout-trials 1 --compare konly:mpc --out " + d + "/cli",
                     d + "/stdout.txt"),
@@ -212,7 +212,7 @@ std::vector<std::string> files_under(const std::string& dir) {
 // the same MPC tuning and the same files (before the fix the experiment job
 // ran the MPC untuned, so every MPC row and grid.json differed).
 TEST(JobsExperiment, TheExperimentJobIsReproducesExperiment) {
-  const std::string d = tmpdir("exp");
+  const std::string d = jobs_dir("exp");
   ReproduceOptions o;
   o.out_dir = d + "/repro";
   o.trials = 1;
@@ -247,7 +247,7 @@ TEST(JobsExperiment, TheExperimentJobIsReproducesExperiment) {
 
 // The CLI's experiment command is the experiment job.
 TEST(JobsExperiment, TheCliExperimentIsTheJob) {
-  const std::string d = tmpdir("exp_cli");
+  const std::string d = jobs_dir("exp_cli");
   ASSERT_EQ(run_cli("noise --trials 1 --seed 2 --heldout-trials 1 --out " + d + "/cli", d + "/stdout.txt"), 0);
   ExperimentRequest req;
   req.name = "noise";

@@ -35,6 +35,7 @@
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/plant.hpp"
 #include "krbms/base/rng.hpp"
+#include "text_files.hpp"
 
 #ifndef KRBMS_CLI
 #error "KRBMS_CLI must be defined as the path of the built krbms binary"
@@ -53,21 +54,11 @@ using krbms::nasa::Step;
 using krbms::nasa::StepReader;
 using nlohmann::json;
 
-bool contains(const std::string& s, const std::string& sub) { return s.find(sub) != std::string::npos; }
-#define EXPECT_CONTAINS(s, sub) \
-  EXPECT_TRUE(contains((s), (sub))) << "text: \"" << (s) << "\"\nexpected to contain: \"" << (sub) << "\""
+using krbms::test::contains;
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using krbms::test::slurp;
 
-void spit(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-}
+using krbms::test::spit;
 
 /// A small protocol: three reference cycles, short random-walk blocks.
 TwinProtocol small_protocol() {
@@ -104,7 +95,7 @@ std::vector<Step> read_all(const std::string& path, std::vector<std::string>* wa
 
 /// Runs `fn` and returns the InputError message ("" and a failure if none).
 template <class F>
-std::string input_error(F fn) {
+std::string read_error_of(F fn) {
   try {
     fn();
   } catch (const InputError& e) {
@@ -118,7 +109,7 @@ std::string input_error(F fn) {
 }
 
 std::string read_error(const std::string& path) {
-  return input_error([&] { read_all(path); });
+  return read_error_of([&] { read_all(path); });
 }
 
 class NasaTest : public ::testing::Test {
@@ -655,7 +646,7 @@ TEST_F(NasaTest, NoReferenceDischarge) {
   for (auto& s : f.steps)
     if (s.comment == "reference discharge") s.comment = "discharge (random walk)";
   krbms::nasa::write_rw_mat(file("noref.mat"), f, MatWriteFormat::kV5);
-  const std::string e = input_error([&] { krbms::calibrate_nasa_file(file("noref.mat")); });
+  const std::string e = read_error_of([&] { krbms::calibrate_nasa_file(file("noref.mat")); });
   EXPECT_CONTAINS(e, file("noref.mat") + ": no reference discharge: no step of type 'D' with comment 'reference discharge'");
   EXPECT_CONTAINS(e, "D 'discharge (random walk)'");  // says what it found
   // inspect still works on such a file
@@ -670,7 +661,7 @@ TEST_F(NasaTest, ReferenceDischargeThatDoesNotDischarge) {
   ASSERT_EQ(d.comment, "reference discharge");
   std::reverse(d.voltage_v.begin(), d.voltage_v.end());
   krbms::nasa::write_rw_mat(file("up.mat"), f, MatWriteFormat::kV5);
-  const std::string e = input_error([&] { krbms::calibrate_nasa_file(file("up.mat")); });
+  const std::string e = read_error_of([&] { krbms::calibrate_nasa_file(file("up.mat")); });
   EXPECT_CONTAINS(e, "data.step(3) ('reference discharge'): does not discharge: the voltage rises from");
   EXPECT_NO_THROW(krbms::inspect_nasa_file(file("up.mat")));  // inspect only lists the steps
   // A current whose sign is opposite to every other discharge step.
@@ -681,7 +672,7 @@ TEST_F(NasaTest, ReferenceDischargeThatDoesNotDischarge) {
   ASSERT_EQ(refs.size(), 3u);
   for (double& i : g.steps[refs[1] - 1].current_a) i = -i;
   krbms::nasa::write_rw_mat(file("sign.mat"), g, MatWriteFormat::kV5);
-  const std::string e2 = input_error([&] { krbms::calibrate_nasa_file(file("sign.mat")); });
+  const std::string e2 = read_error_of([&] { krbms::calibrate_nasa_file(file("sign.mat")); });
   EXPECT_CONTAINS(e2, "data.step(" + std::to_string(refs[1]) + ") ('reference discharge'): does not discharge: its net charge is +");
 }
 
@@ -921,7 +912,7 @@ TEST_F(NasaTest, ResampledOcvIsAtMost64StrictlyIncreasingPoints) {
   for (std::size_t k = 0; k < l.soc.size(); ++k) EXPECT_NEAR(l.v_volt[k], 3.0 + 1.2 * l.soc[k], 1e-9);
   // Samples that do not span 0-1 are an error.
   std::vector<double> part(soc.begin(), soc.begin() + 2000), pv(v.begin(), v.begin() + 2000);
-  EXPECT_CONTAINS(input_error([&] { krbms::resample_ocv(part, pv, 64, "x"); }), "span SOC");
+  EXPECT_CONTAINS(read_error_of([&] { krbms::resample_ocv(part, pv, 64, "x"); }), "span SOC");
 }
 
 TEST_F(NasaTest, CalibratedCellRoundTripsAndSimulates) {

@@ -21,6 +21,7 @@
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/protocol.hpp"
 #include "krbms/study/grid.hpp"
+#include "text_files.hpp"
 
 #ifndef KRBMS_CLI
 #error "KRBMS_CLI must be defined as the path of the built krbms binary"
@@ -41,7 +42,7 @@ SimRequest base_request(const char* scen = "S5") {
   return r;
 }
 
-std::string error_of(const std::string& text) {
+std::string parse_error_of(const std::string& text) {
   try {
     parse_protocol(text);
   } catch (const InputError& e) {
@@ -150,18 +151,18 @@ TEST(ProtocolParse, PybammPhrasingsGiveTheirStepTypesValuesAndUnits) {
 }
 
 TEST(ProtocolParse, AMisspeltWordIsQuotedInTheError) {
-  EXPECT_NE(error_of("Chrage at 1C until 4.2 V").find("'Chrage'"), std::string::npos) << error_of("Chrage at 1C");
-  EXPECT_NE(error_of("Chrage at 1C until 4.2 V").find("did you mean 'Charge'?"), std::string::npos);
-  EXPECT_NE(error_of("Charge at 1C untill 4.2 V").find("'untill'"), std::string::npos);
-  EXPECT_NE(error_of("Charge at 1 Q until 4.2 V").find("'Q'"), std::string::npos);
-  EXPECT_NE(error_of("Charge at 1C until 4.2 Vv").find("'Vv'"), std::string::npos);
-  EXPECT_NE(error_of("Rest for 10 minuts").find("'minuts'"), std::string::npos);
-  EXPECT_NE(error_of("Charge with kdoo until 80 % SOC").find("'kdoo'"), std::string::npos);
-  EXPECT_NE(error_of("Hold at 4.2 V until C/20; Rest").find("--protocol step 2"), std::string::npos);
-  EXPECT_NE(error_of("Rest").find("'for' or 'until'"), std::string::npos);
-  EXPECT_NE(error_of("Charge at -1C until 4.2 V").find("positive"), std::string::npos);
-  EXPECT_NE(error_of(" ; # nothing").find("no step"), std::string::npos);
-  EXPECT_NE(error_of("Rest for 10 minutes (5 minute period)").find("'(5 minute period)'"), std::string::npos);
+  EXPECT_NE(parse_error_of("Chrage at 1C until 4.2 V").find("'Chrage'"), std::string::npos) << parse_error_of("Chrage at 1C");
+  EXPECT_NE(parse_error_of("Chrage at 1C until 4.2 V").find("did you mean 'Charge'?"), std::string::npos);
+  EXPECT_NE(parse_error_of("Charge at 1C untill 4.2 V").find("'untill'"), std::string::npos);
+  EXPECT_NE(parse_error_of("Charge at 1 Q until 4.2 V").find("'Q'"), std::string::npos);
+  EXPECT_NE(parse_error_of("Charge at 1C until 4.2 Vv").find("'Vv'"), std::string::npos);
+  EXPECT_NE(parse_error_of("Rest for 10 minuts").find("'minuts'"), std::string::npos);
+  EXPECT_NE(parse_error_of("Charge with kdoo until 80 % SOC").find("'kdoo'"), std::string::npos);
+  EXPECT_NE(parse_error_of("Hold at 4.2 V until C/20; Rest").find("--protocol step 2"), std::string::npos);
+  EXPECT_NE(parse_error_of("Rest").find("'for' or 'until'"), std::string::npos);
+  EXPECT_NE(parse_error_of("Charge at -1C until 4.2 V").find("positive"), std::string::npos);
+  EXPECT_NE(parse_error_of(" ; # nothing").find("no step"), std::string::npos);
+  EXPECT_NE(parse_error_of("Rest for 10 minutes (5 minute period)").find("'(5 minute period)'"), std::string::npos);
 }
 
 TEST(ProtocolParse, FilesTakeOneStepALineWithComments) {
@@ -404,23 +405,18 @@ TEST(ProtocolExport, AMatTraceHoldsTheCsvColumnsInEitherSign) {
 
 // ---- the CLI
 
-struct CliRun {
+struct StepsCliRun {
   int code = -1;
   std::string out, err;
 };
 
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
+using krbms::test::slurp;
 
-CliRun cli(const fs::path& dir, const std::string& args) {
+StepsCliRun cli(const fs::path& dir, const std::string& args) {
   const std::string cmd = std::string("'") + KRBMS_CLI + "' " + args + " >'" + (dir / "out.txt").string() + "' 2>'" +
                           (dir / "err.txt").string() + "' </dev/null";
   const int st = std::system(cmd.c_str());
-  CliRun r;
+  StepsCliRun r;
   if (st != -1 && WIFEXITED(st)) r.code = WEXITSTATUS(st);
   r.out = slurp(dir / "out.txt");
   r.err = slurp(dir / "err.txt");
@@ -429,7 +425,7 @@ CliRun cli(const fs::path& dir, const std::string& args) {
 
 TEST(ProtocolCli, AMisspeltWordIsExitThreeAndQuoted) {
   const fs::path d = temp_dir();
-  CliRun r = cli(d, "simulate --protocol 'Chrage at 1C until 4.2 V; Rest for 10 minutes'");
+  StepsCliRun r = cli(d, "simulate --protocol 'Chrage at 1C until 4.2 V; Rest for 10 minutes'");
   EXPECT_EQ(r.code, 3) << r.err;
   EXPECT_NE(r.err.find("'Chrage'"), std::string::npos) << r.err;
   r = cli(d, "grid --protocol 'Rest for 10 minuts' --out '" + (d / "g").string() + "'");
@@ -449,7 +445,7 @@ TEST(ProtocolCli, AMisspeltWordIsExitThreeAndQuoted) {
 TEST(ProtocolCli, ProtocolFileWithCommentsAndATraceInPybammSign) {
   const fs::path d = temp_dir();
   std::ofstream(d / "p.txt") << "# a short CC-CV\nCharge at 1C for 2 minutes   # CC\nRest for 30 seconds\n";
-  CliRun r = cli(d, "simulate --protocol-file '" + (d / "p.txt").string() + "' --json --trace '" + (d / "k.csv").string() + "'");
+  StepsCliRun r = cli(d, "simulate --protocol-file '" + (d / "p.txt").string() + "' --json --trace '" + (d / "k.csv").string() + "'");
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("\"end_reason\":\"for 2 minutes\""), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("\"end_reason\":\"for 30 seconds\""), std::string::npos) << r.out;

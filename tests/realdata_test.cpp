@@ -27,6 +27,7 @@
 #include "krbms/study/calibrate_fit.hpp"
 #include "krbms/study/calibrate_twin.hpp"
 #include "krbms/study/twin_validation.hpp"
+#include "test_support.hpp"
 
 #ifndef KRBMS_CLI
 #error "KRBMS_CLI must be defined as the path of the built krbms binary"
@@ -322,27 +323,7 @@ TEST(RealDataRw26, PulseOcvAtHalfLiesOnTheRestEndVoltages) {
 }
 
 // ============================================================== the built-in cell RW26 and the extract
-void expect_same_cell(const krbms::CellParams& a, const krbms::CellParams& b) {
-  EXPECT_EQ(a.name, b.name);
-  EXPECT_EQ(a.q_fresh_ah, b.q_fresh_ah);
-  EXPECT_EQ(a.r0_ohm, b.r0_ohm);
-  EXPECT_EQ(a.r1_ohm, b.r1_ohm);
-  EXPECT_EQ(a.c1_farad, b.c1_farad);
-  EXPECT_EQ(a.r2_ohm, b.r2_ohm);
-  EXPECT_EQ(a.c2_farad, b.c2_farad);
-  EXPECT_EQ(a.mass_kg, b.mass_kg);
-  EXPECT_EQ(a.cp_j_per_kg_k, b.cp_j_per_kg_k);
-  EXPECT_EQ(a.ha_w_per_k, b.ha_w_per_k);
-  EXPECT_EQ(a.ea_j_per_mol, b.ea_j_per_mol);
-  EXPECT_EQ(a.t_ref_k, b.t_ref_k);
-  EXPECT_EQ(a.r0_growth_at_soh80, b.r0_growth_at_soh80);
-  EXPECT_EQ(a.rrc_growth_at_soh80, b.rrc_growth_at_soh80);
-  EXPECT_EQ(a.soh_min, b.soh_min);
-  EXPECT_EQ(a.soh_max, b.soh_max);
-  EXPECT_EQ(a.ocv.soc, b.ocv.soc);
-  EXPECT_EQ(a.ocv.v_volt, b.ocv.v_volt);
-  EXPECT_EQ(a.source, b.source);
-}
+using krbms::test::expect_same_cell;
 
 std::string repo_file(const std::string& rel) { return (fs::path(KRBMS_SOURCE_DIR) / rel).string(); }
 

@@ -24,13 +24,14 @@
 #include "krbms/report/records.hpp"
 #include "krbms/jobs/reproduce.hpp"
 #include "krbms/base/rng.hpp"
+#include "text_files.hpp"
 
 namespace krbms {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string tmpdir(const std::string& name) {
+std::string repro_dir(const std::string& name) {
   const fs::path p = fs::temp_directory_path() / ("krbms_repro_test_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(p);
   return p.string();
@@ -44,7 +45,7 @@ ExperimentSettings tiny() {
   return s;
 }
 
-std::string first_line(const std::string& t) { return t.substr(0, t.find('\n')); }
+using krbms::test::first_line;
 
 TEST(ParallelFor, RunsEveryJobExactlyOnceOnAnyThreadCount) {
   for (unsigned threads : {1u, 2u, 7u}) {
@@ -131,7 +132,7 @@ TEST(Experiments, EachWritesWellFormedOutputs) {
     const ExperimentOutput& out = output_of(res);
     EXPECT_EQ(out.name, name);
     ASSERT_FALSE(out.parts.empty()) << name;
-    const std::string d = tmpdir(name);
+    const std::string d = repro_dir(name);
     write_experiment(d, res, MpcTuning{});
     for (const auto& p : out.parts) {
       const std::string pd = p.name.empty() ? d : d + "/" + p.name;
@@ -166,7 +167,7 @@ TEST(Experiments, EachWritesWellFormedOutputs) {
   EXPECT_THROW(run_experiment("noise", defaults), UsageError);  // no cells
   ReproduceOptions o;
   o.only = {"nope"};
-  o.out_dir = tmpdir("only_nope");
+  o.out_dir = repro_dir("only_nope");
   try {
     reproduce(o);
     FAIL() << "no exception";
@@ -355,7 +356,7 @@ TEST(Crosscell, OfflineFitRecoversAKnownReadOut) {
 
 TEST(Reproduce, WritesEveryFigureAndTraceableVerdicts) {
   ReproduceOptions o;
-  o.out_dir = tmpdir("full");
+  o.out_dir = repro_dir("full");
   o.trials = 2;
   o.horizon_s = 1500;
   o.heldout_trials = 1;

@@ -186,7 +186,7 @@ TEST(Schema, ChangingAnyOneFieldMakesEqualityFalse) {
 
 // --------------------------------------------- the same rules everywhere
 
-struct Probe {
+struct FieldProbe {
   std::string field;
   double value;
   bool accepted;
@@ -200,8 +200,8 @@ std::string exact(double v) {
 
 /// For every bounded number and integer field: the bound and the nearest values on each side.
 template <class T>
-std::vector<Probe> boundary_probes() {
-  std::vector<Probe> out;
+std::vector<FieldProbe> boundary_probes() {
+  std::vector<FieldProbe> out;
   for (const FieldInfo& f : schema::fields<T>()) {
     if (f.kind != Kind::kNumber && f.kind != Kind::kInteger) continue;
     const Range& r = f.range;
@@ -234,7 +234,7 @@ bool toml_accepts(const std::string& text) {
 
 TEST(Schema, OutOfRangeIsRefusedAlikeByValidationAndToml) {
   std::size_t n = 0;
-  for (const Probe& p : boundary_probes<Scenario>()) {
+  for (const FieldProbe& p : boundary_probes<Scenario>()) {
     Scenario s = builtin_scenario("S3");
     // The rules beyond the ranges (validate()): horizon_s >= dt_s, mismatch < 1,
     // and at most limits::kMaxStepsPerCharge steps (a tiny dt_s; issue 19).
@@ -247,7 +247,7 @@ TEST(Schema, OutOfRangeIsRefusedAlikeByValidationAndToml) {
     EXPECT_EQ(toml_accepts<Scenario>(text), p.accepted) << text;
     ++n;
   }
-  for (const Probe& p : boundary_probes<MethodParams<double>>()) {
+  for (const FieldProbe& p : boundary_probes<MethodParams<double>>()) {
     std::string v = exact(p.value);
     for (const auto& f : schema::fields<MethodParams<double>>())
       if (f.name == p.field && f.kind == Kind::kInteger) v = std::to_string(static_cast<long long>(p.value));
@@ -366,7 +366,7 @@ std::string method_of(const std::string& name) {
 // C API (krbms_init), at each bound and the nearest values on each side.
 TEST(Schema, TheCoreChecksAgreeWithTheSchemaAtEveryBoundary) {
   std::size_t n = 0;
-  for (const Probe& p : boundary_probes<MethodParams<double>>()) {
+  for (const FieldProbe& p : boundary_probes<MethodParams<double>>()) {
     MethodParams<double> mp;
     SetByName set{p.field, p.value};
     schema::describe(mp, set);
@@ -421,7 +421,7 @@ int cli_code(const std::string& args) {
 }
 
 TEST(Schema, OutOfRangeMethodParametersAreRefusedByTheCliAsTheSchemaSays) {
-  for (const Probe& p : boundary_probes<MethodParams<double>>()) {
+  for (const FieldProbe& p : boundary_probes<MethodParams<double>>()) {
     std::string v = exact(p.value);
     for (const auto& f : schema::fields<MethodParams<double>>())
       if (f.name == p.field && f.kind == Kind::kInteger) v = std::to_string(static_cast<long long>(p.value));
@@ -522,7 +522,7 @@ std::string with_line(const CellParams& c, const std::string& field, const std::
 TEST(CellSchema, OutOfRangeIsRefusedAlikeByValidationAndTomlNamingTheField) {
   const CellParams rw9 = builtin_cell("RW9");
   std::size_t n = 0, refused = 0;
-  for (const Probe& p : boundary_probes<CellParams>()) {
+  for (const FieldProbe& p : boundary_probes<CellParams>()) {
     CellParams c = rw9;
     schema::describe(c, SetByName{p.field, p.value});
     // The one rule beyond the ranges: soh_min <= soh_max.
@@ -666,7 +666,7 @@ TEST(SupervisorSchema, ChangingAnyOneFieldChangesEqualityAndTheFloatCopy) {
 
 TEST(SupervisorSchema, OutOfRangeIsRefusedAlikeByValidationAndTomlNamingTheField) {
   std::size_t n = 0, refused = 0;
-  for (const Probe& p : boundary_probes<Sup>()) {
+  for (const FieldProbe& p : boundary_probes<Sup>()) {
     const bool integer = p.field == "debounce" || p.field == "model_debounce";
     const std::string value = integer ? std::to_string(static_cast<long long>(p.value)) : exact(p.value);
     std::string msg, toml_msg;

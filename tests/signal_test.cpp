@@ -29,6 +29,7 @@
 #include "krbms/jobs/results_folder.hpp"
 #include "krbms/study/parallel.hpp"
 #include "temp_dir.hpp"
+#include "text_files.hpp"
 
 #ifndef KRBMS_CLI
 #error "KRBMS_CLI must be defined as the path of the built krbms binary"
@@ -41,19 +42,9 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using krbms::test::slurp;
 
-std::vector<std::string> lines_of(const std::string& s) {
-  std::vector<std::string> out;
-  std::istringstream in(s);
-  for (std::string l; std::getline(in, l);) out.push_back(l);
-  return out;
-}
+using krbms::test::lines_of;
 
 std::set<std::string> entries(const fs::path& dir) {
   std::set<std::string> names;

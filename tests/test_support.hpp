@@ -1,5 +1,7 @@
 // Shared fixtures for the tests: a believed model and context from a built-in cell.
 #pragma once
+#include <gtest/gtest.h>
+
 #include <cstring>
 #include <string>
 #include <vector>
@@ -38,6 +40,29 @@ MethodParams<S> params_for(const std::string& method) {
   if (method == "kr_frozen")
     for (int k = 0; k < 16; ++k) p.frozen_w2.push_back(0.02 * (k % 5) - 0.04);
   return p;
+}
+
+/// Every field of two cells equal (EXPECT_EQ, so every difference is reported).
+inline void expect_same_cell(const CellParams& a, const CellParams& b) {
+  EXPECT_EQ(a.name, b.name);
+  EXPECT_EQ(a.source, b.source);
+  EXPECT_EQ(a.q_fresh_ah, b.q_fresh_ah);
+  EXPECT_EQ(a.r0_ohm, b.r0_ohm);
+  EXPECT_EQ(a.r1_ohm, b.r1_ohm);
+  EXPECT_EQ(a.c1_farad, b.c1_farad);
+  EXPECT_EQ(a.r2_ohm, b.r2_ohm);
+  EXPECT_EQ(a.c2_farad, b.c2_farad);
+  EXPECT_EQ(a.mass_kg, b.mass_kg);
+  EXPECT_EQ(a.cp_j_per_kg_k, b.cp_j_per_kg_k);
+  EXPECT_EQ(a.ha_w_per_k, b.ha_w_per_k);
+  EXPECT_EQ(a.ea_j_per_mol, b.ea_j_per_mol);
+  EXPECT_EQ(a.t_ref_k, b.t_ref_k);
+  EXPECT_EQ(a.r0_growth_at_soh80, b.r0_growth_at_soh80);
+  EXPECT_EQ(a.rrc_growth_at_soh80, b.rrc_growth_at_soh80);
+  EXPECT_EQ(a.soh_min, b.soh_min);
+  EXPECT_EQ(a.soh_max, b.soh_max);
+  EXPECT_EQ(a.ocv.soc, b.ocv.soc);
+  EXPECT_EQ(a.ocv.v_volt, b.ocv.v_volt);
 }
 
 }  // namespace krbms::test

@@ -44,7 +44,7 @@ struct FaultCli {
   bool r_supervised = false, r_json = false;
 };
 
-FaultCli& state() {
+FaultCli& fault_cli() {
   static FaultCli s;
   return s;
 }
@@ -126,7 +126,7 @@ int run_one(FaultCli& c) {
 }  // namespace
 
 void krbms_add_fault_commands(CLI::App& app) {
-  FaultCli& c = state();
+  FaultCli& c = fault_cli();
   c.faults = app.add_subcommand(
       "faults", "robustness campaign: every controller x fault class x trials, with and without the safety "
                 "supervisor, plus open-loop fuzzing (docs/safety.md)");
@@ -175,7 +175,7 @@ void krbms_add_fault_commands(CLI::App& app) {
 }
 
 int krbms_run_fault_commands(const CLI::App&) {
-  FaultCli& c = state();
+  FaultCli& c = fault_cli();
   if (c.faults && c.faults->parsed()) return run_campaign(c);
   if (c.run && c.run->parsed()) return run_one(c);
   return -1;

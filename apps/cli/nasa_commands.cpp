@@ -27,7 +27,7 @@ struct NasaCli {
   bool insp_json = false;
 };
 
-NasaCli& state() {
+NasaCli& nasa_cli() {
   static NasaCli s;
   return s;
 }
@@ -101,7 +101,7 @@ int run_extract(NasaCli& c) {
 }  // namespace
 
 void add_nasa_commands(CLI::App& app) {
-  NasaCli& c = state();
+  NasaCli& c = nasa_cli();
   c.calibrate = app.add_subcommand("calibrate", "calibrate a cell from a NASA RW .mat file (spec 6) into a cell TOML");
   c.calibrate->add_option("file", c.cal_file, "NASA Randomized Battery Usage .mat file (MAT level 5 or 7.3)")->required();
   c.calibrate->add_option("--out", c.cal_out, "cell TOML to write (read it with --cell-file)")->required();
@@ -125,7 +125,7 @@ void add_nasa_commands(CLI::App& app) {
 }
 
 int dispatch_nasa_commands() {
-  NasaCli& c = state();
+  NasaCli& c = nasa_cli();
   if (c.calibrate && c.calibrate->parsed()) return run_calibrate(c);
   if (c.inspect && c.inspect->parsed()) return run_inspect(c);
   if (c.extract && c.extract->parsed()) return run_extract(c);

@@ -67,9 +67,7 @@ enum : int {
 constexpr std::uint32_t kFlagComplex = 0x0800, kFlagLogical = 0x0200;
 constexpr std::size_t kHeaderBytes = 128;
 constexpr std::uint64_t kUnbounded = std::numeric_limits<std::uint64_t>::max();
-/// deflate cannot expand data by more than ~1032:1 (zlib FAQ); used to bound
-/// what a compressed variable can still hold before allocating for it.
-constexpr std::uint64_t kMaxInflateRatio = 1032;
+using detail::kMaxInflateRatio;
 constexpr std::size_t kIoChunk = 64 * 1024;
 
 std::size_t storage_bytes(std::uint32_t type) {

@@ -11,6 +11,11 @@
 
 namespace krbms::nasa::detail {
 
+/// deflate cannot expand data by more than ~1032:1 (zlib FAQ, "What is the
+/// maximum compression ratio?"): bounds what a compressed variable can hold
+/// before either reader allocates for it.
+inline constexpr std::uint64_t kMaxInflateRatio = 1032;
+
 /// The fields every element of data.step must have, in the order of FieldId.
 enum FieldId : int { kComment, kType, kRelativeTime, kTime, kVoltage, kCurrent, kTemperature, kDate, kFieldCount };
 inline constexpr const char* kFieldNames[kFieldCount] = {"comment", "type",    "relativeTime", "time",

@@ -22,8 +22,6 @@ namespace {
 
 using Impl = StepReader::Impl;
 
-/// deflate cannot expand data by more than ~1032:1 (zlib FAQ).
-constexpr hsize_t kMaxInflateRatio = 1032;
 /// References read per field at a time (8 bytes each).
 constexpr hsize_t kRefBlock = 1024;
 

@@ -66,7 +66,7 @@ std::filesystem::path plot_folder(const std::string& dir) {
 }
 
 /// A path as a single-quoted gnuplot string ('' stands for ').
-std::string quote(const std::filesystem::path& p) {
+std::string quote_path(const std::filesystem::path& p) {
   std::string s = "'";
   for (char c : p.string()) s += c == '\'' ? std::string("''") : std::string(1, c);
   return s + "'";
@@ -213,7 +213,7 @@ void write_calibration_plots(const CalibrationResult& r, const std::string& dir)
   const std::string ocv_body =
       "set title 'OCV-SOC of " + r.cell.name + " from data.step(" + std::to_string(r.r_int_step) + ")'\n"
       "set xlabel 'state of charge [-]'\nset ylabel 'open-circuit voltage [V]'\nset grid\nset key bottom right\n"
-      "plot " + quote(d / "ocv.dat") + " index 1 using 1:2 with lines lw 1 lc rgb '#999999' title 'paper: V - I R_{int}', \\\n"
+      "plot " + quote_path(d / "ocv.dat") + " index 1 using 1:2 with lines lw 1 lc rgb '#999999' title 'paper: V - I R_{int}', \\\n"
       "     '' index 1 using 1:3 with lines lw 1 lc rgb '#3377cc' title 'rc: V - I R_0 - V_1 - V_2" +
       std::string(r.dynamic.fitted ? " (RC of the rest after the discharge)" : "") + "', \\\n" +
       (r.ocv_average.soc.empty() ? std::string() : "     '' index 3 using 1:2 with lines lw 1 dt 2 lc rgb '#33aa55' title 'average of reference charge and discharge', \\\n") +
@@ -223,11 +223,11 @@ void write_calibration_plots(const CalibrationResult& r, const std::string& dir)
   const std::string soh_body =
       "set title 'SOH of " + r.cell.name + " (Q_{fresh} = " + printf_number("%.4f", r.q_fresh_ah) + " Ah)'\n"
       "set xlabel 'reference discharge [#]'\nset ylabel 'state of health = capacity / Q_{fresh} [-]'\nset grid\n"
-      "plot " + quote(d / "soh.dat") + " using 1:4 with linespoints pt 7 lc rgb '#3377cc' title 'SOH'\n";
+      "plot " + quote_path(d / "soh.dat") + " using 1:4 with linespoints pt 7 lc rgb '#3377cc' title 'SOH'\n";
   for (const auto& [name, body] : {std::pair<std::string, std::string>{"ocv", ocv_body}, {"soh", soh_body}})
     run_gnuplot((d / (name + ".gp")).string(), {(d / (name + ".png")).string()},
                 [&body = body](const std::vector<std::string>& out) {
-                  return "set terminal pngcairo size 900,600 enhanced\nset output " + quote(out[0]) + "\n" + body;
+                  return "set terminal pngcairo size 900,600 enhanced\nset output " + quote_path(out[0]) + "\n" + body;
                 });
 }
 
@@ -357,7 +357,7 @@ void write_validation_plot(const ValidationResult& r, const std::string& dir, co
         << (r.trace.v_meas_v[k] - r.trace.v_sim_v[k]) * 1e3 << " " << r.trace.i_a[k] << "\n";
     write_file_atomic((d / "validation.dat").string(), o.str());
   }
-  const std::string dat = quote(d / "validation.dat");
+  const std::string dat = quote_path(d / "validation.dat");
   const std::string body =
       "set multiplot layout 2,1 title '" + title + ": data.step(" + std::to_string(r.first_step) + ".." + std::to_string(r.last_step) +
       "), RMSE " + printf_number("%.1f", r.rmse_v * 1e3) + " mV, max " + printf_number("%.0f", r.max_abs_v * 1e3) + " mV'\n"
@@ -369,7 +369,7 @@ void write_validation_plot(const ValidationResult& r, const std::string& dir, co
       "unset multiplot\n";
   run_gnuplot((d / "validation.gp").string(), {(d / "validation.png").string()},
               [&body](const std::vector<std::string>& out) {
-                return "set terminal pngcairo size 1100,750 enhanced\nset output " + quote(out[0]) + "\n" + body;
+                return "set terminal pngcairo size 1100,750 enhanced\nset output " + quote_path(out[0]) + "\n" + body;
               });
 }
 

@@ -6,7 +6,7 @@ namespace krbms {
 
 namespace {
 
-std::string label(const std::string& method) { return method == "cccv" ? "CC-CV" : method == "konly" ? "K-only" : method; }
+std::string paper_label(const std::string& method) { return method == "cccv" ? "CC-CV" : method == "konly" ? "K-only" : method; }
 
 }  // namespace
 
@@ -31,7 +31,7 @@ std::string protocol_study_md(const ProtocolStudy& s, std::uint64_t trials) {
   o += "|---|---|---|---:|---:|---:|\n";
   for (const auto& r : s.rows)
     o += fmt::format("| {} | {} | {} | {:.0f} / {:.0f} | {:.1f} / {:.1f} | {:.1f} ({:.0f}-{:.0f}) / {:.1f} |\n", r.candidate,
-                     r.scenario, label(r.method), r.t80_s, r.paper_t80_s, r.ov_mv, r.paper_ov_mv, r.rmse_mv,
+                     r.scenario, paper_label(r.method), r.t80_s, r.paper_t80_s, r.ov_mv, r.paper_ov_mv, r.rmse_mv,
                      r.rmse_min_mv, r.rmse_max_mv, r.paper_rmse_mv);
   return o;
 }

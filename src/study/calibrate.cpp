@@ -51,8 +51,6 @@ std::vector<double> CalibrationResult::soh() const {
 
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kPi = 3.14159265358979323846;
 /// Distinct (type, comment) pairs tracked by the statistics; more are counted.
 constexpr std::size_t kMaxGroups = 256;
 /// Ties of the resampled OCV table are broken by this much (it must be
@@ -64,7 +62,6 @@ bool is_reference_discharge(const nasa::Step& s) {
 }
 
 // The step comments of the RW files the calibration reads (docs/nasa.md):
-bool starts_with(const std::string& s, const char* p) { return s.rfind(p, 0) == 0; }
 /// 'pulsed load (rest)', 'pulsed load (discharge)'.
 bool is_pulsed_load(const nasa::Step& s) { return starts_with(nasa::normalized_comment(s.comment), "pulsed load"); }
 /// 'rest post pulsed load': the rest that closes a pulsed-load test.
@@ -120,6 +117,13 @@ std::string step_label(const nasa::Step& s) {
 /// discharge, each evaluated at its boundary sample (noise / sqrt(k)).
 constexpr std::size_t kStepFitSamples = 5;
 
+}  // namespace
+
+// Named, not anonymous: Calibrator::State holds a Tail and RefSummaries, and a
+// class may not hold a type of the anonymous namespace from another file (GCC's
+// -Wsubobject-linkage, which a unity build would trip).
+namespace calibrator_detail {
+
 /// The end of a step (what R_int needs of the rest before a discharge).
 struct Tail {
   bool valid = false;
@@ -130,6 +134,18 @@ struct Tail {
   double t[kStepFitSamples] = {}, v[kStepFitSamples] = {}, i[kStepFitSamples] = {};  ///< relativeTime, V, I
   double temp_c = kNaN;                                     ///< last temperature sample
 };
+
+struct RefSummary {
+  ReferenceDischarge r;
+  double raw_charge_ah = 0.0;  ///< integral of the stored current
+};
+
+}  // namespace calibrator_detail
+
+namespace {
+
+using calibrator_detail::RefSummary;
+using calibrator_detail::Tail;
 
 /// Least-squares line through (t, v), evaluated at t_eval (the mean for one point).
 double line_at(const double* t, const double* v, std::size_t n, double t_eval) {
@@ -146,11 +162,6 @@ double mean_of(const double* v, std::size_t n) {
   for (std::size_t k = 0; k < n; ++k) s += v[k];
   return s / static_cast<double>(n);
 }
-
-struct RefSummary {
-  ReferenceDischarge r;
-  double raw_charge_ah = 0.0;  ///< integral of the stored current
-};
 
 // ------------------------------------------------------------ two-exponential fit
 struct Exp2 {
@@ -302,8 +313,8 @@ OcvTable resample_ocv(const std::vector<double>& soc, const std::vector<double>&
   if (!(lo_s <= 0.01 && hi_s >= 0.99))
     throw InputError(where + ": the OCV samples span SOC " + printf_number("%.3f", lo_s) + "-" + printf_number("%.3f", hi_s) + ", not 0-1");
   const std::size_t m = std::clamp<std::size_t>(points, 2, 64);
-  std::vector<double> grid(m), val(m);
-  for (std::size_t k = 0; k < m; ++k) grid[k] = 0.5 * (1.0 - std::cos(kPi * static_cast<double>(k) / static_cast<double>(m - 1)));
+  const std::vector<double> grid = ocv_grid(m);  // cosine-spaced, 0 and 1 exact
+  std::vector<double> val(m);
   const double mean_gap = (hi_s - lo_s) / static_cast<double>(n - 1);
   auto lower = [&](double x) {  // first index with s >= x
     std::size_t a = 0, b = n;

@@ -69,9 +69,9 @@ std::string date_string(double t_abs_s) {
   return buf;
 }
 
-class Runner {
+class TwinRunner {
  public:
-  Runner(const TwinProtocol& p, const std::function<void(const nasa::Step&)>& sink)
+  TwinRunner(const TwinProtocol& p, const std::function<void(const nasa::Step&)>& sink)
       : p_(p), sink_(sink), rng_(p.seed), noise_(p.seed ^ 0x9E3779B97F4A7C15ULL) {}
 
   TwinTruth run() {
@@ -213,7 +213,7 @@ class Runner {
 }  // namespace
 
 TwinTruth generate_twin_steps(const TwinProtocol& p, const std::function<void(const nasa::Step&)>& sink) {
-  return Runner(p, sink).run();
+  return TwinRunner(p, sink).run();
 }
 
 }  // namespace krbms

@@ -60,7 +60,7 @@ double cost_of(const std::vector<double>& r) {
   return c;
 }
 
-double nlopt_cost(const std::vector<double>& x, std::vector<double>& /*grad: BOBYQA is derivative-free*/, void* data) {
+double fit_cost(const std::vector<double>& x, std::vector<double>& /*grad: BOBYQA is derivative-free*/, void* data) {
   auto* o = static_cast<Objective*>(data);
   ++o->evaluations;
   return cost_of(residuals(apply_paper_fit(*o->cell, from_log(x)), *o->targets, *o->opt));
@@ -145,7 +145,7 @@ PaperFitCell fit_cell_to_rows(const CellParams& cell, const std::vector<PaperFit
   nlopt::opt solver(nlopt::LN_BOBYQA, kPaperFitParams);
   solver.set_lower_bounds(lb);
   solver.set_upper_bounds(ub);
-  solver.set_min_objective(nlopt_cost, &obj);
+  solver.set_min_objective(fit_cost, &obj);
   solver.set_xtol_rel(opt.xtol_rel);
   solver.set_maxeval(opt.max_evaluations);
   solver.set_initial_step(std::vector<double>(kPaperFitParams, 0.3));  // ~35 % moves at first

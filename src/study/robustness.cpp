@@ -35,9 +35,9 @@ constexpr const char* kRealCellBelief = "RW9";
 
 double p95(std::vector<double> v) { return quantile_nearest_rank(std::move(v), 0.95); }
 
-struct Key {
+struct CaseKey {
   std::string cell, scenario, mismatch;
-  bool operator<(const Key& o) const {
+  bool operator<(const CaseKey& o) const {
     return std::tie(cell, scenario, mismatch) < std::tie(o.cell, o.scenario, o.mismatch);
   }
 };
@@ -52,7 +52,7 @@ bool meets(double p95_ov, double ratio) { return p95_ov <= kGoalP95OvMv && ratio
 
 std::string fmt1(double v) { return printf_number("%.1f", v); }
 
-RobustnessVerdict verdict_of(const std::string& cls, const std::map<std::string, const RobustnessClassRow*>& by) {
+RobustnessVerdict class_verdict(const std::string& cls, const std::map<std::string, const RobustnessClassRow*>& by) {
   RobustnessVerdict v;
   v.mismatch = cls;
   const RobustnessClassRow* kr = by.count("kr") ? by.at("kr") : nullptr;
@@ -153,12 +153,12 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
         detail::run_part("rw26", s, {rw26}, real, robustness_methods(), s.params, "robustness rw26"));
 
   // Collect the trials of every (cell, scenario, class) per method, in trial order.
-  std::map<Key, Samples> samples;
-  std::vector<Key> order;
+  std::map<CaseKey, Samples> samples;
+  std::vector<CaseKey> order;
   for (const auto& part : out.parts)
     for (const auto& r : part.runs) {
       const auto& o = origin.at(r.scenario);
-      const Key k{r.cell, o.first, o.second};
+      const CaseKey k{r.cell, o.first, o.second};
       auto [it, fresh] = samples.try_emplace(k);
       if (fresh) order.push_back(k);
       it->second.ov[r.method].push_back(r.ov_mv);
@@ -168,7 +168,7 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
   // Class pools: per (class, method) the concatenated trials, in one fixed order.
   std::map<std::string, Samples> pools;
   std::map<std::string, std::vector<std::size_t>> rows_of_class;
-  for (const Key& k : order) {
+  for (const CaseKey& k : order) {
     const Samples& sm = samples.at(k);
     const double oracle_t80 = summarize(sm.t80.at("oracle")).mean;
     const std::vector<double>& kdo_ov = sm.ov.at("kdo");
@@ -232,7 +232,7 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
       out.classes.push_back(cr);
     }
     for (std::size_t k = first; k < out.classes.size(); ++k) by[out.classes[k].method] = &out.classes[k];
-    out.verdicts.push_back(verdict_of(c.id, by));
+    out.verdicts.push_back(class_verdict(c.id, by));
   }
   return out;
 }

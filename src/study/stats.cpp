@@ -1,4 +1,5 @@
 #include "krbms/study/stats.hpp"
+#include "krbms/base/constants.hpp"
 
 #include <algorithm>
 #include <boost/math/distributions/students_t.hpp>
@@ -9,8 +10,6 @@
 namespace krbms {
 
 namespace {
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 double mean_of(const std::vector<double>& x) {
   double s = 0.0;

@@ -8,12 +8,12 @@
 #include "krbms/base/constants.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/plant.hpp"
+#include "krbms/sim/text.hpp"
 
 namespace krbms {
 
 namespace {
 
-bool starts_with(const std::string& s, const char* p) { return s.rfind(p, 0) == 0; }
 
 /// Steps that belong to a reference cycle or a pulsed-load test (what the
 /// calibration fits use), by comment.

@@ -3,7 +3,13 @@
 // and listed in docs/assumptions.md.
 #pragma once
 
+#include <limits>
+
 namespace krbms {
+/// "No value": a quiet NaN (an estimate not made, a statistic of no samples).
+inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+inline constexpr double kInf = std::numeric_limits<double>::infinity();
+
 namespace phys {
 /// Molar gas constant [J/(mol K)] (CODATA 2018, exact).
 inline constexpr double kGasConstant_j_per_mol_k = 8.314462618;

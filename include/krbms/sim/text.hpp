@@ -36,4 +36,7 @@ std::string md_text(const std::string& s);
 /// when `text` holds a byte below 0x20 or 0x7F (names are one printable line).
 void require_printable(const std::string& where, const std::string& field, const std::string& text);
 
+/// True when `s` begins with `prefix`.
+inline bool starts_with(const std::string& s, const char* prefix) { return s.rfind(prefix, 0) == 0; }
+
 }  // namespace krbms
