@@ -28,10 +28,14 @@ set_property(CACHE KRBMS_WITH_HDF5 PROPERTY STRINGS AUTO ON OFF)
 if(KRBMS_BUILD_TESTS AND NOT KRBMS_BUILD_CLI)
   message(FATAL_ERROR "krbms: KRBMS_BUILD_TESTS=ON needs KRBMS_BUILD_CLI=ON (the tests run the CLI)")
 endif()
-# The front ends compile as a few unity batches: each of their files parsed
-# CLI11 or pybind11 again. (A precompiled GoogleTest did not shorten the
-# tests' build: their time is in instantiation, not parsing.)
-option(KRBMS_UNITY "Unity-build the CLI and the Python module" ON)
+# Every multi-file target compiles as a few unity batches: each file parsed
+# Eigen, nlohmann-json, fmt and CLI11, GoogleTest or pybind11 again, and
+# instantiated the same templates again. On 2 cores (g++ 12) this takes a
+# third off the build (docs/build.md). (A precompiled header did not help:
+# the time is in instantiation more than in parsing.) File-local names must
+# therefore be unique within a target; -DKRBMS_UNITY=OFF for a file-by-file
+# build while editing.
+option(KRBMS_UNITY "Unity-build the libraries, the CLI, the tests and the Python module" ON)
 set(KRBMS_UNITY_BATCH 6 CACHE STRING "Source files per unity batch (KRBMS_UNITY)")
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -164,6 +168,7 @@ target_link_libraries(krbms_jobs PUBLIC krbms_report)
 set(KRBMS_LAYER_LIBRARIES krbms_sim krbms_study krbms_io krbms_report krbms_jobs)
 foreach(lib IN LISTS KRBMS_LAYER_LIBRARIES)
   target_link_libraries(${lib} PRIVATE $<BUILD_INTERFACE:krbms_warnings>)
+  set_target_properties(${lib} PROPERTIES UNITY_BUILD ${KRBMS_UNITY} UNITY_BUILD_BATCH_SIZE ${KRBMS_UNITY_BATCH})
 endforeach()
 # The whole host library, for the front ends.
 add_library(krbms INTERFACE)

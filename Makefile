@@ -6,8 +6,14 @@ BUILD ?= build
 ASAN_BUILD ?= build-asan
 # The sanitized build: -Og with line tables (-g1) compiles in 40 % less CPU
 # time than -O1 (g++ 12, krbms_study: 160 s against 267 s) and still gives
-# file:line in every ASan/UBSan report; its tests run in about 2.5 min.
+# file:line in every ASan/UBSan report; its tests run in about 2.5 min. It
+# leaves out `krbms bench` (-DKRBMS_CLI_BENCH=OFF): timings under ASan mean
+# nothing, and no test runs it there.
 ASAN_OPT ?= -Og -g1 -DNDEBUG
+# Ninja (ninja-build, from install-deps) for a new build folder: its one job
+# pool keeps both cores busy across targets. A folder configured before keeps
+# its generator (CMake refuses to switch).
+generator = $(if $(wildcard $(1)/CMakeCache.txt),,$(if $(shell command -v ninja),-G Ninja,))
 
 .PHONY: run test deps build build-asan bench clean python python-bench
 
@@ -15,7 +21,7 @@ deps:
 	@bash scripts/install-deps.sh
 
 build: deps
-	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release -DKRBMS_WERROR=ON >/dev/null
+	cmake -S . -B $(BUILD) $(call generator,$(BUILD)) -DCMAKE_BUILD_TYPE=Release -DKRBMS_WERROR=ON >/dev/null
 	cmake --build $(BUILD) -j $(JOBS)
 
 run: build
@@ -23,8 +29,9 @@ run: build
 
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
-	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$(ASAN_OPT)" \
-	  "-DCMAKE_C_FLAGS_RELWITHDEBINFO=$(ASAN_OPT)" -DKRBMS_WERROR=ON -DKRBMS_SANITIZE=ON -DKRBMS_BUILD_BENCH=OFF >/dev/null
+	cmake -S . -B $(ASAN_BUILD) $(call generator,$(ASAN_BUILD)) -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$(ASAN_OPT)" \
+	  "-DCMAKE_C_FLAGS_RELWITHDEBINFO=$(ASAN_OPT)" -DKRBMS_WERROR=ON -DKRBMS_SANITIZE=ON -DKRBMS_BUILD_BENCH=OFF \
+	  -DKRBMS_CLI_BENCH=OFF >/dev/null
 	cmake --build $(ASAN_BUILD) -j $(JOBS)
 	cd $(ASAN_BUILD) && ctest --output-on-failure -j $(JOBS)
 

@@ -60,12 +60,23 @@ target_compile_options(krbms_core_cpp_consumer PRIVATE -fno-exceptions -fno-rtti
 target_link_libraries(krbms_core_cpp_consumer PRIVATE krbms_core Eigen3::Eigen krbms_warnings)
 endif()
 
-# The CLI: `krbms bench` and `krbms firmware-trace`.
+# The CLI: `krbms bench` and `krbms firmware-trace`. `make test` builds its
+# sanitized copy without `krbms bench`: timings under ASan mean nothing, no
+# test runs it there, and its timing loops over every controller are the
+# CLI's largest file (a sixth of that build's CPU time in the CLI).
+option(KRBMS_CLI_BENCH "Build the CLI's `krbms bench` command" ON)
 if(TARGET krbms_cli)
-  target_sources(krbms_cli PRIVATE ${PROJECT_SOURCE_DIR}/apps/cli/core_commands.cpp
-                                   ${PROJECT_SOURCE_DIR}/apps/cli/bench_command.cpp
+  if(KRBMS_CLI_BENCH)
+    set(_krbms_bench_source ${PROJECT_SOURCE_DIR}/apps/cli/bench_command.cpp)
+  else()
+    set(_krbms_bench_source ${PROJECT_SOURCE_DIR}/apps/cli/bench_command_none.cpp)
+  endif()
+  target_sources(krbms_cli PRIVATE ${PROJECT_SOURCE_DIR}/apps/cli/core_commands.cpp ${_krbms_bench_source}
                                    ${PROJECT_SOURCE_DIR}/apps/cli/firmware_trace.cpp)
   target_link_libraries(krbms_cli PRIVATE krbms_core)
+endif()
+if(TARGET krbms_tests)
+  target_compile_definitions(krbms_tests PRIVATE KRBMS_CLI_HAS_BENCH=$<BOOL:${KRBMS_CLI_BENCH}>)
 endif()
 
 if(TARGET krbms_bench)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs the Debian packages krbms needs, only those that are missing.
 set -euo pipefail
-pkgs=(build-essential cmake libeigen3-dev libboost-dev libcli11-dev libtomlplusplus-dev nlohmann-json3-dev
+pkgs=(build-essential cmake ninja-build libeigen3-dev libboost-dev libcli11-dev libtomlplusplus-dev nlohmann-json3-dev
       libfmt-dev libgtest-dev libbenchmark-dev gnuplot-nox libmatio-dev libnlopt-cxx-dev pkg-config
       python3-dev pybind11-dev python3-numpy python3-pytest  # Python module (docs/python.md); plots: python3-matplotlib
       python3-setuptools python3-pip python3-wheel           # pip install --no-build-isolation . (pyproject.toml)

@@ -2,9 +2,11 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 file(GLOB KRBMS_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 add_executable(krbms_tests ${KRBMS_TEST_SOURCES})
+set_target_properties(krbms_tests PROPERTIES UNITY_BUILD ${KRBMS_UNITY} UNITY_BUILD_BATCH_SIZE ${KRBMS_UNITY_BATCH})
 target_link_libraries(krbms_tests PRIVATE krbms GTest::gtest GTest::gtest_main krbms_warnings)
 target_compile_definitions(krbms_tests PRIVATE KRBMS_CLI="$<TARGET_FILE:krbms_cli>" KRBMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(krbms_tests krbms_cli)
+# The tests run the CLI, but do not wait for it to compile: the two build in
+# parallel, and `cmake --build` (all targets) builds both before ctest.
 gtest_discover_tests(krbms_tests DISCOVERY_TIMEOUT 60)
 
 # Its own executable: it replaces the global operator new to count allocations.

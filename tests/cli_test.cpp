@@ -18,6 +18,7 @@
 #include "krbms/sim/methods.hpp"
 #include "krbms/sim/scenario.hpp"
 #include "krbms/sim/builtin_cells.hpp"
+#include "krbms_core.h"
 #include "temp_dir.hpp"
 #include "text_files.hpp"
 
@@ -31,12 +32,8 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 using krbms::test::contains;
-
-
 using krbms::test::slurp;
-
 using krbms::test::spit;
-
 using krbms::test::quote;
 
 /// A unique folder per test for the CLI's output files, removed afterwards.
@@ -411,5 +408,53 @@ TEST_F(CliTest, ExportedCellsDifferPerCell) {
   }
   EXPECT_EQ(texts.size(), krbms::builtin_cell_names().size());
 }
+
+#if KRBMS_CLI_HAS_BENCH
+// `krbms bench --quick --json`: one object with a timing for every method the
+// controllers build (the oracle reported as skipped), percentiles in order,
+// and the C API's sizes as this test's own compiler sees them.
+TEST_F(CliTest, BenchJsonTimesEveryMethodWithOrderedPercentiles) {
+  const Run r = cli("bench --quick --json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const json j = json::parse(r.out);
+  for (const auto& info : krbms::methods()) {
+    SCOPED_TRACE(info.name);
+    if (info.needs_plant) {
+      ASSERT_TRUE(j.contains("skipped"));
+      EXPECT_CONTAINS(j["skipped"].dump(), info.name);
+      continue;
+    }
+    for (const char* key : {"step_ns", "step_p50_ns", "step_p99_ns", "step_p999_ns", "step_max_ns", "step_f32_ns",
+                            "charge_ms", "sim_step_ns"}) {
+      ASSERT_TRUE(j[key].contains(info.name)) << key;
+      const double v = j[key][info.name].get<double>();
+      EXPECT_TRUE(std::isfinite(v) && v >= 0.0) << key << " = " << v;
+    }
+    const double p50 = j["step_p50_ns"][info.name], p99 = j["step_p99_ns"][info.name],
+                 p999 = j["step_p999_ns"][info.name], pmax = j["step_max_ns"][info.name];
+    EXPECT_LE(p50, p99);
+    EXPECT_LE(p99, p999);
+    EXPECT_LE(p999, pmax);
+    // A whole charge includes every controller step of it: at least as long as the steps alone.
+    EXPECT_GE(j["sim_step_ns"][info.name].get<double>(), 0.5 * j["step_ns"][info.name].get<double>());
+    EXPECT_EQ(j["capi_step_ns"].contains(info.name), info.in_core);
+    if (info.in_core) {
+      EXPECT_LE(j["state_bytes"][info.name].get<double>(), sizeof(krbms_controller));
+    }
+  }
+  EXPECT_EQ(j["handle_bytes"]["krbms_controller"].get<std::size_t>(), sizeof(krbms_controller));
+  EXPECT_EQ(j["handle_bytes"]["krbms_controllerf"].get<std::size_t>(), sizeof(krbms_controllerf));
+  EXPECT_GT(j["grid_threads"].get<unsigned>(), 0u);
+}
+#else
+// The sanitized build of `make test` leaves `krbms bench` out (cmake/core.cmake):
+// the command still parses and says why it does nothing, as a usage error.
+TEST_F(CliTest, BenchLeftOutOfThisBuildSaysSo) {
+  const Run r = cli("bench --quick");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_CONTAINS(r.err, "krbms: bench: this krbms was built without it (-DKRBMS_CLI_BENCH=OFF");
+  EXPECT_EQ(r.out, "");
+}
+#endif
 
 }  // namespace

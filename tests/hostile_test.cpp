@@ -36,9 +36,7 @@ namespace {
 namespace fs = std::filesystem;
 
 using krbms::test::slurp;
-
 using krbms::test::spit;
-
 using krbms::test::quote;
 
 /// Peak memory a probe may use: 256 MB (issue 19), 1 GB under ASan, whose

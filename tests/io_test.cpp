@@ -85,9 +85,7 @@ class TempDir {
 };
 
 using krbms::test::slurp;
-
 using krbms::test::spit;
-
 using krbms::test::expect_same_cell;
 
 void expect_same_scenario(const Scenario& a, const Scenario& b) {

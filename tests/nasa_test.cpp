@@ -55,9 +55,7 @@ using krbms::nasa::StepReader;
 using nlohmann::json;
 
 using krbms::test::contains;
-
 using krbms::test::slurp;
-
 using krbms::test::spit;
 
 /// A small protocol: three reference cycles, short random-walk blocks.

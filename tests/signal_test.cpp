@@ -43,7 +43,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 using krbms::test::slurp;
-
 using krbms::test::lines_of;
 
 std::set<std::string> entries(const fs::path& dir) {

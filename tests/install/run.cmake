@@ -62,7 +62,8 @@ elseif(STEP STREQUAL "subproject")
       -DCMAKE_C_COMPILER=${CC} -DCMAKE_CXX_COMPILER=${CXX} -DKRBMS_SOURCE_DIR=${KRBMS_SOURCE_DIR}
       -DCMAKE_DISABLE_FIND_PACKAGE_CLI11=ON -DCMAKE_DISABLE_FIND_PACKAGE_GTest=ON
       -DCMAKE_DISABLE_FIND_PACKAGE_benchmark=ON -DCMAKE_DISABLE_FIND_PACKAGE_pybind11=ON
-      -DKRBMS_WITH_MATIO=OFF -DKRBMS_WITH_HDF5=OFF)
+      -DKRBMS_WITH_MATIO=OFF -DKRBMS_WITH_HDF5=OFF
+      -DKRBMS_UNITY=OFF)  # file by file, so that the one object below exists under its own name
   set(cfg "${run_out}")
   if(NOT cfg MATCHES "krbms optional parts: on: none; off: NASA .mat writer \\(libmatio\\), MAT 7.3 reader \\(libhdf5\\)")
     message(FATAL_ERROR "the configuration does not say what is off:\n${cfg}")
