@@ -88,7 +88,7 @@ if(KRBMS_BUILD_TESTS AND TARGET krbms_tests)
   # tests/core_*_test.cpp use the C API and run the C example.
   target_link_libraries(krbms_tests PRIVATE krbms_core)
   target_compile_definitions(krbms_tests PRIVATE KRBMS_FIRMWARE_EXAMPLE="$<TARGET_FILE:krbms_firmware_example>")
-  add_dependencies(krbms_tests krbms_firmware_example)
+  # (Run, not waited for at compile time: `cmake --build` builds the example too.)
 
   # The no-exceptions/no-RTTI C++ build links and agrees with the C API.
   add_test(NAME core.cpp_consumer_without_exceptions_or_rtti COMMAND krbms_core_cpp_consumer)

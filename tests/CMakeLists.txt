@@ -2,8 +2,17 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 file(GLOB KRBMS_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 add_executable(krbms_tests ${KRBMS_TEST_SOURCES})
-set_target_properties(krbms_tests PROPERTIES UNITY_BUILD ${KRBMS_UNITY} UNITY_BUILD_BATCH_SIZE ${KRBMS_UNITY_BATCH})
+# Batches of 4, not 6: the test files are the heaviest, and the build ends
+# with whichever batch finishes last (one core idle meanwhile).
+set_target_properties(krbms_tests PROPERTIES UNITY_BUILD ${KRBMS_UNITY} UNITY_BUILD_BATCH_SIZE 4)
 target_link_libraries(krbms_tests PRIVATE krbms GTest::gtest GTest::gtest_main krbms_warnings)
+# In a Release build the test sources compile at -O1: 40 % less compile time
+# than -O3 (g++ 12, one unity batch of six test files: 35 s against 59 s of
+# CPU). The libraries, the CLI the tests run and the Python module keep -O3,
+# and no result depends on the level (no -ffast-math; the sanitized build
+# runs the same tests at -Og). -DKRBMS_TEST_OPT=-O3 restores it.
+set(KRBMS_TEST_OPT "-O1" CACHE STRING "Optimization of the test sources in a Release build")
+target_compile_options(krbms_tests PRIVATE $<$<CONFIG:Release>:${KRBMS_TEST_OPT}>)
 target_compile_definitions(krbms_tests PRIVATE KRBMS_CLI="$<TARGET_FILE:krbms_cli>" KRBMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # The tests run the CLI, but do not wait for it to compile: the two build in
 # parallel, and `cmake --build` (all targets) builds both before ctest.
