@@ -55,7 +55,12 @@ find_package(Threads REQUIRED)
 add_library(krbms_warnings INTERFACE)
 target_compile_options(krbms_warnings INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${KRBMS_WERROR}>:-Werror>)
 if(KRBMS_SANITIZE)
-  target_compile_options(krbms_warnings INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  # A target with the property KRBMS_SANITIZE_ADDRESS_ONLY (the test sources,
+  # tests/CMakeLists.txt) compiles with ASan alone; everything else, the
+  # libraries and the CLI the tests run included, with ASan and UBSan.
+  target_compile_options(krbms_warnings INTERFACE
+      $<IF:$<BOOL:$<TARGET_PROPERTY:KRBMS_SANITIZE_ADDRESS_ONLY>>,-fsanitize=address,-fsanitize=address$<COMMA>undefined>
+      -fno-sanitize-recover=all -fno-omit-frame-pointer)
   target_link_options(krbms_warnings INTERFACE -fsanitize=address,undefined)
 endif()
 

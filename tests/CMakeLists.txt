@@ -13,6 +13,16 @@ target_link_libraries(krbms_tests PRIVATE krbms GTest::gtest GTest::gtest_main k
 # runs the same tests at -Og). -DKRBMS_TEST_OPT=-O3 restores it.
 set(KRBMS_TEST_OPT "-O1" CACHE STRING "Optimization of the test sources in a Release build")
 target_compile_options(krbms_tests PRIVATE $<$<CONFIG:Release>:${KRBMS_TEST_OPT}>)
+# In the sanitized build the test sources compile with ASan but without
+# UBSan, whose checks nearly doubled their compile time (g++ 12 -Og, on
+# controllers_test.cpp: 28 s plain, 32 s ASan, 46-58 s ASan + UBSan). The library and the CLI
+# keep both, so UBSan still checks every line of krbms the CLI runs; what it
+# no longer sees is an inline function that a test source instantiates
+# itself, whose copy the test binary may link instead of the library's.
+set_target_properties(krbms_tests PROPERTIES KRBMS_SANITIZE_ADDRESS_ONLY ON)
+# controllers_test.cpp compiles alone: it is the heaviest test file, and in a
+# batch it made the one job the build waited for at its end.
+set_source_files_properties(controllers_test.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 target_compile_definitions(krbms_tests PRIVATE KRBMS_CLI="$<TARGET_FILE:krbms_cli>" KRBMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # The tests run the CLI, but do not wait for it to compile: the two build in
 # parallel, and `cmake --build` (all targets) builds both before ctest.

@@ -180,14 +180,21 @@ TEST(Protocol, PaperFitSetIsBuiltFromTheCheckedInFile) {
 
 TEST(Protocol, FitPaperCommandReproducesTheCheckedInSet) {
 #if defined(KRBMS_PROTOCOL_ASAN)
-  GTEST_SKIP() << "the full fit takes ~35 s in Release; the sanitized build checks the round trip instead";
+  GTEST_SKIP() << "the fit takes ~10 s a cell in Release; the sanitized build checks the round trip instead";
 #else
+  // One cell of the four (each cell's fit is its own: the same 168 evaluations
+  // whether alone or with the others): the header and RW9's table, byte for
+  // byte. The whole file takes four times as long.
   const std::string out = (fs::temp_directory_path() / ("krbms_fit_" + std::to_string(::getpid()) + ".toml")).string();
-  const std::string cmd = std::string(KRBMS_CLI) + " fit-paper --max-evaluations 600 --out " + out + " > /dev/null";
+  const std::string cmd =
+      std::string(KRBMS_CLI) + " fit-paper --cells RW9 --max-evaluations 600 --quiet --out " + out + " > /dev/null";
   ASSERT_EQ(std::system(cmd.c_str()), 0);
   const std::string got = read_text_file(out);
-  const std::string want = read_text_file(std::string(KRBMS_SOURCE_DIR) + "/data/paper_fit.toml");
-  EXPECT_EQ(got, want) << "krbms fit-paper no longer reproduces data/paper_fit.toml: regenerate it";
+  const std::string all = read_text_file(std::string(KRBMS_SOURCE_DIR) + "/data/paper_fit.toml");
+  const std::size_t rw9 = all.find("\n[RW9]\n"), next = all.find("\n\n[", rw9 + 1);
+  ASSERT_NE(rw9, std::string::npos);
+  ASSERT_NE(next, std::string::npos) << "data/paper_fit.toml: no table after [RW9]";
+  EXPECT_EQ(got, all.substr(0, next + 1)) << "krbms fit-paper no longer reproduces data/paper_fit.toml: regenerate it";
   fs::remove(out);
 #endif
 }
