@@ -31,12 +31,12 @@ endif()
 # Every multi-file target compiles as a few unity batches: each file parsed
 # Eigen, nlohmann-json, fmt and CLI11, GoogleTest or pybind11 again, and
 # instantiated the same templates again. On 2 cores (g++ 12) this takes a
-# third off the build (docs/build.md). (A precompiled header did not help:
+# third off the build (README, "Build and test"). (A precompiled header did not help:
 # the time is in instantiation more than in parsing.) File-local names must
 # therefore be unique within a target; -DKRBMS_UNITY=OFF for a file-by-file
 # build while editing.
 option(KRBMS_UNITY "Unity-build the libraries, the CLI, the tests and the Python module" ON)
-set(KRBMS_UNITY_BATCH 6 CACHE STRING "Source files per unity batch (KRBMS_UNITY)")
+set(KRBMS_UNITY_BATCH 6 CACHE STRING "Source files per unity batch (KRBMS_UNITY; the tests use 4)")
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)

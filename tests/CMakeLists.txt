@@ -1,6 +1,12 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 file(GLOB KRBMS_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+# controllers_test.cpp, the heaviest test file, goes last, into the
+# highest-numbered unity batch, which Ninja 1.11 starts first (as two clean
+# builds showed); compiled at the end, it kept one core idle while the build
+# waited for it.
+list(REMOVE_ITEM KRBMS_TEST_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/controllers_test.cpp)
+list(APPEND KRBMS_TEST_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/controllers_test.cpp)
 add_executable(krbms_tests ${KRBMS_TEST_SOURCES})
 # Batches of 4, not 6: the test files are the heaviest, and the build ends
 # with whichever batch finishes last (one core idle meanwhile).
@@ -15,14 +21,12 @@ set(KRBMS_TEST_OPT "-O1" CACHE STRING "Optimization of the test sources in a Rel
 target_compile_options(krbms_tests PRIVATE $<$<CONFIG:Release>:${KRBMS_TEST_OPT}>)
 # In the sanitized build the test sources compile with ASan but without
 # UBSan, whose checks nearly doubled their compile time (g++ 12 -Og, on
-# controllers_test.cpp: 28 s plain, 32 s ASan, 46-58 s ASan + UBSan). The library and the CLI
-# keep both, so UBSan still checks every line of krbms the CLI runs; what it
-# no longer sees is an inline function that a test source instantiates
-# itself, whose copy the test binary may link instead of the library's.
+# controllers_test.cpp: 28 s plain, 32 s ASan, 46-58 s ASan + UBSan). The
+# libraries and the CLI keep both, so UBSan still checks every line of krbms
+# the CLI runs; what it no longer sees is an inline function that a test
+# source instantiates itself, whose copy the test binary may link instead of
+# the library's.
 set_target_properties(krbms_tests PROPERTIES KRBMS_SANITIZE_ADDRESS_ONLY ON)
-# controllers_test.cpp compiles alone: it is the heaviest test file, and in a
-# batch it made the one job the build waited for at its end.
-set_source_files_properties(controllers_test.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 target_compile_definitions(krbms_tests PRIVATE KRBMS_CLI="$<TARGET_FILE:krbms_cli>" KRBMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # The tests run the CLI, but do not wait for it to compile: the two build in
 # parallel, and `cmake --build` (all targets) builds both before ctest.

@@ -1,6 +1,6 @@
 // Small helpers the tests share: a whole file in and out, substrings, lines,
 // shell quoting. One copy here instead of one per test file (they also let
-// the test sources be compiled as a unity build, docs/build.md).
+// the test sources be compiled as a unity build: README, "Build and test").
 #pragma once
 #include <filesystem>
 #include <fstream>

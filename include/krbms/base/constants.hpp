@@ -8,6 +8,7 @@
 namespace krbms {
 /// "No value": a quiet NaN (an estimate not made, a statistic of no samples).
 inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+/// "No bound": positive infinity.
 inline constexpr double kInf = std::numeric_limits<double>::infinity();
 
 namespace phys {
