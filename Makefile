@@ -6,7 +6,7 @@ BUILD ?= build
 ASAN_BUILD ?= build-asan
 # The sanitized build: -Og with line tables (-g1) compiles in 40 % less CPU
 # time than -O1 (g++ 12, krbms_study: 160 s against 267 s) and still gives
-# file:line in every ASan/UBSan report; its tests run in about 2.5 min. It
+# file:line in every ASan/UBSan report; its tests run in about 2 min. It
 # leaves out `krbms bench` (-DKRBMS_CLI_BENCH=OFF): timings under ASan mean
 # nothing, and no test runs it there.
 ASAN_OPT ?= -Og -g1 -DNDEBUG
