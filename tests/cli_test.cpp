@@ -435,7 +435,8 @@ TEST_F(CliTest, BenchJsonTimesEveryMethodWithOrderedPercentiles) {
     EXPECT_LE(p50, p99);
     EXPECT_LE(p99, p999);
     EXPECT_LE(p999, pmax);
-    // A whole charge includes every controller step of it: at least as long as the steps alone.
+    // A simulated step holds the controller step plus the plant and sensors; the factor 0.5 is room for
+    // the two being timed in different loops on a shared machine.
     EXPECT_GE(j["sim_step_ns"][info.name].get<double>(), 0.5 * j["step_ns"][info.name].get<double>());
     EXPECT_EQ(j["capi_step_ns"].contains(info.name), info.in_core);
     if (info.in_core) {
