@@ -20,6 +20,7 @@
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/text.hpp"
+#include "krbms/jobs/parse.hpp"
 
 namespace krbms::cli {
 
@@ -146,36 +147,89 @@ CLI::Option* add_cell_set_option(CLI::App* app, std::string& set) {
       ->check(CLI::IsMember(cell_set_names()));
 }
 
-void Selection::add_to(CLI::App* app) {
+void CellChoice::add_to(CLI::App* app, const std::string& file_help) {
   app->add_option("--cell", cell, "built-in cell (RW9, RW3, RW20, RW13)");
-  app->add_option("--cell-file", cell_file, "cell TOML file (overrides --cell)");
+  app->add_option("--cell-file", cell_file, file_help);
+  add_cell_set_option(app, cell_set);
+}
+
+CellParams CellChoice::load() const { return cell_file.empty() ? builtin_cell(cell, cell_set) : load_cell_toml(cell_file); }
+
+std::string CellChoice::stated_cell_set() const {
+  return cell_file.empty() && cell_set != kPaperFitCellSet ? cell_set : std::string();
+}
+
+void ScenarioChoice::add_to(CLI::App* app) {
   app->add_option("--scenario", scenario, "built-in scenario (S1, S3, S5)");
   add_scenario_set_option(app, scenario_set);
-  add_cell_set_option(app, cell_set);
   app->add_option("--scenario-file", scenario_file, "scenario TOML file (overrides --scenario)");
-  overrides.add_to(app, {{"--ambient-c", "t_amb_c", "alias of --t-amb-c"},
-                         {"--drift", "r0_drift_frac", "alias of --r0-drift-frac"}});
+  overrides.add_to(app);
 }
 
-CellParams Selection::load_cell() const {
-  return cell_file.empty() ? builtin_cell(cell, cell_set) : load_cell_toml(cell_file);
-}
-
-Scenario Selection::load_scenario() const {
+Scenario ScenarioChoice::load() const {
   Scenario s = scenario_file.empty() ? builtin_scenario(scenario, scenario_set) : load_scenario_toml(scenario_file);
   overrides.apply(s);
   validate(s, "command line");
   return s;
 }
 
-void Tuning::add_to(CLI::App* app) {
-  options.add_to(app, {{"--lambda", "kr_lambda", "alias of --kr-lambda"},
-                       {"--mpc-rate", "mpc_rate_limit_a_per_s", "alias of --mpc-rate-limit-a-per-s"},
-                       {"--cccv-gain", "cccv_gain_a_per_v", "alias of --cccv-gain-a-per-v"},
-                       {"--kr-raw-ik", "kr_saturate_ik_first",
-                        "K-R: add R to the unsaturated I_K (the other reading of spec 5.4; = --kr-saturate-ik-first=false)",
-                        "false"}});
+std::string ScenarioChoice::stated_scenario_set() const {
+  return scenario_file.empty() && scenario_set != kPaperScenarioSet ? scenario_set : std::string();
 }
+
+void Selection::add_to(CLI::App* app) {
+  cell.add_to(app);
+  scenario.add_to(app);
+}
+
+void CampaignSelection::add_to(CLI::App* app, bool with_overrides) {
+  cells_given_ = app->add_option("--cells", cells, "built-in cells, comma-separated (default: " + cells + ")");
+  app->add_option("--cell-file", cell_files,
+                  "cell TOML file (repeatable); replaces the built-in cells unless --cells is given too");
+  scenarios_given_ =
+      app->add_option("--scenarios", scenarios, "built-in scenarios, comma-separated (default: " + scenarios + ")");
+  app->add_option("--scenario-file", scenario_files,
+                  "scenario TOML file (repeatable; as simulate --scenario-file); replaces the built-in scenarios "
+                  "unless --scenarios is given too");
+  add_scenario_set_option(app, scenario_set);
+  add_cell_set_option(app, cell_set);
+  with_overrides_ = with_overrides;
+  if (with_overrides) overrides.add_to(app);
+}
+
+std::vector<CellParams> CampaignSelection::load_cells() const {
+  std::vector<CellParams> out;
+  if (uses_builtin_cells())
+    for (const auto& c : split_list(cells)) out.push_back(builtin_cell(c, cell_set));
+  for (const auto& f : cell_files) out.push_back(load_cell_toml(f));
+  return out;
+}
+
+std::vector<Scenario> CampaignSelection::load_scenarios() const {
+  std::vector<Scenario> out;
+  if (uses_builtin_scenarios())
+    for (const auto& sc : split_list(scenarios)) out.push_back(builtin_scenario(sc, scenario_set));
+  for (const auto& f : scenario_files) {
+    Scenario sc = load_scenario_toml(f);
+    validate(sc, f);
+    out.push_back(sc);
+  }
+  if (overridden())
+    for (Scenario& s : out) {
+      overrides.apply(s);
+      validate(s, "command line");
+    }
+  return out;
+}
+
+bool CampaignSelection::overridden() const {
+  if (!with_overrides_) return false;
+  for (const auto& f : schema::fields<Scenario>())
+    if (overrides.given(f.name)) return true;
+  return false;
+}
+
+void Tuning::add_to(CLI::App* app) { options.add_to(app); }
 
 Progress progress_bar(const std::string& label) {
   if (g_quiet) return {};

@@ -21,6 +21,7 @@
 #include "krbms/sim/text.hpp"
 #include "krbms/sim/scenario.hpp"
 #include "krbms/sim/methods.hpp"
+#include "krbms/sim/builtin_cells.hpp"
 #include "schema_cli.hpp"
 
 namespace krbms::cli {
@@ -87,23 +88,84 @@ CLI::Option* add_scenario_set_option(CLI::App* app, std::string& set);
 /// --cell-set: which built-in RW9, RW3, RW20, RW13 (sim/builtin_cells.hpp, A40).
 CLI::Option* add_cell_set_option(CLI::App* app, std::string& set);
 
-/// Cell and scenario selection shared by the subcommands.
-struct Selection {
+/// One cell, as every command that takes one chooses it: a built-in cell
+/// (--cell, of --cell-set) or a cell TOML file (--cell-file).
+struct CellChoice {
   std::string cell = "RW9";
   std::string cell_file;
+  std::string cell_set = kPaperFitCellSet;
+
+  /// --cell, --cell-file and --cell-set.
+  void add_to(CLI::App* app, const std::string& file_help = "cell TOML file (overrides --cell)");
+  CellParams load() const;
+  /// The cell set when it is not obvious: a built-in cell of a set other than
+  /// the default (paper-fit); "" otherwise (a file, or the default).
+  std::string stated_cell_set() const;
+};
+
+/// One scenario, as every command that takes one chooses it: a built-in
+/// scenario (--scenario, of --scenario-set) or a scenario TOML file
+/// (--scenario-file), with every scenario field of the schema as an
+/// override (--t-amb-c, --soh, ...; the older --ambient-c, --drift).
+struct ScenarioChoice {
   std::string scenario = "S5";
-  std::string scenario_set = kPaperScenarioSet;
-  std::string cell_set = "paper-fit";
   std::string scenario_file;
+  std::string scenario_set = kPaperScenarioSet;
   SchemaOptions<Scenario> overrides{"override: ", false};  // validated with the scenario (exit 3)
 
+  /// --scenario, --scenario-set, --scenario-file and the overrides.
   void add_to(CLI::App* app);
-  CellParams load_cell() const;
-  Scenario load_scenario() const;
+  Scenario load() const;
+  /// The scenario set when it is not obvious: a built-in scenario of a set
+  /// other than the default (paper); "" otherwise.
+  std::string stated_scenario_set() const;
+};
+
+/// Cell and scenario selection shared by the subcommands that run one charge
+/// (simulate, compare, fault-run, firmware-trace): the same flags in each.
+struct Selection {
+  CellChoice cell;
+  ScenarioChoice scenario;
+
+  void add_to(CLI::App* app);
+  CellParams load_cell() const { return cell.load(); }
+  Scenario load_scenario() const { return scenario.load(); }
+};
+
+/// The cells and scenarios of a campaign (grid, faults): --cells and
+/// --scenarios (comma-separated built-in names, of --cell-set and
+/// --scenario-set), --cell-file and --scenario-file (repeatable). Files alone
+/// replace the built-in list; with the list flag they are added to it.
+struct CampaignSelection {
+  std::string cells = "RW9,RW3,RW20,RW13";
+  std::string scenarios = "S1,S3,S5";
+  std::vector<std::string> cell_files, scenario_files;
+  std::string cell_set = kPaperFitCellSet;
+  std::string scenario_set = kPaperScenarioSet;
+  /// Overrides of every scenario's fields (with_overrides in add_to); their
+  /// ranges are checked at parse time (a usage error naming the flag).
+  SchemaOptions<Scenario> overrides{"override of every scenario: ", true};
+
+  void add_to(CLI::App* app, bool with_overrides);
+  std::vector<CellParams> load_cells() const;
+  /// Validated (a file's scenario with the file's name; overridden ones as
+  /// "command line").
+  std::vector<Scenario> load_scenarios() const;
+  /// Any scenario field was overridden on the command line.
+  bool overridden() const;
+  /// The built-in lists are used (not replaced by files alone).
+  bool uses_builtin_cells() const { return cell_files.empty() || cells_given_->count() > 0; }
+  bool uses_builtin_scenarios() const { return scenario_files.empty() || scenarios_given_->count() > 0; }
+
+ private:
+  const CLI::Option* cells_given_ = nullptr;
+  const CLI::Option* scenarios_given_ = nullptr;
+  bool with_overrides_ = false;
 };
 
 /// Method parameter overrides shared by the subcommands: every schema field
-/// (ranges checked at parse time) and the older spellings.
+/// (ranges checked at parse time) and the older spellings of the schema's
+/// alias table.
 struct Tuning {
   SchemaOptions<MethodParams<double>> options{"", true};
   void add_to(CLI::App* app);

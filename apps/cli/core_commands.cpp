@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "cli.hpp"
 #include "core_commands_internal.hpp"
 
 namespace krbms::cli_core {
@@ -39,6 +40,18 @@ std::string g17(double v) {
 namespace {
 krbms::cli_core::BenchOptions g_bench;
 krbms::cli_core::TraceOptions g_trace;
+krbms::cli::Selection g_trace_sel;  // firmware-trace: simulate's cell and scenario flags
+krbms::cli::Tuning g_trace_tune;    // and its method parameters
+
+int run_firmware_trace() {
+  krbms::cli_core::TraceOptions& t = g_trace;
+  t.cell = g_trace_sel.load_cell();
+  t.scenario = g_trace_sel.load_scenario();
+  t.params = g_trace_tune.params();
+  t.stated_cell_set = g_trace_sel.cell.stated_cell_set();
+  t.stated_scenario_set = g_trace_sel.scenario.stated_scenario_set();
+  return krbms::cli_core::run_firmware_trace(t);
+}
 }  // namespace
 
 
@@ -57,10 +70,8 @@ void krbms_add_core_commands(CLI::App& app) {
   t.cmd = app.add_subcommand("firmware-trace",
                              "write the believed-model parameters, the exact sensor readings and the C++ controller's "
                              "currents of one charge, for examples/firmware");
-  t.cmd->add_option("--cell", t.cell, "built-in cell");
-  t.cmd->add_option("--cell-file", t.cell_file, "cell TOML file (overrides --cell)");
-  t.cmd->add_option("--scenario", t.scenario, "built-in scenario");
-  t.cmd->add_option("--scenario-file", t.scenario_file, "scenario TOML file (overrides --scenario)");
+  g_trace_sel.add_to(t.cmd);  // as simulate's
+  g_trace_tune.add_to(t.cmd);
   t.cmd->add_option("--method", t.method, "controller (a C API method)");
   t.cmd->add_option("--seed", t.seed, "sensor-noise seed")->check(CLI::NonNegativeNumber);
   t.cmd->add_option("--base-seed", t.base_seed, "base seed of the trial schedule")->check(CLI::NonNegativeNumber);
@@ -72,7 +83,7 @@ void krbms_add_core_commands(CLI::App& app) {
 int krbms_run_core_commands(const CLI::App& app) {
   if (!g_bench.cmd || g_bench.cmd->get_parent() != &app) return -1;  // added to another app
   if (g_bench.cmd->parsed()) return krbms::cli_core::run_bench(g_bench);
-  if (g_trace.cmd->parsed()) return krbms::cli_core::run_firmware_trace(g_trace);
+  if (g_trace.cmd->parsed()) return run_firmware_trace();
   return -1;
 }
 

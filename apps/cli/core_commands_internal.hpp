@@ -49,10 +49,16 @@ struct BenchOptions {
 
 struct TraceOptions {
   CLI::App* cmd = nullptr;
-  std::string cell = "RW9", cell_file, scenario = "S5", scenario_file, method = "kr", out_dir;
+  std::string method = "kr", out_dir;
   std::optional<std::uint64_t> seed;
   std::uint64_t base_seed = 0, trial = 0;
   bool use_float = false;
+  /// From simulate's flags (cli::Selection, cli::Tuning; core_commands.cpp
+  /// reads them), so that this header needs no CLI11.
+  CellParams cell;
+  Scenario scenario;
+  MethodParams<double> params;
+  std::string stated_cell_set, stated_scenario_set;  ///< "" when obvious (a file, or the default set)
 };
 
 /// One simulated charge and the exact sensor readings its controller saw.

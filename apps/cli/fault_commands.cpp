@@ -29,19 +29,19 @@ struct FaultCli {
   CLI::App* faults = nullptr;
   CLI::App* run = nullptr;
   // krbms faults
-  std::string out, cells, scenarios, methods, classes, supervisor_file;
-  std::vector<std::string> cell_files;
+  std::string out, methods, classes, supervisor_file;
+  cli::CampaignSelection sel;  // --cells, --cell-file, --scenarios, --scenario-file, the sets, the overrides
+  cli::Tuning tune;            // every method parameter, as simulate's
   bool quick = false;
   std::optional<std::uint64_t> trials, fuzz_sequences;
   std::optional<int> fuzz_steps;
-  std::optional<double> horizon_s, mpc_gain, mpc_rate;
   std::uint64_t seed = 0;
   unsigned threads = 0;
   // krbms fault-run
-  std::string r_cell = "RW9", r_cell_file, r_scenario = "S5", r_scenario_file, r_method = "kr", r_fault = "none",
-              r_fault_file, r_supervisor_file, r_trace;
+  cli::Selection r_sel;  // --cell, --cell-file, --cell-set, --scenario, --scenario-file, --scenario-set, the overrides
+  cli::Tuning r_tune;
+  std::string r_method = "kr", r_fault = "none", r_fault_file, r_supervisor_file, r_trace;
   std::uint64_t r_trial = 0, r_seed = 0;
-  std::optional<double> r_horizon_s;
   bool r_supervised = false, r_json = false;
 };
 
@@ -50,26 +50,12 @@ FaultCli& fault_cli() {
   return s;
 }
 
-MethodParams<double> params(const FaultCli& c) {
-  MethodParams<double> p;
-  if (c.mpc_gain) p.mpc.gain = *c.mpc_gain;
-  if (c.mpc_rate) p.mpc.rate_limit_a_per_s = *c.mpc_rate;
-  return p;
-}
-
 int run_campaign(FaultCli& c) {
   FaultsConfig cfg = default_faults_config(c.quick);
-  if (!c.cells.empty() || !c.cell_files.empty()) {
-    cfg.cells.clear();
-    for (const auto& n : split_list(c.cells)) cfg.cells.push_back(builtin_cell(n));
-    for (const auto& f : c.cell_files) cfg.cells.push_back(load_cell_toml(f));
-  }
-  if (!c.scenarios.empty()) {
-    cfg.scenarios.clear();
-    for (const auto& n : split_list(c.scenarios)) cfg.scenarios.push_back(builtin_scenario(n));
-  }
-  if (c.horizon_s)
-    for (auto& s : cfg.scenarios) s.horizon_s = *c.horizon_s;
+  cfg.cells = c.sel.load_cells();
+  cfg.scenarios = c.sel.load_scenarios();
+  if (c.sel.uses_builtin_cells()) cfg.cell_set = c.sel.cell_set;
+  if (c.sel.uses_builtin_scenarios()) cfg.scenario_set = c.sel.scenario_set;
   if (!c.methods.empty()) cfg.methods = split_list(c.methods);
   if (!c.classes.empty()) cfg.faults = split_list(c.classes);
   if (c.trials) cfg.trials = *c.trials;
@@ -77,7 +63,7 @@ int run_campaign(FaultCli& c) {
   if (c.fuzz_steps) cfg.fuzz_steps = *c.fuzz_steps;
   cfg.base_seed = c.seed;
   cfg.threads = c.threads;
-  cfg.params = params(c);
+  cfg.params = c.tune.params();
   if (!c.supervisor_file.empty()) cfg.supervisor = load_supervisor_toml(c.supervisor_file);
   validate(cfg);  // every input checked before the first charge
   ResultsFolder folder(c.out, "--out");  // built under a temporary name (jobs/results_folder.hpp)
@@ -92,16 +78,14 @@ int run_campaign(FaultCli& c) {
 }
 
 int run_one(FaultCli& c) {
-  const CellParams cell = c.r_cell_file.empty() ? builtin_cell(c.r_cell) : load_cell_toml(c.r_cell_file);
-  Scenario sc = c.r_scenario_file.empty() ? builtin_scenario(c.r_scenario) : load_scenario_toml(c.r_scenario_file);
-  if (c.r_horizon_s) sc.horizon_s = *c.r_horizon_s;
-  validate(sc, "command line");
+  const CellParams cell = c.r_sel.load_cell();
+  const Scenario sc = c.r_sel.load_scenario();
   std::optional<SupervisorOverrides> ov;
   if (!c.r_supervisor_file.empty()) ov = load_supervisor_toml(c.r_supervisor_file);
   const bool supervised = c.r_supervised || ov.has_value();
   const std::string cls = c.r_fault_file.empty() ? c.r_fault : "file";
   SimRequest req = fault_run_request(cell, sc, c.r_method, c.r_fault_file.empty() ? c.r_fault : "none", supervised,
-                                     c.r_trial, c.r_seed, params(c), ov);
+                                     c.r_trial, c.r_seed, c.r_tune.params(), ov);
   if (!c.r_fault_file.empty()) {
     req.faults = load_fault_plan_toml(c.r_fault_file);
     req.fault_seed = fault_seed_of(trial_seed(c.r_seed, cell.name, sc.id, c.r_trial), "file");
@@ -111,11 +95,14 @@ int run_one(FaultCli& c) {
   if (!c.r_trace.empty()) write_trace(c.r_trace, res.trace);
   const FaultRunRecord rec = fault_run_record(req, res, cls);
   nlohmann::json j = fault_run_json(rec);
+  // Which built-in sets, when not the defaults (a campaign's faults.json says so in its config).
+  if (const std::string set = c.r_sel.cell.stated_cell_set(); !set.empty()) j["cell_set"] = set;
+  if (const std::string set = c.r_sel.scenario.stated_scenario_set(); !set.empty()) j["scenario_set"] = set;
   if (c.r_json) {
     std::cout << j.dump() << "\n";
   } else {
-    for (const char* k : {"cell", "scenario", "method", "fault", "supervised", "trial", "seed", "fault_kind",
-                          "fault_channel", "fault_onset_s", "fault_duration_s", "fault_magnitude", "ov_mV",
+    for (const char* k : {"cell", "cell_set", "scenario", "scenario_set", "method", "fault", "supervised", "trial",
+                          "seed", "fault_kind", "fault_channel", "fault_onset_s", "fault_duration_s", "fault_magnitude", "ov_mV",
                           "peak_v_volt", "peak_temp_c", "time_above_limit_s", "t80_s", "fault_detected", "false_trip",
                           "detect_time_s", "detect_delay_s", "tripped", "nonfinite_current_steps",
                           "out_of_range_current_steps"})
@@ -138,30 +125,19 @@ void krbms_add_fault_commands(CLI::App& app) {
       ;  // bounds: the trials limit (cli.cpp harden_options)
   f->add_option("--seed", c.seed, "base seed (the main grid's schedule)");
   f->add_option("--threads", c.threads, "worker threads (0: all cores)")->check(cli::between(0u, static_cast<unsigned>(limits::kMaxThreads)));
-  f->add_option("--cells", c.cells, "built-in cells, comma-separated (default: all four)");
-  f->add_option("--cell-file", c.cell_files, "cell TOML files (with --cells: added to them)");
-  f->add_option("--scenarios", c.scenarios, "built-in scenarios, comma-separated (default S1,S3,S5)");
-  f->add_option("--horizon-s", c.horizon_s, "override every scenario's window [s]")
-      ->check(cli::in_range(schema::lo_open(0, 2592000.0), false));
+  c.sel.add_to(f, true);  // as grid's, with every scenario field as an override (--horizon-s, --soh, ...)
   f->add_option("--methods", c.methods, "controllers, comma-separated (default cccv,mpc,konly,kr,kof,oracle)");
   f->add_option("--faults", c.classes, "fault classes, comma-separated (default: all; see docs/safety.md)");
   f->add_option("--fuzz-sequences", c.fuzz_sequences, "open-loop fuzz sequences per (method, scalar, mode); 0 skips (default 100000)")
       ->check(cli::between(std::uint64_t{0}, std::uint64_t{100000000}));
   f->add_option("--fuzz-steps", c.fuzz_steps, "steps per fuzz sequence (default 64)")->check(cli::between(1, 100000));
   f->add_option("--supervisor-file", c.supervisor_file, "TOML overrides of the supervisor settings");
-  f->add_option("--mpc-gain", c.mpc_gain, "MPC gain (default 0.5; krbms reproduce uses the tuned value)")
-      ->check(cli::in_range(schema::lo_open(0, 2.0), false));
   cli::add_quiet_flag(f);
-  f->add_option("--mpc-rate", c.mpc_rate, "MPC rate limit [A/s] (default 0.2)")
-      ->check(cli::in_range(schema::lo_open(0, 1e3), false));
+  c.tune.add_to(f);  // the method parameters, ranges from the schema (--mpc-gain, --mpc-rate, --kr-lambda, ...)
 
   c.run = app.add_subcommand("fault-run", "one charge of the fault campaign, replayed exactly (or with a fault file)");
   auto* r = c.run;
-  r->add_option("--cell", c.r_cell, "built-in cell (default RW9)");
-  r->add_option("--cell-file", c.r_cell_file, "cell TOML file (overrides --cell)");
-  r->add_option("--scenario", c.r_scenario, "built-in scenario (default S5)");
-  r->add_option("--scenario-file", c.r_scenario_file, "scenario TOML file (overrides --scenario)");
-  r->add_option("--horizon-s", c.r_horizon_s, "override the window [s]");
+  c.r_sel.add_to(r);  // as simulate's
   r->add_option("--method", c.r_method, "controller (default kr)");
   r->add_option("--fault", c.r_fault, "fault class of the campaign (default none)");
   r->add_option("--fault-file", c.r_fault_file, "TOML fault file instead of a class");
@@ -170,8 +146,7 @@ void krbms_add_fault_commands(CLI::App& app) {
   r->add_flag("--supervised", c.r_supervised, "run inside the safety supervisor");
   r->add_option("--supervisor-file", c.r_supervisor_file, "TOML overrides of the supervisor settings (implies --supervised)");
   r->add_option("--trace", c.r_trace, "write the per-step trace to this file: MAT when it ends in .mat, else CSV");
-  r->add_option("--mpc-gain", c.mpc_gain, "MPC gain")->check(cli::in_range(schema::lo_open(0, 2.0), false));
-  r->add_option("--mpc-rate", c.mpc_rate, "MPC rate limit [A/s]")->check(cli::in_range(schema::lo_open(0, 1e3), false));
+  c.r_tune.add_to(r);
   r->add_flag("--json", c.r_json, "print one JSON object");
 }
 

@@ -27,12 +27,18 @@ std::vector<StepResult<S>> checked_outputs(const Replay& r) {
   return out;
 }
 
-std::string params_text(const SimRequest& req) {
+/// " (literature cell set)" when the set is not obvious; "" otherwise.
+std::string sets_text(const std::string& set, const char* what) {
+  return set.empty() ? std::string() : " (" + set + " " + what + " set)";
+}
+
+std::string params_text(const SimRequest& req, const TraceOptions& t) {
   const EcmModel<double> m = believed_model(req.cell, req.scenario);
   const ChargeContext<double> c = method_charge_context(req.cell, req.scenario, req.method);
   const MethodParams<double> p = controller_params(req);  // as simulate() configures the controller
   std::ostringstream o;
-  o << "# krbms firmware parameters: cell " << req.cell.name << ", scenario " << req.scenario.id
+  o << "# krbms firmware parameters: cell " << req.cell.name << sets_text(t.stated_cell_set, "cell") << ", scenario "
+    << req.scenario.id << sets_text(t.stated_scenario_set, "scenario")
     << " (the controller's believed model and options); read by examples/firmware\n";
   o << "method " << req.method << "\n";
   o << "r0_ohm " << g17(m.r0_ohm) << "\nr1_ohm " << g17(m.r1_ohm) << "\nc1_farad " << g17(m.c1_farad) << "\nr2_ohm "
@@ -78,8 +84,9 @@ std::string expected_csv(const std::vector<StepResult<S>>& out, const std::vecto
 
 int run_firmware_trace(const TraceOptions& t) {
   SimRequest req;
-  req.cell = t.cell_file.empty() ? builtin_cell(t.cell) : load_cell_toml(t.cell_file);
-  req.scenario = t.scenario_file.empty() ? builtin_scenario(t.scenario) : load_scenario_toml(t.scenario_file);
+  req.cell = t.cell;
+  req.scenario = t.scenario;
+  req.params = t.params;
   req.method = t.method;
   req.base_seed = t.base_seed;
   req.trial = t.trial;
@@ -111,11 +118,12 @@ int run_firmware_trace(const TraceOptions& t) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) throw InputError("--out-dir " + dir + ": " + ec.message());
-  write_file_atomic(dir + "/params.txt", params_text(req));
+  write_file_atomic(dir + "/params.txt", params_text(req, t));
   write_file_atomic(dir + "/measurements.csv", meas);
   write_file_atomic(dir + "/expected.csv", expected);
-  std::printf("%s %s %s (%s): %zu steps, OV %.1f mV, t80 %.0f s, %u refits; seed %llu\n", req.cell.name.c_str(),
-              req.scenario.id.c_str(), req.method.c_str(), t.use_float ? "float" : "double", r.readings.size(),
+  std::printf("%s%s %s%s %s (%s): %zu steps, OV %.1f mV, t80 %.0f s, %u refits; seed %llu\n", req.cell.name.c_str(),
+              sets_text(t.stated_cell_set, "cell").c_str(), req.scenario.id.c_str(),
+              sets_text(t.stated_scenario_set, "scenario").c_str(), req.method.c_str(), t.use_float ? "float" : "double", r.readings.size(),
               r.sim.record.ov_mv, r.sim.record.t80_s, r.sim.record.refits,
               static_cast<unsigned long long>(r.sim.record.seed));
   std::printf("wrote %s/params.txt, measurements.csv, expected.csv\n", dir.c_str());

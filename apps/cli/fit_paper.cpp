@@ -15,7 +15,7 @@ namespace krbms::cli {
 namespace {
 
 struct FitPaperOptions {
-  std::string out, cells = "RW9,RW3,RW20,RW13";
+  std::string out, cells = "RW9,RW3,RW20,RW13", cell_set = kLiteratureCellSet;
   std::uint64_t trials = 20;
   int max_evaluations = 400;
   unsigned threads = 0;
@@ -23,13 +23,18 @@ struct FitPaperOptions {
 
 int run_fit_paper(const FitPaperOptions& o) {
   std::vector<CellParams> cells;
-  for (const auto& n : split_list(o.cells)) cells.push_back(builtin_cell(n, kLiteratureCellSet));
+  for (const auto& n : split_list(o.cells)) cells.push_back(builtin_cell(n, o.cell_set));
   PaperFitOptions opt;
   opt.trials = o.trials;
   opt.threads = o.threads;
   opt.max_evaluations = o.max_evaluations;
   const PaperFit f = fit_paper(cells, opt, stage_progress(progress_bars(), "paper fit"));
-  const std::string text = paper_fit_to_toml(f, cells);
+  std::string text = paper_fit_to_toml(f, cells);
+  if (o.cell_set != kLiteratureCellSet) {  // the start is not the usual one: the file says so
+    const std::size_t at = text.find("\ntrials = ");
+    text.insert(at == std::string::npos ? 0 : at + 1,
+                "# started from the " + o.cell_set + " cell set (krbms fit-paper --cell-set " + o.cell_set + ")\n");
+  }
   write_file_atomic(o.out, text);
   for (const auto& c : f.cells) {
     std::printf("%-5s cost %.2f over %zu residuals, %d evaluations%s\n", c.cell.c_str(), c.cost, c.residuals,
@@ -51,7 +56,11 @@ void add_fit_paper_command(CLI::App& app, Commands& commands) {
   auto* cmd = app.add_subcommand(
       "fit-paper", "fit the paper twin's unpublished R0, R1, C1, R2, C2 and m*cp per cell to its CC-CV and K-only rows");
   cmd->add_option("--out", o->out, "the fitted set as TOML (the checked-in one is data/paper_fit.toml)")->required();
-  cmd->add_option("--cells", o->cells, "literature cells to fit, comma-separated");
+  cmd->add_option("--cells", o->cells, "built-in cells to fit, comma-separated");
+  add_cell_set_option(cmd, o->cell_set)
+      ->description("the built-in set whose values the fit starts from: literature (published LCO values; the "
+                    "default, as data/paper_fit.toml was made) or paper-fit (the checked-in fit, refined)")
+      ->default_str(kLiteratureCellSet);
   cmd->add_option("--trials", o->trials, "trials per row at every evaluation (common random numbers)")
       ->check(between(std::uint64_t{1}, std::uint64_t{200}));
   cmd->add_option("--max-evaluations", o->max_evaluations, "BOBYQA's evaluation budget per cell")

@@ -20,13 +20,12 @@ namespace krbms::cli {
 namespace {
 
 struct GridOptions {
-  std::string cells = "RW9,RW3,RW20,RW13", scenarios = "S1,S3,S5", methods = "cccv,mpc,konly,kr", out;
-  std::vector<std::string> cell_files, scenario_files, compare;
-  const CLI::Option* cells_given = nullptr;      // --cells on the command line
-  const CLI::Option* scenarios_given = nullptr;  // --scenarios on the command line
+  CampaignSelection sel;  // --cells, --cell-file, --scenarios, --scenario-file, --cell-set, --scenario-set
+  std::string methods = "cccv,mpc,konly,kr", out;
+  std::vector<std::string> compare;
   std::uint64_t trials = 20, seed = 0, heldout = 3;
   unsigned threads = 0;
-  std::string shard, scenario_set = kPaperScenarioSet, cell_set = "paper-fit";
+  std::string shard;
   bool no_tune = false, mpi = false;
   Tuning tune;
   ProtocolOptions protocol;
@@ -35,16 +34,8 @@ struct GridOptions {
 GridRequest grid_request(const GridOptions& o) {
   GridRequest req;
   // Files alone replace the built-in list; with the list flag they are added to it.
-  if (o.cell_files.empty() || o.cells_given->count() > 0)
-    for (const auto& c : split_list(o.cells)) req.cells.push_back(builtin_cell(c, o.cell_set));
-  for (const auto& f : o.cell_files) req.cells.push_back(load_cell_toml(f));
-  if (o.scenario_files.empty() || o.scenarios_given->count() > 0)
-    for (const auto& sc : split_list(o.scenarios)) req.scenarios.push_back(builtin_scenario(sc, o.scenario_set));
-  for (const auto& f : o.scenario_files) {
-    Scenario sc = load_scenario_toml(f);
-    validate(sc, f);
-    req.scenarios.push_back(sc);
-  }
+  req.cells = o.sel.load_cells();
+  req.scenarios = o.sel.load_scenarios();
   req.methods = split_list(o.methods);
   req.trials = o.trials;
   req.base_seed = o.seed;
@@ -55,7 +46,7 @@ GridRequest grid_request(const GridOptions& o) {
   req.mpc.tune = !o.no_tune;
   req.mpc.user_override = o.tune.mpc_given();
   req.mpc.heldout_trials = o.heldout;
-  req.mpc.scenario_set = o.scenario_set;
+  req.mpc.scenario_set = o.sel.scenario_set;
   req.protocol = o.protocol.load();
   return req;
 }
@@ -92,15 +83,7 @@ int write_grid(const GridOptions& o, const GridResult& r, ResultsFolder& folder)
 void add_grid_command(CLI::App& app, Commands& commands) {
   auto o = std::make_shared<GridOptions>();
   auto* grid = app.add_subcommand("grid", "Monte-Carlo grid: cells x scenarios x methods x trials, paired tests");
-  o->cells_given = grid->add_option("--cells", o->cells, "built-in cells, comma-separated");
-  grid->add_option("--cell-file", o->cell_files,
-                   "cell TOML file (repeatable); replaces the built-in cells unless --cells is given too");
-  o->scenarios_given = grid->add_option("--scenarios", o->scenarios, "built-in scenarios, comma-separated");
-  grid->add_option("--scenario-file", o->scenario_files,
-                   "scenario TOML file (repeatable; as simulate --scenario-file); replaces the built-in scenarios "
-                   "unless --scenarios is given too");
-  add_scenario_set_option(grid, o->scenario_set);
-  add_cell_set_option(grid, o->cell_set);
+  o->sel.add_to(grid, false);
   grid->add_option("--methods", o->methods, "methods, comma-separated");
   grid->add_option("--trials", o->trials, "trials per (cell, scenario, method)")->check(CLI::PositiveNumber);
   grid->add_option("--seed", o->seed, "base seed of the trial schedule")->check(CLI::NonNegativeNumber);

@@ -54,15 +54,6 @@ inline CLI::Validator in_range(schema::Range r, bool integer, bool check = true)
       range_help(r), "range");
 }
 
-/// Another spelling of a field's option. value_if_flag: the alias is a flag
-/// that sets the field to this value ("false" for --kr-raw-ik).
-struct Alias {
-  const char* flag;
-  const char* field;
-  const char* help;
-  const char* value_if_flag = nullptr;
-};
-
 /// Overrides of T's fields given on the command line.
 template <class T>
 class SchemaOptions {
@@ -71,26 +62,33 @@ class SchemaOptions {
   /// outside the field's range at parse time (a usage error naming the flag).
   SchemaOptions(std::string prefix_help, bool check_ranges) : help_(std::move(prefix_help)), check_(check_ranges) {}
 
-  void add_to(CLI::App* app, const std::vector<Alias>& aliases) {
+  /// One option per field, and one per older spelling of the schema's alias
+  /// table (schema::aliases<T>(), shared with Python): "--lambda" for
+  /// kr_lambda. The spellings of one field exclude each other.
+  void add_to(CLI::App* app) {
     T def{};
     schema::describe(def, Adder{*this, app});
-    for (const Alias& a : aliases) {
+    const std::size_t primaries = slots_.size();
+    for (const schema::Alias& a : schema::aliases<T>()) {
       Slot* primary = find(a.field);
       if (!primary) continue;
       slots_.push_back(*primary);
       Slot& s = slots_.back();
       s.alias = true;
       s.value_if_flag = a.value_if_flag;
+      const std::string help = a.help ? std::string(a.help) : "alias of " + flag_of(a.field);
       if (a.value_if_flag) {
-        s.opt = app->add_flag(a.flag, s.flag, a.help);
+        s.opt = app->add_flag(flag_of(a.name), s.flag, help);
       } else {
-        s.opt = app->add_option(a.flag, s.text, a.help);
+        s.opt = app->add_option(flag_of(a.name), s.text, help);
         if (s.info.kind == schema::Kind::kNumber || s.info.kind == schema::Kind::kInteger) {
           s.opt->type_name(s.info.kind == schema::Kind::kInteger ? "INT" : "FLOAT");
           s.opt->check(in_range(s.info.range, s.info.kind == schema::Kind::kInteger, check_));
         }
       }
       s.opt->excludes(primary->opt);
+      for (std::size_t k = primaries; k + 1 < slots_.size(); ++k)
+        if (slots_[k].info.name == s.info.name) s.opt->excludes(slots_[k].opt);
     }
   }
 

@@ -15,15 +15,20 @@ namespace krbms::cli {
 namespace {
 
 struct ValidateOptions {
-  std::string file, cell_file, cell, plot;
+  std::string file, plot;
+  CellChoice cell;  // --cell, --cell-file, --cell-set, as simulate's (no default cell here)
   std::size_t from_step = 0, to_step = 0;
   double soh = 0.0;
   bool json = false;
 };
 
 int run_validate(const ValidateOptions& o) {
-  if (o.cell_file.empty() == o.cell.empty()) throw UsageError("validate: give exactly one of --cell-file and --cell");
-  const CellParams cell = o.cell_file.empty() ? builtin_cell(o.cell) : load_cell_toml(o.cell_file);
+  if (o.cell.cell_file.empty() == o.cell.cell.empty())
+    throw UsageError("validate: give exactly one of --cell-file and --cell");
+  const CellParams cell = o.cell.load();
+  // The cell's name, and its set when that is not obvious (a built-in cell of the literature set).
+  const std::string set = o.cell.stated_cell_set();
+  const std::string shown = set.empty() ? cell.name : cell.name + " (" + set + " cell set)";
   ValidationOptions opt;
   opt.from_step = o.from_step;
   opt.to_step = o.to_step;
@@ -36,13 +41,14 @@ int run_validate(const ValidateOptions& o) {
     if (msg.rfind(o.file, 0) == 0) throw;
     throw InputError(o.file + ": " + msg);
   }
-  if (!o.plot.empty()) write_validation_plot(r, o.plot, "twin " + cell.name + " vs " + o.file);
+  if (!o.plot.empty()) write_validation_plot(r, o.plot, "twin " + shown + " vs " + o.file);
   if (o.json) {
     nlohmann::json j = validation_json(r, o.file, cell.name);
+    if (!set.empty()) j["cell_set"] = set;
     if (!o.plot.empty()) j["plot"] = o.plot + "/validation.png";
     std::cout << j.dump() << "\n";
   } else {
-    std::cout << validation_summary(r, o.file, cell.name);
+    std::cout << validation_summary(r, o.file, shown);
     if (!o.plot.empty()) std::cout << "figure " << o.plot << "/validation.png\n";
   }
   return 0;
@@ -55,8 +61,8 @@ void add_validate_command(CLI::App& app, Commands& commands) {
   auto* cmd = app.add_subcommand("validate",
                                  "drive a calibrated twin with a NASA RW file's measured current and compare its voltage");
   cmd->add_option("file", o->file, "NASA Randomized Battery Usage .mat file")->required();
-  cmd->add_option("--cell-file", o->cell_file, "cell TOML (e.g. from krbms calibrate)");
-  cmd->add_option("--cell", o->cell, "built-in cell instead of --cell-file");
+  o->cell.cell.clear();  // exactly one of --cell and --cell-file
+  o->cell.add_to(cmd, "cell TOML file, e.g. from krbms calibrate (instead of --cell)");
   cmd->add_option("--from-step", o->from_step, "first step of the window (1-based; the step before it must be a rest)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--to-step", o->to_step, "last step of the window (default: the default window, or the end of the file)")

@@ -8,62 +8,19 @@ namespace krbms_py {
 
 namespace {
 
-const std::vector<std::string>& cell_number_fields() {
-  static const std::vector<std::string> f = {"q_fresh_ah", "r0_ohm", "r1_ohm", "c1_farad", "r2_ohm",
-                                             "c2_farad", "mass_kg", "cp_j_per_kg_k", "ha_w_per_k",
-                                             "ea_j_per_mol", "t_ref_k", "r0_growth_at_soh80",
-                                             "rrc_growth_at_soh80", "soh_min", "soh_max"};
-  return f;
-}
-
-double* cell_number(CellParams& c, const std::string& k) {
-  if (k == "q_fresh_ah") return &c.q_fresh_ah;
-  if (k == "r0_ohm") return &c.r0_ohm;
-  if (k == "r1_ohm") return &c.r1_ohm;
-  if (k == "c1_farad") return &c.c1_farad;
-  if (k == "r2_ohm") return &c.r2_ohm;
-  if (k == "c2_farad") return &c.c2_farad;
-  if (k == "mass_kg") return &c.mass_kg;
-  if (k == "cp_j_per_kg_k") return &c.cp_j_per_kg_k;
-  if (k == "ha_w_per_k") return &c.ha_w_per_k;
-  if (k == "ea_j_per_mol") return &c.ea_j_per_mol;
-  if (k == "t_ref_k") return &c.t_ref_k;
-  if (k == "r0_growth_at_soh80") return &c.r0_growth_at_soh80;
-  if (k == "rrc_growth_at_soh80") return &c.rrc_growth_at_soh80;
-  if (k == "soh_min") return &c.soh_min;
-  if (k == "soh_max") return &c.soh_max;
-  return nullptr;
-}
-
-std::string cell_fields_text() {
-  std::string s = "name, source";
-  for (const auto& f : cell_number_fields()) s += ", " + f;
-  return s + ", ocv_soc, ocv_v_volt";
-}
-
 CellParams apply_cell_fields(CellParams c, const py::kwargs& kw, const char* fn) {
-  for (const auto& [k, v] : kw) {
-    const std::string key = py::cast<std::string>(k);
-    if (double* p = cell_number(c, key)) *p = to_number(v, std::string(fn) + ": " + key);
-    else if (key == "name") c.name = to_string(v, std::string(fn) + ": name");
-    else if (key == "source") c.source = to_string(v, std::string(fn) + ": source");
-    else if (key == "ocv_soc") c.ocv.soc = to_vector(v, std::string(fn) + ": ocv_soc");
-    else if (key == "ocv_v_volt") c.ocv.v_volt = to_vector(v, std::string(fn) + ": ocv_v_volt");
-    else
-      throw py::type_error(std::string(fn) + " got an unexpected keyword argument '" + key +
-                           "' (fields: " + cell_fields_text() + ")");
-  }
+  std::vector<std::pair<std::string, std::string>> choices;  // a cell has none
+  set_fields(c, kw, fn, "fields", false, choices);  // the schema's fields (ocv.soc as ocv_soc)
   krbms::validate(c, where_cell(c));
   return c;
 }
 
+/// Every field as a dict, from the schema, in the order of earlier versions
+/// (source last).
 py::dict cell_dict(const CellParams& c) {
-  py::dict d;
-  d["name"] = c.name;
-  for (const auto& f : cell_number_fields()) d[f.c_str()] = *cell_number(const_cast<CellParams&>(c), f);
-  d["ocv_soc"] = c.ocv.soc;
-  d["ocv_v_volt"] = c.ocv.v_volt;
-  d["source"] = c.source;
+  py::dict d = schema_dict(c);
+  py::object source = d.attr("pop")("source");
+  d["source"] = source;
   return d;
 }
 
@@ -78,7 +35,9 @@ CellParams to_cell(const py::handle& h) {
 }
 
 void bind_cell(py::module_& m) {
-  py::class_<CellParams>(m, "Cell", guarded_metaclass(), "A cell of the digital twin (immutable). Units are in the field names.")
+  py::class_<CellParams> cls(m, "Cell", guarded_metaclass(), "A cell of the digital twin (immutable). Units are in the field names.");
+  add_schema_properties(cls);  // every schema field, read-only (the OCV table as NumPy copies ocv_soc, ocv_v_volt)
+  cls
       .def(py::init([](const py::object& base, const std::string& cell_set, const py::kwargs& kw) {
              CellParams c;
              if (!base.is_none()) c = krbms::builtin_cell(to_string(base, "Cell(): base"), cell_set);
@@ -91,7 +50,7 @@ void bind_cell(py::module_& m) {
            "cell from fields alone (every required field then needed). Validated: InputError names the field.\n"
            "Fields: name, source, q_fresh_ah, r0_ohm, r1_ohm, c1_farad, r2_ohm, c2_farad, mass_kg,\n"
            "cp_j_per_kg_k, ha_w_per_k, ea_j_per_mol, t_ref_k, r0_growth_at_soh80, rrc_growth_at_soh80,\n"
-           "soh_min, soh_max, ocv_soc, ocv_v_volt.")
+           "soh_min, soh_max, ocv_soc, ocv_v_volt (krbms.schema('cell')), each also a read-only attribute.")
       .def_static("from_toml", &krbms::load_cell_toml, py::arg("path"),
                   "A cell from a TOML file (the format of `krbms cell RW9`); errors name the file, line and key.")
       .def_static("from_toml_string", &krbms::parse_cell_toml, py::arg("text"), py::arg("file") = "<string>",
@@ -100,28 +59,6 @@ void bind_cell(py::module_& m) {
       .def("to_dict", &cell_dict, "Every field as a dict (OCV table as lists).")
       .def("replace", [](const CellParams& c, const py::kwargs& kw) { return apply_cell_fields(c, kw, "Cell.replace()"); },
            "A validated copy with the given fields replaced.")
-      .def_property_readonly("name", [](const CellParams& c) { return c.name; })
-      .def_property_readonly("source", [](const CellParams& c) { return c.source; })
-      .def_property_readonly("q_fresh_ah", [](const CellParams& c) { return c.q_fresh_ah; }, "fresh capacity [Ah]")
-      .def_property_readonly("r0_ohm", [](const CellParams& c) { return c.r0_ohm; }, "R_int at t_ref, fresh [Ohm]")
-      .def_property_readonly("r1_ohm", [](const CellParams& c) { return c.r1_ohm; })
-      .def_property_readonly("c1_farad", [](const CellParams& c) { return c.c1_farad; })
-      .def_property_readonly("r2_ohm", [](const CellParams& c) { return c.r2_ohm; })
-      .def_property_readonly("c2_farad", [](const CellParams& c) { return c.c2_farad; })
-      .def_property_readonly("mass_kg", [](const CellParams& c) { return c.mass_kg; })
-      .def_property_readonly("cp_j_per_kg_k", [](const CellParams& c) { return c.cp_j_per_kg_k; })
-      .def_property_readonly("ha_w_per_k", [](const CellParams& c) { return c.ha_w_per_k; })
-      .def_property_readonly("ea_j_per_mol", [](const CellParams& c) { return c.ea_j_per_mol; })
-      .def_property_readonly("t_ref_k", [](const CellParams& c) { return c.t_ref_k; })
-      .def_property_readonly("r0_growth_at_soh80", [](const CellParams& c) { return c.r0_growth_at_soh80; })
-      .def_property_readonly("rrc_growth_at_soh80", [](const CellParams& c) { return c.rrc_growth_at_soh80; })
-      .def_property_readonly("soh_min", [](const CellParams& c) { return c.soh_min; })
-      .def_property_readonly("soh_max", [](const CellParams& c) { return c.soh_max; })
-      .def_property_readonly("ocv_soc", [](const CellParams& c) { return to_array(c.ocv.soc.data(), c.ocv.soc.size()); },
-                             "OCV table SOC grid (a copy)")
-      .def_property_readonly("ocv_v_volt",
-                             [](const CellParams& c) { return to_array(c.ocv.v_volt.data(), c.ocv.v_volt.size()); },
-                             "OCV table voltages [V] (a copy)")
       .def("ocv",
            [](const CellParams& c, const py::object& soc) {
              return map_numbers(soc, "Cell.ocv: soc", [&c](double x) { return krbms::ocv_at(c.ocv, x); });

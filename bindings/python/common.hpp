@@ -109,17 +109,34 @@ CellParams to_cell(const py::handle& h);
 /// A krbms.Scenario or the id of a built-in scenario.
 Scenario to_scenario(const py::handle& h);
 
-// ---- schema.cpp: defined there for T = Scenario and krbms::MethodParams<double>
+// ---- schema.cpp: defined there for T = Scenario, krbms::MethodParams<double> and CellParams
+/// A schema name as Python spells it (keyword, attribute, dict key): '.' written '_' (ocv.soc: ocv_soc).
+std::string py_name(const std::string& schema_name);
+/// The fields' Python names, comma-separated.
 template <class T>
 std::string schema_fields_text();
-/// Every field as a dict, in schema order.
+/// Every field as a dict, in schema order, under its Python name.
 template <class T>
 py::dict schema_dict(const T& x);
-/// Sets one keyword on x; false when `key` is not a field of T. Choices are
-/// kept in `choices`, to be applied by set_choice once the object's id is known.
+/// A read-only property per schema field (Scenario, Cell): every field is an
+/// attribute, equal to to_dict()[name] (a NumPy copy for a list of numbers).
+template <class T>
+void add_schema_properties(py::class_<T>& cls);
+/// Sets one keyword on x; false when `key` (a Python name) is not a field of
+/// T. Choices are kept in `choices` (schema name, text), to be applied by
+/// set_choice once the object's id is known.
 template <class T>
 bool set_field(T& x, const std::string& key, const py::handle& v, const std::string& fn,
                std::vector<std::pair<std::string, std::string>>& choices);
+/// Sets every keyword on x: the fields' Python names and the older names of
+/// the schema's alias table (schema::aliases<T>(), the CLI's too: ridge_lambda,
+/// kr_raw_ik=True, ambient_c, ...); None is skipped when skip_none. Returns
+/// the Python names of the fields set. TypeError for an unknown keyword
+/// (listing `fields_label`: the fields and the aliases) and for a field given
+/// under two spellings.
+template <class T>
+std::vector<std::string> set_fields(T& x, const py::kwargs& kw, const std::string& fn, const std::string& fields_label,
+                                    bool skip_none, std::vector<std::pair<std::string, std::string>>& choices);
 /// Applies a choice given by its text; InputError "<where>: <field> = \"x\": must be \"a\" or \"b\"".
 template <class T>
 void set_choice(T& x, const std::string& key, const std::string& value, const std::string& where);

@@ -72,16 +72,25 @@ std::unique_ptr<PyBuiltinController> make_builtin(const std::string& method, con
   krbms::validate(s, "scenario " + krbms::clip_input(s.id));
   krbms::validate(c, where_cell(c));
   krbms::validate_pair(c, s, "scenario " + krbms::clip_input(s.id));
-  const EcmModel<double> model = krbms::believed_model(c, s);
-  const ChargeContext<double> ctx = krbms::method_charge_context(c, s, method);
+  // Configured as simulate() configures its controller: the believed model,
+  // the method's charge context and krbms::controller_params (the sensor
+  // model the BMS knows: noise_known), all from the one request.
+  krbms::SimRequest req;
+  req.cell = c;
+  req.scenario = s;
+  req.method = method;
+  req.params = t.params();
+  const EcmModel<double> model = krbms::believed_model(req.cell, req.scenario);
+  const ChargeContext<double> ctx = krbms::method_charge_context(req.cell, req.scenario, req.method);
+  const krbms::MethodParams<double> params = krbms::controller_params(req);
   auto out = std::make_unique<PyBuiltinController>();
   out->method = method;
   out->f32 = float32;
   if (float32)
     out->f = krbms::make_controller<float>(method, krbms::convert_model<float>(model),
-                                           krbms::convert_context<float>(ctx), krbms::convert_params<float>(t.params()));
+                                           krbms::convert_context<float>(ctx), krbms::convert_params<float>(params));
   else
-    out->d = krbms::make_controller<double>(method, model, ctx, t.params());
+    out->d = krbms::make_controller<double>(method, model, ctx, params);
   return out;
 }
 
@@ -98,7 +107,9 @@ void bind_controller(py::module_& m) {
            py::arg("method"), py::arg("cell"), py::arg("scenario"), py::kw_only(), py::arg("float32") = false,
            "Controller(method, cell, scenario, *, float32=False, **method_params)\n\n"
            "The built-in `method` configured for this cell and scenario, as simulate() configures it\n"
-           "(believed_model, charge_context). The oracle needs the plant and is refused (UsageError).")
+           "(believed_model, charge_context, and the sensor noise the BMS is configured with: the scenario's\n"
+           "noise_known scales the ekf and kdo sensor sigmas by noise_scale). The oracle needs the plant and\n"
+           "is refused (UsageError).")
       .def("step", [](PyBuiltinController& c, const Measurement<double>& x) { return step_dict(c.step(x)); },
            py::arg("measurement"),
            "One control period: a dict current_a, i_k_a, r_a, ek_v, soc_obs, flags. Never raises.")

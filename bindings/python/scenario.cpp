@@ -7,18 +7,9 @@ namespace krbms_py {
 
 namespace {
 
-std::string belief_text(const Scenario& s) {
-  return s.belief == krbms::BeliefReference::kFreshReference ? "fresh_reference" : "true_condition";
-}
-
 Scenario apply_scenario_fields(Scenario s, const py::kwargs& kw, const char* fn) {
   std::vector<std::pair<std::string, std::string>> choices;
-  for (const auto& [k, v] : kw) {
-    const std::string key = py::cast<std::string>(k);
-    if (!set_field(s, key, v, fn, choices))
-      throw py::type_error(std::string(fn) + " got an unexpected keyword argument '" + key +
-                           "' (fields: " + schema_fields_text<Scenario>() + ")");
-  }
+  set_fields(s, kw, fn, "fields", false, choices);  // the schema's fields and aliases (ambient_c, drift)
   if (s.id.empty()) s.id = "custom";
   const std::string where = "scenario " + krbms::clip_input(s.id);
   for (const auto& [key, value] : choices) set_choice(s, key, value, where);
@@ -37,7 +28,9 @@ Scenario to_scenario(const py::handle& h) {
 }
 
 void bind_scenario(py::module_& m) {
-  py::class_<Scenario>(m, "Scenario", guarded_metaclass(), "A charging scenario (immutable).")
+  py::class_<Scenario> cls(m, "Scenario", guarded_metaclass(), "A charging scenario (immutable).");
+  add_schema_properties(cls);  // every schema field, read-only: s.soh, s.stop, s.stop_current_c_rate, ...
+  cls
       .def(py::init([](const py::object& base, const std::string& scenario_set, const py::kwargs& kw) {
              Scenario s;
              if (!base.is_none()) s = krbms::builtin_scenario(to_string(base, "Scenario(): base"), scenario_set);
@@ -50,12 +43,13 @@ void bind_scenario(py::module_& m) {
            "docs/assumptions.md A11), with fields replaced (Scenario('S5', soh=0.7), like the CLI's --soh; the\n"
            "id stays 'S5' so the trial seeds are the CLI's), or from fields alone (id 'custom' unless given).\n"
            "Fields (the scenario TOML keys): id, name, t_amb_c, soh, mismatch, c_rate (CC-CV's CC target),\n"
-           "i_max_c_rate (every other controller's ceiling), soc0, stop ('soc' | 'horizon' | 'taper'), stop_soc,\n"
+           "i_max_c_rate (every other controller's ceiling), soc0, stop ('soc' | 'soc_hard' | 'horizon' | 'taper'), stop_soc,\n"
            "stop_current_c_rate, horizon_s, dt_s, noise_scale, r0_drift_frac, ocv_offset_v, ocv_tilt_v,\n"
            "capacity_belief_frac, soc_bias, temp_bias_c, noise_known, belief_cell (the mismatch classes of\n"
            "docs/near-oracle.md), belief ('fresh_reference' |\n"
-           "'true_condition'), c_rate_base ('fresh' | 'aged'). Validated: InputError 'scenario <id>: <field> =\n"
-           "<value>: <problem>'.")
+           "'true_condition'), c_rate_base ('fresh' | 'aged'), each also a read-only attribute (krbms.schema('scenario')).\n"
+           "The older names ambient_c (t_amb_c) and drift (r0_drift_frac) are accepted as keywords.\n"
+           "Validated: InputError 'scenario <id>: <field> = <value>: <problem>'.")
       .def_static("from_toml", &krbms::load_scenario_toml, py::arg("path"),
                   "A scenario from a TOML file (optional base = \"S5\"); errors name the file, line and key.")
       .def_static("from_toml_string", &krbms::parse_scenario_toml, py::arg("text"), py::arg("file") = "<string>",
@@ -64,37 +58,6 @@ void bind_scenario(py::module_& m) {
       .def("to_toml", &krbms::scenario_to_toml, "Every field as a scenario TOML file (Scenario.from_toml_string reads it back).")
       .def("replace", [](const Scenario& s, const py::kwargs& kw) { return apply_scenario_fields(s, kw, "Scenario.replace()"); },
            "A validated copy with the given fields replaced.")
-      .def_property_readonly("id", [](const Scenario& s) { return s.id; })
-      .def_property_readonly("name", [](const Scenario& s) { return s.name; })
-      .def_property_readonly("t_amb_c", [](const Scenario& s) { return s.t_amb_c; }, "ambient [degC]")
-      .def_property_readonly("soh", [](const Scenario& s) { return s.soh; }, "true state of health")
-      .def_property_readonly("mismatch", [](const Scenario& s) { return s.mismatch; },
-                             "believed resistances = (1 - mismatch) x true reference")
-      .def_property_readonly("c_rate", [](const Scenario& s) { return s.c_rate; }, "CC-CV's CC target [C]")
-      .def_property_readonly("i_max_c_rate", [](const Scenario& s) { return s.i_max_c_rate; },
-                             "current ceiling of every controller but CC-CV [C]")
-      .def_property_readonly("stop_soc", [](const Scenario& s) { return s.stop_soc; },
-                             "stop = 'soc': the true SOC that ends the charge")
-      .def_property_readonly("soc0", [](const Scenario& s) { return s.soc0; })
-      .def_property_readonly("horizon_s", [](const Scenario& s) { return s.horizon_s; }, "longest charge [s]")
-      .def_property_readonly("dt_s", [](const Scenario& s) { return s.dt_s; }, "control period [s]")
-      .def_property_readonly("noise_scale", [](const Scenario& s) { return s.noise_scale; })
-      .def_property_readonly("r0_drift_frac", [](const Scenario& s) { return s.r0_drift_frac; })
-      .def_property_readonly("ocv_offset_v", [](const Scenario& s) { return s.ocv_offset_v; },
-                             "believed OCV = true OCV + this [V]")
-      .def_property_readonly("ocv_tilt_v", [](const Scenario& s) { return s.ocv_tilt_v; },
-                             "believed OCV error rises by this from SOC 0.1 to 0.9 [V]")
-      .def_property_readonly("capacity_belief_frac", [](const Scenario& s) { return s.capacity_belief_frac; },
-                             "believed capacity = reference x (1 + this)")
-      .def_property_readonly("soc_bias", [](const Scenario& s) { return s.soc_bias; }, "added to every SOC reading")
-      .def_property_readonly("temp_bias_c", [](const Scenario& s) { return s.temp_bias_c; },
-                             "added to every temperature reading [degC]")
-      .def_property_readonly("noise_known", [](const Scenario& s) { return s.noise_known; },
-                             "the BMS is configured with the actual sensor noise")
-      .def_property_readonly("belief_cell", [](const Scenario& s) { return s.belief_cell; },
-                             "the built-in literature cell the BMS believes ('': the plant's own)")
-      .def_property_readonly("belief", &belief_text)
-      .def_property_readonly("c_rate_base", [](const Scenario& s) { return s.c_rate_on_fresh_capacity ? "fresh" : "aged"; })
       // Pickled at every protocol as functools.partial(Scenario, **fields)() (issue 19).
       .def("__reduce_ex__", [](const py::object& self, int) { return reduce_by_fields(self, scenario_dict(py::cast<Scenario>(self))); })
       .def("__reduce__", [](const py::object& self) { return reduce_by_fields(self, scenario_dict(py::cast<Scenario>(self))); })

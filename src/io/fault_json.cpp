@@ -1,6 +1,7 @@
 #include "krbms/io/fault_json.hpp"
 
 #include "krbms/io/json_number.hpp"
+#include "krbms/io/schema_json.hpp"
 
 namespace krbms {
 
@@ -83,6 +84,19 @@ nlohmann::json fuzz_json(const FuzzRecord& f) {
 
 }  // namespace
 
+namespace {
+/// `sc` is the built-in scenario of its id in `set`, with any window.
+bool builtin_but_window(const Scenario& sc, const std::string& set) {
+  for (const Scenario& b : builtin_scenarios(set)) {
+    if (b.id != sc.id) continue;
+    Scenario x = sc;
+    x.horizon_s = b.horizon_s;
+    return identical(x, b);
+  }
+  return false;
+}
+}  // namespace
+
 std::string faults_json_text(const FaultsResult& r, const std::vector<FaultSummaryRow>& summary,
                              const std::vector<SafetyGoal>& goals) {
   // faults.json: one run per line, so the file stays readable and diffable.
@@ -99,7 +113,16 @@ std::string faults_json_text(const FaultsResult& r, const std::vector<FaultSumma
                          "noise seed = trial_seed(base_seed, cell, scenario, trial), as the main grid; fault seed = "
                          "SplitMix64(noise seed ^ FNV-1a(\"fault:\" + class)) (src/study/fault_campaign.cpp)"}};
   for (const auto& c : r.config.cells) cfg["cells"].push_back(c.name);
-  for (const auto& sc : r.config.scenarios) cfg["scenarios"].push_back({{"id", sc.id}, {"horizon_s", sc.horizon_s}});
+  for (const auto& sc : r.config.scenarios) {
+    nlohmann::json e = {{"id", sc.id}, {"horizon_s", sc.horizon_s}};
+    // A scenario that is not its set's built-in (a file, or fields overridden
+    // on the command line; the window aside) is recorded whole.
+    if (!builtin_but_window(sc, r.config.scenario_set)) e["fields"] = schema::to_json(sc);
+    cfg["scenarios"].push_back(std::move(e));
+  }
+  // The built-in sets, when not the defaults (docs/assumptions.md A11, A40).
+  if (r.config.cell_set != kPaperFitCellSet) cfg["cell_set"] = r.config.cell_set;
+  if (r.config.scenario_set != kPaperScenarioSet) cfg["scenario_set"] = r.config.scenario_set;
   if (r.config.supervisor) {
     nlohmann::json o = nlohmann::json::object();
     for (const auto& [k, v] : r.config.supervisor->values) o[k] = v;

@@ -134,6 +134,8 @@ FaultsResult run_reduced_faults(const ReproduceOptions& opt, const GridConfig& g
   FaultsConfig fc = default_faults_config(true);
   fc.cells = grid.cells;
   fc.scenarios = grid.scenarios;
+  fc.cell_set = opt.cell_set;  // faults.json names them when they are not the defaults
+  fc.scenario_set = opt.scenario_set;
   fc.base_seed = opt.base_seed;
   fc.threads = opt.threads;
   fc.params = grid.params;

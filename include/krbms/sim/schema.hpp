@@ -27,6 +27,7 @@
 #pragma once
 #include <cmath>
 #include <cstdint>
+#include <iterator>
 #include <limits>
 #include <string>
 #include <type_traits>
@@ -314,6 +315,56 @@ const std::vector<FieldInfo>& fields() {
     return out;
   }();
   return all;
+}
+
+/// An older spelling of a field (issue 26 item 3): one table for every front
+/// end. The CLI takes it as a flag (flag_of(name): --lambda), Python as a
+/// keyword (ridge_lambda=); both refuse it together with another spelling of
+/// the same field. Deprecated: kept so that earlier command lines and scripts
+/// still run; the schema name is the one documented.
+struct Alias {
+  const char* name;   ///< the older name, '_' form (the CLI writes '_' as '-')
+  const char* field;  ///< the schema field it sets
+  /// A flag alias sets the field to this value when given (CLI) or True
+  /// (Python), e.g. kr_raw_ik: kr_saturate_ik_first = false. nullptr: the
+  /// alias takes the field's own value.
+  const char* value_if_flag = nullptr;
+  /// The CLI help, when not "alias of --<field>".
+  const char* help = nullptr;
+};
+
+/// The aliases of T's fields (empty for the types that have none).
+template <class T>
+struct Aliases {
+  static constexpr const Alias* begin() { return nullptr; }
+  static constexpr const Alias* end() { return nullptr; }
+};
+inline constexpr Alias kScenarioAliases[] = {
+    {"ambient_c", "t_amb_c"},
+    {"drift", "r0_drift_frac"},
+};
+inline constexpr Alias kMethodAliases[] = {
+    {"lambda", "kr_lambda"},        // the CLI's older flag (--lambda)
+    {"ridge_lambda", "kr_lambda"},  // Python's older keyword
+    {"mpc_rate", "mpc_rate_limit_a_per_s"},
+    {"cccv_gain", "cccv_gain_a_per_v"},
+    {"kr_raw_ik", "kr_saturate_ik_first", "false",
+     "K-R: add R to the unsaturated I_K (the other reading of spec 5.4; = --kr-saturate-ik-first=false)"},
+};
+template <>
+struct Aliases<Scenario> {
+  static constexpr const Alias* begin() { return std::begin(kScenarioAliases); }
+  static constexpr const Alias* end() { return std::end(kScenarioAliases); }
+};
+template <class S>
+struct Aliases<MethodParams<S>> {
+  static constexpr const Alias* begin() { return std::begin(kMethodAliases); }
+  static constexpr const Alias* end() { return std::end(kMethodAliases); }
+};
+/// Every alias of T, in table order: `for (const Alias& a : aliases<T>())`.
+template <class T>
+constexpr Aliases<T> aliases() {
+  return {};
 }
 
 /// A field's value, scalar-neutral: numbers as double, integers as int64 or

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "krbms/control/supervisor.hpp"
+#include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/supervisor_config.hpp"
 #include "krbms/study/grid.hpp"
 #include "krbms/sim/sensor_faults.hpp"
@@ -41,6 +42,10 @@ std::uint64_t fault_seed_of(std::uint64_t noise_seed, const std::string& fault_c
 struct FaultsConfig {
   std::vector<CellParams> cells;                   ///< default: the four built-in cells
   std::vector<Scenario> scenarios;                 ///< default: S1, S3, S5
+  /// The built-in sets the cells and scenarios were taken from (faults.json
+  /// names them when they are not the defaults, paper-fit and paper).
+  std::string cell_set = kPaperFitCellSet;
+  std::string scenario_set = kPaperScenarioSet;
   std::vector<std::string> methods;                ///< default: cccv, mpc, konly, kr, kof, oracle
   std::vector<std::string> faults;                 ///< default: every class
   std::uint64_t trials = 20;                       ///< per (cell, scenario): 12 x 20 = 240 per (method, fault, mode)
