@@ -26,7 +26,12 @@ int run_cell(CellOptions o) {
   if (!o.name.empty()) o.cell.cell = o.name;
   if (o.cell.cell.empty() == o.cell.cell_file.empty())
     throw UsageError("cell: give exactly one of a built-in cell (NAME or --cell) and --cell-file");
-  const std::string text = cell_to_toml(o.cell.load());
+  std::string text = cell_to_toml(o.cell.load());
+  if (const std::string set = o.cell.stated_cell_set(); !set.empty()) {  // not obvious from the values: say so
+    const std::size_t line2 = text.find('\n') + 1;  // after the file's first comment line
+    text.insert(line2, "# the " + set + " cell set's " + o.cell.cell + " (krbms cell " + o.cell.cell + " --cell-set " +
+                           set + "; docs/assumptions.md A40)\n");
+  }
   if (o.out.empty()) std::fwrite(text.data(), 1, text.size(), stdout);
   else write_file_atomic(o.out, text);
   return 0;

@@ -129,8 +129,9 @@ void krbms_add_fault_commands(CLI::App& app) {
   f->add_option("--methods", c.methods, "controllers, comma-separated (default cccv,mpc,konly,kr,kof,oracle)");
   f->add_option("--faults", c.classes, "fault classes, comma-separated (default: all; see docs/safety.md)");
   f->add_option("--fuzz-sequences", c.fuzz_sequences, "open-loop fuzz sequences per (method, scalar, mode); 0 skips (default 100000)")
-      ->check(cli::between(std::uint64_t{0}, std::uint64_t{100000000}));
-  f->add_option("--fuzz-steps", c.fuzz_steps, "steps per fuzz sequence (default 64)")->check(cli::between(1, 100000));
+      ->check(cli::between(std::uint64_t{0}, limits::kMaxFuzzSequences));
+  f->add_option("--fuzz-steps", c.fuzz_steps, "steps per fuzz sequence (default 64)")
+      ->check(cli::between(1, limits::kMaxFuzzSteps));
   f->add_option("--supervisor-file", c.supervisor_file, "TOML overrides of the supervisor settings");
   cli::add_quiet_flag(f);
   c.tune.add_to(f);  // the method parameters, ranges from the schema (--mpc-gain, --mpc-rate, --kr-lambda, ...)

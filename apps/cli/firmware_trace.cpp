@@ -27,9 +27,11 @@ std::vector<StepResult<S>> checked_outputs(const Replay& r) {
   return out;
 }
 
-/// " (literature cell set)" when the set is not obvious; "" otherwise.
-std::string sets_text(const std::string& set, const char* what) {
-  return set.empty() ? std::string() : " (" + set + " " + what + " set)";
+/// " (literature cell set)", or " of the literature cell set" (!paren), when
+/// the set is not obvious; "" otherwise.
+std::string sets_text(const std::string& set, const char* what, bool paren = true) {
+  if (set.empty()) return {};
+  return paren ? " (" + set + " " + what + " set)" : " of the " + set + " " + what + " set";
 }
 
 std::string params_text(const SimRequest& req, const TraceOptions& t) {
@@ -37,8 +39,8 @@ std::string params_text(const SimRequest& req, const TraceOptions& t) {
   const ChargeContext<double> c = method_charge_context(req.cell, req.scenario, req.method);
   const MethodParams<double> p = controller_params(req);  // as simulate() configures the controller
   std::ostringstream o;
-  o << "# krbms firmware parameters: cell " << req.cell.name << sets_text(t.stated_cell_set, "cell") << ", scenario "
-    << req.scenario.id << sets_text(t.stated_scenario_set, "scenario")
+  o << "# krbms firmware parameters: cell " << req.cell.name << sets_text(t.stated_cell_set, "cell", false)
+    << ", scenario " << req.scenario.id << sets_text(t.stated_scenario_set, "scenario", false)
     << " (the controller's believed model and options); read by examples/firmware\n";
   o << "method " << req.method << "\n";
   o << "r0_ohm " << g17(m.r0_ohm) << "\nr1_ohm " << g17(m.r1_ohm) << "\nc1_farad " << g17(m.c1_farad) << "\nr2_ohm "

@@ -8,6 +8,7 @@
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/tuning_json.hpp"
 #include "krbms/jobs/tune_ekf_job.hpp"
+#include "krbms/sim/limits.hpp"
 
 namespace krbms::cli {
 
@@ -50,7 +51,7 @@ void add_tune_ekf_command(CLI::App& app, Commands& commands) {
   auto* cmd = app.add_subcommand(
       "tune-ekf", "choose the EKF baseline's process noise on held-out seeds (the values behind its defaults)");
   cmd->add_option("--heldout-trials", o->trials, "held-out trials per (cell, scenario)")
-      ->check(between(std::uint64_t{1}, std::uint64_t{1000}));
+      ->check(between(std::uint64_t{1}, limits::kMaxHeldoutTrials));
   cmd->add_option("--seed", o->seed, "evaluation base seed (the held-out seeds derive from it)");
   cmd->add_option("--threads", o->threads, "worker threads (0: all cores)");
   cmd->add_option("--out", o->out, "also write the candidates as JSON to this file");

@@ -1,10 +1,12 @@
 #include "krbms/sim/plant.hpp"
 
 #include <cmath>
+#include <stdexcept>
 
 #include "krbms/base/lut.hpp"
 #include "krbms/base/rc.hpp"
 #include "krbms/sim/error.hpp"
+#include "krbms/sim/schema.hpp"
 #include "krbms/sim/text.hpp"
 #include "krbms/sim/validate.hpp"
 
@@ -20,14 +22,23 @@ constexpr double kAgeingReferenceSoh = 0.80;
 double age_factor(double growth_at_ref, double soh) {
   return 1.0 + growth_at_ref * (1.0 - soh) / (1.0 - kAgeingReferenceSoh);
 }
+
+/// InputError "<where>: <field> = <v>: must be in ..." when v is outside the
+/// range of the scenario field `field` (a condition comes from it).
+void check_scenario_range(const std::string& where, const char* field, double v) {
+  for (const schema::FieldInfo& f : schema::fields<Scenario>())
+    if (f.name == field) return schema::check_value(where, f, v);
+  throw std::logic_error(std::string("plant: no scenario field ") + field);
+}
 }  // namespace
 
 TheveninPlant::TheveninPlant(const CellParams& cell, const PlantConditions& cond) : cell_(cell), cond_(cond) {
   validate(cell_, cell_.name.empty() ? "cell" : "cell " + clip_input(cell_.name));
   const std::string where = "conditions";
-  require_range(where, "soh", cond_.soh, 0.0, 1.2, true);
-  require_range(where, "t_amb_c", cond_.t_amb_c, -40.0, 80.0);
-  require_range(where, "r0_drift_frac", cond_.r0_drift_frac, -0.5, 5.0);
+  // The ranges of the scenario fields of the same names (include/krbms/sim/schema.hpp).
+  check_scenario_range(where, "soh", cond_.soh);
+  check_scenario_range(where, "t_amb_c", cond_.t_amb_c);
+  check_scenario_range(where, "r0_drift_frac", cond_.r0_drift_frac);
   require_positive(where, "r0_drift_ramp_s", cond_.r0_drift_ramp_s);
   capacity_ah_ = cell_.q_fresh_ah * cond_.soh;
   r0_age_ = age_factor(cell_.r0_growth_at_soh80, cond_.soh);

@@ -25,17 +25,9 @@ std::vector<Scenario> spec_scenarios() {
 // SOC 0.1, CC-CV at the CC target, every other controller up to 1.5 C on
 // Q_fresh; OPEN A11: the charge ends at 80 % true SOC (docs/assumptions.md
 // compares this reading with the others), with a 4 h cap no charge reaches.
-std::vector<Scenario> paper_set() {
-  std::vector<Scenario> v = spec_scenarios();
-  for (auto& s : v) {
-    s.i_max_c_rate = 1.5;
-    s.soc0 = 0.1;
-    s.stop = StopRule::kSoc;
-    s.stop_soc = 0.8;
-    s.horizon_s = 14400.0;
-  }
-  return v;
-}
+// These are Scenario's defaults (include/krbms/sim/scenario.hpp), written
+// there alone: the paper set is the spec's table on them.
+std::vector<Scenario> paper_set() { return spec_scenarios(); }
 
 // krbms's protocol before the paper's was pinned down: SOC 0.2, every
 // controller's ceiling = the CC target, a fixed window per scenario, the same

@@ -140,8 +140,10 @@ void validate(const FaultsConfig& cfg) {
       limits::check_limit("faults: charges (2 modes x cells x scenarios x methods x classes x trials)",
                           static_cast<std::uint64_t>(std::min(charges, 1.8e19)), limits::kMaxChargesPerRun);
   }
-  if (cfg.fuzz_sequences > 100000000ULL) throw UsageError("faults: --fuzz-sequences must be <= 1e8");
-  if (cfg.fuzz_steps < 1 || cfg.fuzz_steps > 100000) throw UsageError("faults: --fuzz-steps must be in [1, 100000]");
+  if (cfg.fuzz_sequences > limits::kMaxFuzzSequences)
+    throw UsageError("faults: --fuzz-sequences must be <= " + std::to_string(limits::kMaxFuzzSequences));
+  if (cfg.fuzz_steps < 1 || cfg.fuzz_steps > limits::kMaxFuzzSteps)
+    throw UsageError("faults: --fuzz-steps must be in [1, " + std::to_string(limits::kMaxFuzzSteps) + "]");
   for (const auto& m : cfg.methods) method_info(m);
   for (const auto& m : cfg.fuzz_methods)
     if (method_info(m).needs_plant) throw UsageError("faults: method " + m + " reads the plant, not sensors: it cannot be fuzzed");

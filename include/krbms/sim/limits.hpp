@@ -26,6 +26,10 @@ inline constexpr std::uint64_t kMaxStepsPerCharge = 10'000'000;
 inline constexpr std::uint64_t kMaxThreads = 1024;
 /// Charges of one run (cells x scenarios x methods x trials, plus tuning).
 inline constexpr std::uint64_t kMaxChargesPerRun = 2'000'000;
+/// The fault campaign's open-loop fuzz (krbms faults --fuzz-sequences,
+/// --fuzz-steps): sequences per (method, scalar, mode), steps per sequence.
+inline constexpr std::uint64_t kMaxFuzzSequences = 100'000'000;
+inline constexpr int kMaxFuzzSteps = 100'000;
 
 /// TOML input files (cells, scenarios, supervisors, fault plans, methods):
 /// a krbms TOML file is a few KB; 4 MiB leaves room for comments.

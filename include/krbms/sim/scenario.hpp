@@ -29,6 +29,11 @@ enum class StopRule {
   kTaper,    ///< at the first step, once the true SOC is >= 0.5, whose applied current is < stop_current_c_rate
 };
 
+/// The defaults are the paper's protocol (the "paper" set, A11: SOC 0.1,
+/// every controller but CC-CV up to 1.5 C, to 80 % true SOC, a 4 h cap), in
+/// this one place: the built-in paper set is the spec's table of ambient,
+/// SOH, mismatch and CC target on them (src/sim/scenario.cpp), and a
+/// scenario file without `base` starts from them.
 struct Scenario {
   std::string id;                   ///< e.g. "S5"
   std::string name;                 ///< e.g. "aged"
