@@ -273,6 +273,14 @@ void bind_schema(py::module_& m) {
             d["hi_open"] = f.range.hi_open;
           }
           if (f.kind == krbms::schema::Kind::kChoice) d["choices"] = f.choices;
+          py::list aliases;  // the older names of the one alias table (the CLI's --lambda, ... too)
+          auto add_aliases = [&](auto tag) {
+            for (const krbms::schema::Alias& a : krbms::schema::aliases<decltype(tag)>())
+              if (f.name == a.field) aliases.append(a.name);
+          };
+          if (what == "scenario") add_aliases(Scenario{});
+          if (what == "method") add_aliases(krbms::MethodParams<double>{});
+          if (!aliases.empty()) d["aliases"] = aliases;
           out.append(d);
         }
         return out;
@@ -280,8 +288,9 @@ void bind_schema(py::module_& m) {
       py::arg("what"),
       "schema(what) -> list of dicts: the fields of 'scenario', 'method' (parameters), 'cell' or\n"
       "'supervisor' (a supervisor TOML file's keys) with name, kind, unit, doc and, for numbers, lo, hi,\n"
-      "lo_open, hi_open. The names are the keywords and attributes (a cell's OCV table: ocv_soc,\n"
-      "ocv_v_volt), the TOML keys and, with '_' written '-', the CLI flags.");
+      "lo_open, hi_open, and aliases (the older names, deprecated: ridge_lambda, ...) where it has any.\n"
+      "The names are the keywords and attributes (a cell's OCV table: ocv_soc, ocv_v_volt), the TOML\n"
+      "keys and, with '_' written '-', the CLI flags (the aliases too: --lambda, --ridge-lambda).");
 }
 
 }  // namespace krbms_py

@@ -152,3 +152,31 @@ def test_plant_clamps_like_the_charger_and_refuses_nan():
     with pytest.raises(krbms.InputError, match=r"^Plant.step: current = NaN: must be a finite number \[A\]$"):
         plant.step(float("nan"))
     assert plant.steps_taken == 1
+
+
+@pytest.mark.parametrize("method", ["kdo", "ekf"])
+def test_controller_stepped_from_python_is_simulate_under_known_4x_noise(method):
+    """Issue 26 item 3: krbms.Controller is configured as simulate() configures its controller, the
+    sensor model the BMS knows included (noise_known: the kdo and ekf sigmas x noise_scale)."""
+    sc = krbms.Scenario("S5", noise_scale=4.0, noise_known=True, stop="horizon", horizon_s=2400)
+    ref = krbms.simulate("RW9", sc, method, seed=7)
+    # Stepped from Python: the Plant's readings into the Controller, its currents back.
+    plant = krbms.Plant("RW9", sc, seed=7)
+    ctrl = krbms.Controller(method, "RW9", sc)
+    rows = []
+    m = plant.measurement
+    for _ in range(plant.horizon_steps):
+        before = (plant.time_s, plant.v_true_volt, m.v_volt)
+        i = ctrl(m)["current_a"]
+        m = plant.step(i)
+        rows.append(before + (i,))
+    a = np.array(rows)
+    for k, col in enumerate(["time_s", "v_true_V", "v_meas_V", "current_A"]):
+        assert np.array_equal(a[:, k], ref.trace[col]), col
+    # The same controller in simulate()'s loop: every metric, OV included.
+    via = krbms.simulate("RW9", sc, controller=krbms.Controller(method, "RW9", sc), seed=7, label=method)
+    assert via.metrics == ref.metrics
+    # The configuration matters here: with the nominal sensor model the currents are others.
+    nominal = krbms.simulate("RW9", sc, controller=krbms.Controller(method, "RW9", sc.replace(noise_known=False)),
+                             seed=7, label=method)
+    assert not np.array_equal(nominal.trace["current_A"], ref.trace["current_A"])

@@ -1,4 +1,7 @@
 """The schema: one name per parameter in Python, the CLI and TOML; the same ranges."""
+import re
+
+import numpy as np
 import pytest
 
 import krbms
@@ -79,3 +82,88 @@ def test_mismatch_class_fields_are_keywords_and_cli_flags_with_the_same_result()
     assert py == cli
     with pytest.raises(krbms.InputError, match="belief_cell = 'RW99'"):
         krbms.Scenario("S1", belief_cell="RW99")
+
+
+def _same(a, b):
+    return np.array_equal(np.asarray(a), np.asarray(b)) if isinstance(a, np.ndarray) else a == b and type(a) is type(b)
+
+
+@pytest.mark.parametrize("what,obj", [
+    ("scenario", krbms.Scenario("S5")),
+    ("scenario", krbms.Scenario("S3", stop="taper", stop_current_c_rate=0.1, soh=0.9, belief="true_condition",
+                                c_rate_base="aged", noise_known=False, belief_cell="RW3", ocv_tilt_v=0.01)),
+    ("scenario", krbms.Scenario("S1", scenario_set="fixed-window")),
+    ("cell", krbms.Cell("RW9")),
+    ("cell", krbms.Cell("RW3", cell_set="literature", r0_ohm=0.05, name="RW3-hot", source="a test")),
+])
+def test_every_schema_field_is_an_attribute_equal_to_to_dict(what, obj):
+    """Issue 26 item 3: the properties come from the schema; none is missing or differs from to_dict()."""
+    names = [f["name"] for f in krbms.schema(what)]
+    d = obj.to_dict()
+    assert sorted(d) == sorted(names)
+    for name in names:
+        v = getattr(obj, name)
+        want = d[name]
+        if isinstance(v, np.ndarray):
+            assert v.tolist() == want, name
+        else:
+            assert v == want and type(v) is type(want), (name, v, want)
+    with pytest.raises(AttributeError):
+        setattr(obj, names[2], d[names[2]])  # read-only
+
+
+def test_scenario_stop_fields_are_readable():
+    s = krbms.Scenario("S5")
+    assert s.stop == "soc" and s.stop_current_c_rate == 0.05
+    assert krbms.Scenario("S5", scenario_set="fixed-window").stop == "horizon"
+    assert krbms.Scenario("S5", stop="taper", stop_current_c_rate=0.2).stop_current_c_rate == 0.2
+
+
+def _cli_aliases():
+    """{older flag: field flag} from `krbms simulate --help`: every "alias of --x" line, and flags that
+    exclude a schema flag of the same field (the flag aliases, --kr-raw-ik)."""
+    text = run_cli("simulate", "--help").stdout
+    out = {}
+    for m in re.finditer(r"^  (--[a-z0-9-]+)[^\n]*?(?:\n\s+)?alias of (--[a-z0-9-]+)", text, re.M):
+        out[m.group(1)] = m.group(2)
+    return out, text
+
+
+def test_one_alias_table_for_the_cli_and_python():
+    """Every older name is the same in both front ends: a Python keyword and, with '_' written '-', a CLI
+    flag, each setting the field it names (krbms.schema(...)['aliases'])."""
+    cli_aliases, helptext = _cli_aliases()
+    assert cli_aliases.get("--lambda") == "--kr-lambda" and cli_aliases.get("--ambient-c") == "--t-amb-c"
+    py_aliases = {}
+    for what in ("scenario", "method"):
+        for f in krbms.schema(what):
+            for a in f.get("aliases", []):
+                py_aliases[a] = (what, f)
+    assert {"lambda", "ridge_lambda", "mpc_rate", "cccv_gain", "kr_raw_ik", "ambient_c", "drift"} <= set(py_aliases)
+    # Every Python alias is a CLI flag, every CLI "alias of" flag a Python alias of the same field.
+    for a in py_aliases:
+        assert flag(a) in helptext, a
+    for older, field_flag in cli_aliases.items():
+        name = older[2:].replace("-", "_")
+        assert name in py_aliases, older
+        assert flag(py_aliases[name][1]["name"]) == field_flag, older
+    # Each sets its field in Python as the schema name does.
+    for a, (what, f) in py_aliases.items():
+        if what == "method":
+            if f["kind"] == "flag":  # a flag alias: the other value of the field
+                assert krbms.method_params(**{a: True})[f["name"]] is not krbms.method_params()[f["name"]], a
+            else:
+                v = (f["lo"] + f["hi"]) / 2 if np.isfinite(f["hi"]) else f["lo"] + 1.0
+                assert krbms.method_params(**{a: v}) == krbms.method_params(**{f["name"]: v}), a
+        else:
+            v = (f["lo"] + f["hi"]) / 4
+            assert krbms.Scenario("S5", **{a: v}) == krbms.Scenario("S5", **{f["name"]: v}), a
+    # Two spellings of one field are refused in both.
+    with pytest.raises(TypeError, match="multiple values for 'kr_lambda'"):
+        krbms.method_params(kr_lambda=1.0, ridge_lambda=2.0)
+    with pytest.raises(TypeError, match="multiple values for 't_amb_c'"):
+        krbms.Scenario("S5", t_amb_c=10.0, ambient_c=11.0)
+    assert run_cli("simulate", "--lambda", "1", "--ridge-lambda", "2", check=False).returncode == 2
+    # The CLI's new spelling of Python's old keyword gives Python's result.
+    assert cli_json("--method", "kr", "--ridge-lambda", "2.5") == \
+        krbms.simulate("RW9", "S5", "kr", ridge_lambda=2.5, trace=False).metrics
