@@ -365,6 +365,19 @@ TEST_F(FrontEndsTest, FaultsTakesGridsSelectionAndTheOverrides) {
   EXPECT_TRUE(differs);
 }
 
+// tune-ekf runs on the built-in cells and scenarios: of the sets given, named
+// in its JSON when they are not the defaults.
+TEST_F(FrontEndsTest, TuneEkfTakesTheSets) {
+  ok("tune-ekf --quiet --heldout-trials 1 --out " + quote(file("d.json")));
+  ok("tune-ekf --quiet --heldout-trials 1 --cell-set literature --scenario-set fixed-window --out " +
+     quote(file("l.json")));
+  const json d = json::parse(slurp(file("d.json"))), l = json::parse(slurp(file("l.json")));
+  EXPECT_FALSE(d.contains("cell_set") || d.contains("scenario_set"));
+  EXPECT_EQ(l.at("cell_set"), "literature");
+  EXPECT_EQ(l.at("scenario_set"), "fixed-window");
+  EXPECT_NE(l.at("cccv_t80_s"), d.at("cccv_t80_s"));  // other cells and scenarios ran
+}
+
 // fit-paper takes --cell-set like every command with --cells (the start of
 // the fit); refused names are usage errors before any work.
 TEST_F(FrontEndsTest, FitPaperTakesTheCellSet) {

@@ -4,10 +4,13 @@
 
 namespace krbms {
 
-std::string ekf_tuning_json_text(const EkfTuning& tu, std::uint64_t heldout_trials, bool defaults_match) {
+std::string ekf_tuning_json_text(const EkfTuning& tu, std::uint64_t heldout_trials, bool defaults_match,
+                                 const std::string& cell_set, const std::string& scenario_set) {
   nlohmann::ordered_json j;
   j["heldout_base_seed"] = tu.heldout_base_seed;
   j["heldout_trials"] = heldout_trials;
+  if (!cell_set.empty()) j["cell_set"] = cell_set;
+  if (!scenario_set.empty()) j["scenario_set"] = scenario_set;
   j["cccv_t80_s"] = tu.cccv_t80_s;
   j["chosen"] = {{"q_soc", tu.q_soc}, {"q_v_volt", tu.q_v_volt}, {"q_r0_frac", tu.q_r0_frac},
                  {"ov_mV", tu.ov_mv}, {"t80_s", tu.t80_s}, {"feasible", tu.feasible}, {"defaults_match", defaults_match}};
