@@ -29,7 +29,11 @@ int run_compare(const CompareOptions& o) {
   req.params = o.tune.params();
   const CompareResult res = run_compare_job(req);
   const Scenario& sc = req.scenario;
-  std::cout << "Cell " << req.cell.name << ", scenario " << sc.id << " (" << sc.name << "): ambient " << sc.t_amb_c
+  // The sets, when not the defaults (the line is as before otherwise).
+  const std::string cell_set = o.sel.cell.stated_cell_set(), scenario_set = o.sel.scenario.stated_scenario_set();
+  std::cout << "Cell " << req.cell.name << (cell_set.empty() ? "" : " (" + cell_set + " cell set)") << ", scenario "
+            << sc.id << (scenario_set.empty() ? "" : " (" + scenario_set + " scenario set)") << " (" << sc.name
+            << "): ambient " << sc.t_amb_c
             << " C, SOH " << sc.soh << ", mismatch " << sc.mismatch * 100 << " %, CC " << sc.c_rate << " C, SOC "
             << sc.soc0 << " -> window " << sc.horizon_s << " s; trial 0, same sensor noise for every method\n\n";
   std::cout << runs_table(res.runs);
