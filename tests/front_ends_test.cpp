@@ -92,14 +92,14 @@ class FrontEndsTest : public ::testing::Test {
 
 /// What `krbms <cmd> --help` offers: the option names (every spelling) and
 /// the positionals with their help text.
-struct Help {
+struct CommandHelp {
   std::set<std::string> flags;
   std::map<std::string, std::string> positionals;  ///< name -> the rest of its line
   bool has(const std::string& f) const { return flags.count(f) > 0; }
 };
 
 /// The words of `s` separated by any of `seps`.
-std::vector<std::string> words_of(const std::string& s, const std::string& seps) {
+std::vector<std::string> help_words(const std::string& s, const std::string& seps) {
   std::vector<std::string> out;
   std::string w;
   for (const char c : s) {
@@ -118,8 +118,8 @@ std::vector<std::string> words_of(const std::string& s, const std::string& seps)
 /// lines "  <names> <TYPE ...> <help>"; an option's names are its first word
 /// ("-h,--help", "--cell"), comma-separated. Continuation lines start with
 /// more spaces and no '-'.
-Help parse_help(const std::string& text) {
-  Help h;
+CommandHelp parse_help(const std::string& text) {
+  CommandHelp h;
   std::string section;
   for (const std::string& line : lines_of(text)) {
     if (!line.empty() && line[0] != ' ') {
@@ -127,10 +127,10 @@ Help parse_help(const std::string& text) {
       continue;
     }
     if (line.size() < 3 || line[0] != ' ' || line[1] != ' ' || line[2] == ' ') continue;  // not an entry
-    const std::vector<std::string> w = words_of(line, " ");
+    const std::vector<std::string> w = help_words(line, " ");
     if (w.empty()) continue;
     if (section.rfind("Options", 0) == 0) {
-      for (const std::string& name : words_of(w[0], ","))
+      for (const std::string& name : help_words(w[0], ","))
         if (name.rfind("--", 0) == 0) h.flags.insert(name.substr(0, name.find('=')));
     } else if (section.rfind("Positionals", 0) == 0) {
       h.positionals[w[0]] = line;
@@ -148,12 +148,12 @@ std::vector<std::string> subcommands_of(const std::string& text) {
       in = line.rfind("Subcommands", 0) == 0;
       continue;
     }
-    if (in && line.size() > 2 && line[2] != ' ') out.push_back(words_of(line, " ").front());
+    if (in && line.size() > 2 && line[2] != ' ') out.push_back(help_words(line, " ").front());
   }
   return out;
 }
 
-std::string flag_of(const std::string& schema_name) {
+std::string schema_flag_of(const std::string& schema_name) {
   std::string f = "--" + schema_name;
   for (char& c : f)
     if (c == '_') c = '-';
@@ -169,14 +169,14 @@ std::vector<std::string> schema_flags() {
   for (const auto& f : krbms::schema::fields<T>()) {
     if (f.kind == krbms::schema::Kind::kNumbers) continue;
     if (f.kind == krbms::schema::Kind::kText && (f.name == "id" || f.name == "name" || f.name == "source")) continue;
-    out.push_back(flag_of(f.name));
+    out.push_back(schema_flag_of(f.name));
   }
-  for (const krbms::schema::Alias& a : krbms::schema::aliases<T>()) out.push_back(flag_of(a.name));
+  for (const krbms::schema::Alias& a : krbms::schema::aliases<T>()) out.push_back(schema_flag_of(a.name));
   return out;
 }
 
 /// Rule text -> the flags a command lacks.
-std::vector<std::string> missing(const Help& h, const std::vector<std::string>& need) {
+std::vector<std::string> lacking_flags(const CommandHelp& h, const std::vector<std::string>& need) {
   std::vector<std::string> out;
   for (const auto& f : need)
     if (!h.has(f)) out.push_back(f);
@@ -197,11 +197,11 @@ TEST_F(FrontEndsTest, EveryCommandTakesCellsScenariosAndParametersThroughTheSame
   std::map<std::string, std::vector<std::string>> failures;  // command -> what it lacks
   std::size_t cell_commands = 0, scenario_commands = 0, campaign_commands = 0;
   for (const std::string& cmd : commands) {
-    const Help h = parse_help(ok(cmd + " --help"));
+    const CommandHelp h = parse_help(ok(cmd + " --help"));
     ASSERT_TRUE(h.has("--help")) << cmd << ": the help parser found no options";
     auto need = [&](bool when, const std::string& why, const std::vector<std::string>& flags) {
       if (!when) return;
-      for (const auto& f : missing(h, flags)) failures[cmd].push_back(f + " (" + why + ")");
+      for (const auto& f : lacking_flags(h, flags)) failures[cmd].push_back(f + " (" + why + ")");
     };
     // A command that takes one cell: --cell, or a positional that is one.
     bool cell_positional = false;
@@ -245,7 +245,7 @@ TEST(FrontEndsHelpParser, ReadsOptionNamesAndPositionalsOfCli11Help) {
       "                              override: longest charge; see --not-an-option\n"
       "  --noise-known               a flag (--noise-known=false to clear)\n"
       "  --lambda FLOAT Excludes: --kr-lambda\n";
-  const Help h = parse_help(help);
+  const CommandHelp h = parse_help(help);
   EXPECT_EQ(h.flags, (std::set<std::string>{"--help", "--horizon-s", "--noise-known", "--lambda"}));
   EXPECT_EQ(h.positionals.count("name"), 1u);
   EXPECT_EQ(subcommands_of("x\nSubcommands:\n  list     show\n  simulate run one\n                 wrapped\n"),
@@ -302,7 +302,7 @@ TEST_F(FrontEndsTest, FirmwareTraceTakesSimulatesSelection) {
   std::map<std::string, std::string> params;
   const std::string text = slurp(file("fw/params.txt"));
   for (const std::string& line : lines_of(text)) {
-    const auto w = words_of(line, " ");
+    const auto w = help_words(line, " ");
     if (w.size() == 2) params[w[0]] = w[1];
   }
   EXPECT_EQ(std::strtod(params.at("r0_ohm").c_str(), nullptr), believed.r0_ohm);

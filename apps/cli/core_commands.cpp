@@ -43,7 +43,7 @@ krbms::cli_core::TraceOptions g_trace;
 krbms::cli::Selection g_trace_sel;  // firmware-trace: simulate's cell and scenario flags
 krbms::cli::Tuning g_trace_tune;    // and its method parameters
 
-int run_firmware_trace() {
+int run_trace_command() {
   krbms::cli_core::TraceOptions& t = g_trace;
   t.cell = g_trace_sel.load_cell();
   t.scenario = g_trace_sel.load_scenario();
@@ -83,7 +83,7 @@ void krbms_add_core_commands(CLI::App& app) {
 int krbms_run_core_commands(const CLI::App& app) {
   if (!g_bench.cmd || g_bench.cmd->get_parent() != &app) return -1;  // added to another app
   if (g_bench.cmd->parsed()) return krbms::cli_core::run_bench(g_bench);
-  if (g_trace.cmd->parsed()) return run_firmware_trace();
+  if (g_trace.cmd->parsed()) return run_trace_command();
   return -1;
 }
 
