@@ -1,7 +1,8 @@
 // Command-line options produced from the schema (include/krbms/sim/schema.hpp):
 // one option per field, the schema name with '_' written '-' (kr_lambda:
-// --kr-lambda), plus the spellings older krbms versions documented, kept as
-// aliases (--lambda, --ambient-c, ...).
+// --kr-lambda), plus the older spellings of the schema's alias table
+// (schema::aliases, which Python reads too: --lambda, --ridge-lambda,
+// --ambient-c, ...).
 #pragma once
 #include <CLI/CLI.hpp>
 #include <cmath>

@@ -11,8 +11,9 @@
 // a supervisor TOML file, setting a field by name, validation).
 //
 // Names are the same in every interface: the TOML / JSON key, the Python
-// keyword, and -- with '_' written '-' -- the CLI flag (kr_lambda:
-// --kr-lambda). Method parameters carry their controller's prefix (cccv_,
+// keyword and attribute, and -- with '_' written '-' -- the CLI flag
+// (kr_lambda: --kr-lambda); the older names every front end still accepts
+// are one table, aliases<T>() below. Method parameters carry their controller's prefix (cccv_,
 // mpc_, kr_, gate_, kof_, ekf_), the names of the C API's krbms_params where
 // the core has the field (bindings/c/include/krbms_core.h).
 //
