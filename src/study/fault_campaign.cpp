@@ -144,7 +144,8 @@ void validate(const FaultsConfig& cfg) {
   }
   limits::check_limit("faults: --fuzz-sequences", cfg.fuzz_sequences, limits::kMaxFuzzSequences,
                       "open-loop sequences per method, scalar and mode");
-  if (cfg.fuzz_steps < 1 || cfg.fuzz_steps > 100000) throw UsageError("faults: --fuzz-steps must be in [1, 100000]");
+  if (cfg.fuzz_steps < 1 || cfg.fuzz_steps > limits::kMaxFuzzSteps)
+    throw UsageError("faults: --fuzz-steps must be in [1, " + std::to_string(limits::kMaxFuzzSteps) + "]");
   if (cfg.fuzz_sequences > 0)  // fuzz_steps <= 1e5 and sequences <= 1e7: no overflow
     limits::check_limit("faults: --fuzz-sequences x --fuzz-steps", cfg.fuzz_sequences * static_cast<std::uint64_t>(cfg.fuzz_steps),
                         limits::kMaxFuzzStepsPerGroup, "open-loop steps per method, scalar and mode");

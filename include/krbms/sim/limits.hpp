@@ -47,6 +47,8 @@ inline constexpr std::uint64_t kMaxDriveCycleRows = 10'000'000;
 inline constexpr std::uint64_t kMaxFuzzSequences = 10'000'000;
 /// Their steps per group, --fuzz-sequences x --fuzz-steps (10^5 x 64 =
 /// 6.4 * 10^6 by default): 10^9 steps of 44 groups are ~10 h of one core.
+/// Steps of one fuzz sequence (krbms faults --fuzz-steps).
+inline constexpr int kMaxFuzzSteps = 100'000;
 inline constexpr std::uint64_t kMaxFuzzStepsPerGroup = 1'000'000'000;
 
 /// TOML input files (cells, scenarios, supervisors, fault plans, methods):
