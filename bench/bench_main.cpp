@@ -7,12 +7,14 @@
 
 #include <algorithm>
 #include <chrono>
+#include <memory>
 #include <string>
 #include <type_traits>
 #include <vector>
 
 #include "krbms/control/kr.hpp"
 #include "krbms/study/grid.hpp"
+#include "krbms/sim/controller_factory.hpp"
 #include "krbms/sim/methods.hpp"
 #include "krbms/sim/simulate.hpp"
 #include "krbms/sim/builtin_cells.hpp"

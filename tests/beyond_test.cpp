@@ -6,6 +6,7 @@
 #include "krbms/control/ekf.hpp"
 #include "krbms/control/kof.hpp"
 #include "krbms/control/kr.hpp"
+#include "krbms/sim/controller_factory.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/simulate.hpp"
 #include "krbms/sim/builtin_cells.hpp"

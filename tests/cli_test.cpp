@@ -435,9 +435,11 @@ TEST_F(CliTest, BenchJsonTimesEveryMethodWithOrderedPercentiles) {
     EXPECT_LE(p50, p99);
     EXPECT_LE(p99, p999);
     EXPECT_LE(p999, pmax);
-    // A simulated step holds the controller step plus the plant and sensors; the factor 0.5 is room for
-    // the two being timed in different loops on a shared machine.
-    EXPECT_GE(j["sim_step_ns"][info.name].get<double>(), 0.5 * j["step_ns"][info.name].get<double>());
+    // Every timing measured something (a step takes time). No ratio between two timings is asserted:
+    // they come from different loops, and on a shared machine either may be slowed at any moment
+    // (a sim-step >= 0.5 x step check failed under load; speed is for `krbms bench`, not for tests).
+    EXPECT_GT(j["sim_step_ns"][info.name].get<double>(), 0.0);
+    EXPECT_GT(j["step_ns"][info.name].get<double>(), 0.0);
     EXPECT_EQ(j["capi_step_ns"].contains(info.name), info.in_core);
     if (info.in_core) {
       EXPECT_LE(j["state_bytes"][info.name].get<double>(), sizeof(krbms_controller));

@@ -16,7 +16,7 @@
 #include "krbms/control/method_table.hpp"
 #include "krbms/control/mpc.hpp"
 #include "krbms/sim/error.hpp"
-#include "krbms/sim/methods.hpp"
+#include "krbms/sim/controller_factory.hpp"
 #include "test_support.hpp"
 
 namespace krbms {

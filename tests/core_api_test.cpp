@@ -21,6 +21,7 @@
 #include "krbms/control/konly.hpp"
 #include "krbms/control/kr.hpp"
 #include "krbms/control/mpc.hpp"
+#include "krbms/sim/controller_factory.hpp"
 #include "krbms/sim/methods.hpp"
 #include "krbms/sim/simulate.hpp"
 #include "krbms/sim/builtin_cells.hpp"

@@ -4,6 +4,7 @@
 // same sensor noise for both precisions).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>

@@ -2,6 +2,8 @@
 // data they are drawn from, and the report's numbered captions.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <regex>
 #include <set>

@@ -3,6 +3,7 @@
 // the unpublished cell values to the paper's model-only rows.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <filesystem>
+#include <functional>
 #include <stdexcept>
 #include <thread>
 #include <nlohmann/json.hpp>
@@ -14,6 +15,7 @@
 #include "krbms/report/experiment_report.hpp"
 #include "krbms/report/experiment_tables.hpp"
 #include "krbms/report/fault_report.hpp"
+#include "krbms/sim/controller_factory.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/study/claims.hpp"
 #include "krbms/study/experiments.hpp"

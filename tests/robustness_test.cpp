@@ -1,6 +1,7 @@
 // Issue 17: the mismatch classes, K-DO (recommended) and the robustness experiment.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <set>

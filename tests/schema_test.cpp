@@ -5,12 +5,14 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
 #include <string>
 #include <vector>
 
+#include "krbms/sim/controller_factory.hpp"
 #include "krbms/sim/limits.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/io/schema_json.hpp"

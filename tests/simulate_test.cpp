@@ -1,6 +1,7 @@
 // Closed-loop simulation: determinism, pairing on shared noise, metrics.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstring>
 #include <vector>
 

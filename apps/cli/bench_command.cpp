@@ -1,5 +1,8 @@
 // krbms bench: every controller step, ridge refits, the plant, whole charges
 // and the main grid, timed on this machine (docs/firmware.md).
+#include <algorithm>
+#include <cmath>
+
 #include <nlohmann/json.hpp>
 #include <sched.h>
 

@@ -6,6 +6,7 @@
 
 #include "cli.hpp"
 #include "core_commands_internal.hpp"
+#include "krbms/control/kr.hpp"
 
 namespace krbms::cli_core {
 

@@ -11,6 +11,7 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <optional>
 #include <sstream>
 #include <stdexcept>
@@ -19,10 +20,9 @@
 #include <type_traits>
 #include <vector>
 
-#include "krbms/control/controllers.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/study/grid.hpp"
-#include "krbms/sim/methods.hpp"
+#include "krbms/sim/controller_factory.hpp"
 #include "krbms/sim/simulate.hpp"
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/toml_io.hpp"
@@ -61,10 +61,9 @@ struct TraceOptions {
   std::string stated_cell_set, stated_scenario_set;  ///< "" when obvious (a file, or the default set)
 };
 
-/// One simulated charge and the exact sensor readings its controller saw.
-/// simulate() draws four normals per step from Rng(seed) around the true
-/// values, which the trace holds (the current read at step n is the one
-/// applied at step n-1), so the readings are rebuilt bit for bit.
+/// One simulated charge and the exact sensor readings its controller saw,
+/// recorded by simulate()'s own loop (SimRequest::readings_sink): after the
+/// scenario's biases, the noise and the sensor faults.
 struct Replay {
   SimRequest req;
   SimResult sim;

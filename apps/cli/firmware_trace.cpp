@@ -1,5 +1,8 @@
 // krbms firmware-trace: the believed model, the exact sensor readings and the
 // C++ controller's currents of one charge, for examples/firmware.
+#include <algorithm>
+#include <cmath>
+
 #include "core_commands_internal.hpp"
 #include "krbms_core.h"
 #include "krbms/sim/text.hpp"

@@ -1,6 +1,7 @@
 #include "grid_mpi.hpp"
 
 #include <cstdio>
+#include <functional>
 #include <string>
 #include <vector>
 

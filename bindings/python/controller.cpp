@@ -2,6 +2,10 @@
 // its steps and counters.
 #include "common.hpp"
 
+#include <memory>
+
+#include "krbms/sim/controller_factory.hpp"
+
 namespace krbms_py {
 
 StepKeys g_keys{};

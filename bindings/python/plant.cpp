@@ -2,6 +2,7 @@
 // from Python.
 #include <algorithm>
 #include <cmath>
+#include <memory>
 
 #include "common.hpp"
 #include "krbms/base/rng.hpp"

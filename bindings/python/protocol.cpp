@@ -1,6 +1,7 @@
 // krbms.Protocol and krbms.ProtocolResult: a charge protocol parsed from the
 // text `krbms simulate --protocol` takes (PyBaMM's phrasing; docs/protocols.md)
 // and its run on the twin.
+#include <memory>
 #include <optional>
 
 #include "common.hpp"
@@ -125,12 +126,13 @@ PyProtocolResult run(const PyProtocol& self, const py::object& cell, const py::o
   const SignConvention sign = krbms::parse_sign_convention(sign_text, "sign");
   krbms::SimRequest req = charge_request(cell, scenario, seed, base_seed, trial, float32, tuning);
   std::optional<py::error_already_set> signal_error;  // Ctrl-C, as simulate()
-  req.interrupted = [&signal_error]() {
+  auto poll = [&signal_error]() {
     py::gil_scoped_acquire gil;
     if (PyErr_CheckSignals() == 0) return false;
     signal_error.emplace();
     return true;
   };
+  req.interrupted = krbms::InterruptPoll::of(poll);
   ProtocolResult r;
   try {
     py::gil_scoped_release release;

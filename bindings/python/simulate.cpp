@@ -1,5 +1,7 @@
 // krbms.simulate() and krbms.SimResult: one closed-loop charge with a built-in
 // method or a Python controller; the run record and the trace as Python values.
+#include <algorithm>
+#include <memory>
 #include <optional>
 
 #include "common.hpp"
@@ -113,13 +115,14 @@ PyResult py_simulate(const py::object& cell, const py::object& scenario, const p
   // handlers; a KeyboardInterrupt (or any error they raise) stops the charge
   // and is raised here (issue 19).
   std::optional<py::error_already_set> signal_error;
-  req.interrupted = [&signal_error, &pyc]() {
+  auto poll = [&signal_error, &pyc]() {
     if (pyc && pyc->failed()) return true;  // its error (a KeyboardInterrupt too) is raised below
     py::gil_scoped_acquire gil;
     if (PyErr_CheckSignals() == 0) return false;
     signal_error.emplace();
     return true;
   };
+  req.interrupted = krbms::InterruptPoll::of(poll);
   krbms::SimResult res;
   try {
     if (pyc) {

@@ -1,5 +1,6 @@
 #include "krbms/io/fault_toml.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <sstream>

@@ -24,6 +24,7 @@
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
+#include <memory>
 
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/sim/error.hpp"

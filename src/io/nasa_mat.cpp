@@ -16,6 +16,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <memory>
 
 #include "krbms/sim/error.hpp"
 #include "nasa_mat_internal.hpp"

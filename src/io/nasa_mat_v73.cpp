@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cstring>
 #include <limits>
+#include <memory>
 
 #include "krbms/sim/error.hpp"
 #include "nasa_mat_internal.hpp"

@@ -2,6 +2,8 @@
 // (KRBMS_WITH_HDF5=OFF or libhdf5 not found; cmake/optional_deps.cmake):
 // a MAT 7.3 file is an input error naming the file. MAT level 5 files are
 // read as always (nasa_mat.cpp, zlib only).
+#include <memory>
+
 #include "krbms/sim/error.hpp"
 #include "nasa_mat_internal.hpp"
 

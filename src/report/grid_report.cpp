@@ -1,5 +1,6 @@
 #include "krbms/report/grid_report.hpp"
 
+#include <cmath>
 #include <filesystem>
 #include <fmt/format.h>
 #include <map>

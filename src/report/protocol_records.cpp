@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <iterator>
+#include <memory>
 
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/grid_json.hpp"

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <iterator>
+#include <memory>
 #include <fmt/format.h>
 
 #include "krbms/io/atomic_file.hpp"

@@ -9,7 +9,7 @@
 
 #include "krbms/control/controllers.hpp"
 #include "krbms/sim/error.hpp"
-#include "krbms/sim/methods.hpp"
+#include "krbms/sim/controller_factory.hpp"
 
 namespace krbms {
 

@@ -9,6 +9,7 @@
 // its first (the first reads the previous step's current).
 #include <algorithm>
 #include <cmath>
+#include <memory>
 
 #include "charge_segment.hpp"
 #include "krbms/base/rng.hpp"

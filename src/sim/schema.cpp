@@ -1,5 +1,7 @@
 #include "krbms/sim/schema.hpp"
 
+#include <cmath>
+
 #include "krbms/sim/validate.hpp"
 
 namespace krbms::schema {

@@ -1,5 +1,7 @@
 #include "krbms/sim/sensor_faults.hpp"
 
+#include <cmath>
+
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/validate.hpp"
 

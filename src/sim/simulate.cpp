@@ -5,6 +5,8 @@
 #include <memory>
 #include <type_traits>
 
+#include "krbms/control/supervisor.hpp"
+#include "krbms/sim/controller_factory.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/text.hpp"
 #include "krbms/sim/protocol.hpp"

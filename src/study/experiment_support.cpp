@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/error.hpp"

@@ -7,11 +7,15 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <functional>
+#include <memory>
 #include <fmt/format.h>
 #include <limits>
 #include <map>
 #include <mutex>
 
+#include "krbms/control/supervisor.hpp"
+#include "krbms/sim/controller_factory.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/base/rng.hpp"

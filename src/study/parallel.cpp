@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <functional>
 #include <system_error>
 
 #include "krbms/sim/error.hpp"

@@ -9,7 +9,7 @@
 #include <new>
 
 #include "krbms/control/supervisor.hpp"
-#include "krbms/sim/methods.hpp"
+#include "krbms/sim/controller_factory.hpp"
 #include "../test_support.hpp"
 
 // The replaced operators pair new -> malloc with delete -> free, which GCC's

@@ -3,8 +3,9 @@
 // resampled to at most that many points.
 // Part of the embeddable core: no heap, no exceptions, no I/O.
 #pragma once
-#include <cmath>
 #include <cstddef>
+
+#include "krbms/base/fmath.hpp"
 
 namespace krbms {
 
@@ -16,7 +17,7 @@ S even_inv_spacing(const S* x, int n) noexcept {
   const double h = (static_cast<double>(x[n - 1]) - static_cast<double>(x[0])) / (n - 1);
   if (!(h > 0.0)) return S(0);
   for (int k = 1; k < n - 1; ++k)
-    if (!(std::fabs(static_cast<double>(x[k]) - (static_cast<double>(x[0]) + k * h)) <= 1e-6 * h)) return S(0);
+    if (!(fm::fabs(static_cast<double>(x[k]) - (static_cast<double>(x[0]) + k * h)) <= 1e-6 * h)) return S(0);
   return static_cast<S>(1.0 / h);
 }
 
@@ -62,7 +63,7 @@ struct Lut {
     inv_spacing = S(0);
     if (count < 2 || count > kCapacity) return false;
     for (int k = 0; k < count; ++k) {
-      if (!std::isfinite(static_cast<double>(xs[k])) || !std::isfinite(static_cast<double>(ys[k]))) return false;
+      if (!fm::isfinite(static_cast<double>(xs[k])) || !fm::isfinite(static_cast<double>(ys[k]))) return false;
       if (k > 0 && !(xs[k] > xs[k - 1])) return false;
       x[k] = static_cast<S>(xs[k]);
       y[k] = static_cast<S>(ys[k]);

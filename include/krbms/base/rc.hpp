@@ -1,7 +1,7 @@
 // Exact zero-order-hold propagation of one parallel RC pair, shared by the
 // plant and the controllers' observers.
 #pragma once
-#include <cmath>
+#include "krbms/base/fmath.hpp"
 
 namespace krbms {
 
@@ -10,7 +10,7 @@ namespace krbms {
 /// (any linear-systems text, e.g. Plett, "Battery Management Systems" vol. 1, §2.)
 template <class S>
 inline S rc_decay(S r_ohm, S c_farad, S dt_s) noexcept {
-  return std::exp(-dt_s / (r_ohm * c_farad));
+  return fm::exp(-dt_s / (r_ohm * c_farad));
 }
 
 template <class S>

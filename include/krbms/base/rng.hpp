@@ -4,16 +4,14 @@
 // <random> because std::normal_distribution differs between standard
 // libraries, and a trial must replay bit-identically everywhere.
 #pragma once
-#include <algorithm>
-#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <string>
 
+#include "krbms/base/fmath.hpp"
 #include "krbms/base/splitmix.hpp"
 
 namespace krbms {
-
 
 /// FNV-1a 64-bit hash of a name (stable across platforms and runs).
 inline std::uint64_t fnv1a64(const std::string& s) noexcept {
@@ -75,7 +73,7 @@ class Rng {
     constexpr std::size_t kChunk = 32;  // pairs per pass (768 B of scratch)
     double us[kChunk], vs[kChunk], ss[kChunk];
     while (n - k >= 2) {
-      const std::size_t pairs = std::min(kChunk, (n - k) / 2);
+      const std::size_t pairs = fm::min(kChunk, (n - k) / 2);
       for (std::size_t p = 0; p < pairs; ++p) polar_point(us[p], vs[p], ss[p]);
       for (std::size_t p = 0; p < pairs; ++p) {
         const double f = polar_scale(ss[p]);
@@ -97,7 +95,7 @@ class Rng {
     } while (s >= 1.0 || s == 0.0);
   }
   /// The factor that maps a point of the disc to two independent normals.
-  static double polar_scale(double s) noexcept { return std::sqrt(-2.0 * std::log(s) / s); }
+  static double polar_scale(double s) noexcept { return fm::sqrt(-2.0 * fm::log(s) / s); }
   static std::uint64_t rotl(std::uint64_t x, int k) noexcept { return (x << k) | (x >> (64 - k)); }
   std::uint64_t s_[4];
   double spare_ = 0.0;

@@ -8,8 +8,9 @@
 //
 // Part of the embeddable core: constexpr data only, no heap, no exceptions.
 #pragma once
-#include <cmath>
 #include <limits>
+
+#include "krbms/base/fmath.hpp"
 
 namespace krbms::schema {
 
@@ -23,7 +24,7 @@ struct Range {
   bool lo_open = false;
   bool hi_open = false;
   bool contains(double v) const noexcept {
-    return std::isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
+    return fm::isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
   }
 };
 constexpr Range closed(double lo, double hi) { return {lo, hi, false, false}; }

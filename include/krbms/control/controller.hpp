@@ -5,10 +5,10 @@
 // needed, no I/O. Every step() is noexcept and returns a finite current in
 // [0, I_max] whatever it is fed (NaN, +-Inf included).
 #pragma once
-#include <cmath>
 #include <cstdint>
 #include <limits>
 
+#include "krbms/base/fmath.hpp"
 #include "krbms/base/lut.hpp"
 
 namespace krbms {
@@ -120,7 +120,7 @@ enum class ConfigStatus : int {
 
 template <class S>
 inline bool finite_positive(S v) noexcept {
-  return std::isfinite(static_cast<double>(v)) && v > S(0);
+  return fm::isfinite(static_cast<double>(v)) && v > S(0);
 }
 
 template <class S>
@@ -143,8 +143,8 @@ inline S clamp_safe(S v, S lo, S hi) noexcept {
 
 template <class S>
 inline bool all_finite(const Measurement<S>& m) noexcept {
-  return std::isfinite(static_cast<double>(m.v_volt)) && std::isfinite(static_cast<double>(m.i_amp)) &&
-         std::isfinite(static_cast<double>(m.temp_c)) && std::isfinite(static_cast<double>(m.soc));
+  return fm::isfinite(static_cast<double>(m.v_volt)) && fm::isfinite(static_cast<double>(m.i_amp)) &&
+         fm::isfinite(static_cast<double>(m.temp_c)) && fm::isfinite(static_cast<double>(m.soc));
 }
 
 /// The start of every controller's step(): counts the step; for a reading

@@ -25,6 +25,8 @@
 // (`krbms tune-ekf`). Joseph-form covariance update for numerical safety;
 // the state is projected back onto physical bounds after each update.
 #pragma once
+#include <cmath>
+
 #include <Eigen/Core>
 
 #include "krbms/base/constants.hpp"

@@ -35,6 +35,7 @@
 // [0, I_max] for any input (tested).
 #pragma once
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 
 #include "krbms/base/constants.hpp"

@@ -14,6 +14,8 @@
 // Pannocchia & Rawlings (2003), with the disturbance modelled as
 // current-proportional. Design notes and results: docs/near-oracle.md.
 #pragma once
+#include <cmath>
+
 #include "krbms/control/kof_config.h"
 #include "krbms/control/observer.hpp"
 

@@ -22,6 +22,7 @@
 // length.
 #pragma once
 #include <Eigen/Core>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 

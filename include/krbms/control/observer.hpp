@@ -1,5 +1,7 @@
 // The controller's ECM observer and the K step (spec §5.3, §5.4).
 #pragma once
+#include <cmath>
+
 #include "krbms/base/constants.hpp"
 #include "krbms/control/controller.hpp"
 #include "krbms/base/rc.hpp"

@@ -1,7 +1,6 @@
 // The method registry: command-line names -> configured controllers, over the
 // one method table of control/method_table.hpp.
 #pragma once
-#include <memory>
 #include <string>
 #include <vector>
 
@@ -59,11 +58,6 @@ template <class To>
 MethodParams<To> convert_params(const MethodParams<double>& p);
 extern template MethodParams<float> convert_params<float>(const MethodParams<double>&);
 extern template MethodParams<double> convert_params<double>(const MethodParams<double>&);
-
-/// Builds a controller; throws InputError when the configuration check fails.
-template <class S>
-std::unique_ptr<Controller<S>> make_controller(const std::string& method, const EcmModel<S>& model,
-                                               const ChargeContext<S>& ctx, const MethodParams<S>& params);
 
 std::string to_string(ConfigStatus s);
 

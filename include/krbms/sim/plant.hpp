@@ -9,11 +9,9 @@
 // Following Drake's System/Context split, a TheveninPlant is immutable after
 // construction; the state that changes lives in PlantState, owned by the caller.
 #pragma once
-#include <algorithm>
-#include <cmath>
-
 #include <string>
 
+#include "krbms/base/fmath.hpp"
 #include "krbms/base/rc.hpp"
 #include "krbms/sim/cell.hpp"
 #include "krbms/sim/limits.hpp"
@@ -53,7 +51,7 @@ class TheveninPlant {
   PlantState initial_state(double soc) const;
 
   /// Arrhenius factor exp(Ea/R (1/T - 1/T_ref)), T in kelvin.
-  double arrhenius(double temp_k) const { return std::exp(ea_over_r_k_ * (1.0 / temp_k - inv_t_ref_per_k_)); }
+  double arrhenius(double temp_k) const { return fm::exp(ea_over_r_k_ * (1.0 / temp_k - inv_t_ref_per_k_)); }
   /// Resistance growth factors from ageing (linear in 1 - SOH, OPEN choice).
   double r0_age_factor() const { return r0_age_; }
   double rrc_age_factor() const { return rrc_age_; }
@@ -61,7 +59,7 @@ class TheveninPlant {
   /// This and the step below are inline: a simulator calls them every step.
   Resistances resistances(double temp_k, double time_s) const {
     const double f_t = arrhenius(temp_k);
-    const double ramp = std::min(1.0, std::max(0.0, time_s / cond_.r0_drift_ramp_s));  // time_s, ramp > 0: not NaN
+    const double ramp = fm::min(1.0, fm::max(0.0, time_s / cond_.r0_drift_ramp_s));  // time_s, ramp > 0: not NaN
     const double drift = 1.0 + cond_.r0_drift_frac * ramp;
     return {cell_.r0_ohm * r0_age_ * f_t * drift, cell_.r1_ohm * rrc_age_ * f_t, cell_.r2_ohm * rrc_age_ * f_t};
   }
@@ -115,7 +113,7 @@ class TheveninPlant {
     constexpr double kMinK = limits::kMinPlantTempC + phys::kCelsiusToKelvin;
     constexpr double kMaxK = limits::kMaxPlantTempC + phys::kCelsiusToKelvin;
     return x.soc >= limits::kMinPlantSoc && x.soc <= limits::kMaxPlantSoc && x.temp_k >= kMinK && x.temp_k <= kMaxK &&
-           std::isfinite(x.v1_volt + x.v2_volt);
+           fm::isfinite(x.v1_volt + x.v2_volt);
   }
   /// Throws InputError "<who>: the plant left its physical range at t = <time_s> s: <state> = <value> ...",
   /// naming the first state out of range and why the range ends there.

@@ -36,7 +36,7 @@
 #include <vector>
 
 #include "krbms/control/config_schema.hpp"
-#include "krbms/control/supervisor.hpp"
+#include "krbms/control/supervisor_config.hpp"
 #include "krbms/sim/cell.hpp"
 #include "krbms/sim/methods.hpp"
 #include "krbms/sim/scenario.hpp"

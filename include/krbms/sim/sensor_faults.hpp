@@ -11,12 +11,12 @@
 //
 // Host side only (uses std::vector): the firmware core never injects faults.
 #pragma once
-#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <string>
 #include <vector>
 
+#include "krbms/base/fmath.hpp"
 #include "krbms/control/controller.hpp"
 #include "krbms/base/rng.hpp"
 
@@ -93,7 +93,7 @@ class FaultInjector {
       if (!active) continue;
       any = true;
       double& x = channel_value(m, f.channel);
-      const double p = std::fmin(1.0, f.rate_per_s * dt_s);
+      const double p = fm::fmin(1.0, f.rate_per_s * dt_s);
       switch (f.kind) {
         case FaultKind::kDropoutNan:
           x = std::numeric_limits<double>::quiet_NaN();
@@ -107,7 +107,7 @@ class FaultInjector {
           break;
         case FaultKind::kStuck:
           if (!s.captured) {
-            s.value = std::isnan(f.magnitude) ? x : f.magnitude;
+            s.value = fm::isnan(f.magnitude) ? x : f.magnitude;
             s.captured = true;
           }
           x = s.value;
@@ -121,7 +121,7 @@ class FaultInjector {
           x += f.magnitude;
           break;
         case FaultKind::kDrift:
-          x += f.magnitude * std::fmin(1.0, (m.time_s - f.onset_s) / f.ramp_s);
+          x += f.magnitude * fm::fmin(1.0, (m.time_s - f.onset_s) / f.ramp_s);
           break;
         case FaultKind::kFuzz:
           fuzz(m, s, p);

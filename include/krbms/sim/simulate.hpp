@@ -9,12 +9,11 @@
 #pragma once
 #include <array>
 #include <cstdint>
-#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include "krbms/control/supervisor.hpp"
+#include "krbms/control/supervisor_config.hpp"
 #include "krbms/sim/methods.hpp"
 #include "krbms/sim/scenario.hpp"
 #include "krbms/sim/sensor_faults.hpp"
@@ -78,6 +77,21 @@ struct TrainingSample {
   double y;
 };
 
+/// A poll the charge loop calls now and then: a function and its context
+/// (not owned), so that this header needs no <functional>.
+struct InterruptPoll {
+  bool (*fn)(void* context) = nullptr;
+  void* context = nullptr;
+
+  /// Polls `f()`; `f` must outlive every charge run with it.
+  template <class F>
+  static InterruptPoll of(F& f) noexcept {
+    return {[](void* c) { return static_cast<bool>((*static_cast<F*>(c))()); }, &f};
+  }
+  explicit operator bool() const noexcept { return fn != nullptr; }
+  bool operator()() const { return fn(context); }
+};
+
 struct SimRequest {
   CellParams cell;
   Scenario scenario;
@@ -121,7 +135,7 @@ struct SimRequest {
   std::optional<SupervisorConfig<double>> supervisor;
   /// When set, asked every 4096 steps; true stops the charge with InputError
   /// "simulate: interrupted" (the Python bindings: a pending KeyboardInterrupt).
-  std::function<bool()> interrupted;
+  InterruptPoll interrupted;
   /// When set (not owned), the charge is this protocol's one controller step
   /// with `method` in it, and its record is that step's (sim/protocol.hpp,
   /// simulate_protocol_charge): how a grid runs over a protocol.

@@ -6,7 +6,7 @@
 #include <utility>
 #include <vector>
 
-#include "krbms/control/supervisor.hpp"
+#include "krbms/control/supervisor_config.hpp"
 #include "krbms/sim/cell.hpp"
 #include "krbms/sim/scenario.hpp"
 

@@ -17,12 +17,13 @@
 #pragma once
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
-#include "krbms/control/supervisor.hpp"
+#include "krbms/control/supervisor_config.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/supervisor_config.hpp"
 #include "krbms/study/grid.hpp"
