@@ -62,6 +62,13 @@ if(KRBMS_SANITIZE)
       $<IF:$<BOOL:$<TARGET_PROPERTY:KRBMS_SANITIZE_ADDRESS_ONLY>>,-fsanitize=address,-fsanitize=address$<COMMA>undefined>
       -fno-sanitize-recover=all -fno-omit-frame-pointer)
   target_link_options(krbms_warnings INTERFACE -fsanitize=address,undefined)
+  # Executables without PIE: UBSan's check data holds ~890 000 pointers (to
+  # type descriptors and file names), which a position-independent krbms
+  # must relocate at every start (a 21 MB .rela.dyn). The tests start the
+  # sanitized CLI thousands of times; each start took 0.22 s, 0.16 s without
+  # PIE (krbms simulate --horizon-s 10, 2026-12-23). Nothing else changes:
+  # the same code, checked the same way.
+  target_link_options(krbms_warnings INTERFACE $<$<STREQUAL:$<TARGET_PROPERTY:TYPE>,EXECUTABLE>:-no-pie>)
 endif()
 
 # The library, one target per layer (README "Map of the code"); each layer
