@@ -37,29 +37,33 @@ add_executable(krbms_alloc_tests alloc/alloc_test.cpp)
 target_link_libraries(krbms_alloc_tests PRIVATE krbms GTest::gtest GTest::gtest_main krbms_warnings)
 gtest_discover_tests(krbms_alloc_tests DISCOVERY_TIMEOUT 60)
 
-# The layers' includes point one way (README "Map of the code"): the check
-# fails, naming file and line, on any include of a higher layer.
+# The source checks read the sources, not a build: they run in the Release
+# build only (the sanitized build would run the same checks on the same files).
 find_package(Python3 COMPONENTS Interpreter REQUIRED)
-add_test(NAME layers.includes_point_down
-         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers.py ${PROJECT_SOURCE_DIR})
-# ... and the check itself catches an include that points up.
-add_test(NAME layers.check_catches_upward_include
-         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers_test.py
-                 ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers.py)
+if(NOT KRBMS_SANITIZE)
+  # The layers' includes point one way (README "Map of the code"): the check
+  # fails, naming file and line, on any include of a higher layer.
+  add_test(NAME layers.includes_point_down
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers.py ${PROJECT_SOURCE_DIR})
+  # ... and the check itself catches an include that points up.
+  add_test(NAME layers.check_catches_upward_include
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers_test.py
+                   ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers.py)
 
-# The light headers stay light (issue 26 item 4): no host-layer header
-# reaches a controller's class or Eigen, sim/simulate.hpp reaches no heavy
-# standard or third-party header, src/jobs/charge_jobs.cpp preprocesses to
-# under 40 000 lines; and the check catches a planted violation.
-get_target_property(KRBMS_EIGEN_INCLUDE Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
-add_test(NAME layers.headers_stay_light
-         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_header_weight.py ${PROJECT_SOURCE_DIR}
-                 ${CMAKE_CXX_COMPILER} ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/bindings/c/include
-                 ${KRBMS_EIGEN_INCLUDE})
-add_test(NAME layers.header_check_catches_heavy_include
-         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_header_weight_test.py
-                 ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_header_weight.py ${PROJECT_SOURCE_DIR}
-                 ${CMAKE_CXX_COMPILER} ${KRBMS_EIGEN_INCLUDE})
+  # The light headers stay light (issue 26 item 4): no host-layer header
+  # reaches a controller's class or Eigen, sim/simulate.hpp reaches no heavy
+  # standard or third-party header, src/jobs/charge_jobs.cpp preprocesses to
+  # under 40 000 lines; and the check catches a planted violation.
+  get_target_property(KRBMS_EIGEN_INCLUDE Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
+  add_test(NAME layers.headers_stay_light
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_header_weight.py ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CXX_COMPILER} ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/bindings/c/include
+                   ${KRBMS_EIGEN_INCLUDE})
+  add_test(NAME layers.header_check_catches_heavy_include
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_header_weight_test.py
+                   ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_header_weight.py ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CXX_COMPILER} ${KRBMS_EIGEN_INCLUDE})
+endif()
 
 # Past one machine (docs/cluster.md): the Slurm array recipe and, when built
 # with MPI, `mpirun -n 2 krbms grid --mpi` give a single process's bytes.
