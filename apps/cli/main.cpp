@@ -6,12 +6,15 @@
 #include <CLI/CLI.hpp>
 #include <csignal>
 #include <cstdio>
+#include <set>
 #include <string>
+#include <vector>
 
 #include "commands.hpp"
 #include "core_commands.hpp"
 #include "fault_commands.hpp"
 #include "krbms/sim/error.hpp"
+#include "krbms/study/experiments.hpp"
 #include "nasa_commands.hpp"
 
 namespace krbms::cli {
@@ -36,6 +39,68 @@ void add_fault_group(CLI::App& app, Commands& commands) {
     commands.push_back({app.get_subcommand(name), [&app] { return krbms_run_fault_commands(app); }});
 }
 
+namespace {
+
+/// The subcommands, by the function that registers them. Each registration
+/// builds its commands' options (with the scenario and method schemas, a
+/// few thousand each), and all of them together cost 75 000 heap
+/// allocations at every start: 0.1 s of a sanitized build's 0.16 s. So a
+/// command line naming a command registers that command's group alone;
+/// `krbms --help`, a bare `krbms` and an unknown word register all of them.
+struct Group {
+  void (*add)(CLI::App&, Commands&);
+  std::vector<std::string> names;  ///< the subcommands it registers, in its order
+};
+
+const std::vector<Group>& groups() {
+  static const std::vector<Group> g = {
+      {add_list_command, {"list"}},
+      {add_simulate_command, {"simulate"}},
+      {add_compare_command, {"compare"}},
+      {add_grid_command, {"grid"}},
+      {add_reproduce_command, {"reproduce"}},
+      {add_experiment_commands, krbms::experiment_names()},
+      {add_merge_command, {"merge"}},
+      {add_nasa_group, {"calibrate", "inspect", "extract"}},
+      {add_core_group, {"bench", "firmware-trace"}},
+      {add_fault_group, {"faults", "fault-run"}},
+      {add_tune_ekf_command, {"tune-ekf"}},
+      {add_cell_command, {"cell"}},
+      {add_validate_command, {"validate"}},
+      {add_protocol_study_command, {"protocol-study"}},
+      {add_fit_paper_command, {"fit-paper"}},
+  };
+  return g;
+}
+
+/// Registers the group of `word` when one has it, else every group; then
+/// checks that the table above names exactly what was registered (a command
+/// missing from it would only be reachable through the full registration).
+/// Returns false (after a message) on a mismatch.
+bool register_commands(CLI::App& app, Commands& commands, const char* word) {
+  const Group* only = nullptr;
+  for (const Group& g : groups())
+    for (const std::string& n : g.names)
+      if (word && n == word) only = &g;
+  std::vector<std::string> want;
+  for (const Group& g : groups()) {
+    if (only && &g != only) continue;
+    g.add(app, commands);
+    want.insert(want.end(), g.names.begin(), g.names.end());
+  }
+  std::vector<std::string> have;
+  for (const CLI::App* s : app.get_subcommands([](CLI::App*) { return true; })) have.push_back(s->get_name());
+  if (have == want) return true;
+  std::string h, w;
+  for (const auto& n : have) h += " " + n;
+  for (const auto& n : want) w += " " + n;
+  std::fprintf(stderr, "krbms: internal error: the command table (apps/cli/main.cpp groups) names%s, registered%s\n",
+               w.c_str(), h.c_str());
+  return false;
+}
+
+}  // namespace
+
 }  // namespace krbms::cli
 
 int main(int argc, char** argv) {
@@ -49,11 +114,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", std::string("krbms 0.1.0"));
 
   Commands commands;
-  for (auto add : {add_list_command, add_simulate_command, add_compare_command, add_grid_command,
-                   add_reproduce_command, add_experiment_commands, add_merge_command, add_nasa_group,
-                   add_core_group, add_fault_group, add_tune_ekf_command, add_cell_command, add_validate_command,
-                   add_protocol_study_command, add_fit_paper_command})
-    add(app, commands);
+  if (!register_commands(app, commands, argc > 1 ? argv[1] : nullptr)) return static_cast<int>(krbms::ExitCode::kInternal);
   harden_options(app);
   remember_args(argc, argv);
 

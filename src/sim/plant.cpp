@@ -84,11 +84,6 @@ double TheveninPlant::terminal_voltage(const PlantState& x, double i) const {
   return terminal_voltage(x, i, resistances(x.temp_k, x.time_s));
 }
 
-double TheveninPlant::heat_w(const PlantState& x, double i) const {
-  const Resistances r = resistances(x.temp_k, x.time_s);
-  return i * i * r.r0_ohm + i * (x.v1_volt + x.v2_volt);
-}
-
 double TheveninPlant::thermal_decay(double dt) const {
   return std::exp(-dt * cell_.ha_w_per_k / cell_.heat_capacity_j_per_k());
 }

@@ -52,9 +52,8 @@ class TheveninPlant {
 
   /// Arrhenius factor exp(Ea/R (1/T - 1/T_ref)), T in kelvin.
   double arrhenius(double temp_k) const { return fm::exp(ea_over_r_k_ * (1.0 / temp_k - inv_t_ref_per_k_)); }
-  /// Resistance growth factors from ageing (linear in 1 - SOH, OPEN choice).
+  /// Growth factor of R0 from ageing (linear in 1 - SOH, OPEN choice; R1 and R2 grow by their own).
   double r0_age_factor() const { return r0_age_; }
-  double rrc_age_factor() const { return rrc_age_; }
   /// True resistances at a temperature and time (drift applies to R0 only).
   /// This and the step below are inline: a simulator calls them every step.
   Resistances resistances(double temp_k, double time_s) const {
@@ -75,8 +74,6 @@ class TheveninPlant {
   static double terminal_voltage_at(double ocv_volt, const PlantState& x, double current_a, const Resistances& r) {
     return ocv_volt + current_a * r.r0_ohm + x.v1_volt + x.v2_volt;
   }
-  /// Heat generated at the start of an interval under current I [W].
-  double heat_w(const PlantState& x, double current_a) const;
 
   /// Advances the state by dt under constant current (zero-order hold).
   /// RC pairs and SOC are exact; the thermal ODE is integrated exactly with
