@@ -448,6 +448,14 @@ TEST_F(CliTest, BenchJsonTimesEveryMethodWithOrderedPercentiles) {
   EXPECT_EQ(j["handle_bytes"]["krbms_controller"].get<std::size_t>(), sizeof(krbms_controller));
   EXPECT_EQ(j["handle_bytes"]["krbms_controllerf"].get<std::size_t>(), sizeof(krbms_controllerf));
   EXPECT_GT(j["grid_threads"].get<unsigned>(), 0u);
+  // Issue 29 item 5: the grid's throughput on 1 thread and on every thread, and krbms grid's peak memory
+  // measured as a child process at 5 and 50 trials (a process holding the CLI needs more than 1 MB).
+  ASSERT_TRUE(j["grid_charges_per_s"].contains("1"));
+  ASSERT_TRUE(j["grid_charges_per_s"].contains(std::to_string(j["grid_threads"].get<unsigned>())));
+  for (const auto& [k, v] : j["grid_charges_per_s"].items()) EXPECT_GT(v.get<double>(), 0.0) << k;
+  EXPECT_GT(j["grid_peak_kb"]["trials_5"].get<double>(), 1000.0);
+  EXPECT_GT(j["grid_peak_kb"]["trials_50"].get<double>(), 1000.0);
+  EXPECT_GE(j["grid_peak_kb_per_1000_charges"].get<double>(), 0.0);
 }
 #else
 // The sanitized build of `make test` leaves `krbms bench` out (cmake/core.cmake):

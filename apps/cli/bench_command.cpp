@@ -1,10 +1,16 @@
 // krbms bench: every controller step, ridge refits, the plant, whole charges
 // and the main grid, timed on this machine (docs/firmware.md).
+#include <fcntl.h>
+#include <sched.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
-
+#include <filesystem>
 #include <nlohmann/json.hpp>
-#include <sched.h>
+#include <utility>
 
 #include "krbms/control/controllers.hpp"
 #include "core_commands_internal.hpp"
@@ -359,23 +365,74 @@ void time_refits(Json& j, const SimRequest& base, const Replay& rp, const BenchR
                         {"kr_linear_f64", rl64.window_fit_us}, {"kr_linear_f32", rl32.window_fit_us}};
 }
 
-/// The main grid without MPC tuning, on every CPU, into j.
-void time_grid(Json& j, const BenchOptions& opt, std::uint64_t trials) {
+/// The main grid without MPC tuning on `threads` threads: charges and seconds.
+std::pair<std::size_t, double> run_main_grid(std::uint64_t trials, unsigned threads) {
   GridConfig g;
   for (const auto& c : builtin_cell_names()) g.cells.push_back(builtin_cell(c));
   g.scenarios = builtin_scenarios();
   g.methods = main_grid_methods();
   g.trials = trials;
-  g.threads = opt.threads;
+  g.threads = threads;
   const auto a = Clock::now();
-  const auto runs = run_grid(g);
-  const double grid_meas = ns_between(a, Clock::now()) / 1e9;
-  j["grid_s"] = grid_meas * 20.0 / static_cast<double>(trials);
-  j["grid_measured_s"] = grid_meas;
-  j["grid_runs_measured"] = runs.size();
+  const std::size_t charges = run_grid(g).size();
+  return {charges, ns_between(a, Clock::now()) / 1e9};
+}
+
+/// Peak resident memory [kB] of `krbms grid --trials N --no-tune` run as a
+/// child process of this very binary (what a user runs: records streamed to
+/// its files), or -1 when it cannot be run.
+double grid_child_peak_kb(std::uint64_t trials, unsigned threads) {
+  char tmpl[] = "/tmp/krbms_bench_grid_XXXXXX";
+  if (!mkdtemp(tmpl)) return -1;
+  const std::string out = std::string(tmpl) + "/g";
+  const std::string t = std::to_string(trials), th = std::to_string(threads);
+  double kb = -1;
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const int null = open("/dev/null", O_WRONLY);
+    if (null >= 0) {
+      dup2(null, 1);
+      dup2(null, 2);
+    }
+    execl("/proc/self/exe", "krbms", "grid", "--trials", t.c_str(), "--threads", th.c_str(), "--no-tune", "--quiet",
+          "--out", out.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  int status = 0;
+  rusage ru{};
+  if (pid > 0 && wait4(pid, &status, 0, &ru) == pid && WIFEXITED(status) && WEXITSTATUS(status) == 0)
+    kb = static_cast<double>(ru.ru_maxrss);
+  std::error_code ec;
+  std::filesystem::remove_all(tmpl, ec);
+  return kb;
+}
+
+/// The main grid without MPC tuning, on every CPU (grid_s), and issue 29
+/// item 5's figures: charges per second on 1 thread and on every CPU, and
+/// the peak memory a grid adds per 1 000 charges (the slope of `krbms grid`'s
+/// peak resident memory from a 5-trial to a 50-trial grid, 240 and 2 400
+/// charges), into j.
+void time_grid(Json& j, const BenchOptions& opt, std::uint64_t trials) {
+  const unsigned all = opt.threads == 0 ? std::max(1u, std::thread::hardware_concurrency()) : opt.threads;
+  const auto [charges, seconds] = run_main_grid(trials, all);
+  j["grid_s"] = seconds * 20.0 / static_cast<double>(trials);
+  j["grid_measured_s"] = seconds;
+  j["grid_runs_measured"] = charges;
   j["grid_trials_measured"] = trials;
   j["grid_extrapolated_to_20_trials"] = trials != 20;
-  j["grid_threads"] = opt.threads == 0 ? std::thread::hardware_concurrency() : opt.threads;
+  j["grid_threads"] = all;
+  Json rate = Json::object();
+  rate["1"] = all == 1 ? static_cast<double>(charges) / seconds : [&] {
+    const auto [c1, s1] = run_main_grid(trials, 1);
+    return static_cast<double>(c1) / s1;
+  }();
+  rate[std::to_string(all)] = static_cast<double>(charges) / seconds;
+  j["grid_charges_per_s"] = rate;  // by thread count
+  const std::size_t per_trial = builtin_cell_names().size() * builtin_scenarios().size() * main_grid_methods().size();
+  const double small = grid_child_peak_kb(5, all), big = grid_child_peak_kb(50, all);
+  j["grid_peak_kb"] = {{"trials_5", small}, {"trials_50", big}};
+  j["grid_peak_kb_per_1000_charges"] =
+      small < 0 || big < 0 ? Json() : Json(std::max(0.0, big - small) * 1000.0 / (static_cast<double>(per_trial) * (50 - 5)));
 }
 
 /// The issues' targets on this machine, each with its value and whether it is met.
@@ -431,6 +488,14 @@ void print_bench(const Json& j, const MethodTimings& m, const BenchOptions& opt,
   std::printf("main grid (4 cells x 3 scenarios x 4 methods x 20 trials, %u threads, no MPC tuning): %.2f s%s\n",
               j["grid_threads"].get<unsigned>(), j["grid_s"].get<double>(),
               grid_trials != 20 ? (" (extrapolated from " + std::to_string(grid_trials) + " trials)").c_str() : "");
+  for (const auto& [k, v] : j["grid_charges_per_s"].items())
+    std::printf("  on %s thread%s: %.0f charges/s\n", k.c_str(), k == "1" ? "" : "s", v.get<double>());
+  if (j["grid_peak_kb_per_1000_charges"].is_null())
+    std::printf("  peak memory per 1 000 charges: unknown (krbms grid could not be run as a child)\n");
+  else
+    std::printf("  krbms grid peak memory: %.0f kB at 5 trials, %.0f kB at 50: %.0f kB per 1 000 charges\n",
+                j["grid_peak_kb"]["trials_5"].get<double>(), j["grid_peak_kb"]["trials_50"].get<double>(),
+                j["grid_peak_kb_per_1000_charges"].get<double>());
   std::printf("C handles: krbms_controller %zu B, krbms_controllerf %zu B\n\ntargets:\n", sizeof(krbms_controller),
               sizeof(krbms_controllerf));
   for (const auto& t : j["targets"])
