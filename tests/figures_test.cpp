@@ -183,6 +183,50 @@ TEST(Figures, SweepKeepsTheClampLineInsideTheFrameWithSpread) {
   EXPECT_NE(p.yref_title.find("R_max"), std::string::npos);
 }
 
+/// The value after `key` ("set y2range [" -> lo, then hi) in a script.
+std::pair<double, double> script_range(const std::string& gp, const std::string& key) {
+  const std::size_t at = gp.rfind(key);
+  if (at == std::string::npos) return {NAN, NAN};
+  const std::size_t colon = gp.find(':', at);
+  return {std::stod(gp.substr(at + key.size())), std::stod(gp.substr(colon + 1))};
+}
+double script_tic(const std::string& gp, const std::string& key) {
+  const std::size_t at = gp.rfind(key);
+  return at == std::string::npos ? NAN : std::stod(gp.substr(at + key.size()));
+}
+
+// Issue 30 item 8: a figure with two y axes gives both the same number of
+// tick intervals, so that each grid line is a tick of both; the right axis
+// holds its data (error bars included) and the left keeps the range the
+// figure sets. Checked on a sweep whose right-axis data (5..61 mV with an
+// sd of up to 40) the old autoscale put on an unrelated grid.
+TEST(Figures, DualAxesShareTheirGridAndHoldTheirData) {
+  LinePlot p;
+  p.title = "t";
+  p.xlabel = "x [-]";
+  p.ylabel = "left [A]";
+  p.y2label = "right [mV]";
+  p.ymin = 0;
+  p.ymax = 0.6;
+  p.series.push_back(Series{"left", {1, 2, 3}, {0.49, 0.5, 0.48}, {0.01, 0.0, 0.01}, false, "linespoints", {}});
+  p.series.push_back(Series{"right", {1, 2, 3}, {16.0, 9.0, 61.0}, {1.0, 40.0, 2.0}, true, "linespoints", {}});
+  const std::string gp = plot_commands(p, "d.dat");
+  const auto [lo1, hi1] = script_range(gp, "set yrange [");
+  const auto [lo2, hi2] = script_range(gp, "set y2range [");
+  const double t1 = script_tic(gp, "set ytics "), t2 = script_tic(gp, "set y2tics ");
+  EXPECT_DOUBLE_EQ(lo1, 0.0);
+  EXPECT_DOUBLE_EQ(hi1, 0.6);
+  ASSERT_TRUE(t1 > 0 && t2 > 0) << gp;
+  EXPECT_NEAR((hi1 - lo1) / t1, (hi2 - lo2) / t2, 1e-9) << gp;  // the same intervals on both sides
+  EXPECT_NEAR((hi2 - lo2) / t2, std::round((hi2 - lo2) / t2), 1e-9);
+  EXPECT_LE(lo2, 9.0 - 40.0);   // the lowest error bar
+  EXPECT_GE(hi2, 9.0 + 40.0);   // the highest error bar
+  EXPECT_GE(hi2, 61.0 + 2.0);
+  // A one-axis figure is left to gnuplot's autoscale.
+  p.series.pop_back();
+  EXPECT_EQ(plot_commands(p, "d.dat").find("y2range"), std::string::npos);
+}
+
 TEST(Figures, RobustnessDrawsTheOracleAboveTheLogAxisFloor) {
   RobustnessResult r;
   r.trials = 3;

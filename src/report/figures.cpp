@@ -44,6 +44,69 @@ std::string range(const char* axis, double lo, double hi) {
          (std::isfinite(hi) ? num(hi) : "*") + "]\n";
 }
 
+/// The smallest "nice" step (1, 2, 2.5 or 5 x 10^k) of at least `raw`.
+double nice_step(double raw) {
+  if (!(raw > 0) || !std::isfinite(raw)) return 1.0;
+  const double p = std::pow(10.0, std::floor(std::log10(raw)));
+  for (const double m : {1.0, 2.0, 2.5, 5.0, 10.0})
+    if (m * p >= raw * (1 - 1e-12)) return m * p;
+  return 10.0 * p;
+}
+
+/// [lo, lo + n step] covering [a, b] with a nice step, for n intervals.
+struct Ticks {
+  double lo, step;
+};
+Ticks ticks_for(double a, double b, int n) {
+  if (!(b > a)) b = a + 1.0;
+  double step = nice_step((b - a) / n);
+  for (int k = 0; k < 8; ++k) {  // floor(a / step) may push the top below b: the next nice step
+    const double lo = std::floor(a / step + 1e-9) * step;
+    if (lo + n * step >= b - 1e-12 * std::fabs(b)) return {lo, step};
+    step = nice_step(step * 1.0001);
+  }
+  return {std::floor(a / step) * step, step};
+}
+
+/// The data extent [lo, hi] of one axis's series (error bars included), and
+/// of the reference lines drawn against the left axis.
+std::pair<double, double> extent(const LinePlot& p, bool y2) {
+  double lo = INFINITY, hi = -INFINITY;
+  for (const Series& s : p.series) {
+    if (s.y2 != y2) continue;
+    for (std::size_t k = 0; k < s.y.size(); ++k) {
+      const double e = k < s.err.size() && std::isfinite(s.err[k]) ? s.err[k] : 0.0;
+      if (!std::isfinite(s.y[k])) continue;
+      lo = std::min(lo, s.y[k] - e);
+      hi = std::max(hi, s.y[k] + e);
+    }
+  }
+  if (!y2 && p.yref_on) {
+    lo = std::min(lo, p.yref_both ? -p.yref : p.yref);
+    hi = std::max(hi, p.yref);
+  }
+  if (!y2 && p.yzero) lo = std::min(lo, 0.0), hi = std::max(hi, 0.0);
+  return {lo, hi};
+}
+
+/// Both y axes with the same number of intervals, so that every grid line
+/// is a tick of the left and of the right axis (issue 30 item 8: the dual
+/// axes of Figures 12 and 13 did not line up). A range the plot sets is
+/// kept as the left axis's.
+std::string aligned_y_axes(const LinePlot& p) {
+  constexpr int kIntervals = 6;
+  auto [lo1, hi1] = extent(p, false);
+  if (std::isfinite(p.ymin)) lo1 = p.ymin;
+  if (std::isfinite(p.ymax)) hi1 = p.ymax;
+  const auto [lo2, hi2] = extent(p, true);
+  if (!std::isfinite(lo1) || !std::isfinite(hi1) || !std::isfinite(lo2) || !std::isfinite(hi2)) return "";
+  Ticks t1{lo1, (hi1 - lo1) / kIntervals};
+  if (!std::isfinite(p.ymin) || !std::isfinite(p.ymax)) t1 = ticks_for(lo1, hi1, kIntervals);
+  const Ticks t2 = ticks_for(lo2, hi2, kIntervals);
+  return "set yrange [" + num(t1.lo) + ":" + num(t1.lo + kIntervals * t1.step) + "]\nset ytics " + num(t1.step) +
+         "\nset y2range [" + num(t2.lo) + ":" + num(t2.lo + kIntervals * t2.step) + "]\nset y2tics " + num(t2.step) + "\n";
+}
+
 void require_axis_titles(const std::string& what, const std::string& x, const std::string& y) {
   if (x.empty() || y.empty()) throw InputError(what + ": every figure titles both axes (with the unit)");
 }
@@ -80,7 +143,7 @@ std::string line_commands(const LinePlot& p, const std::string& dat, size_t inde
   g += range("x", p.xmin, p.xmax) + range("y", p.ymin, p.ymax);
   bool any_y2 = false;
   for (const auto& s : p.series) any_y2 |= s.y2;
-  if (any_y2) g += "set y2label " + gnuplot_string(p.y2label) + "\nset y2tics\nset ytics nomirror\n";
+  if (any_y2) g += "set y2label " + gnuplot_string(p.y2label) + "\nset y2tics\nset ytics nomirror\n" + aligned_y_axes(p);
   else g += "unset y2label\nunset y2tics\nset ytics mirror\n";
   std::string plot = "plot ";
   for (size_t k = 0; k < p.series.size(); ++k) {
