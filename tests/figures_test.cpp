@@ -141,6 +141,35 @@ TEST(Figures, TrajectoryHasAMillivoltPanelOfVoltageMinus420AndDistinctLineStyles
     if (std::regex_search(line, m, std::regex(R"(lc rgb '#[0-9A-Fa-f]{6}' dt \d+ lw [0-9.]+)"))) styles.insert(m.str(0));
   }
   EXPECT_EQ(styles.size(), 2u) << "one distinct style per method";
+  // Issue 30 item 8: one key (the top panel's), with samples long enough to tell the dashes apart.
+  std::size_t keys = 0, unset = 0;
+  for (const std::string& line : raw_lines(gp)) {
+    if (line.rfind("set key ", 0) == 0) {
+      ++keys;
+      EXPECT_NE(line.find("samplen 6"), std::string::npos) << line;
+    }
+    if (line == "unset key") ++unset;
+  }
+  EXPECT_EQ(keys, 1u);
+  EXPECT_EQ(unset, pp.panels.size() - 1);
+  // The full-scale voltage panel holds the highest sample with room above it.
+  const LinePlot& v = pp.panels[0];
+  double v_peak = 0;
+  for (const Series& sv : v.series)
+    for (double y : sv.y) v_peak = std::max(v_peak, y);
+  EXPECT_DOUBLE_EQ(v_peak, 4.2035);
+  EXPECT_GE(v.ymax, v_peak + 0.02);
+}
+
+// The peak of a trace between two 5 s samples is in the full-scale panel too.
+TEST(Figures, TrajectoryFullScaleKeepsAPeakBetweenSamples) {
+  std::map<std::string, std::vector<TraceRow>> traces;
+  for (int t = 0; t <= 200; ++t) traces["S3/konly"].push_back(trace_row(t, t == 103 ? 4.431 : 4.0 + 0.001 * t));
+  const auto figs = trajectory_figures(traces);
+  const PanelPlot& pp = std::get<PanelPlot>(figs.at(0).plot);
+  const Series& sv = pp.panels[0].series.at(0);
+  EXPECT_NE(std::find(sv.x.begin(), sv.x.end(), 103.0), sv.x.end());
+  EXPECT_GE(pp.panels[0].ymax, 4.431 + 0.02);
 }
 
 TEST(Figures, ResidualBandOnBothSidesAndEveryCell) {

@@ -370,13 +370,17 @@ std::vector<Figure> trajectory_figures(const std::map<std::string, std::vector<T
     for (const auto& [method, tr] : list) {
       Series sv{method_info(method).label, {}, {}, {}, false, "lines", {}};
       Series sz = sv, si = sv, st = sv, ss = sv;
+      std::size_t peak_k = 0;
+      for (std::size_t k = 1; k < tr->size(); ++k)
+        if ((*tr)[k].v_true_volt > (*tr)[peak_k].v_true_volt) peak_k = k;
       for (size_t k = 0; k < tr->size(); ++k) {
         const TraceRow& row = (*tr)[k];
         if (row.time_s >= zoom_from && row.time_s <= zoom_to) {  // every sample in the zoom: the peak is not skipped
           sz.x.push_back(row.time_s);
           sz.y.push_back(1000 * (row.v_true_volt - 4.20));
         }
-        if (k % 5 != 0 && k + 1 != tr->size()) continue;  // every 5 s elsewhere keeps the files small
+        // Every 5 s elsewhere keeps the files small; the voltage's own peak is always kept.
+        if (k % 5 != 0 && k + 1 != tr->size() && k != peak_k) continue;
         sv.x.push_back(row.time_s); sv.y.push_back(row.v_true_volt);
         si.x.push_back(row.time_s); si.y.push_back(row.current_a);
         st.x.push_back(row.time_s); st.y.push_back(row.temp_c);
@@ -384,6 +388,15 @@ std::vector<Figure> trajectory_figures(const std::map<std::string, std::vector<T
       }
       v.series.push_back(sv); z.series.push_back(sz); i.series.push_back(si); t.series.push_back(st); s.series.push_back(ss);
     }
+    // One key, on the top panel: every panel draws the same methods in the same styles.
+    for (LinePlot* p : {&z, &i, &t, &s}) p->key = false;
+    s.title = "state of charge (true); grey line: 80 %";
+    // The full-scale panel holds every sample's peak with room above it (it
+    // touched the frame at 4.4 V when K-only peaked at 4.3996 V in S3).
+    double v_top = 4.2;
+    for (const Series& sv : v.series)
+      for (double y : sv.y) v_top = std::max(v_top, y);
+    v.ymax = std::ceil((v_top + 0.03) * 20.0) / 20.0;
     pp.panels = {v, z, i, t, s};
     out.push_back({figure_stem("trajectory_" + scen), pp});
   }

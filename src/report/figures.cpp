@@ -139,7 +139,8 @@ std::string line_commands(const LinePlot& p, const std::string& dat, size_t inde
   require_axis_titles(dat + ": " + p.title, p.xlabel, p.ylabel);
   std::string g;
   g += "set title " + gnuplot_string(p.title) + "\nset xlabel " + gnuplot_string(p.xlabel) + "\nset ylabel " + gnuplot_string(p.ylabel) + "\n";
-  g += "set grid\nset key outside right top box\n";
+  // Key samples of 6 characters: long enough to tell the dash patterns apart (issue 30 item 8).
+  g += p.key ? "set grid\nset key outside right top box samplen 6\n" : "set grid\nunset key\n";
   g += range("x", p.xmin, p.xmax) + range("y", p.ymin, p.ymax);
   bool any_y2 = false;
   for (const auto& s : p.series) any_y2 |= s.y2;

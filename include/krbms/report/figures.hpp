@@ -29,6 +29,7 @@ struct LinePlot {
   bool yref_on = false;
   std::string yref_title;
   bool yref_both = false;  ///< the reference line at +yref and at -yref (a band), one key entry
+  bool key = true;         ///< draw the key (a stack of panels draws it once, on its first panel)
   /// Axis ranges; NaN: gnuplot's autoscale.
   double xmin = std::numeric_limits<double>::quiet_NaN(), xmax = std::numeric_limits<double>::quiet_NaN();
   double ymin = std::numeric_limits<double>::quiet_NaN(), ymax = std::numeric_limits<double>::quiet_NaN();
