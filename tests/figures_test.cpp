@@ -14,6 +14,7 @@
 #include "krbms/report/experiment_figures.hpp"
 #include "krbms/report/figures.hpp"
 #include "krbms/sim/error.hpp"
+#include "krbms/study/fault_campaign.hpp"
 #include "krbms/study/robustness.hpp"
 
 namespace krbms {
@@ -170,6 +171,43 @@ TEST(Figures, TrajectoryFullScaleKeepsAPeakBetweenSamples) {
   const Series& sv = pp.panels[0].series.at(0);
   EXPECT_NE(std::find(sv.x.begin(), sv.x.end(), 103.0), sv.x.end());
   EXPECT_GE(pp.panels[0].ymax, 4.431 + 0.02);
+}
+
+// Issue 30 item 8: the fault figure draws what each fault adds to a
+// controller's worst overshoot, the largest over the controllers, not the
+// raw worst overshoot (which K-only's fault-free 202 mV dominated).
+TEST(Figures, FaultFigureDrawsTheOvershootEachFaultAdds) {
+  FaultsResult f;
+  f.config = default_faults_config(true);
+  f.config.methods = {"konly", "kdo"};
+  f.config.faults = {"none", "v_bias", "i_spike"};
+  auto run = [&f](const char* method, const char* fault, bool sup, double ov) {
+    FaultRunRecord r;
+    r.cell = "RW9", r.scenario = "S1", r.method = method, r.fault = fault, r.supervised = sup;
+    r.run.ov_mv = ov;
+    f.runs.push_back(r);
+  };
+  for (const bool sup : {false, true}) {
+    run("konly", "none", sup, 200.0);
+    run("kdo", "none", sup, 1.0);
+    run("konly", "v_bias", sup, sup ? 205.0 : 210.0);  // adds 10 (5 supervised)
+    run("kdo", "v_bias", sup, sup ? 24.0 : 31.0);      // adds 30 (23 supervised): the worst
+    run("konly", "i_spike", sup, 200.0);               // adds nothing
+    run("kdo", "i_spike", sup, 1.0);
+  }
+  const BarPlot b = faults_figure(f);
+  ASSERT_EQ(b.categories, (std::vector<std::string>{"v_bias", "i_spike"}));  // "none" adds 0 by definition
+  ASSERT_EQ(b.values.size(), 2u);
+  EXPECT_DOUBLE_EQ(b.values[0][0], 30.0);
+  EXPECT_DOUBLE_EQ(b.values[1][0], 23.0);
+  EXPECT_DOUBLE_EQ(b.values[0][1], 0.0);
+  EXPECT_TRUE(b.log_y);  // a 0 is drawn as the stub at log_y_min, not left blank
+  EXPECT_NE(b.xlabel.find("0 mV"), std::string::npos);
+  // Without a "none" class: the raw worst overshoot, and the axis says so.
+  f.config.faults = {"v_bias"};
+  const BarPlot raw = faults_figure(f);
+  EXPECT_DOUBLE_EQ(raw.values[0][0], 210.0);
+  EXPECT_NE(raw.ylabel.find("above 4.20 V"), std::string::npos);
 }
 
 TEST(Figures, ResidualBandOnBothSidesAndEveryCell) {

@@ -298,21 +298,41 @@ std::string robustness_codes_text() {
 }
 
 BarPlot faults_figure(const FaultsResult& f) {
+  // What a fault adds (issue 30 item 8): the worst-case overshoot of a method
+  // with the fault minus the same method's without any fault ("none"),
+  // maximised over the methods. The raw worst overshoot was K-only's
+  // fault-free 202 mV for 10 of 13 classes. Without a "none" class in the
+  // campaign the raw worst overshoot is drawn, and the axis says so.
   const auto summary = summarize_faults(f);
   const FaultsConfig full = default_faults_config(false);
   const bool reduced = f.config.trials < full.trials || f.config.fuzz_sequences < full.fuzz_sequences;
+  const bool have_none = std::find(f.config.faults.begin(), f.config.faults.end(), "none") != f.config.faults.end();
+  auto worst = [&summary](const std::string& fault, const std::string& method, bool sup) {
+    for (const auto& row : summary)
+      if (row.fault == fault && row.method == method && row.supervised == sup) return row.ov_max_mv;
+    return 0.0;
+  };
   BarPlot b;
-  b.title = fmt::format("Sensor faults{}: worst true overshoot over every controller and trial\n({} trial{} per cell and "
+  b.title = fmt::format("Sensor faults{}: {} over every controller and trial\n({} trial{} per cell and "
                         "scenario), without and with the supervisor",
-                        reduced ? " (reduced campaign)" : "", f.config.trials, f.config.trials == 1 ? "" : "s");
-  b.ylabel = "max peak voltage above 4.20 V [mV]";
-  b.xlabel = "injected sensor fault (classes: docs/safety.md)";
+                        reduced ? " (reduced campaign)" : "",
+                        have_none ? "the overshoot each fault adds, worst" : "worst true overshoot", f.config.trials,
+                        f.config.trials == 1 ? "" : "s");
+  b.ylabel = have_none ? "worst overshoot with the fault − without it [mV]" : "max peak voltage above 4.20 V [mV]";
+  b.xlabel = "injected sensor fault (classes: docs/safety.md); log axis: 0 mV is the short stub at 0.1";
+  b.log_y = true;
+  b.log_y_min = 0.1;
   b.series = {"no supervisor", "supervisor"};
   b.values.assign(2, {});
   for (const auto& fault : f.config.faults) {
+    if (have_none && fault == "none") continue;  // 0 by definition
     b.categories.push_back(fault);  // as written: the terminals are noenhanced
-    for (const auto& row : summary)
-      if (row.fault == fault && row.method == "all") b.values[row.supervised ? 1 : 0].push_back(row.ov_max_mv);
+    for (const bool sup : {false, true}) {
+      double v = 0;
+      for (const auto& m : f.config.methods)
+        v = std::max(v, have_none ? worst(fault, m, sup) - worst("none", m, sup) : worst(fault, m, sup));
+      b.values[sup ? 1 : 0].push_back(std::max(0.0, v));
+    }
   }
   return b;
 }

@@ -108,11 +108,13 @@ std::string faults_md(const ReportInputs& in) {
          "per cell and scenario, 500 fuzz sequences per group); the full campaign is `krbms faults --out DIR` (20 "
          "trials per cell and scenario, 1e5 fuzz sequences per group).\n\n" +
          faults_table_md(*in.faults, summary, goals) + "\n" +
-         figure_md(in, "faults", "worst true overshoot per fault class (reduced campaign)",
-                   fmt::format("Worst true overshoot over every controller and trial for each injected sensor fault, "
-                               "without (left bar) and with (right bar) the safety supervisor. It comes from the reduced "
+         figure_md(in, "faults", "the overshoot each sensor fault adds (reduced campaign)",
+                   fmt::format("The overshoot each injected sensor fault adds: for every controller, its worst true "
+                               "overshoot with the fault minus its worst without any fault, the largest over the "
+                               "controllers; without (left bar) and with (right bar) the safety supervisor, on a log "
+                               "axis where 0 mV is the short stub at 0.1 mV. It comes from the reduced "
                                "campaign ({} trial{} per cell and scenario, {} fuzz sequences per group), not from the "
-                               "full `krbms faults` run. A supervisor bar lower than its neighbour (or none at all: 0 mV) "
+                               "full `krbms faults` run. A supervisor bar lower than its neighbour "
                                "is overshoot the supervisor prevented.",
                                c.trials, c.trials == 1 ? "" : "s", c.fuzz_sequences));
 }

@@ -38,7 +38,7 @@ LinePlot sohsweep_figure(const SohSweepResult& r);      ///< |R| and OV reductio
 LinePlot tempsweep_figure(const TempSweepResult& r);    ///< |R| and OV reduction vs ambient
 PanelPlot residual_figure(const ResidualResult& r);     ///< eK autocorrelation, one panel per cell
 BarPlot robustness_figure(const RobustnessResult& r);   ///< p95 OV per method and mismatch class
-BarPlot faults_figure(const FaultsResult& f);           ///< worst OV per fault class (says when reduced)
+BarPlot faults_figure(const FaultsResult& f);           ///< the OV each fault class adds, worst controller (says when reduced)
 /// What the robustness figure's tick codes mean: "clean = ...; ocv+20mV = ...".
 std::string robustness_codes_text();
 
