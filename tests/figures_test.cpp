@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <regex>
 #include <set>
 #include <unistd.h>
@@ -13,6 +14,7 @@
 #include "krbms/jobs/reproduce.hpp"
 #include "krbms/report/experiment_figures.hpp"
 #include "krbms/report/figures.hpp"
+#include "krbms/report/paper_compare.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/study/fault_campaign.hpp"
 #include "krbms/study/robustness.hpp"
@@ -208,6 +210,40 @@ TEST(Figures, FaultFigureDrawsTheOvershootEachFaultAdds) {
   const BarPlot raw = faults_figure(f);
   EXPECT_DOUBLE_EQ(raw.values[0][0], 210.0);
   EXPECT_NE(raw.ylabel.find("above 4.20 V"), std::string::npos);
+}
+
+// Issue 30 item 8: the paper-vs-twin scatter encodes the scenario (shape) as
+// well as the method (colour), with open markers so that cells on top of
+// each other stay visible.
+TEST(Figures, PaperVsTwinEncodesMethodByColourAndScenarioByShape) {
+  std::vector<PaperComparison> rows;
+  for (const char* m : {"cccv", "kr"})
+    for (const char* sc : {"S1", "S3", "S5"})
+      for (const char* cell : {"RW9", "RW3"}) {
+        PaperComparison r;
+        r.paper.method = m, r.paper.scenario = sc, r.paper.cell = cell;
+        r.paper.ov_mv.mean = 10, r.ov_mv.mean = 12, r.paper.t80_s.mean = 2000, r.t80_s.mean = 2010;
+        r.trials = 20;
+        rows.push_back(r);
+      }
+  const auto figs = paper_compare_figures(rows);
+  ASSERT_EQ(figs.size(), 2u);
+  const LinePlot& p = std::get<LinePlot>(figs[0].plot);
+  ASSERT_EQ(p.series.size(), 2u * 3u + 1u);  // (method, scenario) pairs and the identity line
+  std::set<int> colours, points;
+  std::map<std::string, std::set<int>> colour_of;
+  for (std::size_t k = 0; k + 1 < p.series.size(); ++k) {
+    const Series& s = p.series[k];
+    EXPECT_EQ(s.x.size(), 2u) << s.title;  // one marker per cell
+    colours.insert(s.color);
+    points.insert(s.point);
+    colour_of[s.title.substr(0, s.title.find(','))].insert(s.color);
+  }
+  EXPECT_EQ(colours.size(), 2u);  // one per method
+  EXPECT_EQ(points.size(), 3u);   // one per scenario
+  for (const auto& [method, c] : colour_of) EXPECT_EQ(c.size(), 1u) << method;
+  for (int pt : points) EXPECT_TRUE(pt == 4 || pt == 6 || pt == 8) << pt;  // gnuplot's open square, circle, triangle
+  EXPECT_EQ(colours.count(p.series.back().color), 0u);  // the identity line has a colour of its own
 }
 
 TEST(Figures, ResidualBandOnBothSidesAndEveryCell) {

@@ -150,20 +150,21 @@ std::string line_commands(const LinePlot& p, const std::string& dat, size_t inde
   for (size_t k = 0; k < p.series.size(); ++k) {
     const Series& s = p.series[k];
     const std::string idx = std::to_string(k + index_offset);
-    const std::string color = gnuplot_string(kColors[k % 8]);
+    const std::string color = gnuplot_string(kColors[(s.color >= 0 ? static_cast<size_t>(s.color) : k) % 8]);
+    const std::string point = std::to_string(s.point >= 0 ? s.point : kPoint[k % 8]);
     const std::string axes = s.y2 ? "axes x1y2 " : "";
     if (k) plot += ", \\\n     ";
     if (!s.err.empty() || !s.xerr.empty()) {
       const std::string cols = !s.err.empty() && !s.xerr.empty() ? "1:2:4:3 with xyerrorbars"
                                : !s.err.empty()                  ? "1:2:3 with yerrorbars"
                                                                  : "1:2:3 with xerrorbars";
-      plot += gnuplot_path(dat) + " index " + idx + " using " + cols + " " + axes + "lc rgb " + color + " pt " +
-              std::to_string(kPoint[k % 8]) + " notitle, \\\n     ";
+      plot += gnuplot_path(dat) + " index " + idx + " using " + cols + " " + axes + "lc rgb " + color + " pt " + point +
+              " notitle, \\\n     ";
     }
     const bool lines = s.style.find("lines") != std::string::npos;
     plot += gnuplot_path(dat) + " index " + idx + " using 1:2 " + axes + "with " + s.style + " lc rgb " + color +
-            (lines ? " dt " + std::to_string(kDash[k % 8]) + " lw " + num(kWidth[k % 8]) : "") + " pt " +
-            std::to_string(kPoint[k % 8]) + " title " + gnuplot_string(s.title);
+            (lines ? " dt " + std::to_string(kDash[k % 8]) + " lw " + num(kWidth[k % 8]) : "") + " pt " + point +
+            " title " + gnuplot_string(s.title);
   }
   if (p.yzero) plot += ", \\\n     0 with lines lc rgb '#777777' dt 2 notitle";
   if (p.yref_on) {

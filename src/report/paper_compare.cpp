@@ -58,15 +58,23 @@ std::vector<Figure> paper_compare_figures(const std::vector<PaperComparison>& ro
   for (int which = 0; which < 2; ++which) {
     const bool ov = which == 0;
     LinePlot p;
-    p.title = ov ? "Overshoot: paper Table 3 vs twin (one marker per cell x scenario)"
-                 : "Time to 80 % SOC: paper Table 3 vs twin (one marker per cell x scenario)";
+    p.title = ov ? "Overshoot: paper Table 3 vs twin (one marker per cell; colour: method, shape: scenario)"
+                 : "Time to 80 % SOC: paper Table 3 vs twin (one marker per cell; colour: method, shape: scenario)";
     p.xlabel = ov ? "paper OV [mV], mean ± std of its 20 trials" : "paper t80 [s], mean ± std of its 20 trials";
     p.ylabel = ov ? "twin OV [mV], mean ± std of the trials" : "twin t80 [s], mean ± std of the trials";
     double lo = 1e300, hi = -1e300;
+    // Issue 30 item 8: the scenario was not encoded, and the four cells of a
+    // row sat on one filled marker. Now colour = method, shape = scenario,
+    // open markers (overlapping cells stay visible as overlapping outlines).
+    int method_index = 0;
     for (const char* m : kMethods) {
-      Series s{method_info(m).label, {}, {}, {}, false, "points", {}};
+      const int color = method_index++;
+      for (const auto& [scen, point] : {std::pair<const char*, int>{"S1", 6}, {"S3", 4}, {"S5", 8}}) {
+      Series s{method_info(m).label + ", " + scen, {}, {}, {}, false, "points", {}};
+      s.color = color;
+      s.point = point;
       for (const auto& r : rows)
-        if (r.trials > 0 && r.paper.method == m) {
+        if (r.trials > 0 && r.paper.method == m && r.paper.scenario == scen) {
           const double x = ov ? r.paper.ov_mv.mean : r.paper.t80_s.mean;
           const double y = ov ? r.ov_mv.mean : r.t80_s.mean;
           s.x.push_back(x);
@@ -77,9 +85,12 @@ std::vector<Figure> paper_compare_figures(const std::vector<PaperComparison>& ro
           hi = std::max({hi, x, y});
         }
       if (!s.x.empty()) p.series.push_back(s);
+      }
     }
     if (p.series.empty()) continue;
-    p.series.push_back(Series{"twin = paper", {lo, hi}, {lo, hi}, {}, false, "lines", {}});
+    Series same{"twin = paper", {lo, hi}, {lo, hi}, {}, false, "lines", {}};
+    same.color = 6;  // black: apart from the four methods' colours
+    p.series.push_back(same);
     out.push_back({figure_stem(ov ? "paper_vs_twin_ov" : "paper_vs_twin_t80"), p});
   }
   return out;

@@ -19,6 +19,8 @@ struct Series {
   bool y2 = false;                ///< plot against the right axis
   std::string style = "linespoints";
   std::vector<double> xerr;       ///< empty: no horizontal error bars (with err: both)
+  int color = -1;                 ///< index into the palette; -1: the series' own index
+  int point = -1;                 ///< gnuplot point type; -1: the series' own index's
 };
 
 struct LinePlot {
