@@ -246,6 +246,26 @@ TEST(Figures, PaperVsTwinEncodesMethodByColourAndScenarioByShape) {
   EXPECT_EQ(colours.count(p.series.back().color), 0u);  // the identity line has a colour of its own
 }
 
+// Issue 30 item 8: many long category labels (Figure 6's 18 "RW20 S1 (split 1)")
+// overlapped at -30 degrees; they stand upright, a few short ones stay slanted.
+TEST(Figures, ManyLongBarLabelsStandUpright) {
+  BarPlot b;
+  b.title = "t";
+  b.ylabel = "y [mV]";
+  b.series = {"a"};
+  b.values.assign(1, {});
+  for (int k = 0; k < 18; ++k) {
+    b.categories.push_back("RW20 S1 (split " + std::to_string(k) + ")");
+    b.values[0].push_back(k);
+  }
+  EXPECT_NE(plot_commands(b, "b.dat").find("set xtics rotate by 90 right"), std::string::npos);
+  b.categories.resize(3);
+  b.values[0].resize(3);
+  const std::string few = plot_commands(b, "b.dat");
+  EXPECT_NE(few.find("set xtics rotate by -30"), std::string::npos);
+  EXPECT_EQ(few.find("rotate by 90"), std::string::npos);
+}
+
 TEST(Figures, ResidualBandOnBothSidesAndEveryCell) {
   ResidualResult r;
   for (const char* cell : {"RW9", "RW3"})

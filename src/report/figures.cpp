@@ -216,7 +216,13 @@ std::string plot_commands(const BarPlot& p, const std::string& dat) {
   require_axis_titles(dat + ": " + p.title, p.xlabel, p.ylabel);
   std::string g = "set title " + gnuplot_string(p.title) + "\nset xlabel " + gnuplot_string(p.xlabel) + "\nset ylabel " + gnuplot_string(p.ylabel) + "\n";
   g += "set style data histogram\nset style histogram errorbars gap 1 lw 1\nset style fill solid 0.85 border -1\n";
-  g += "set boxwidth 0.9\nset grid ytics\nset key outside right top box\nset xtics rotate by -30 nomirror\n";
+  // Tick labels at -30 degrees unless they would overlap: many long labels
+  // (Figures 6 and 15, issue 30 item 8) stand upright, read from below.
+  std::size_t longest = 0;
+  for (const auto& c : p.categories) longest = std::max(longest, c.size());
+  const bool upright = p.categories.size() * std::min<std::size_t>(longest, 12) > 60;
+  g += std::string("set boxwidth 0.9\nset grid ytics\nset key outside right top box\n") +
+       (upright ? "set xtics rotate by 90 right nomirror\n" : "set xtics rotate by -30 nomirror\n");
   // A log axis starts at half the floor, so a value drawn at the floor is a short bar, not none.
   g += p.log_y ? "set logscale y\nset yrange [" + num(p.log_y_min / 2) + ":*]\n" : "set yrange [0:*]\n";
   g += "set datafile columnheaders\n";  // the header line is not a bar group of its own

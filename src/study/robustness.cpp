@@ -131,8 +131,8 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
   if (trials > 0) s.trials = trials;
   RobustnessResult out;
   out.name = "robustness";
-  out.title = "Beyond the paper: every mismatch a real BMS meets (OCV, capacity, SOC and temperature bias, noise, "
-              "drift, a real cell), K-DO against the oracle";
+  out.title = "Beyond the paper: 14 mismatch classes at the paper's operating point (OCV, capacity, SOC and "
+              "temperature bias, noise, drift, a real cell), K-DO against the oracle";
   out.trials = s.trials;
   out.reduced = s.trials < settings.trials;
   // Scenario variant id -> (base scenario id, class id).

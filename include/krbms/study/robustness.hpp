@@ -1,4 +1,4 @@
-// Beyond the paper (issue 17): every mismatch a real BMS meets -- a wrong OCV
+// Beyond the paper (issue 17): fourteen mismatches a real BMS meets at the paper's operating point -- a wrong OCV
 // table (shifted, tilted), a wrong capacity, a biased SOC estimate, a biased
 // temperature sensor, 4x sensor noise (its level known to the BMS), a +30 %
 // R_int drift, a real cell (RW26) believed to be a literature cell, and all of
