@@ -252,6 +252,7 @@ TEST(Figures, ManyLongBarLabelsStandUpright) {
   BarPlot b;
   b.title = "t";
   b.ylabel = "y [mV]";
+  b.xlabel = "case";
   b.series = {"a"};
   b.values.assign(1, {});
   for (int k = 0; k < 18; ++k) {
