@@ -63,6 +63,11 @@ if(NOT KRBMS_SANITIZE)
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_header_weight_test.py
                    ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_header_weight.py ${PROJECT_SOURCE_DIR}
                    ${CMAKE_CXX_COMPILER} ${KRBMS_EIGEN_INCLUDE})
+  # The deterministic numbers of the README and docs/near-oracle.md are the
+  # program's (issue 30 item 9): krbms reproduce and krbms robustness, ~12 s.
+  add_test(NAME docs.numbers_match_the_program
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_doc_numbers.py $<TARGET_FILE:krbms_cli>
+                   ${PROJECT_SOURCE_DIR})
 endif()
 
 # Past one machine (docs/cluster.md): the Slurm array recipe and, when built
