@@ -20,10 +20,17 @@ add_library(krbms::core ALIAS krbms_core)  # the name find_package(krbms) gives 
 
 # libkrbms_core_c.a: `operator delete(void*, size_t)` for C programs, so that
 # `cc app.c $(pkg-config --libs krbms-core)` links without -lstdc++
-# (bindings/c/c_runtime.cpp; installed, listed in krbms-core.pc only).
+# (bindings/c/c_runtime.cpp; installed, listed in krbms-core.pc).
 add_library(krbms_core_c STATIC ${PROJECT_SOURCE_DIR}/bindings/c/c_runtime.cpp)
 target_compile_options(krbms_core_c PRIVATE -fno-exceptions -fno-rtti)
 target_link_libraries(krbms_core_c PRIVATE $<BUILD_INTERFACE:krbms_warnings>)
+# krbms::core carries it for a program linked by the C compiler (a C-only
+# project: `target_link_libraries(app PRIVATE krbms::core)` alone links, issue
+# 30 item 2). A program linked by the C++ compiler (any project with C++
+# enabled: the core's IMPORTED_LINK_INTERFACE_LANGUAGES is CXX) takes the
+# symbol from libstdc++ as before, so a sanitizer's own sized delete stays in
+# force there.
+target_link_libraries(krbms_core INTERFACE $<$<LINK_LANGUAGE:C>:$<TARGET_NAME:krbms_core_c>>)
 
 # The examples (the C charge, the C++ firmware consumer) are built only when
 # krbms is the top-level project (or asked for): not in a parent's build.

@@ -14,11 +14,13 @@ add_test(NAME install.prefix COMMAND ${_run} -DSTEP=install -P ${_script})
 set_tests_properties(install.prefix PROPERTIES FIXTURES_SETUP krbms_installed)
 # A C++ project through find_package(krbms CONFIG): coulomb-counted charges, a TOML round trip.
 add_test(NAME install.cxx_find_package COMMAND ${_run} -DSTEP=cxx_find_package -P ${_script})
+# A C-only CMake project (C99, linked by the C compiler) through find_package(krbms) and krbms::core alone.
+add_test(NAME install.c_find_package COMMAND ${_run} -DSTEP=c_find_package -P ${_script})
 # A C99 program through pkg-config krbms-core, compiled and linked by the C compiler (no -lstdc++).
 add_test(NAME install.c_pkg_config COMMAND ${_run} -DSTEP=c_pkg_config -P ${_script})
 # The same C++ program through pkg-config krbms.
 add_test(NAME install.cxx_pkg_config COMMAND ${_run} -DSTEP=cxx_pkg_config -P ${_script})
-set_tests_properties(install.cxx_find_package install.c_pkg_config install.cxx_pkg_config PROPERTIES
+set_tests_properties(install.cxx_find_package install.c_find_package install.c_pkg_config install.cxx_pkg_config PROPERTIES
                      FIXTURES_REQUIRED krbms_installed TIMEOUT 120)
 # add_subdirectory(krbms) with CLI11, GoogleTest, Google Benchmark, pybind11 hidden and libmatio/libhdf5 off.
 add_test(NAME install.library_only_subproject COMMAND ${_run} -DSTEP=subproject -P ${_script})

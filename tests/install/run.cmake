@@ -1,6 +1,6 @@
 # Driver of the install-and-consume tests (tests/install/CMakeLists.txt):
 #   cmake -DSTEP=<step> -DBUILD=<krbms build dir> -DWORK=<scratch dir> ... -P run.cmake
-# Steps: install, cxx_find_package, c_pkg_config, cxx_pkg_config, subproject, cli_needs_cli11.
+# Steps: install, cxx_find_package, c_find_package, c_pkg_config, cxx_pkg_config, subproject, cli_needs_cli11.
 # Each fails (message(FATAL_ERROR)) naming the command that failed. The outside
 # projects compile without optimisation (build type None): what they test is
 # the package, and -O0 keeps the four compiles inside the tests' time budget.
@@ -36,6 +36,27 @@ elseif(STEP STREQUAL "cxx_find_package")
   run(${CMAKE_COMMAND} --build ${WORK}/cxx)
   run(${WORK}/cxx/cxx_consumer)
   message(STATUS "${run_out}")
+elseif(STEP STREQUAL "c_find_package")
+  # A C-only project: CMake links with the C compiler, so nothing brings in
+  # libstdc++; krbms::core alone must link (issue 30 item 2).
+  file(REMOVE_RECURSE ${WORK}/c)
+  run(${CMAKE_COMMAND} -S ${SRC}/c_find_package -B ${WORK}/c -G ${GENERATOR} -DCMAKE_BUILD_TYPE=None
+      -DCMAKE_C_COMPILER=${CC} -DCMAKE_PREFIX_PATH=${PREFIX})
+  run(${CMAKE_COMMAND} --build ${WORK}/c --verbose)
+  set(build_log "${run_out}")
+  # The link line is the C compiler's and names no C++ runtime.
+  string(REGEX MATCH "[^\n]*-o c_consumer[^\n]*" link_line "${build_log}")
+  if(NOT link_line)
+    message(FATAL_ERROR "no link line of c_consumer in the build log:\n${build_log}")
+  endif()
+  string(FIND "${link_line}" "${CC} " at_cc)
+  string(FIND "${link_line}" "stdc++" at_stdcxx)
+  string(FIND "${link_line}" "${CXX} " at_cxx)
+  if(at_cc LESS 0 OR NOT at_stdcxx EQUAL -1 OR NOT at_cxx EQUAL -1)
+    message(FATAL_ERROR "c_consumer was not linked by the C compiler alone (${CC}):\n${link_line}")
+  endif()
+  run(${WORK}/c/c_consumer)
+  message(STATUS "${link_line}\n${run_out}")
 elseif(STEP STREQUAL "c_pkg_config" OR STEP STREQUAL "cxx_pkg_config")
   if(STEP STREQUAL "c_pkg_config")
     set(pkg krbms-core)
