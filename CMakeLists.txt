@@ -171,6 +171,7 @@ target_link_libraries(krbms_report PUBLIC krbms_io)
 # lists, shards and compare pairs, progress and cancellation.
 add_library(krbms_jobs STATIC
   src/jobs/parse.cpp
+  src/jobs/sweep.cpp
   src/jobs/mpc_tuning.cpp
   src/jobs/grid_job.cpp
   src/jobs/charge_jobs.cpp

@@ -34,6 +34,7 @@
 #include "krbms/io/toml_io.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/plant.hpp"
+#include "krbms/sim/text.hpp"
 #include "krbms/base/rng.hpp"
 #include "text_files.hpp"
 
@@ -983,6 +984,21 @@ TEST_F(NasaTest, CalibrateCommandJsonAndCellFile) {
   const Run h = cli("calibrate " + file("RW9.mat") + " --out " + file("rw9b.toml"));
   ASSERT_EQ(h.code, 0) << h.err;
   for (const char* k : {"Q_fresh", "SOH range", "R_int", "OCV(0.5)", "C ", "D ", "R "}) EXPECT_CONTAINS(h.out, k);
+  // Which resistances went into the file (issue 30 item 6): the summary's
+  // "in the file" line and the JSON's cell_resistances are the file's values.
+  const krbms::CellParams written = krbms::load_cell_toml(file("rw9.toml"));
+  const json& res = j.at("cell_resistances");
+  EXPECT_EQ(res.at("r0_ohm").get<double>(), written.r0_ohm);
+  EXPECT_EQ(res.at("r1_ohm").get<double>(), written.r1_ohm);
+  EXPECT_EQ(res.at("c2_farad").get<double>(), written.c2_farad);
+  EXPECT_EQ(res.at("ea_j_per_mol").get<double>(), written.ea_j_per_mol);
+  EXPECT_FALSE(res.at("from").get<std::string>().empty());
+  std::string in_file;
+  for (const std::string& line : krbms::test::lines_of(h.out))
+    if (line.rfind("in the file", 0) == 0) in_file = line;
+  EXPECT_CONTAINS(in_file, krbms::printf_number("R0 %.2f mOhm", written.r0_ohm * 1e3));
+  EXPECT_CONTAINS(in_file, krbms::printf_number("R2 %.2f mOhm", written.r2_ohm * 1e3));
+  EXPECT_CONTAINS(in_file, res.at("from").get<std::string>());
 }
 
 TEST_F(NasaTest, CalibrateCommandPlots) {

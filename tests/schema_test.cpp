@@ -107,7 +107,7 @@ static_assert(sizeof(SupervisorConfig<double>) == 216,
 #endif
 
 TEST(Schema, NamesAreUniqueAndEveryMemberIsDescribed) {
-  EXPECT_EQ(schema::fields<Scenario>().size(), 24u);
+  EXPECT_EQ(schema::fields<Scenario>().size(), 25u);
   // 1 CC-CV + 2 MPC + 18 K-R (gate included) + 1 frozen weights + 5 K-OF + 11 K-DO + 10 EKF.
   EXPECT_EQ(schema::fields<MethodParams<double>>().size(), 48u);
   std::vector<std::string> names;

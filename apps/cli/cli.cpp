@@ -20,6 +20,7 @@
 #include "krbms/sim/limits.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/error.hpp"
+#include "krbms/sim/simulate.hpp"
 #include "krbms/sim/text.hpp"
 #include "krbms/jobs/parse.hpp"
 
@@ -133,6 +134,20 @@ int run_mapped(const std::function<int()>& fn) {
   }
 }
 
+std::string method_names_help(bool c_api_only) {
+  std::string out;
+  for (const MethodInfo& m : methods()) {
+    // kr_frozen's weights are trained only inside crosscell (README "Commands",
+    // H7); firmware-trace gives it those a K-R charge of the same readings learned.
+    if (m.spec->kr_frozen && !c_api_only) continue;
+    if (c_api_only && !m.in_core) continue;
+    out += (out.empty() ? "" : ", ") + m.name;
+    if (m.spec->alias_of) out += std::string(" (= ") + m.spec->alias_of + ")";
+    if (m.spec->kr_frozen) out += " (the weights K-R learns on the same readings)";
+  }
+  return out + " (krbms list describes each)";
+}
+
 CLI::Option* add_scenario_set_option(CLI::App* app, std::string& set) {
   return app
       ->add_option("--scenario-set", set,
@@ -151,9 +166,24 @@ CLI::Option* add_cell_set_option(CLI::App* app, std::string& set) {
       ->check(CLI::IsMember(cell_set_names()));
 }
 
+namespace {
+/// "RW9, RW3, RW20, RW13 of --cell-set; RW26, calibrated from NASA data, in every set".
+std::string builtin_cells_help() {
+  std::string out;
+  for (const auto& n : builtin_cell_names()) out += (out.empty() ? "" : ", ") + n;
+  return out + " of --cell-set; " + kRealBuiltinCell + ", calibrated from NASA data, in every set";
+}
+/// "S1, S3, S5 of --scenario-set" (every set has the same ids).
+std::string builtin_scenarios_help() {
+  std::string out;
+  for (const auto& s : builtin_scenarios()) out += (out.empty() ? "" : ", ") + s.id;
+  return out + " of --scenario-set";
+}
+}  // namespace
+
 void CellChoice::add_to(CLI::App* app, const std::string& file_help) {
-  app->add_option("--cell", cell, "built-in cell (RW9, RW3, RW20, RW13)");
-  app->add_option("--cell-file", cell_file, file_help);
+  cell_opt_ = app->add_option("--cell", cell, "built-in cell (" + builtin_cells_help() + ")");
+  file_opt_ = app->add_option("--cell-file", cell_file, file_help);
   add_cell_set_option(app, cell_set);
 }
 
@@ -164,10 +194,12 @@ std::string CellChoice::stated_cell_set() const {
 }
 
 void ScenarioChoice::add_to(CLI::App* app) {
-  app->add_option("--scenario", scenario, "built-in scenario (S1, S3, S5)");
+  id_opt_ = app->add_option("--scenario", scenario, "built-in scenario (" + builtin_scenarios_help() + ")");
   add_scenario_set_option(app, scenario_set);
-  app->add_option("--scenario-file", scenario_file, "scenario TOML file (overrides --scenario)");
+  file_opt_ = app->add_option("--scenario-file", scenario_file, "scenario TOML file (overrides --scenario)");
   overrides.add_to(app);
+  app->footer("The scenario field flags (--t-amb-c, --soh, ... the \"override:\" options) default to the chosen "
+              "scenario's own values: krbms list shows the built-in scenarios'.");
 }
 
 Scenario ScenarioChoice::load() const {
@@ -186,6 +218,33 @@ void Selection::add_to(CLI::App* app) {
   scenario.add_to(app);
 }
 
+std::string Selection::ran_text(const SimRequest& req, const std::string& method) const {
+  const auto from = [](bool given, const std::string& file, const std::string& set) {
+    if (!file.empty()) return "(file " + file + ")";
+    return "(" + set + " set" + (given ? ")" : "; the default)");
+  };
+  const Scenario& sc = req.scenario;
+  const CellParams& c = req.cell;
+  const std::string cell_from = cell.cell_file.empty() && c.name == kRealBuiltinCell
+                                    ? std::string("(calibrated from NASA data; in every set)")
+                                    : from(cell.given(), cell.cell_file, cell.cell_set);
+  std::string out = "cell " + c.name + " " + cell_from + ", scenario " + sc.id +
+                    (sc.name.empty() ? "" : " " + sc.name) + " " +
+                    from(scenario.given(), scenario.scenario_file, scenario.scenario_set) + ": SOC0 " +
+                    printf_number("%.2f", sc.soc0) + ", ambient " + printf_number("%.1f", sc.t_amb_c) + " C, SOH " +
+                    printf_number("%.2f", sc.soh);
+  if (!(sc.soh >= c.soh_min && sc.soh <= std::max(c.soh_max, 1.0)))  // run only with soh_extrapolate (validate_pair)
+    out += " (outside the cell's measured SOH range " + printf_number("%.2f", c.soh_min) + "-" +
+           printf_number("%.2f", std::max(c.soh_max, 1.0)) + ": extrapolated, docs/assumptions.md A43)";
+  out += ", mismatch " + printf_number("%.0f", sc.mismatch * 100) + " %";
+  if (!method.empty()) out += "; method " + method;
+  const std::uint64_t seed = charge_noise_seed(req);
+  out += "; sensor-noise seed " + std::to_string(seed) +
+         (req.noise_seed ? std::string(" (--seed)")
+                         : " (trial " + std::to_string(req.trial) + " of base seed " + std::to_string(req.base_seed) + ")");
+  return out;
+}
+
 void CampaignSelection::add_to(CLI::App* app, bool with_overrides) {
   cells_given_ = app->add_option("--cells", cells, "built-in cells, comma-separated (default: " + cells + ")");
   app->add_option("--cell-file", cell_files,
@@ -198,7 +257,11 @@ void CampaignSelection::add_to(CLI::App* app, bool with_overrides) {
   add_scenario_set_option(app, scenario_set);
   add_cell_set_option(app, cell_set);
   with_overrides_ = with_overrides;
-  if (with_overrides) overrides.add_to(app);
+  if (with_overrides) {
+    overrides.add_to(app);
+    app->footer("The scenario field flags (--t-amb-c, --soh, ... the \"override of every scenario:\" options) default "
+                "to each scenario's own values: krbms list shows the built-in scenarios'.");
+  }
 }
 
 std::vector<CellParams> CampaignSelection::load_cells() const {
@@ -393,6 +456,20 @@ void readable_type(CLI::Option* opt) {
   opt->type_name(type);
 }
 
+/// "(default: <value>)" at the end of the help text: the value the option's
+/// variable holds before parsing, as CLI11 would write it (a list without its
+/// brackets). Nothing when the variable is empty (a file, an override: the
+/// text says what applies then) or the text already names its default.
+void state_default(CLI::Option* opt) {
+  opt->capture_default_str();
+  std::string d = opt->get_default_str();
+  opt->default_str("");  // in the text, not as CLI11's "TYPE=value"
+  if (d.size() >= 2 && d.front() == '[' && d.back() == ']') d = d.substr(1, d.size() - 2);
+  const std::string text = opt->get_description();
+  if (d.empty() || text.find("default") != std::string::npos) return;
+  opt->description(text + " (default: " + d + ")");
+}
+
 }  // namespace
 
 void harden_options(CLI::App& app) {
@@ -431,6 +508,7 @@ void harden_options(CLI::App& app) {
       const std::string type = opt->get_type_name();
       replace_cli11_bounds(opt, type.rfind("INT", 0) == 0 || type.rfind("UINT", 0) == 0);
       readable_type(opt);
+      state_default(opt);
     }
   }
 }

@@ -24,6 +24,10 @@
 #include "krbms/sim/builtin_cells.hpp"
 #include "schema_cli.hpp"
 
+namespace krbms {
+struct SimRequest;
+}
+
 namespace krbms::cli {
 
 /// One subcommand: its CLI11 app and what runs when it was parsed.
@@ -83,6 +87,12 @@ CLI::Validator between(T lo, T hi) {
       "in " + range, "between");
 }
 
+/// The methods a command takes, from the method registry (sim/methods.hpp),
+/// for its help: every method but kr_frozen (only crosscell trains its
+/// weights), an alias shown with what it names ("recommended (= kdo)");
+/// `c_api_only`: the firmware core's (firmware-trace), kr_frozen included.
+std::string method_names_help(bool c_api_only = false);
+
 /// --scenario-set: which built-in S1, S3, S5 (sim/scenario.hpp, A11).
 CLI::Option* add_scenario_set_option(CLI::App* app, std::string& set);
 /// --cell-set: which built-in RW9, RW3, RW20, RW13 (sim/builtin_cells.hpp, A40).
@@ -101,6 +111,12 @@ struct CellChoice {
   /// The cell set when it is not obvious: a built-in cell of a set other than
   /// the default (paper-fit); "" otherwise (a file, or the default).
   std::string stated_cell_set() const;
+  /// --cell or --cell-file was given (the cell command's NAME sets `cell` itself).
+  bool given() const { return (cell_opt_ && cell_opt_->count() > 0) || (file_opt_ && file_opt_->count() > 0); }
+
+ private:
+  const CLI::Option* cell_opt_ = nullptr;
+  const CLI::Option* file_opt_ = nullptr;
 };
 
 /// One scenario, as every command that takes one chooses it: a built-in
@@ -119,6 +135,12 @@ struct ScenarioChoice {
   /// The scenario set when it is not obvious: a built-in scenario of a set
   /// other than the default (paper); "" otherwise.
   std::string stated_scenario_set() const;
+  /// --scenario or --scenario-file was given.
+  bool given() const { return (id_opt_ && id_opt_->count() > 0) || (file_opt_ && file_opt_->count() > 0); }
+
+ private:
+  const CLI::Option* id_opt_ = nullptr;
+  const CLI::Option* file_opt_ = nullptr;
 };
 
 /// Cell and scenario selection shared by the subcommands that run one charge
@@ -130,6 +152,12 @@ struct Selection {
   void add_to(CLI::App* app);
   CellParams load_cell() const { return cell.load(); }
   Scenario load_scenario() const { return scenario.load(); }
+  /// What a charge of `req` (its cell and scenario loaded from this selection)
+  /// runs, for a command's text output (issue 30 item 4): "cell RW9 (paper-fit
+  /// set; the default), scenario S5 aged (paper set; the default): SOC0 0.10,
+  /// ambient 25.0 C, SOH 0.80, mismatch 35 %; sensor-noise seed N (trial 0 of
+  /// base seed 0)"; `method` (when not empty) after the scenario.
+  std::string ran_text(const SimRequest& req, const std::string& method) const;
 };
 
 /// The cells and scenarios of a campaign (grid, faults): --cells and
@@ -167,7 +195,7 @@ struct CampaignSelection {
 /// (ranges checked at parse time) and the older spellings of the schema's
 /// alias table.
 struct Tuning {
-  SchemaOptions<MethodParams<double>> options{"", true};
+  SchemaOptions<MethodParams<double>> options{"", true, true};
   void add_to(CLI::App* app);
   MethodParams<double> params() const { return options.applied({}); }
   /// Either MPC setting given: the jobs do not tune the MPC.
@@ -190,6 +218,9 @@ StageProgress progress_bars();
 /// empty value or a NaN / Inf; --out, --out-dir, --trace and --plot are not
 /// the filesystem root; --seed, --base-seed and --trial are integers in
 /// [0, 2^64); --trials and --heldout-trials are within include/krbms/sim/limits.hpp.
+/// Also the help's defaults (issue 30 item 3): every option whose variable
+/// holds a value before parsing gets "(default: <value>)" at the end of its
+/// help text, unless the text already names its default.
 void harden_options(CLI::App& app);
 
 /// The four built-in cells, in builtin_cell_names() order.

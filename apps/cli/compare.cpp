@@ -35,7 +35,8 @@ int run_compare(const CompareOptions& o) {
             << sc.id << (scenario_set.empty() ? "" : " (" + scenario_set + " scenario set)") << " (" << sc.name
             << "): ambient " << sc.t_amb_c
             << " C, SOH " << sc.soh << ", mismatch " << sc.mismatch * 100 << " %, CC " << sc.c_rate << " C, SOC "
-            << sc.soc0 << " -> window " << sc.horizon_s << " s; trial 0, same sensor noise for every method\n\n";
+            << sc.soc0 << " -> window " << sc.horizon_s << " s; trial 0 of base seed " << req.base_seed
+            << ", same sensor noise for every method\n\n";
   std::cout << runs_table(res.runs);
   return 0;
 }
@@ -48,7 +49,7 @@ void add_compare_command(CLI::App& app, Commands& commands) {
   o->sel.add_to(cmp);
   o->tune.add_to(cmp);
   cmp->add_option("--base-seed", o->base_seed, "base seed of the trial schedule (trial 0)")->check(CLI::NonNegativeNumber);
-  cmp->add_option("--methods", o->methods, "methods to compare")->delimiter(',');
+  cmp->add_option("--methods", o->methods, "methods to compare, comma-separated: " + method_names_help())->delimiter(',');
   commands.push_back({cmp, [o] { return run_compare(*o); }});
 }
 

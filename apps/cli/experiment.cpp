@@ -11,6 +11,7 @@
 #include "krbms/io/toml_io.hpp"
 #include "krbms/jobs/experiment_job.hpp"
 #include "krbms/jobs/parse.hpp"
+#include "krbms/jobs/reproduce.hpp"
 #include "krbms/jobs/results_folder.hpp"
 #include "krbms/report/experiment_report.hpp"
 #include "krbms/report/experiment_tables.hpp"
@@ -44,12 +45,12 @@ int run_experiment_command(const ExperimentOptions& o) {
   ExperimentRequest req;
   req.name = o.name;
   for (const auto& f : o.cell_files) req.cells.push_back(load_cell_toml(f));
-  req.trials = o.quick ? std::min<std::uint64_t>(o.trials, 5) : o.trials;
+  req.trials = o.quick ? std::min(o.trials, kQuickTrials) : o.trials;
   req.base_seed = o.seed;
   req.threads = o.threads;
   req.extra_methods = split_list(o.extra_methods);
   req.mpc.tune = !o.no_tune;  // tuned as krbms reproduce tunes it
-  req.mpc.heldout_trials = o.heldout;
+  req.mpc.heldout_trials = o.quick ? std::min(o.heldout, kQuickHeldoutTrials) : o.heldout;
   req.scenario_set = o.scenario_set;
   req.cell_set = o.cell_set;
   ResultsFolder folder(o.out, "--out");  // built under a temporary name (jobs/results_folder.hpp)
@@ -80,7 +81,14 @@ void add_experiment_commands(CLI::App& app, Commands& commands) {
     e->add_option("--heldout-trials", o->heldout, "held-out trials per cell for the MPC tuning")
         ->check(CLI::PositiveNumber);
     e->add_flag("--no-tune", o->no_tune, "skip the MPC tuning; run the MPC at its defaults");
-    e->add_flag("--quick", o->quick, "at most 5 trials (the reduced form krbms reproduce runs of robustness)");
+    e->add_flag("--quick", o->quick,
+                "at most " + std::to_string(kQuickTrials) + " trials and " + std::to_string(kQuickHeldoutTrials) +
+                    " held-out trials for the MPC tuning, as krbms reproduce --quick runs it" +
+                    (name == "robustness" ? "; reproduce runs robustness at " +
+                                                std::to_string(ReproduceOptions{}.robustness_trials) +
+                                                " trials per row, whose rows --trials " +
+                                                std::to_string(ReproduceOptions{}.robustness_trials) + " gives"
+                                          : std::string()));
     add_quiet_flag(e);
     add_scenario_set_option(e, o->scenario_set);
     add_cell_set_option(e, o->cell_set);

@@ -131,8 +131,11 @@ void krbms_add_fault_commands(CLI::App& app) {
   f->add_option("--seed", c.seed, "base seed (the main grid's schedule)");
   f->add_option("--threads", c.threads, "worker threads (0: all cores)")->check(cli::between(0u, static_cast<unsigned>(limits::kMaxThreads)));
   c.sel.add_to(f, true);  // as grid's, with every scenario field as an override (--horizon-s, --soh, ...)
-  f->add_option("--methods", c.methods, "controllers, comma-separated (default cccv,mpc,konly,kr,kof,oracle)");
-  f->add_option("--faults", c.classes, "fault classes, comma-separated (default: all; see docs/safety.md)");
+  const FaultsConfig defaults = default_faults_config(false);
+  f->add_option("--methods", c.methods,
+                "controllers, comma-separated: " + cli::method_names_help() + " (default " + join_list(defaults.methods) + ")");
+  f->add_option("--faults", c.classes,
+                "fault classes, comma-separated: " + join_list(fault_class_names()) + " (default: all; docs/safety.md)");
   f->add_option("--fuzz-sequences", c.fuzz_sequences, "open-loop fuzz sequences per (method, scalar, mode); 0 skips (default 100000)")
       ->check(cli::between(std::uint64_t{0}, limits::kMaxFuzzSequences));
   f->add_option("--fuzz-steps", c.fuzz_steps, "steps per fuzz sequence (default 64)")
@@ -144,8 +147,8 @@ void krbms_add_fault_commands(CLI::App& app) {
   c.run = app.add_subcommand("fault-run", "one charge of the fault campaign, replayed exactly (or with a fault file)");
   auto* r = c.run;
   c.r_sel.add_to(r);  // as simulate's
-  r->add_option("--method", c.r_method, "controller (default kr)");
-  r->add_option("--fault", c.r_fault, "fault class of the campaign (default none)");
+  r->add_option("--method", c.r_method, "controller: " + cli::method_names_help());
+  r->add_option("--fault", c.r_fault, "fault class of the campaign: " + join_list(fault_class_names()));
   r->add_option("--fault-file", c.r_fault_file, "TOML fault file instead of a class");
   r->add_option("--trial", c.r_trial, "trial index (the main grid's schedule)");
   r->add_option("--base-seed", c.r_seed, "base seed");

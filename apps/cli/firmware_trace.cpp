@@ -1,7 +1,10 @@
 // krbms firmware-trace: the believed model, the exact sensor readings and the
 // C++ controller's currents of one charge, for examples/firmware.
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 
 #include "core_commands_internal.hpp"
 #include "krbms_core.h"
@@ -9,6 +12,37 @@
 
 namespace krbms::cli_core {
 namespace {
+
+/// `p` as a shell word: as it is when it holds only safe characters, else in single quotes.
+std::string quote_path(const std::string& p) {
+  if (!p.empty() && p.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789/._-+=:,@") ==
+                        std::string::npos)
+    return p;
+  std::string q = "'";
+  for (const char c : p) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+/// The C example that replays the folder (issue 30 item 6: a path that runs
+/// from where krbms was started): the build's
+/// <build>/examples/firmware/krbms_firmware_example beside this krbms,
+/// relative to the working folder when it lies below it; "" when there is
+/// none (an installed krbms: the example is built in a build folder only).
+std::string firmware_example_path() {
+  namespace fs = std::filesystem;
+  char buf[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n <= 0) return {};
+  buf[n] = '\0';
+  std::error_code ec;
+  const fs::path exe = fs::path(buf).parent_path() / "examples" / "firmware" / "krbms_firmware_example";
+  if (!fs::is_regular_file(exe, ec)) return {};
+  const fs::path cwd = fs::current_path(ec);
+  if (ec) return exe.string();
+  const fs::path rel = exe.lexically_relative(cwd);
+  if (rel.empty() || *rel.begin() == "..") return exe.string();
+  return (rel.has_parent_path() ? rel : fs::path(".") / rel).string();
+}
 
 /// The C++ controller's outputs on the rebuilt readings; throws when they do
 /// not reproduce the simulated charge's currents exactly.
@@ -132,8 +166,12 @@ int run_firmware_trace(const TraceOptions& t) {
               r.sim.record.ov_mv, r.sim.record.t80_s, r.sim.record.refits,
               static_cast<unsigned long long>(r.sim.record.seed));
   std::printf("wrote %s/params.txt, measurements.csv, expected.csv\n", dir.c_str());
-  std::printf("replay: examples/firmware/krbms_firmware_example %s%s/params.txt %s/measurements.csv out.csv\n",
-              t.use_float ? "--float " : "", dir.c_str(), dir.c_str());
+  const std::string example = firmware_example_path();
+  std::printf("replay: %s %s%s/params.txt %s/measurements.csv out.csv%s\n",
+              example.empty() ? "<build>/examples/firmware/krbms_firmware_example" : quote_path(example).c_str(),
+              t.use_float ? "--float " : "", quote_path(dir).c_str(), quote_path(dir).c_str(),
+              example.empty() ? "  (the C example of a build folder: cmake --build <build> --target krbms_firmware_example)"
+                              : "");
   return 0;
 }
 

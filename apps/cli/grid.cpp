@@ -11,6 +11,9 @@
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/jobs/grid_job.hpp"
+#include "krbms/jobs/parse.hpp"
+#include "krbms/jobs/sweep.hpp"
+#include "krbms/sim/error.hpp"
 #include "krbms/jobs/results_folder.hpp"
 #include "krbms/report/grid_report.hpp"
 #include "krbms/sim/builtin_cells.hpp"
@@ -22,7 +25,7 @@ namespace {
 struct GridOptions {
   CampaignSelection sel;  // --cells, --cell-file, --scenarios, --scenario-file, --cell-set, --scenario-set
   std::string methods = "cccv,mpc,konly,kr", out;
-  std::vector<std::string> compare;
+  std::vector<std::string> compare, sweeps;
   std::uint64_t trials = 20, seed = 0, heldout = 3;
   unsigned threads = 0;
   std::string shard;
@@ -35,7 +38,15 @@ GridRequest grid_request(const GridOptions& o) {
   GridRequest req;
   // Files alone replace the built-in list; with the list flag they are added to it.
   req.cells = o.sel.load_cells();
-  req.scenarios = o.sel.load_scenarios();
+  // Each --sweep level a variant of every scenario (after the overrides).
+  std::vector<ScenarioSweep> sweeps;
+  for (const auto& s : o.sweeps) {
+    sweeps.push_back(parse_sweep(s, "--sweep"));
+    if (o.sel.overrides.given(sweeps.back().field))
+      throw UsageError("--sweep " + sweeps.back().field + " and its override " + flag_of(sweeps.back().field) +
+                       " were both given: give one");
+  }
+  req.scenarios = sweep_scenarios(o.sel.load_scenarios(), sweeps, "--sweep");
   req.methods = split_list(o.methods);
   req.trials = o.trials;
   req.base_seed = o.seed;
@@ -83,19 +94,26 @@ int write_grid(const GridOptions& o, const GridResult& r, ResultsFolder& folder)
 void add_grid_command(CLI::App& app, Commands& commands) {
   auto o = std::make_shared<GridOptions>();
   auto* grid = app.add_subcommand("grid", "Monte-Carlo grid: cells x scenarios x methods x trials, paired tests");
-  o->sel.add_to(grid, false);
-  grid->add_option("--methods", o->methods, "methods, comma-separated");
+  o->sel.add_to(grid, true);  // every scenario field as an override of every scenario, as faults'
+  grid->add_option("--methods", o->methods, "methods, comma-separated: " + method_names_help());
   grid->add_option("--trials", o->trials, "trials per (cell, scenario, method)")->check(CLI::PositiveNumber);
   grid->add_option("--seed", o->seed, "base seed of the trial schedule")->check(CLI::NonNegativeNumber);
   grid->add_option("--threads", o->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
   grid->add_option("--shard", o->shard, "run only shard i of N (i/N, 0-based); combine with krbms merge");
-  grid->add_option("--compare", o->compare, "extra paired test A:B (repeatable)");
+  grid->add_option("--compare", o->compare,
+                   "extra paired test A:B (repeatable), in tests.csv and table.md (difference A - B on shared noise)");
+  grid->add_option("--sweep", o->sweeps,
+                   "FIELD=v1,v2,...: every scenario at each value of a scenario field (any field of the schema, "
+                   "e.g. t_amb_c=0,5,10 or stop=soc,taper; each value range-checked), a variant named "
+                   "<id>-FIELD=value; repeatable: every combination");
   grid->add_option("--heldout-trials", o->heldout, "held-out trials per cell for the MPC tuning")
       ->check(CLI::PositiveNumber);
   grid->add_flag("--mpi", o->mpi,
                  "run as one rank of an MPI job (mpirun -n N krbms grid ... --mpi): rank r runs shard r/N, rank 0 "
                  "writes the merged result, byte-identical to one process (docs/cluster.md)");
-  grid->add_flag("--no-tune", o->no_tune, "skip the MPC tuning; use --mpc-gain/--mpc-rate or the defaults");
+  grid->add_flag("--no-tune", o->no_tune,
+                 "skip the MPC tuning (done on held-out seeds unless --mpc-gain or --mpc-rate-limit-a-per-s is given); "
+                 "the MPC runs at those flags or their defaults");
   grid->add_option("--out", o->out, "output folder")->required();
   add_quiet_flag(grid);
   o->tune.add_to(grid);

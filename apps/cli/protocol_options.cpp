@@ -34,7 +34,8 @@ std::shared_ptr<const Protocol> ProtocolOptions::load() const {
   return std::make_shared<const Protocol>(parse_protocol(content, file, opt));
 }
 
-int run_protocol_simulate(const SimRequest& req, const ProtocolOptions& p, const std::string& trace_path, bool json) {
+int run_protocol_simulate(const SimRequest& req, const ProtocolOptions& p, const std::string& trace_path, bool json,
+                          const Selection& sel) {
   const std::shared_ptr<const Protocol> protocol = p.load();
   const SignConvention sign = p.sign_convention();
   // The trace streams to its file as the protocol runs (checked before it starts).
@@ -42,8 +43,16 @@ int run_protocol_simulate(const SimRequest& req, const ProtocolOptions& p, const
   if (!trace_path.empty()) trace = std::make_unique<ProtocolTraceFileWriter>(trace_path, sign);
   const ProtocolResult r = run_protocol(req, *protocol, trace.get());
   if (trace) trace->commit();
-  if (json) std::cout << protocol_json(r).dump() << "\n";
-  else std::cout << protocol_table(r);
+  if (json) {
+    nlohmann::json j = protocol_json(r);
+    j["cell"] = req.cell.name;
+    j["scenario"] = req.scenario.id;
+    if (const std::string set = sel.cell.stated_cell_set(); !set.empty()) j["cell_set"] = set;
+    if (const std::string set = sel.scenario.stated_scenario_set(); !set.empty()) j["scenario_set"] = set;
+    std::cout << j.dump() << "\n";
+  } else {
+    std::cout << "ran: " << sel.ran_text(req, "") << "\n" << protocol_table(r);
+  }
   return 0;
 }
 

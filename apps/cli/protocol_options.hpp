@@ -26,6 +26,8 @@ struct ProtocolOptions {
 
 /// krbms simulate --protocol: runs it on the request's cell, scenario, seed
 /// and parameters; prints the steps (a table, or JSON), writes the trace.
-int run_protocol_simulate(const SimRequest& req, const ProtocolOptions& p, const std::string& trace_path, bool json);
+/// Both name the cell and scenario it ran, from `sel` (issue 30 item 4).
+int run_protocol_simulate(const SimRequest& req, const ProtocolOptions& p, const std::string& trace_path, bool json,
+                          const Selection& sel);
 
 }  // namespace krbms::cli

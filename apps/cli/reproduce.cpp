@@ -37,7 +37,7 @@ void check_subset_trials(const CLI::Option* opt, std::uint64_t value, std::uint6
 
 int run_reproduce(ReproduceCommand& o) {
   ReproduceOptions rep = o.rep;
-  const std::uint64_t trials = rep.quick ? std::min<std::uint64_t>(rep.trials, 3) : rep.trials;
+  const std::uint64_t trials = rep.quick ? std::min(rep.trials, kQuickTrials) : rep.trials;
   check_subset_trials(o.robustness_trials, rep.robustness_trials, trials, "the robustness experiment");
   check_subset_trials(o.compare_trials, rep.compare_trials, trials, "the run on the other cell set");
   rep.only = split_list(o.only);

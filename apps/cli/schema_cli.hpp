@@ -60,8 +60,11 @@ template <class T>
 class SchemaOptions {
  public:
   /// prefix_help starts every option's help text; check_ranges: refuse a value
-  /// outside the field's range at parse time (a usage error naming the flag).
-  SchemaOptions(std::string prefix_help, bool check_ranges) : help_(std::move(prefix_help)), check_(check_ranges) {}
+  /// outside the field's range at parse time (a usage error naming the flag);
+  /// show_defaults: end each help text with "(default: <T{}'s value>)" (method
+  /// parameters; a scenario override's default is the chosen scenario's).
+  SchemaOptions(std::string prefix_help, bool check_ranges, bool show_defaults = false)
+      : help_(std::move(prefix_help)), check_(check_ranges), defaults_(show_defaults) {}
 
   /// One option per field, and one per older spelling of the schema's alias
   /// table (schema::aliases<T>(), shared with Python): "--lambda" for
@@ -132,6 +135,13 @@ class SchemaOptions {
     if (*unit) h += std::string(" [") + unit + "]";
     return h;
   }
+  /// " (default: x)" when defaults are shown, else "".
+  std::string default_of(const std::string& value) const { return defaults_ ? " (default: " + value + ")" : ""; }
+  static std::string number_text(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%g", v);
+    return buf;
+  }
 
   struct Adder {
     SchemaOptions& o;
@@ -143,27 +153,37 @@ class SchemaOptions {
         if (f.name == n) s.info = f;
       return s;
     }
-    void numeric(const char* n, const char* unit, const char* doc, bool integer) {
+    void numeric(const char* n, const char* unit, const char* doc, bool integer, double def) {
       Slot& s = add(n);
-      s.opt = app->add_option(flag_of(n), s.text, o.help_of(doc, unit));
+      s.opt = app->add_option(flag_of(n), s.text, o.help_of(doc, unit) + o.default_of(number_text(def)));
       s.opt->type_name(integer ? "INT" : "FLOAT");
       s.opt->check(in_range(s.info.range, integer, o.check_));
     }
     template <class M>
-    void number(const char* n, M&, const char* unit, schema::Range, const char* doc) { numeric(n, unit, doc, false); }
+    void number(const char* n, M& m, const char* unit, schema::Range, const char* doc) {
+      numeric(n, unit, doc, false, static_cast<double>(m));
+    }
     template <class M>
-    void integer(const char* n, M&, const char* unit, schema::Range, const char* doc) { numeric(n, unit, doc, true); }
+    void integer(const char* n, M& m, const char* unit, schema::Range, const char* doc) {
+      numeric(n, unit, doc, true, static_cast<double>(m));
+    }
     template <class M>
-    void flag(const char* n, M&, const char* doc) {
+    void flag(const char* n, M& m, const char* doc) {
       Slot& s = add(n);
-      s.opt = app->add_flag(flag_of(n), s.flag, o.help_ + doc + " (--" + std::string(flag_of(n)).substr(2) + "=false to clear)");
+      s.opt = app->add_flag(flag_of(n), s.flag,
+                            o.help_ + doc + " (--" + std::string(flag_of(n)).substr(2) + "=false to clear)" +
+                                o.default_of(m ? "true" : "false"));
     }
     template <class M, class C, std::size_t N>
-    void choice(const char* n, M&, const schema::Choice<C> (&c)[N], const char* doc) {
+    void choice(const char* n, M& m, const schema::Choice<C> (&c)[N], const char* doc) {
       Slot& s = add(n);
       std::vector<std::string> texts;
-      for (const auto& x : c) texts.emplace_back(x.text);
-      s.opt = app->add_option(flag_of(n), s.text, o.help_ + doc)->check(CLI::IsMember(texts));
+      std::string def;
+      for (const auto& x : c) {
+        texts.emplace_back(x.text);
+        if (x.value == m) def = x.text;
+      }
+      s.opt = app->add_option(flag_of(n), s.text, o.help_ + doc + o.default_of(def))->check(CLI::IsMember(texts));
     }
     /// Ids and names are not overridden on the command line; other text
     /// fields (a scenario's belief_cell) are.
@@ -208,6 +228,7 @@ class SchemaOptions {
 
   std::string help_;
   bool check_;
+  bool defaults_;
   std::deque<Slot> slots_;  // stable addresses: CLI11 writes into them
 };
 

@@ -35,14 +35,21 @@ int run_simulate(const SimulateOptions& o) {
   req.scalar = o.use_float ? Scalar::kFloat : Scalar::kDouble;
   req.params = o.tune.params();
   req.record_trace = !o.trace_path.empty();
-  if (o.protocol.wanted()) return run_protocol_simulate(req, o.protocol, o.trace_path, o.json);
+  if (o.protocol.wanted()) return run_protocol_simulate(req, o.protocol, o.trace_path, o.json, o.sel);
   // The trace streams to its file as the charge runs (checked before it starts).
   std::unique_ptr<TraceFileWriter> trace;
   if (req.record_trace) req.trace_sink = (trace = std::make_unique<TraceFileWriter>(o.trace_path)).get();
   const SimResult res = run_simulate_job(req);
   if (trace) trace->commit();
-  if (o.json) std::cout << run_json(res.record).dump() << "\n";
-  else std::cout << runs_table({res.record});
+  if (o.json) {
+    nlohmann::json j = run_json(res.record);
+    // The sets, when not the defaults (as fault-run's record; the default output is as before).
+    if (const std::string set = o.sel.cell.stated_cell_set(); !set.empty()) j["cell_set"] = set;
+    if (const std::string set = o.sel.scenario.stated_scenario_set(); !set.empty()) j["scenario_set"] = set;
+    std::cout << j.dump() << "\n";
+  } else {
+    std::cout << "ran: " << o.sel.ran_text(req, req.method) << "\n" << runs_table({res.record});
+  }
   return 0;
 }
 
@@ -50,11 +57,14 @@ int run_simulate(const SimulateOptions& o) {
 
 void add_simulate_command(CLI::App& app, Commands& commands) {
   auto o = std::make_shared<SimulateOptions>();
-  auto* sim = app.add_subcommand("simulate", "run one charge and print its metrics");
+  auto* sim = app.add_subcommand("simulate", "run one charge and print its metrics (without flags: cell " + o->sel.cell.cell +
+                                                  " of the " + o->sel.cell.cell_set + " set, scenario " +
+                                                  o->sel.scenario.scenario + " of the " + o->sel.scenario.scenario_set +
+                                                  " set, method " + o->method + ", trial 0 of base seed 0)");
   o->sel.add_to(sim);
   o->tune.add_to(sim);
   o->protocol.add_to(sim);
-  sim->add_option("--method", o->method, "cccv, mpc, konly, kr, kr_linear, kr_no_cross, kr_no_soh");
+  sim->add_option("--method", o->method, "controller: " + method_names_help());
   sim->add_option("--seed", o->seed, "sensor-noise seed (the seed column of runs.csv); default: from --base-seed/--trial")
       ->check(CLI::NonNegativeNumber);
   sim->add_option("--base-seed", o->base_seed, "base seed of the trial schedule")->check(CLI::NonNegativeNumber);

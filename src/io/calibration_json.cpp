@@ -117,6 +117,13 @@ nlohmann::json calibration_json(const CalibrationResult& r) {
           {"steps_by_type", by_type},
           {"sign_convention", r.file.sign_convention},
           {"source", r.cell.source},
+          {"cell_resistances", {{"r0_ohm", r.cell.r0_ohm},
+                                {"r1_ohm", r.cell.r1_ohm},
+                                {"c1_farad", r.cell.c1_farad},
+                                {"r2_ohm", r.cell.r2_ohm},
+                                {"c2_farad", r.cell.c2_farad},
+                                {"ea_j_per_mol", r.cell.ea_j_per_mol},
+                                {"from", r.cell_resistances_from}}},
           {"warnings", r.warnings}};
 }
 

@@ -93,7 +93,7 @@ MainGrid run_main_grid(const ReproduceOptions& opt, std::uint64_t trials) {
   grid.threads = opt.threads;
   MpcTuningPolicy policy;  // always tuned: the paper's protocol
   policy.scenario_set = opt.scenario_set;
-  policy.heldout_trials = opt.quick ? std::min<std::uint64_t>(2, opt.heldout_trials) : opt.heldout_trials;
+  policy.heldout_trials = opt.quick ? std::min(kQuickHeldoutTrials, opt.heldout_trials) : opt.heldout_trials;
   m.tuning = choose_mpc(grid.cells, opt.base_seed, opt.threads, runs_mpc(grid.methods), policy, grid.params, opt.progress);
   // The trajectories (one charge per scenario and method: RW9, trial 0) are main-grid charges, traced.
   GridTraces traced;
@@ -162,7 +162,7 @@ ReproduceResult reproduce(const ReproduceOptions& given) {
   if (opt.trials < 1) throw UsageError("--trials must be >= 1");
   limits::check_limit("--trials", opt.trials, limits::kMaxTrials, "trials per cell, scenario and method");
   limits::check_limit("--heldout-trials", opt.heldout_trials, limits::kMaxHeldoutTrials, "held-out trials per cell");
-  const std::uint64_t trials = opt.quick ? std::min<std::uint64_t>(opt.trials, 3) : opt.trials;
+  const std::uint64_t trials = opt.quick ? std::min(opt.trials, kQuickTrials) : opt.trials;
   // Built under a temporary name, put in place at the end (jobs/results_folder.hpp);
   // declared before the side jobs, so they stop before it is removed.
   ResultsFolder folder(opt.out_dir, "--out");
@@ -258,7 +258,7 @@ ReproduceResult reproduce(const ReproduceOptions& given) {
   ri.cell_set = opt.cell_set;
   if (compare) {
     ri.other_cell_set = other.cell_set;
-    ri.other_trials = opt.quick ? std::min<std::uint64_t>(other.trials, 3) : other.trials;
+    ri.other_trials = opt.quick ? std::min(other.trials, kQuickTrials) : other.trials;
     ri.other_claims = &other_claims;
   }
   ri.paper = paper;

@@ -8,6 +8,7 @@
 #include <memory>
 #include <tuple>
 
+#include "krbms/base/constants.hpp"
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/gnuplot.hpp"
 #include "krbms/io/nasa_mat.hpp"
@@ -154,6 +155,10 @@ std::string calibration_summary(const CalibrationResult& r) {
       << printf_number("%.2f", d.r1_ohm * 1e3) << " mOhm, C1 " << printf_number("%.0f", d.c1_farad) << " F, R2 "
       << printf_number("%.2f", d.r2_ohm * 1e3) << " mOhm, C2 " << printf_number("%.0f", d.c2_farad) << " F\n";
   }
+  o << "in the file  R0 " << printf_number("%.2f", r.cell.r0_ohm * 1e3) << " mOhm, R1 " << printf_number("%.2f", r.cell.r1_ohm * 1e3)
+    << " mOhm, C1 " << printf_number("%.0f", r.cell.c1_farad) << " F, R2 " << printf_number("%.2f", r.cell.r2_ohm * 1e3)
+    << " mOhm, C2 " << printf_number("%.0f", r.cell.c2_farad) << " F, Ea " << printf_number("%.0f", r.cell.ea_j_per_mol)
+    << " J/mol at t_ref " << printf_number("%.1f", r.cell.t_ref_k - phys::kCelsiusToKelvin) << " C: " << r.cell_resistances_from << "\n";
   if (r.ageing.fitted)
     o << "ageing       R0(t_ref) = " << printf_number("%.2f", r.ageing.r0_fresh_ohm * 1e3) << " mOhm + "
       << printf_number("%.1f", r.ageing.slope_ohm * 1e3) << " mOhm x (1 - SOH) over " << r.ageing.points

@@ -1,5 +1,6 @@
 #include "krbms/report/grid_report.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fmt/format.h>
@@ -58,6 +59,8 @@ std::string grid_table_md(const GridConfig& cfg, const std::vector<SummaryRow>& 
         "(S1 OV {:.2f} mV, t80 {:.0f} s vs CC-CV {:.0f} s{}).\n\n",
         tu.heldout_trials, tu.gain, tu.rate_limit_a_per_s, tu.s1_ov_mv, tu.s1_t80_s, tu.cccv_t80_s,
         tu.feasible ? "" : "; no candidate met t80 <= CC-CV, the fastest was taken");
+  // What ran and what the columns mean (issue 30 items 4 and 6).
+  out += fmt::format("Base seed {} (every charge's sensor-noise seed is in runs.csv). {}.\n\n", cfg.base_seed, kMetricsLegend);
   for (const auto& sc : cfg.scenarios) {
     out += fmt::format("## {}{}\n\n| method |", md_text(sc.id), sc.name.empty() ? "" : " (" + md_text(sc.name) + ")");
     std::string rule = "|---|";
@@ -80,13 +83,18 @@ std::string grid_table_md(const GridConfig& cfg, const std::vector<SummaryRow>& 
     }
     out += "\n";
   }
-  for (const char* other : {"konly", "mpc"}) {
+  // K-R against K-only and the MPC (the paper's tests), then every --compare
+  // pair (tests.csv has them all), each once.
+  std::vector<std::pair<std::string, std::string>> pairs = {{"kr", "konly"}, {"kr", "mpc"}};
+  for (const auto& p : cfg.compare)
+    if (std::find(pairs.begin(), pairs.end(), p) == pairs.end()) pairs.push_back(p);
+  for (const auto& [a, b] : pairs) {
     bool any = false;
-    std::string block = fmt::format("## Paired tests: K-R vs {} (difference K-R − {}, shared noise)\n\n",
-                                    method_info(other).label, method_info(other).label);
+    const std::string la = method_info(a).label, lb = method_info(b).label;
+    std::string block = fmt::format("## Paired tests: {} vs {} (difference {} − {}, shared noise)\n\n", la, lb, la, lb);
     block += "| cell | scenario | metric | mean diff | t | p | Cohen's d | change [%] |\n|---|---|---|---:|---:|---:|---:|---:|\n";
     for (const auto& t : tests) {
-      if (t.method_a != "kr" || t.method_b != other) continue;
+      if (t.method_a != a || t.method_b != b) continue;
       if (t.metric != "t80_s" && t.metric != "ov_mV" && t.metric != "rmse_mV") continue;
       any = true;
       block += fmt::format("| {} | {} | {} | {:.2f} | {:.2f} | {} | {:.2f} | {:.1f} |\n", md_text(t.cell), md_text(t.scenario),

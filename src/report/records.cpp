@@ -198,7 +198,7 @@ std::string runs_table(const std::vector<RunRecord>& runs) {
                        r.scenario, method_info(r.method).label, t80, r.ov_mv, r.rmse_mv, r.throughput_ah,
                        r.peak_temp_c, r.time_above_s, r.refits);
   }
-  return out;
+  return out + kMetricsLegend + "; Tpk: peak true temperature; t>4.2V: time with true V above 4.20 V\n";
 }
 
 }  // namespace krbms

@@ -99,6 +99,15 @@ const std::vector<std::string>& builtin_cell_names() {
   return names;
 }
 
+const std::vector<std::string>& every_builtin_cell_name() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> v = builtin_cell_names();
+    v.emplace_back(kRealBuiltinCell);
+    return v;
+  }();
+  return names;
+}
+
 const std::vector<std::string>& cell_set_names() {
   static const std::vector<std::string> names = {kPaperFitCellSet, kLiteratureCellSet};
   return names;
@@ -150,9 +159,9 @@ CellParams builtin_cell(const std::string& name, const std::string& set) {
                      kLiteratureCellSet + ")");
   for (const auto& r : kNasa)
     if (name == r.name) return set == kPaperFitCellSet ? paper_fit_cell(make_cell(r)) : make_cell(r);
-  if (name == "RW26") return builtin_rw26_cell();  // a real cell calibrated from NASA data (builtin_rw26.cpp)
+  if (name == kRealBuiltinCell) return builtin_rw26_cell();  // a real cell calibrated from NASA data (builtin_rw26.cpp)
   std::string known;
-  for (const auto& n : builtin_cell_names()) known += (known.empty() ? "" : ", ") + n;
+  for (const auto& n : every_builtin_cell_name()) known += (known.empty() ? "" : ", ") + n;
   throw UsageError("unknown cell " + quote_input(name) + " (built-in cells: " + known + ")");
 }
 

@@ -54,12 +54,15 @@ void validate(const CellParams& c, const std::string& where) {
 
 void validate_pair(const CellParams& c, const Scenario& s, const std::string& where) {
   // The plant's SOH within the SOH range the cell was characterised over;
-  // SOH 1 (the fresh reference) is always accepted (docs/assumptions.md).
+  // SOH 1 (the fresh reference) is always accepted. Outside it only when the
+  // scenario says so: the ageing law (A2) is then extrapolated beyond the
+  // cell's data (docs/assumptions.md H5, A43).
   const double hi = std::max(c.soh_max, 1.0);
-  if (!(s.soh >= c.soh_min && s.soh <= hi))
+  if (!s.soh_extrapolate && !(s.soh >= c.soh_min && s.soh <= hi))
     fail_field(where, "soh", s.soh,
                "must be within cell " + c.name + "'s SOH range [" + format_value(c.soh_min) + ", " + format_value(hi) +
-                   "] (soh_min, max(soh_max, 1))");
+                   "] (soh_min, max(soh_max, 1)), where its data end; to run it with the resistance growth "
+                   "extrapolated beyond them, set soh_extrapolate = true (--soh-extrapolate; docs/assumptions.md A43)");
   // issue 25: the cell's activation energy at the scenario's ambient (each is
   // in its range alone; 200 kJ/mol at -40 degC made R0 6e9 times larger and
   // heated the cell to 526 000 degC). limits::kMaxArrheniusFactor has the reason.

@@ -427,7 +427,8 @@ struct Calibrator::State {
   std::size_t select_references(CalibrationResult& r, const FileSummary& file, double& soh_min, double& soh_max);
   void fit_ocvs_and_dynamics(CalibrationResult& r);
   void fit_ageing(CalibrationResult& r) const;
-  CellParams build_cell(const CalibrationResult& r, double soh_min, double soh_max, bool& use_dynamic, bool& use_fit,
+  CellParams build_cell(const CalibrationResult& r, double soh_min, double soh_max, std::string& resistances_from,
+                        bool& use_dynamic, bool& use_fit,
                         bool& use_ageing) const;
   std::string provenance(const CalibrationResult& r, const FileSummary& file, std::size_t n_fresh, bool use_dynamic,
                          bool use_fit, bool use_ageing) const;
@@ -1016,8 +1017,9 @@ void Calibrator::State::fit_ageing(CalibrationResult& r) const {
 }
 
 /// The cell: measured fields, RC fitted (method rc) or built-in, the rest built-in.
-CellParams Calibrator::State::build_cell(const CalibrationResult& r, double soh_min, double soh_max, bool& use_dynamic,
-                                         bool& use_fit, bool& use_ageing) const {
+CellParams Calibrator::State::build_cell(const CalibrationResult& r, double soh_min, double soh_max,
+                                         std::string& resistances_from, bool& use_dynamic, bool& use_fit,
+                                         bool& use_ageing) const {
   CellParams c = base;
   c.name = opt.cell_name.empty() ? std::filesystem::path(source).stem().string() : opt.cell_name;
   if (c.name.empty()) c.name = "calibrated";
@@ -1042,17 +1044,26 @@ CellParams Calibrator::State::build_cell(const CalibrationResult& r, double soh_
     // by the ageing factor at that SOH (C unchanged: tau = R C is kept there).
     const double soh_fit = r.pulse.capacity_ah / r.q_fresh_ah;
     auto age = [&](double growth) { return 1.0 + growth * (1.0 - soh_fit) / (1.0 - 0.8); };  // as TheveninPlant (A2)
+    resistances_from = "the dynamic fit's, at t_ref (the Arrhenius extrapolation), with its Ea";
     if (age(c.r0_growth_at_soh80) > 0 && age(c.rrc_growth_at_soh80) > 0) {
       c.r0_ohm /= age(c.r0_growth_at_soh80);
       c.r1_ohm /= age(c.rrc_growth_at_soh80);
       c.r2_ohm /= age(c.rrc_growth_at_soh80);
+      if (soh_fit != 1.0)
+        resistances_from += ", the resistances divided by the ageing factor at the fitted cycle's SOH " +
+                            printf_number("%.3f", soh_fit) + " (fresh values, A2)";
     }
+  } else {
+    resistances_from = "R0 = the R_int line";
   }
   if (use_fit) {
     c.r1_ohm = r.rc.r1_ohm;
     c.c1_farad = r.rc.c1_farad;
     c.r2_ohm = r.rc.r2_ohm;
     c.c2_farad = r.rc.c2_farad;
+    resistances_from += "; R1, C1, R2, C2 = the relaxation fit's (the R1, C1 line)";
+  } else if (!use_dynamic) {
+    resistances_from += "; R1, C1, R2, C2 built-in RW9 (A1)";
   }
   c.soh_min = std::clamp(soh_min, 0.1, 1.2);  // the schema's physical range (issue 19)
   c.soh_max = std::clamp(soh_max, c.soh_min, 1.2);
@@ -1114,7 +1125,7 @@ CalibrationResult Calibrator::finish(FileSummary summary) {
   st.fit_ocvs_and_dynamics(r);
   st.fit_ageing(r);
   bool use_dynamic = false, use_fit = false, use_ageing = false;
-  CellParams c = st.build_cell(r, soh_min, soh_max, use_dynamic, use_fit, use_ageing);
+  CellParams c = st.build_cell(r, soh_min, soh_max, r.cell_resistances_from, use_dynamic, use_fit, use_ageing);
   c.source = st.provenance(r, summary, n_fresh, use_dynamic, use_fit, use_ageing);
   validate(c, st.source + ": calibrated cell");
   r.cell = c;

@@ -46,7 +46,7 @@ def test_out_of_range_tuning_is_refused_by_both(cli_args, call):
 def test_unknown_names_list_the_known_ones():
     with pytest.raises(krbms.UsageError, match=re.escape("unknown method 'nope' (methods: cccv, mpc, konly, kr,")):
         krbms.simulate("RW9", "S5", "nope")
-    with pytest.raises(krbms.UsageError, match=re.escape("unknown cell 'x' (built-in cells: RW9, RW3, RW20, RW13)")):
+    with pytest.raises(krbms.UsageError, match=re.escape("unknown cell 'x' (built-in cells: RW9, RW3, RW20, RW13, RW26)")):
         krbms.Cell("x")
     with pytest.raises(krbms.UsageError, match=re.escape("unknown scenario 'S2' (built-in scenarios: S1, S3, S5)")):
         krbms.Scenario("S2")

@@ -12,6 +12,8 @@ namespace krbms {
 
 /// "a,b,,c" -> {a, b, c}: comma-separated, empty entries dropped.
 std::vector<std::string> split_list(const std::string& text);
+/// {a, b, c} -> "a,b,c" (split_list's inverse for lists without empty names).
+std::string join_list(const std::vector<std::string>& names);
 
 /// Every name is a known method or alias (UsageError listing the names
 /// otherwise); returns the names as given.

@@ -15,13 +15,18 @@
 
 namespace krbms {
 
+/// --quick of reproduce and of every experiment command: at most this many
+/// trials, and this many held-out trials for the MPC tuning.
+inline constexpr std::uint64_t kQuickTrials = 3;
+inline constexpr std::uint64_t kQuickHeldoutTrials = 2;
+
 struct ReproduceOptions {
   std::string out_dir = "results";
   std::uint64_t trials = 20;
   std::uint64_t base_seed = 0;
   unsigned threads = 0;
   std::vector<std::string> only;  ///< experiments to run (empty: all); the main grid always runs
-  bool quick = false;             ///< 3 trials, 2 held-out trials for the MPC tuning
+  bool quick = false;             ///< kQuickTrials trials, kQuickHeldoutTrials held-out trials for the MPC tuning
   bool figures = true;
   std::string scenario_set = kPaperScenarioSet;  ///< S1, S3, S5 of this set (A11)
   std::string cell_set = kPaperFitCellSet;       ///< the four built-in cells of this set (A40)

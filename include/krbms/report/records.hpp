@@ -51,7 +51,16 @@ class TraceFileWriter final : public TraceSink {
 /// a 64-bit seed is not exact in a double).
 void write_runs_mat(const std::string& path, const std::vector<RunRecord>& runs);
 
-/// A readable side-by-side table of runs (one row per run).
+/// What the metrics of the printed tables mean (issue 30 item 6: "RMSE" is
+/// no model error), one line for every table that prints them: runs_table,
+/// the grid's table.md and the report that quotes it (A14 has the sampling).
+inline constexpr const char* kMetricsLegend =
+    "t80: time to 80 % true SOC; OV: overshoot, the highest true terminal voltage above 4.20 V; RMSE: the RMS of "
+    "(true V - 4.20 V) over every step of the charge, how far the charge stays from the 4.20 V limit (the paper's "
+    "RMSE; not a model error)";
+
+/// A readable side-by-side table of runs (one row per run), then the line
+/// "RMSE ...: " of kMetricsLegend for its columns.
 std::string runs_table(const std::vector<RunRecord>& runs);
 
 

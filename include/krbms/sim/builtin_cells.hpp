@@ -29,6 +29,11 @@ CellParams builtin_cell(const std::string& name, const std::string& set = kPaper
 /// by one command, docs/nasa.md). Not one of builtin_cell_names() (the paper's
 /// four); builtin_cell("RW26") returns it.
 CellParams builtin_rw26_cell();
+/// Every name builtin_cell() takes: the paper's four, then RW26 (the same in
+/// every set: it is calibrated from data, not taken from a set).
+const std::vector<std::string>& every_builtin_cell_name();
+/// RW26: the built-in cell that belongs to no set.
+inline constexpr const char* kRealBuiltinCell = "RW26";
 
 /// LCO OCV shape of Chen & Rincon-Mora (2006), shifted so OCV(0.5) equals
 /// `ocv_at_half_v`, sampled on `points` evenly spaced SOC values in [0, 1].

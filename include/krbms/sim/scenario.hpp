@@ -59,6 +59,10 @@ struct Scenario {
   /// The BMS is configured with the actual sensor noise level (the sensor
   /// sigmas of ekf and kdo scale with noise_scale); false: with the nominal one.
   bool noise_known = true;
+  /// Run a SOH outside the cell's measured range [soh_min, max(soh_max, 1)]
+  /// (its resistance growth extrapolated, A2); false: such a SOH is refused
+  /// (validate_pair, docs/assumptions.md A43). Beside noise_known: no padding.
+  bool soh_extrapolate = false;
   /// Believe the literature parameters of this built-in cell instead of the
   /// plant's own (empty: the plant's); mismatch, capacity_belief_frac and the
   /// OCV errors apply on top.

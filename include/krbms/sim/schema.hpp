@@ -84,6 +84,9 @@ void describe_scenario(Sc& s, V& v) {
   v.text("name", s.name, "description, e.g. aged");
   v.number("t_amb_c", s.t_amb_c, "degC", closed(-40.0, 80.0), "ambient temperature");
   v.number("soh", s.soh, "", lo_open(0.0, 1.2), "true state of health of the plant");
+  v.flag("soh_extrapolate", s.soh_extrapolate,
+         "run a plant SOH outside the cell's measured SOH range [soh_min, max(soh_max, 1)], its resistance growth "
+         "extrapolated along the ageing law beyond the cell's data; refused otherwise (A43)");
   v.number("mismatch", s.mismatch, "", lo_open(-1.0, 1.0),
            "believed resistances = (1 - mismatch) x true reference; must be < 1");
   v.number("c_rate", s.c_rate, "C", lo_open(0.0, 10.0), "CC-CV's CC target");

@@ -147,9 +147,12 @@ struct AgeingFit {
 struct CalibrationResult {
   FileSummary file;
   CellParams cell;                       ///< what `--out` writes
+  /// Which of the resistance sets the summary prints the cell's R0 ... C2
+  /// are (issue 30 item 6: "the dynamic fit's, at t_ref ...").
+  std::string cell_resistances_from;
   OcvMethod ocv_method = OcvMethod::kRc;
   double q_fresh_ah = 0.0;
-  double r_int_ohm = 0.0;                ///< R_int at t_ref (= cell.r0_ohm)
+  double r_int_ohm = 0.0;                ///< R_int at t_ref (= cell.r0_ohm unless the dynamic fit replaces it)
   double r_int_measured_ohm = 0.0;       ///< as measured, at r_int_temp_c
   double r_int_temp_c = 0.0;             ///< NaN when the file has no temperature there
   std::size_t r_int_step = 0;            ///< the reference discharge it was measured on
