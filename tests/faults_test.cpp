@@ -830,7 +830,7 @@ TEST(FaultsClosedLoop, DetectionAndReactionTimesInSteps) {
 TEST(FaultsClosedLoop, SupervisorHoldsTheVoltageOfEveryControllerOnACleanCharge) {
   // The safety goal's 10 mV on fault-free charges, for a controller that
   // overshoots by ~130 mV on its own (K-only, aged cell), and no false trip.
-  for (const char* m : {"cccv", "mpc", "konly", "kr", "kof", "oracle"}) {
+  for (const char* m : {"cccv", "mpc", "konly", "kr", "kof", "kdo", "oracle"}) {
     const SimResult r = simulate(closed_loop(m, {}, true, 7200));
     EXPECT_LE(r.record.ov_mv, 10.0) << m;
     EXPECT_FALSE(r.safety.latched) << m;
@@ -1079,7 +1079,73 @@ TEST_F(FaultsCli, FaultsWritesOneRecordPerChargeWithTheDocumentedFields) {
                       first["method"].get<std::string>() + " --fault " + first["fault"].get<std::string>() + " --trial 0" +
                       (first["supervised"].get<bool>() ? " --supervised" : ""));
   ASSERT_EQ(one.code, 0) << one.err;
-  EXPECT_EQ(json::parse(one.out), first);
+  // fault-run's record is the campaign's with every fault of the plan and the
+  // charge's end added (issue 30 item 7).
+  json replayed = json::parse(one.out);
+  ASSERT_TRUE(replayed.contains("faults") && replayed.contains("end_s")) << one.out;
+  EXPECT_EQ(replayed["faults"].size(), first["fault"] == "none" ? 0u : 1u);
+  replayed.erase("faults");
+  replayed.erase("end_s");
+  EXPECT_EQ(replayed, first);
+}
+
+// issue 30 item 7: every fault of the example file fires during the README's
+// charge (K-R, RW9 S5), and fault-run reports each with the steps it was
+// active: counted here from the file's onsets and durations over the
+// charge's steps (t = n dt), independently of the injector.
+TEST_F(FaultsCli, ExampleFaultFileFiresEveryFaultAndFaultRunReportsEach) {
+  const std::string example = std::string(KRBMS_SOURCE_DIR) + "/examples/faults/faults.toml";
+  const FaultPlan plan = load_fault_plan_toml(example);
+  ASSERT_EQ(plan.faults.size(), 3u);
+  const double dt = builtin_scenario("S5").dt_s;
+  const std::string run = "fault-run --method kr --scenario S5 --fault-file '" + example + "'";
+  json mode[2];
+  for (int sup = 0; sup < 2; ++sup) {
+    const Run r = cli(run + " --json" + (sup ? " --supervised" : ""));
+    ASSERT_EQ(r.code, 0) << r.err;
+    const json j = json::parse(r.out);
+    mode[sup] = j;
+    const std::uint64_t steps = j["steps"].get<std::uint64_t>();
+    ASSERT_EQ(j["faults"].size(), plan.faults.size());
+    std::uint64_t any = 0;
+    std::vector<std::uint64_t> each(plan.faults.size(), 0);
+    for (std::uint64_t n = 0; n < steps; ++n) {
+      const double t = static_cast<double>(n) * dt;
+      bool active = false;
+      for (std::size_t k = 0; k < plan.faults.size(); ++k) {
+        const SensorFault& f = plan.faults[k];
+        if (t >= f.onset_s && t - f.onset_s < f.duration_s) {
+          ++each[k];
+          active = true;
+        }
+      }
+      any += active;
+    }
+    for (std::size_t k = 0; k < plan.faults.size(); ++k) {
+      const json& f = j["faults"][k];
+      EXPECT_EQ(f["kind"], to_string(plan.faults[k].kind)) << k;
+      EXPECT_EQ(f["onset_s"].get<double>(), plan.faults[k].onset_s) << k;
+      EXPECT_LT(plan.faults[k].onset_s, j["end_s"].get<double>()) << "fault " << k + 1 << " starts after the charge";
+      EXPECT_EQ(f["active_steps"].get<std::uint64_t>(), each[k]) << "fault " << k + 1 << (sup ? " supervised" : "");
+      EXPECT_GT(each[k], 0u) << k;
+      EXPECT_TRUE(f["fired"].get<bool>()) << k;
+    }
+    EXPECT_EQ(j["fault_active_steps"].get<std::uint64_t>(), any);
+  }
+  // Unsupervised the SOC jump drives K-R past 4.20 V; supervised the spikes
+  // are rejected and the jump latches 0 A within the debounce after its onset.
+  EXPECT_FALSE(mode[0]["fault_detected"].get<bool>());
+  EXPECT_GT(mode[0]["ov_mV"].get<double>(), 100.0);
+  EXPECT_TRUE(mode[1]["fault_detected"].get<bool>());
+  EXPECT_EQ(mode[1]["tripped"], "soc_jump");
+  const double jump = plan.faults[2].onset_s, latch = mode[1]["detect_time_s"].get<double>();
+  EXPECT_GE(latch, jump);
+  EXPECT_LE(latch, jump + SupervisorConfig<double>{}.debounce * dt);
+  EXPECT_LT(mode[1]["ov_mV"].get<double>(), mode[0]["ov_mV"].get<double>());
+  // The text form (the README's command) has a line per fault.
+  const Run text = cli(run + " --supervised");
+  ASSERT_EQ(text.code, 0) << text.err;
+  for (const char* line : {"\nfault 1 ", "\nfault 2 ", "\nfault 3 ", "\nend_s "}) EXPECT_CONTAINS(text.out, line);
 }
 
 TEST_F(FaultsCli, BadFlagsAndFilesExitWithTheirCodesNamingTheValue) {

@@ -103,15 +103,31 @@ int run_one(FaultCli& c) {
   // Which built-in sets, when not the defaults (a campaign's faults.json says so in its config).
   if (const std::string set = c.r_sel.cell.stated_cell_set(); !set.empty()) j["cell_set"] = set;
   if (const std::string set = c.r_sel.scenario.stated_scenario_set(); !set.empty()) j["scenario_set"] = set;
+  // Every fault of the plan with the steps it was active (issue 30 item 7:
+  // fault_* above are the first one's), and when the charge ended.
+  j["faults"] = fault_plan_json(rec);
+  j["end_s"] = rec.run.end_s;
   if (c.r_json) {
     std::cout << j.dump() << "\n";
-  } else {
-    for (const char* k : {"cell", "cell_set", "scenario", "scenario_set", "method", "fault", "supervised", "trial",
-                          "seed", "fault_kind", "fault_channel", "fault_onset_s", "fault_duration_s", "fault_magnitude", "ov_mV",
-                          "peak_v_volt", "peak_temp_c", "time_above_limit_s", "t80_s", "fault_detected", "false_trip",
-                          "detect_time_s", "detect_delay_s", "tripped", "nonfinite_current_steps",
-                          "out_of_range_current_steps"})
-      if (j.contains(k)) std::printf("%-28s %s\n", k, j[k].dump().c_str());
+    return 0;
+  }
+  const bool several = rec.plan.faults.size() > 1;
+  for (const char* k : {"cell", "cell_set", "scenario", "scenario_set", "method", "fault", "supervised", "trial",
+                        "seed", "fault_kind", "fault_channel", "fault_onset_s", "fault_duration_s", "fault_magnitude",
+                        "fault_active_steps", "end_s", "ov_mV", "peak_v_volt", "peak_temp_c", "time_above_limit_s", "t80_s",
+                        "fault_detected", "false_trip", "detect_time_s", "detect_delay_s", "tripped",
+                        "nonfinite_current_steps", "out_of_range_current_steps"}) {
+    const std::string key = k;
+    const bool first_fault_key = key == "fault_kind" || key == "fault_channel" || key == "fault_onset_s" ||
+                                 key == "fault_duration_s" || key == "fault_magnitude";
+    if (several && first_fault_key) continue;  // the first fault's: one line per fault below instead
+    if (!j.contains(k)) continue;
+    std::printf("%-28s %s\n", k, j[k].dump().c_str());
+    if (several && key == "fault_active_steps")
+      for (std::size_t n = 0; n < j["faults"].size(); ++n) {
+        const nlohmann::json& f = j["faults"][n];
+        std::printf("%-28s %s\n", ("fault " + std::to_string(n + 1)).c_str(), f.dump().c_str());
+      }
   }
   return 0;
 }

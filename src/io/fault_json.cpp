@@ -48,6 +48,24 @@ nlohmann::json fault_run_json(const FaultRunRecord& r) {
   return j;
 }
 
+nlohmann::json fault_plan_json(const FaultRunRecord& r) {
+  nlohmann::json out = nlohmann::json::array();
+  for (std::size_t k = 0; k < r.plan.faults.size(); ++k) {
+    const SensorFault& f = r.plan.faults[k];
+    const std::uint32_t active = k < r.active_steps_each.size() ? r.active_steps_each[k] : 0;
+    out.push_back({{"kind", to_string(f.kind)},
+                   {"channel", to_string(f.channel)},
+                   {"onset_s", f.onset_s},
+                   {"duration_s", json_number(f.duration_s)},
+                   {"magnitude", json_number(f.magnitude)},
+                   {"rate_per_s", f.rate_per_s},
+                   {"ramp_s", f.ramp_s},
+                   {"active_steps", active},
+                   {"fired", active > 0}});
+  }
+  return out;
+}
+
 namespace {
 
 nlohmann::json summary_json(const FaultSummaryRow& s) {

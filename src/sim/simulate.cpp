@@ -318,6 +318,7 @@ SimResult run(const SimRequest& req, ChargeSegment* seg = nullptr) {
   rec.refits = c.refits;
   rec.refit_failures = c.refit_failures;
   rec.bad_inputs = c.bad_inputs;
+  for (std::size_t k = 0; k < req.faults.faults.size(); ++k) res.fault_active_steps_each.push_back(injector.active_steps(k));
   return res;
 }
 

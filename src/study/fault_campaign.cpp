@@ -119,7 +119,8 @@ FaultsConfig default_faults_config(bool quick) {
   FaultsConfig c;
   for (const auto& n : builtin_cell_names()) c.cells.push_back(builtin_cell(n));
   c.scenarios = builtin_scenarios();
-  c.methods = {"cccv", "mpc", "konly", "kr", "kof", "oracle"};
+  // K-DO, the recommended controller, with the others (issue 30 item 7).
+  c.methods = {"cccv", "mpc", "konly", "kr", "kof", "kdo", "oracle"};
   c.faults = fault_class_names();
   for (const auto& m : methods())
     if (!m.needs_plant && m.name != "recommended") c.fuzz_methods.push_back(m.name);
@@ -196,6 +197,7 @@ FaultRunRecord fault_run_record(const SimRequest& req, const SimResult& res, con
   r.seed = res.record.seed;
   r.fault_seed = req.fault_seed;
   r.plan = req.faults;
+  r.active_steps_each = res.fault_active_steps_each;
   r.run = res.record;
   r.safety = res.safety;
   r.fault_detected = res.safety.latched;

@@ -92,6 +92,7 @@ class FaultInjector {
       const bool active = m.time_s >= f.onset_s && m.time_s - f.onset_s < f.duration_s;
       if (!active) continue;
       any = true;
+      ++s.active_steps;
       double& x = channel_value(m, f.channel);
       const double p = fm::fmin(1.0, f.rate_per_s * dt_s);
       switch (f.kind) {
@@ -133,8 +134,12 @@ class FaultInjector {
     return any;
   }
 
+  /// Steps fault k of the plan was active so far (it fired when > 0).
+  std::uint32_t active_steps(std::size_t k) const noexcept { return state_[k].active_steps; }
+
  private:
   struct State {
+    std::uint32_t active_steps = 0;
     bool captured = false;
     double value = 0.0;
     int hold_left = 0;  // fuzz: steps left of a stuck/stale event

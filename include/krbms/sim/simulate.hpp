@@ -164,6 +164,9 @@ struct SimResult {
   RunRecord record;
   std::vector<TraceRow> trace;  ///< empty unless requested (and empty with a trace_sink)
   SafetyRecord safety;          ///< filled for every run
+  /// Steps each fault of SimRequest::faults was active, in the plan's order
+  /// (0: it never fired during the charge); empty without faults.
+  std::vector<std::uint32_t> fault_active_steps_each;
 };
 
 /// The parameters the controller of `req` runs with: req.params with the

@@ -47,7 +47,7 @@ struct FaultsConfig {
   /// names them when they are not the defaults, paper-fit and paper).
   std::string cell_set = kPaperFitCellSet;
   std::string scenario_set = kPaperScenarioSet;
-  std::vector<std::string> methods;                ///< default: cccv, mpc, konly, kr, kof, oracle
+  std::vector<std::string> methods;                ///< default: cccv, mpc, konly, kr, kof, kdo, oracle
   std::vector<std::string> faults;                 ///< default: every class
   std::uint64_t trials = 20;                       ///< per (cell, scenario): 12 x 20 = 240 per (method, fault, mode)
   std::uint64_t base_seed = 0;
@@ -60,7 +60,7 @@ struct FaultsConfig {
   std::vector<std::string> fuzz_methods;           ///< default: every sensor-driven method
 };
 
-/// Defaults (all built-in cells and scenarios, the six controllers, every
+/// Defaults (all built-in cells and scenarios, the seven controllers, every
 /// class); `quick`: 1 trial per (cell, scenario) and 2000 fuzz sequences.
 FaultsConfig default_faults_config(bool quick);
 /// Throws UsageError / InputError for an empty or invalid configuration.
@@ -72,6 +72,7 @@ struct FaultRunRecord {
   bool supervised = false;
   std::uint64_t trial = 0, seed = 0, fault_seed = 0;
   FaultPlan plan;                 ///< the fault realization
+  std::vector<std::uint32_t> active_steps_each;  ///< steps each fault of the plan was active (SimResult)
   RunRecord run;                  ///< t80, OV, peak temperature, ... as in runs.csv
   SafetyRecord safety;
   bool fault_detected = false;    ///< the supervisor latched
