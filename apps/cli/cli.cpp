@@ -152,7 +152,7 @@ CLI::Option* add_scenario_set_option(CLI::App* app, std::string& set) {
   return app
       ->add_option("--scenario-set", set,
                    "built-in scenarios: paper (the paper's protocol: SOC 0.1, CC-CV at the CC target, every other "
-                   "controller up to 1.5 C, charge to 80 % SOC; the default) or fixed-window (krbms before it: SOC "
+                   "controller up to 1.5 C, charge to 80 % SOC) or fixed-window (krbms before it: SOC "
                    "0.2, ceiling = CC target, a fixed 2 h / 3 h / 2 h window); docs/assumptions.md A11")
       ->check(CLI::IsMember(scenario_set_names()));
 }
@@ -161,7 +161,7 @@ CLI::Option* add_cell_set_option(CLI::App* app, std::string& set) {
   return app
       ->add_option("--cell-set", set,
                    "built-in cells: paper-fit (R0, R1, C1, R2, C2, m*cp fitted to the paper's CC-CV and K-only rows, "
-                   "data/paper_fit.toml; the default) or literature (published LCO values alone); "
+                   "data/paper_fit.toml) or literature (published LCO values alone); "
                    "docs/assumptions.md A40")
       ->check(CLI::IsMember(cell_set_names()));
 }

@@ -74,7 +74,7 @@ void krbms_add_core_commands(CLI::App& app) {
   g_trace_sel.add_to(t.cmd);  // as simulate's
   g_trace_tune.add_to(t.cmd);
   t.cmd->add_option("--method", t.method, "controller, one of the C API's: " + krbms::cli::method_names_help(true));
-  t.cmd->add_option("--seed", t.seed, "sensor-noise seed")->check(CLI::NonNegativeNumber);
+  t.cmd->add_option("--seed", t.seed, "sensor-noise seed; default: from --base-seed/--trial")->check(CLI::NonNegativeNumber);
   t.cmd->add_option("--base-seed", t.base_seed, "base seed of the trial schedule")->check(CLI::NonNegativeNumber);
   t.cmd->add_option("--trial", t.trial, "trial index")->check(CLI::NonNegativeNumber);
   t.cmd->add_flag("--float", t.use_float, "single-precision controller");
