@@ -130,13 +130,20 @@ std::vector<std::string> list_section(const std::string& text, const std::string
 TEST_F(CliTest, ListShowsEveryCellScenarioAndMethod) {
   const Run r = cli("list");
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_EQ(list_section(r.out, "cells"), (std::vector<std::string>{"RW9", "RW3", "RW20", "RW13"}));
-  EXPECT_EQ(list_section(r.out, "scenarios"), (std::vector<std::string>{"S1", "S3", "S5"}));
+  // Every cell of each set (paper-fit, literature), then RW26 (issue 30 item 3);
+  // the scenarios of each set (paper, fixed-window).
+  EXPECT_EQ(list_section(r.out, "cells"), (std::vector<std::string>{"RW9", "RW3", "RW20", "RW13", "RW9", "RW3", "RW20",
+                                                                     "RW13", "RW26"}));
+  EXPECT_EQ(list_section(r.out, "scenarios"), (std::vector<std::string>{"S1", "S3", "S5", "S1", "S3", "S5"}));
   EXPECT_EQ(list_section(r.out, "methods"),
             (std::vector<std::string>{"cccv", "mpc", "konly", "kr", "kr_linear", "kr_no_cross", "kr_no_soh", "kr_gated",
                                       "kof", "kdo", "ekf", "oracle", "recommended"}));
   // And the library's registries agree with what the tool prints.
-  EXPECT_EQ(list_section(r.out, "cells"), krbms::builtin_cell_names());
+  std::vector<std::string> cells;
+  for (std::size_t set = 0; set < krbms::cell_set_names().size(); ++set)
+    for (const auto& n : krbms::builtin_cell_names()) cells.push_back(n);
+  cells.push_back(krbms::kRealBuiltinCell);
+  EXPECT_EQ(list_section(r.out, "cells"), cells);
   std::vector<std::string> methods;
   for (const auto& m : krbms::methods())
     if (m.name != "kr_frozen") methods.push_back(m.name);  // needs offline weights: crosscell only (issue 19)

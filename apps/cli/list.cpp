@@ -17,13 +17,14 @@ void print_cell(const CellParams& c, const std::string& set) {
 }
 
 int run_list() {
-  std::printf("cells (--cell NAME, of --cell-set SET; the default set is %s):\n", kPaperFitCellSet);
+  std::printf("cells (--cell NAME, of --cell-set SET; the default set is %s; %s, calibrated from the NASA RW26 file "
+              "(data/cells/RW26.toml, docs/nasa.md), is the same in every set):\n",
+              kPaperFitCellSet, kRealBuiltinCell);
   for (const auto& set : cell_set_names())
     for (const auto& n : builtin_cell_names()) print_cell(builtin_cell(n, set), set);
   // RW26 is calibrated from NASA's measurements (data/cells/RW26.toml): the
   // same cell whatever --cell-set says.
   print_cell(builtin_rw26_cell(), "every set");
-  std::printf("  (%s: calibrated from the NASA RW26 file, data/cells/RW26.toml; docs/nasa.md)\n", kRealBuiltinCell);
   std::printf("scenarios (--scenario ID, of --scenario-set SET; the default set is %s):\n", kPaperScenarioSet);
   for (const auto& set : scenario_set_names())
     for (const auto& s : builtin_scenarios(set)) {

@@ -118,6 +118,7 @@ GridConfig grid_config_from_json(const nlohmann::json& j, const std::string& whe
     }
     cfg.methods = field(j, "methods", where).get<std::vector<std::string>>();
     cfg.trials = uint_field(j, "trials", where);
+    if (j.contains("base_seed")) cfg.base_seed = uint_field(j, "base_seed", where);  // table.md states it
     for (const auto& p : field(j, "compare", where))
       cfg.compare.emplace_back(p.at(0).get<std::string>(), p.at(1).get<std::string>());
   } catch (const nlohmann::json::exception& e) {

@@ -14,7 +14,7 @@ def cli_listing():
     sections, cur = {}, None
     for line in run_cli("list").stdout.splitlines():
         if line.endswith(":") and not line.startswith(" "):
-            cur = sections.setdefault(line[:-1], [])
+            cur = sections.setdefault(line[:-1].split()[0], [])  # "cells (--cell NAME, ...):" -> cells
         elif line.strip():
             cur.append(line.split()[0])
     return sections
@@ -22,8 +22,11 @@ def cli_listing():
 
 def test_listings_equal_krbms_list():
     s = cli_listing()
-    assert krbms.cells() == s["cells"] == ["RW9", "RW3", "RW20", "RW13"]
-    assert krbms.scenarios() == s["scenarios"] == ["S1", "S3", "S5"]
+    # krbms list: the four cells of each set (paper-fit, literature), then RW26; the scenarios of each set.
+    assert krbms.cells() == ["RW9", "RW3", "RW20", "RW13"]
+    assert s["cells"] == krbms.cells() * 2 + ["RW26"]
+    assert krbms.scenarios() == ["S1", "S3", "S5"]
+    assert s["scenarios"] == krbms.scenarios() * 2
     assert krbms.methods() == s["methods"]
     info = krbms.method_info("recommended")
     assert info["label"] == "K-DO (recommended)" and info["needs_plant"] is False
