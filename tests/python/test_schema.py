@@ -167,3 +167,13 @@ def test_one_alias_table_for_the_cli_and_python():
     # The CLI's new spelling of Python's old keyword gives Python's result.
     assert cli_json("--method", "kr", "--ridge-lambda", "2.5") == \
         krbms.simulate("RW9", "S5", "kr", ridge_lambda=2.5, trace=False).metrics
+
+
+def test_soh_outside_the_cells_data_needs_soh_extrapolate():
+    """Issue 30 item 5 (docs/assumptions.md A43): S5's SOH 0.80 is below RW26's data; refused naming the
+    field, and with soh_extrapolate=True the charge the CLI's --soh-extrapolate runs."""
+    with pytest.raises(krbms.InputError, match=r"soh = 0\.8: must be within cell RW26's SOH range.*soh_extrapolate"):
+        krbms.simulate("RW26", "S5", "konly")
+    r = krbms.simulate("RW26", krbms.Scenario("S5", soh_extrapolate=True), "konly")
+    cli = cli_json("--cell", "RW26", "--scenario", "S5", "--soh-extrapolate", "--method", "konly")
+    assert (r.metrics["ov_mV"], r.metrics["t80_s"], r.metrics["seed"]) == (cli["ov_mV"], cli["t80_s"], cli["seed"])
