@@ -171,13 +171,15 @@ target_link_libraries(krbms_report PUBLIC krbms_io)
 # lists, shards and compare pairs, progress and cancellation.
 add_library(krbms_jobs STATIC
   src/jobs/parse.cpp
-  src/jobs/sweep.cpp
   src/jobs/mpc_tuning.cpp
   src/jobs/grid_job.cpp
   src/jobs/charge_jobs.cpp
   src/jobs/experiment_job.cpp
   src/jobs/tune_ekf_job.cpp
-  src/jobs/reproduce.cpp)
+  src/jobs/reproduce.cpp
+  # Last: in the first unity batch, sweep.cpp's code before experiment_job.cpp
+  # made g++ 12 warn -Wmaybe-uninitialized (a false positive) there.
+  src/jobs/sweep.cpp)
 target_link_libraries(krbms_jobs PUBLIC krbms_report)
 
 set(KRBMS_LAYER_LIBRARIES krbms_sim krbms_study krbms_io krbms_report krbms_jobs)
