@@ -16,7 +16,9 @@ Three rules, each naming the include chain that breaks it:
     lines (it was 128 000, then 65 000; 33 431 with g++ 12 on 2026-12-23).
 Every rule reads the compiler's own include tree (g++/clang++ -H), so
 conditional includes count as the compiler takes them.
-Usage: check_header_weight.py SOURCE_DIR CXX [include dirs...]
+Usage: check_header_weight.py [--only H1,H2] SOURCE_DIR CXX [include dirs...]
+  --only: check these host headers (krbms/<layer>/<file>) alone for rule 1
+  (the self-test's planted copy; rules 2 and 3 always run).
 """
 import concurrent.futures
 import os
@@ -56,11 +58,16 @@ def tree(cxx, dirs, path):
 
 
 def main():
-    root, cxx, dirs = os.path.abspath(sys.argv[1]), sys.argv[2], sys.argv[3:]
+    args = sys.argv[1:]
+    only = None
+    if args and args[0] == "--only":
+        only, args = set(args[1].split(",")), args[2:]
+    root, cxx, dirs = os.path.abspath(args[0]), args[1], args[2:]
     bad = []
     inc = os.path.join(root, "include")
     host = [os.path.join(inc, "krbms", layer, f) for layer in ("sim", "study", "io", "report", "jobs")
-            for f in sorted(os.listdir(os.path.join(inc, "krbms", layer)))]
+            for f in sorted(os.listdir(os.path.join(inc, "krbms", layer)))
+            if only is None or f"krbms/{layer}/{f}" in only]
     jobs = host + [os.path.join(inc, "krbms", "sim", "simulate.hpp"), os.path.join(root, "src", "jobs", "charge_jobs.cpp")]
     with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
         trees = list(pool.map(lambda p: tree(cxx, dirs, p), jobs))

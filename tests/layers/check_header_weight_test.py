@@ -14,8 +14,10 @@ import tempfile
 
 def run(check, root, cxx, eigen):
     inc = os.path.join(root, "include")
-    return subprocess.run([sys.executable, check, root, cxx, inc, os.path.join(root, "bindings", "c", "include"), eigen],
-                          capture_output=True, text=True)
+    # Rule 1 on the planted header and one that includes it (not all 75: the full check is its own test).
+    only = "krbms/io/grid_json.hpp,krbms/report/grid_report.hpp"
+    return subprocess.run([sys.executable, check, "--only", only, root, cxx, inc,
+                           os.path.join(root, "bindings", "c", "include"), eigen], capture_output=True, text=True)
 
 
 def main():
@@ -37,6 +39,7 @@ def main():
         open(grid, "w").write(text.replace("#pragma once\n", "#pragma once\n#include \"krbms/control/kdo.hpp\"\n", 1))
         out = run(check, tmp, cxx, eigen)
         want = ["include/krbms/io/grid_json.hpp: reaches krbms/control/kdo.hpp",
+                "include/krbms/report/grid_report.hpp: reaches krbms/control/kdo.hpp",
                 "include/krbms/sim/simulate.hpp: reaches <functional> (",
                 "krbms/sim/sensors.hpp -> functional)",
                 "src/jobs/charge_jobs.cpp: preprocesses to"]
