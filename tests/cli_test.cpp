@@ -19,6 +19,7 @@
 #include "krbms/sim/scenario.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms_core.h"
+#include "cli_fixture.hpp"
 #include "temp_dir.hpp"
 #include "text_files.hpp"
 
@@ -37,34 +38,9 @@ using krbms::test::spit;
 using krbms::test::quote;
 
 /// A unique folder per test for the CLI's output files, removed afterwards.
-class CliTest : public ::testing::Test {
+class CliTest : public krbms::test::CliFixture {
  protected:
-  struct Run {
-    int code = -1;
-    std::string out, err;
-  };
-
-  void SetUp() override {
-    dir_ = krbms::test::make_temp_dir("krbms_cli_test");
-  }
-  void TearDown() override {
-    std::error_code ec;
-    if (!dir_.empty()) fs::remove_all(dir_, ec);
-  }
-
-  std::string file(const std::string& name) const { return (dir_ / name).string(); }
-
-  /// Runs `krbms <args>` (args are passed through the shell as written).
-  Run cli(const std::string& args) {
-    const std::string out = file("stdout.txt"), err = file("stderr.txt");
-    const std::string cmd = quote(KRBMS_CLI) + " " + args + " >" + quote(out) + " 2>" + quote(err) + " </dev/null";
-    const int status = std::system(cmd.c_str());
-    Run r;
-    if (status != -1 && WIFEXITED(status)) r.code = WEXITSTATUS(status);
-    r.out = slurp(out);
-    r.err = slurp(err);
-    return r;
-  }
+  CliTest() : CliFixture("krbms_cli_test", KRBMS_CLI) {}
 
   /// Runs a simulate command that must succeed and print one JSON object.
   json simulate_json(const std::string& args, std::string* raw = nullptr) {
@@ -78,8 +54,6 @@ class CliTest : public ::testing::Test {
       return json();
     }
   }
-
-  fs::path dir_;
 };
 
 std::vector<std::string> split(const std::string& s, char sep) {

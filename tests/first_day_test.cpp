@@ -29,6 +29,7 @@
 #include "krbms/sim/scenario.hpp"
 #include "krbms/sim/simulate.hpp"
 #include "krbms/sim/text.hpp"
+#include "cli_fixture.hpp"
 #include "temp_dir.hpp"
 #include "text_files.hpp"
 
@@ -45,39 +46,9 @@ using krbms::test::lines_of;
 using krbms::test::quote;
 using krbms::test::slurp;
 
-class FirstDay : public ::testing::Test {
+class FirstDay : public krbms::test::CliFixture {
  protected:
-  struct Run {
-    int code = -1;
-    std::string out, err;
-  };
-  void SetUp() override { dir_ = krbms::test::make_temp_dir("krbms_first_day_test"); }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-  std::string file(const std::string& name) const { return (dir_ / name).string(); }
-
-  /// `cd <cwd> && <command>` through the shell (cwd: the test's folder).
-  Run shell(const std::string& command, const std::string& cwd = "") {
-    const std::string out = file("stdout.txt"), err = file("stderr.txt");
-    const std::string cmd = "cd " + quote(cwd.empty() ? dir_.string() : cwd) + " && " + command + " >" + quote(out) +
-                            " 2>" + quote(err) + " </dev/null";
-    const int status = std::system(cmd.c_str());
-    Run r;
-    if (status != -1 && WIFEXITED(status)) r.code = WEXITSTATUS(status);
-    r.out = slurp(out);
-    r.err = slurp(err);
-    return r;
-  }
-  Run cli(const std::string& args) { return shell(quote(KRBMS_CLI) + " " + args); }
-  std::string ok(const std::string& args) {
-    const Run r = cli(args);
-    EXPECT_EQ(r.code, 0) << "krbms " << args << "\nstderr: " << r.err;
-    return r.out;
-  }
-
-  fs::path dir_;
+  FirstDay() : CliFixture("krbms_first_day_test", KRBMS_CLI) {}
 };
 
 /// The help entry of `flag`: its line and continuation lines (CLI11 puts a

@@ -24,6 +24,7 @@
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/scenario.hpp"
 #include "krbms/sim/schema.hpp"
+#include "cli_fixture.hpp"
 #include "temp_dir.hpp"
 #include "text_files.hpp"
 
@@ -47,36 +48,10 @@ std::string front_cli() {
   return other && *other ? other : KRBMS_CLI;
 }
 
-class FrontEndsTest : public ::testing::Test {
+class FrontEndsTest : public krbms::test::CliFixture {
  protected:
-  struct Run {
-    int code = -1;
-    std::string out, err;
-  };
-  void SetUp() override { dir_ = krbms::test::make_temp_dir("krbms_front_ends_test"); }
-  void TearDown() override {
-    std::error_code ec;
-    if (!dir_.empty()) fs::remove_all(dir_, ec);
-  }
-  std::string file(const std::string& name) const { return (dir_ / name).string(); }
+  FrontEndsTest() : CliFixture("krbms_front_ends_test", front_cli()) {}
 
-  /// `krbms <args>` (through the shell, as written).
-  Run cli(const std::string& args) {
-    const std::string out = file("stdout.txt"), err = file("stderr.txt");
-    const std::string cmd = quote(front_cli()) + " " + args + " >" + quote(out) + " 2>" + quote(err) + " </dev/null";
-    const int status = std::system(cmd.c_str());
-    Run r;
-    if (status != -1 && WIFEXITED(status)) r.code = WEXITSTATUS(status);
-    r.out = slurp(out);
-    r.err = slurp(err);
-    return r;
-  }
-  /// A command that must succeed; its stdout.
-  std::string ok(const std::string& args) {
-    const Run r = cli(args);
-    EXPECT_EQ(r.code, 0) << "krbms " << args << "\nstderr: " << r.err;
-    return r.out;
-  }
   json ok_json(const std::string& args) {
     const std::string out = ok(args);
     try {
@@ -86,8 +61,6 @@ class FrontEndsTest : public ::testing::Test {
       return json::object();
     }
   }
-
-  fs::path dir_;
 };
 
 /// What `krbms <cmd> --help` offers: the option names (every spelling) and
