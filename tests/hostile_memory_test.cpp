@@ -439,18 +439,7 @@ TEST_F(HostileMemoryTest, GridFilesWrittenARunAtATimeAreTheBytesOfTheWholeDocume
   // runs.mat: the streamed columns against libmatio's writer on the same table.
   runs[0].cell = "a,b\"c";
   write_runs_mat(f("runs.mat"), runs);
-  std::vector<MatColumn> cols = {{"cell", {}, {}, true}, {"scenario", {}, {}, true}, {"method", {}, {}, true},
-                                 {"trial", {}, {}, false}, {"seed", {}, {}, true}};
-  for (const auto& m : metric_names()) cols.push_back({m, {}, {}, false});
-  for (const RunRecord& r : runs) {
-    cols[0].texts.push_back(r.cell);
-    cols[1].texts.push_back(r.scenario);
-    cols[2].texts.push_back(r.method);
-    cols[3].numbers.push_back(static_cast<double>(r.trial));
-    cols[4].texts.push_back(std::to_string(r.seed));
-    for (std::size_t k = 0; k < metric_names().size(); ++k) cols[5 + k].numbers.push_back(metric_value(r, metric_names()[k]));
-  }
-  write_mat_table(f("ref.mat"), "runs", cols);
+  write_mat_table(f("ref.mat"), "runs", runs_mat_columns(runs));
   EXPECT_TRUE(slurp(f("runs.mat")) == slurp(f("ref.mat")));
 }
 

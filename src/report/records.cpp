@@ -174,6 +174,10 @@ void write_runs_mat(const std::string& path, const std::vector<RunRecord>& runs)
     return write_mat_columns(path, "runs", runs.size(), src);
   }
   // libmatio's own (it writes a non-ASCII text its own way).
+  write_mat_table(path, "runs", runs_mat_columns(runs));
+}
+
+std::vector<MatColumn> runs_mat_columns(const std::vector<RunRecord>& runs) {
   std::vector<MatColumn> cols = {{"cell", {}, {}, true}, {"scenario", {}, {}, true}, {"method", {}, {}, true},
                                  {"trial", {}, {}, false}, {"seed", {}, {}, true}};
   for (const auto& m : metric_names()) cols.push_back({m, {}, {}, false});
@@ -186,7 +190,7 @@ void write_runs_mat(const std::string& path, const std::vector<RunRecord>& runs)
     cols[4].texts.push_back(std::to_string(r.seed));
     for (std::size_t k = 0; k < metric_names().size(); ++k) cols[5 + k].numbers.push_back(metric_value(r, metric_names()[k]));
   }
-  write_mat_table(path, "runs", cols);
+  return cols;
 }
 
 std::string runs_table(const std::vector<RunRecord>& runs) {

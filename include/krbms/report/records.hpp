@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "krbms/io/grid_json.hpp"  // run_json
+#include "krbms/io/mat_table.hpp"  // MatColumn
 #include "krbms/sim/simulate.hpp"
 #include "krbms/sim/text.hpp"
 
@@ -50,6 +51,9 @@ class TraceFileWriter final : public TraceSink {
 /// (cell, scenario, method and seed as cell arrays of text; seed as text because
 /// a 64-bit seed is not exact in a double).
 void write_runs_mat(const std::string& path, const std::vector<RunRecord>& runs);
+/// The columns of runs.mat as libmatio's writer takes them (cell, scenario,
+/// method, trial, seed as decimal text, then metric_names()).
+std::vector<MatColumn> runs_mat_columns(const std::vector<RunRecord>& runs);
 
 /// What the metrics of the printed tables mean (issue 30 item 6: "RMSE" is
 /// no model error), one line for every table that prints them: runs_table,
