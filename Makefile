@@ -72,11 +72,14 @@ fuzz: build
 	  echo "fuzz: clang++ with libFuzzer is not installed, skipping (apt-get install clang libclang-rt-14-dev to run it)"; \
 	fi
 
-# The Python module (docs/python.md): built by `make build` into build/python;
-# this prints how to import it. Debian's /usr/bin/python3, which has NumPy.
+# The Python route (docs/python.md): a virtual environment VENV of a Python
+# that has NumPy, wheel and setuptools (the build tree's own, else Debian's
+# /usr/bin/python3), with krbms pip-installed from this tree reusing the
+# module `make build` built (seconds). ctest python.make_python_route runs the
+# same script with the same arguments.
+VENV ?= .venv
 python: build
-	@echo "krbms Python module: $(CURDIR)/$(BUILD)/python"
-	@echo "  PYTHONPATH=$(CURDIR)/$(BUILD)/python /usr/bin/python3 -c 'import krbms; print(krbms.simulate(\"RW9\", \"S5\", \"kr\"))'"
+	bash scripts/python-env.sh $(BUILD) $(VENV)
 
 # Python binding overheads: callback per step, simulate() from Python vs the CLI.
 python-bench: build

@@ -27,6 +27,30 @@ from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
 ROOT = Path(__file__).resolve().parent
+
+
+def require_build_tools():
+    """Stop with the route that works when this interpreter cannot build or run the module.
+
+    A Python without `wheel` makes pip fail with "invalid command 'bdist_wheel'"
+    (no package index can fetch it here, hence --no-build-isolation); one without
+    NumPy builds a module that fails at its first trace. `make python` picks a
+    Python that has both (scripts/python-env.sh, docs/python.md).
+    """
+    missing = []
+    for name in ("wheel", "numpy"):
+        try:
+            __import__(name)
+        except ImportError:
+            missing.append(name)
+    if missing:
+        sys.exit(f"setup.py: {sys.executable} has no {' or '.join(missing)}, so pip cannot build krbms for it "
+                 f"(the error would be \"invalid command 'bdist_wheel'\" or a failed import). On Debian run "
+                 f"`make python` (a venv of /usr/bin/python3 with the system's NumPy, wheel and setuptools), or "
+                 f"`/usr/bin/python3 -m pip install --no-build-isolation .`; see docs/python.md.")
+
+
+require_build_tools()
 SCRATCH = Path(os.environ.get("KRBMS_PIP_BUILD_DIR") or ROOT / "build-pip").resolve()
 SCRATCH.mkdir(parents=True, exist_ok=True)
 

@@ -91,7 +91,13 @@ if(KRBMS_BUILD_TESTS AND TARGET krbms_cli)
   add_test(NAME python.pip_install
            COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tests/python/pip_install.py ${PROJECT_SOURCE_DIR}
                    ${CMAKE_BINARY_DIR}/tests/pip_install ${CMAKE_BINARY_DIR})
-  set_tests_properties(python.pip_install PROPERTIES TIMEOUT 120)
+  set_tests_properties(python.pip_install PROPERTIES TIMEOUT 120 RESOURCE_LOCK krbms_build_tree)
+  # The route `make python` takes (scripts/python-env.sh: a venv of a Python with NumPy and wheel,
+  # krbms pip-installed into it reusing this tree), run as the Makefile runs it.
+  add_test(NAME python.make_python_route
+           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tests/python/make_python_route.py ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/tests/make_python_route)
+  set_tests_properties(python.make_python_route PROPERTIES TIMEOUT 180 RESOURCE_LOCK krbms_build_tree)
   # The same from scratch: setup.py configures and compiles the module and the whole library
   # (minutes on two cores), so only when asked (docs/python.md).
   option(KRBMS_TEST_PIP_FRESH "ctest python.pip_install_fresh: pip install compiling from scratch (slow)" OFF)

@@ -30,20 +30,8 @@ subprocess.run([sys.executable, "-m", "pip", "install", "--no-build-isolation", 
                 "--disable-pip-version-check", "--target", str(site), str(src)], env=env, check=True)
 
 want_version = re.search(r"project\(krbms VERSION ([0-9.]+)", (src / "CMakeLists.txt").read_text()).group(1)
-check = f"""
-import math, sys
-import krbms
-assert krbms.__file__.startswith({str(site)!r}), krbms.__file__
-assert krbms.__version__ == {want_version!r}, krbms.__version__
-cell, sc = krbms.Cell("RW9"), krbms.Scenario("S5")
-r = krbms.simulate(cell, sc, "kdo", seed=1, trace=False).metrics
-# Coulomb count: the charge delivered is the SOC gained times the true capacity Q_fresh * SOH.
-gained = r["throughput_ah"] / (cell.q_fresh_ah * sc.soh)
-assert math.isclose(r["final_soc"], sc.soc0 + gained, rel_tol=1e-9), (r["final_soc"], sc.soc0 + gained)
-assert r["reached_80"] and 0 < r["t80_s"] < sc.horizon_s, r
-print("imported", krbms.__file__, "version", krbms.__version__, "t80", r["t80_s"], "s")
-"""
-subprocess.run([sys.executable, "-c", check], env=dict(env, PYTHONPATH=str(site)), cwd=scratch, check=True)
+subprocess.run([sys.executable, str(pathlib.Path(__file__).with_name("install_check.py")), str(site), want_version],
+               env=dict(env, PYTHONPATH=str(site)), cwd=scratch, check=True)
 dist = sorted(p.name for p in site.glob("krbms-*.dist-info"))
 assert dist == [f"krbms-{want_version}.dist-info"], dist
 if not reuse:
