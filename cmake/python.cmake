@@ -57,7 +57,14 @@ pybind11_add_module(krbms_python MODULE NO_EXTRAS
   ${_krbms_py_dir}/controller.cpp
   ${_krbms_py_dir}/plant.cpp
   ${_krbms_py_dir}/grid.cpp
-  ${_krbms_py_dir}/protocol.cpp)
+  ${_krbms_py_dir}/protocol.cpp
+  ${_krbms_py_dir}/results.cpp)
+# results.py (to_pandas, plot) compiled into the module as a string.
+file(READ ${_krbms_py_dir}/results.py _krbms_results_py)
+file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/python_gen/results_py.inc
+     CONTENT "const char kResultsPy[] = R\"krbms_py(${_krbms_results_py})krbms_py\";\n" @ONLY)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${_krbms_py_dir}/results.py)
+target_include_directories(krbms_python PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/python_gen)
 set_target_properties(krbms_python PROPERTIES OUTPUT_NAME krbms LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python
                                               UNITY_BUILD ${KRBMS_UNITY} UNITY_BUILD_BATCH_SIZE ${KRBMS_UNITY_BATCH})
 target_compile_definitions(krbms_python PRIVATE KRBMS_VERSION="${PROJECT_VERSION}")

@@ -3,7 +3,7 @@
 set -euo pipefail
 pkgs=(build-essential cmake ninja-build libeigen3-dev libboost-dev libcli11-dev libtomlplusplus-dev nlohmann-json3-dev
       libfmt-dev libgtest-dev libbenchmark-dev gnuplot-nox libmatio-dev libnlopt-cxx-dev pkg-config
-      python3-dev pybind11-dev python3-numpy python3-pytest  # Python module (docs/python.md); plots: python3-matplotlib
+      python3-dev pybind11-dev python3-numpy python3-pytest python3-pandas  # Python module, to_pandas() (docs/python.md); .plot(): python3-matplotlib
       python3-setuptools python3-pip python3-wheel python3-venv  # make python, pip install --no-build-isolation . (pyproject.toml)
       libopenmpi-dev openmpi-bin                             # krbms grid --mpi (docs/cluster.md)
       clang libclang-rt-14-dev)                              # krbms_fuzz: libFuzzer (ctest fuzz.*, make fuzz; docs/safety.md)

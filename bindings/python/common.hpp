@@ -63,6 +63,7 @@ void bind_controller(py::module_& m);
 void bind_plant(py::module_& m);
 void bind_grid(py::module_& m);
 void bind_protocol(py::module_& m);  // protocol.cpp: krbms.Protocol, krbms.ProtocolResult
+void bind_results(py::module_& m);   // results.cpp: to_pandas() and plot() on the result classes (results.py)
 /// A protocol argument: None (no protocol), a krbms.Protocol, a str or a list of str steps (parsed; errors name `where`).
 std::shared_ptr<const krbms::Protocol> protocol_arg(const py::object& protocol, const std::string& where);
 

@@ -41,6 +41,7 @@ PYBIND11_MODULE(krbms, m) {
   krbms_py::bind_plant(m);
   krbms_py::bind_grid(m);
   krbms_py::bind_protocol(m);
+  krbms_py::bind_results(m);
   for (const char* cls : {"Cell", "Scenario", "EcmModel", "ChargeContext", "Measurement", "SimResult", "Controller",
                           "Plant", "GridResult", "Protocol", "ProtocolResult"})
     krbms_py::guard_new(m.attr(cls));

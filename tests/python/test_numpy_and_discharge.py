@@ -20,9 +20,9 @@ def test_numpy_integers_are_ints_for_trial_seed_and_base_seed(itype):
 
 
 def test_numpy_scalars_in_grid_method_params_scenario_and_plant():
-    ref = krbms.grid(["RW9"], ["S5"], ["kr"], trials=2, base_seed=1, kr_window=30, kr_lambda=0.5)
+    ref = krbms.grid(["RW9"], ["S5"], ["kr"], trials=2, base_seed=1, kr_window=30, kr_lambda=0.5, dataframe=False)
     got = krbms.grid(["RW9"], ["S5"], ["kr"], trials=np.int64(2), base_seed=np.uint32(1),
-                     kr_window=np.int16(30), kr_lambda=np.float32(0.5))
+                     kr_window=np.int16(30), kr_lambda=np.float32(0.5), dataframe=False)
     assert got.runs == ref.runs
     # A NumPy float where a float is taken: the same scenario as with the Python float.
     assert krbms.Scenario(soh=np.float64(0.9), t_amb_c=np.int64(5)) == krbms.Scenario(soh=0.9, t_amb_c=5.0)
