@@ -66,6 +66,7 @@ py::dict step_dict(const krbms::ProtocolStep& s) {
     until.append(c);
   }
   d["until"] = until;
+  d["cycle"] = s.cycle;  // its Repeat cycle, 0 outside one
   return d;
 }
 
@@ -94,6 +95,7 @@ struct PyProtocolResult {
   py::list steps, records;
   py::object trace;
   std::uint64_t seed = 0;
+  double final_soh = 1.0;
 };
 
 py::dict trace_dict(const ProtocolResult& r, SignConvention sign) {
@@ -143,6 +145,7 @@ PyProtocolResult run(const PyProtocol& self, const py::object& cell, const py::o
   if (signal_error) throw *signal_error;
   PyProtocolResult out;
   out.seed = r.seed;
+  out.final_soh = r.final_soh;
   for (const auto& s : r.steps) {
     py::dict d;
     d["step"] = s.index + 1;
@@ -160,6 +163,8 @@ PyProtocolResult run(const PyProtocol& self, const py::object& cell, const py::o
     d["end_soc_true"] = s.end_soc_true;
     d["end_soc_meas"] = s.end_soc_meas;
     d["end_temp_C"] = s.end_temp_c;
+    d["cycle"] = s.cycle;  // 0 outside a Repeat
+    d["soh"] = s.soh;
     d["record"] = s.record >= 0 ? py::object(record_dict(r.records[static_cast<std::size_t>(s.record)]))
                                 : py::object(py::none());
     out.steps.append(d);
@@ -184,11 +189,13 @@ void bind_protocol(py::module_& m) {
       .def_readonly("steps", &PyProtocolResult::steps,
                     "One dict per step, the keys of `krbms simulate --protocol ... --json`: step, text, kind,\n"
                     "start_s, duration_s, intervals, charge_ah (krbms sign), energy_wh, end_reason, end_v_true_V,\n"
-                    "end_v_meas_V, end_i_meas_A, end_soc_true, end_soc_meas, end_temp_C, record (or None).")
+                    "end_v_meas_V, end_i_meas_A, end_soc_true, end_soc_meas, end_temp_C, record (or None); cycle (its\n"
+                    "Repeat cycle, 0 outside one) and soh (the SOH it ran at).")
       .def_readonly("records", &PyProtocolResult::records, "The controller steps' run records (SimResult.metrics keys).")
       .def_readonly("trace", &PyProtocolResult::trace,
                     "The columns of the protocol trace CSV, one value per control interval (None when trace=False).")
       .def_readonly("seed", &PyProtocolResult::seed)
+      .def_readonly("final_soh", &PyProtocolResult::final_soh, "The SOH after the last step (lower when a Repeat aged the cell).")
       .def("__repr__", [](const PyProtocolResult& r) {
         return "krbms.ProtocolResult(" + std::to_string(py::len(r.steps)) + " steps, seed " + std::to_string(r.seed) + ")";
       });

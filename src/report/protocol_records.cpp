@@ -88,14 +88,20 @@ void ProtocolTraceFileWriter::commit() {
 }
 
 std::string protocol_table(const ProtocolResult& r) {
+  // With a Repeat, each row also says its cycle and the SOH it ran at.
+  bool repeats = false;
+  for (const auto& s : r.steps) repeats = repeats || s.cycle != 0;
   std::string out = fmt::format("{:>4} {:<40} {:>9} {:>9} {:>8} {:>8} {:>7}  {}\n", "step", "as written", "start [s]",
                                 "dur. [s]", "Ah", "V end", "SOC end", "ended by");
+  if (repeats) out.insert(5, fmt::format("{:>6} {:>6} ", "cycle", "SOH"));
   std::vector<RunRecord> recs;
   for (const auto& s : r.steps) {
     const std::string text = s.text.size() > 40 ? s.text.substr(0, 37) + "..." : s.text;
-    out += fmt::format("{:>4} {:<40} {:>9.0f} {:>9.0f} {:>8.4f} {:>8.4f} {:>7.4f}  {}\n", s.index + 1, text, s.start_s,
+    const std::string cyc = !repeats ? "" : s.cycle ? fmt::format("{:>6} {:>6.4f} ", s.cycle, s.soh) : fmt::format("{:>6} {:>6.4f} ", "-", s.soh);
+    out += fmt::format("{:>4} {}{:<40} {:>9.0f} {:>9.0f} {:>8.4f} {:>8.4f} {:>7.4f}  {}\n", s.index + 1, cyc, text, s.start_s,
                        s.duration_s, s.charge_ah, s.end_v_meas_volt, s.end_soc_true, s.end_reason);
   }
+  if (repeats) out += fmt::format("SOH {:.4f} at the start, {:.4f} after the last step\n", r.steps.front().soh, r.final_soh);
   if (!r.records.empty()) out += "\ncontroller steps (times from the step's start):\n" + runs_table(r.records);
   return out;
 }
@@ -105,6 +111,9 @@ nlohmann::json protocol_json(const ProtocolResult& r) {
   j["sign_convention"] = "krbms: charge current positive";
   j["seed"] = r.seed;
   j["steps"] = nlohmann::json::array();
+  bool repeats = false;
+  for (const auto& s : r.steps) repeats = repeats || s.cycle != 0;
+  if (repeats) j["final_soh"] = r.final_soh;
   for (const auto& s : r.steps) {
     nlohmann::json e = {{"step", s.index + 1},
                         {"text", s.text},
@@ -121,6 +130,10 @@ nlohmann::json protocol_json(const ProtocolResult& r) {
                         {"end_soc_true", s.end_soc_true},
                         {"end_soc_meas", s.end_soc_meas},
                         {"end_temp_C", s.end_temp_c}};
+    if (s.cycle != 0) {  // a step of a Repeat
+      e["cycle"] = s.cycle;
+      e["soh"] = s.soh;
+    }
     if (s.record >= 0) e["record"] = run_json(r.records[static_cast<std::size_t>(s.record)]);
     j["steps"].push_back(e);
   }

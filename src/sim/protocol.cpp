@@ -22,6 +22,7 @@
 #include <fstream>
 #include <map>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <string_view>
 #include <tuple>
@@ -178,7 +179,7 @@ class StepParser {
 };
 
 const std::vector<std::string>& instructions() {
-  static const std::vector<std::string> v = {"Charge", "Discharge", "Hold", "Rest", "Run"};
+  static const std::vector<std::string> v = {"Charge", "Discharge", "Hold", "Rest", "Run", "Repeat"};
   return v;
 }
 
@@ -322,7 +323,16 @@ std::vector<std::size_t> Protocol::controller_steps() const {
 
 std::string Protocol::text() const {
   std::string out;
-  for (std::size_t k = 0; k < steps.size(); ++k) out += (k ? "; " : "") + steps[k].text;
+  for (std::size_t k = 0; k < steps.size(); ++k) {
+    const ProtocolStep& s = steps[k];
+    if (s.repeat != 0 && s.cycle > 1) continue;  // a repeat's copies: written once
+    if (!out.empty()) out += "; ";
+    const bool opens = s.repeat != 0 && (k == 0 || steps[k - 1].repeat != s.repeat);
+    if (opens && s.repeat <= repeats.size()) out += repeats[s.repeat - 1].header + ": ";
+    out += s.text;
+    const bool closes = s.repeat != 0 && (k + 1 == steps.size() || steps[k + 1].repeat != s.repeat || steps[k + 1].cycle != 1);
+    if (closes) out += "; End repeat";
+  }
   return out;
 }
 
@@ -444,8 +454,11 @@ ProtocolStep parse_step_cached(const std::string& raw, const std::string& where,
     } catch (const InputError& e) {
       p.fail(e.what());
     }
+  } else if (w == "repeat" || w == "end") {
+    p.fail(quote_input(first) + " opens or closes a block of a protocol ('Repeat 10 times: Charge at 1C until 4.2 V; "
+           "Rest for 1 hour; End repeat'), not one step: give it in the protocol's text");
   } else {
-    p.fail("unknown instruction " + quote_input(first) + hint(first, instructions(), "expected Charge, Discharge, Hold, Rest or Run"));
+    p.fail("unknown instruction " + quote_input(first) + hint(first, instructions(), "expected Charge, Discharge, Hold, Rest, Run or Repeat"));
   }
   clauses(p, s);
   if (s.until.empty() && s.kind != StepKind::kDrive && s.kind != StepKind::kController)
@@ -473,30 +486,128 @@ Protocol detail::parse_protocol_with_cycles(const std::string& text, const std::
 }
 
 namespace {
+
+constexpr std::size_t kMaxProtocolSteps = 100000;  // steps, a repeat's copies included
+constexpr std::uint32_t kMaxRepeat = 100000;
+
+/// "Repeat <N> times [with ageing <x> % SOH per cycle|Ah]" (before the ':').
+RepeatBlock parse_repeat_header(const std::string& header, const std::string& where) {
+  StepParser p(header, where);
+  RepeatBlock b;
+  b.header = header;
+  b.where = where;
+  const std::string first = p.take();  // "Repeat"
+  if (p.done()) p.fail("expected the number of times after " + quote_input(first) + ", e.g. 'Repeat 10 times:'");
+  const std::string n = p.take();
+  char* end = nullptr;
+  errno = 0;
+  const unsigned long long times = std::strtoull(n.c_str(), &end, 10);
+  if (n.empty() || *end != '\0' || n[0] == '-' || n[0] == '+' || errno == ERANGE || times < 1 || times > kMaxRepeat)
+    p.fail(quote_input(n) + ": the number of times must be a whole number from 1 to " + std::to_string(kMaxRepeat));
+  b.times = static_cast<std::uint32_t>(times);
+  if (p.done() || (p.peek_lower() != "times" && p.peek_lower() != "time"))
+    p.fail("expected 'times' after " + quote_input(n) + " (e.g. 'Repeat 10 times:')");
+  p.take();
+  if (p.done()) return b;
+  p.expect("with", "times");
+  const std::string ageing = p.take();
+  if (lower(ageing) != "ageing" && lower(ageing) != "aging")
+    p.fail("unexpected word " + quote_input(ageing) + " after 'with' (expected 'ageing <x> % SOH per cycle' or 'per Ah')");
+  if (p.done()) p.fail("expected the ageing rate after " + quote_input(ageing) + ", e.g. '0.5 % SOH per cycle'");
+  const std::string x = p.take();
+  std::string tok = x;
+  if (tok.size() > 1 && tok.back() == '%') tok.pop_back();
+  else if (p.done() || p.take() != "%") p.fail(quote_input(x) + ": the ageing rate is in % SOH, e.g. '0.5 % SOH per cycle'");
+  const double pct = p.number(tok, x);
+  if (!(pct >= 0.0 && pct < 100.0)) p.fail(quote_input(x + " %") + ": the ageing rate must be from 0 to below 100 % SOH");
+  p.expect("soh", "%");
+  p.expect("per", "SOH");
+  if (p.done()) p.fail("expected 'cycle' or 'Ah' after 'per'");
+  const std::string per = p.take();
+  if (lower(per) == "cycle") b.soh_loss_per_cycle = pct / 100.0;
+  else if (per == "Ah") b.soh_loss_per_ah = pct / 100.0;
+  else p.fail("unexpected word " + quote_input(per) + " after 'per'" + hint(per, {"cycle", "Ah"}, "expected 'cycle' or 'Ah'"));
+  if (!p.done()) p.fail("unexpected word " + quote_input(p.peek()) + " after " + quote_input("per " + per) + " (the header ends with ':')");
+  return b;
+}
+
+bool is_end_repeat(const std::string& part) {
+  const std::string t = lower(part);
+  return t == "end" || t == "end repeat";
+}
+
+/// Closes the open repeat: its steps (cycle 1) copied for cycles 2..N.
+void close_repeat(Protocol& pr, RepeatBlock block, std::size_t first, const std::string& source) {
+  const std::size_t n = pr.steps.size() - first;
+  if (n == 0) throw InputError(block.where + " \"" + clip_input(block.header) + "\": the repeat has no step");
+  if (first + n * block.times > kMaxProtocolSteps)
+    throw InputError(block.where + " \"" + clip_input(block.header) + "\": " + std::to_string(n) + " step(s) " +
+                     std::to_string(block.times) + " times makes more than " + std::to_string(kMaxProtocolSteps) +
+                     " steps in " + source);
+  pr.repeats.push_back(std::move(block));
+  const auto id = static_cast<std::uint32_t>(pr.repeats.size());
+  for (std::size_t k = first; k < first + n; ++k) {
+    pr.steps[k].repeat = id;
+    pr.steps[k].cycle = 1;
+  }
+  pr.steps.reserve(first + n * pr.repeats.back().times);
+  for (std::uint32_t c = 2; c <= pr.repeats.back().times; ++c)
+    for (std::size_t k = first; k < first + n; ++k) {
+      ProtocolStep copy = pr.steps[k];
+      copy.cycle = c;
+      pr.steps.push_back(std::move(copy));
+    }
+}
+
 Protocol parse_protocol_cached(const std::string& text, const std::string& source, const ProtocolParseOptions& opt,
                                DriveCycleCache& cycles) {
   Protocol pr;
   std::istringstream in(text);
   std::string line;
   int line_no = 0, step_no = 0;
+  std::optional<RepeatBlock> open;  // the repeat being read
+  std::size_t open_first = 0;
   while (std::getline(in, line)) {
     ++line_no;
     if (const auto h = line.find('#'); h != std::string::npos) line.erase(h);
     std::size_t start = 0;
     while (start <= line.size()) {
       const auto semi = line.find(';', start);
-      const std::string part = trim(line.substr(start, semi == std::string::npos ? std::string::npos : semi - start));
+      std::string part = trim(line.substr(start, semi == std::string::npos ? std::string::npos : semi - start));
       if (!part.empty()) {
         ++step_no;
-        if (pr.steps.size() >= 100000) throw InputError(source + ": more than 100000 steps");
         const std::string where =
             opt.name_by_line ? source + ":" + std::to_string(line_no) : source + " step " + std::to_string(step_no);
-        pr.steps.push_back(parse_step_cached(part, where, opt, cycles));
+        const std::string head = lower(part.substr(0, part.find_first_of(" \t:")));
+        if (head == "repeat") {
+          require_printable(where, "step", part);
+          const auto colon = part.find(':');
+          if (open)
+            throw InputError(where + " \"" + clip_input(part) + "\": a Repeat inside a Repeat is not supported (the one of " +
+                             open->where + " is open: close it with 'End repeat')");
+          if (colon == std::string::npos)
+            throw InputError(where + " \"" + clip_input(part) + "\": expected ':' after the header, e.g. 'Repeat 10 "
+                             "times: Charge at 1C until 4.2 V; Rest for 1 hour; End repeat'");
+          open = parse_repeat_header(trim(part.substr(0, colon)), where);
+          open_first = pr.steps.size();
+          part = trim(part.substr(colon + 1));
+        } else if (is_end_repeat(part)) {
+          if (!open) throw InputError(where + " \"" + clip_input(part) + "\": 'End repeat' without a 'Repeat' before it");
+          close_repeat(pr, std::move(*open), open_first, source);
+          open.reset();
+          part.clear();
+        }
+        if (!part.empty()) {
+          if (pr.steps.size() >= kMaxProtocolSteps)
+            throw InputError(source + ": more than " + std::to_string(kMaxProtocolSteps) + " steps");
+          pr.steps.push_back(parse_step_cached(part, where, opt, cycles));
+        }
       }
       if (semi == std::string::npos) break;
       start = semi + 1;
     }
   }
+  if (open) close_repeat(pr, std::move(*open), open_first, source);  // a repeat open at the end closes there
   if (pr.steps.empty()) throw InputError(source + ": no step (steps are separated by ';' or new lines)");
   return pr;
 }

@@ -199,13 +199,35 @@ ProtocolResult run_protocol(const SimRequest& base, const Protocol& protocol, Pr
   if (!base.faults.faults.empty()) throw UsageError("a protocol runs without sensor faults");
   if (base.controller) throw UsageError("a protocol runs the registry's methods, not an external controller");
   if (protocol.steps.empty()) throw InputError("protocol: no step");
-  const TheveninPlant plant(base.cell, plant_conditions(sc));
-  const double dt = sc.dt_s, a_th = plant.thermal_decay(dt);
-  const double one_c = one_c_a(base.cell, sc), hold_limit = ceiling_current_a(base.cell, sc);
+  for (const ProtocolStep& s : protocol.steps)
+    if (s.repeat > protocol.repeats.size() || (s.repeat != 0) != (s.cycle != 0))
+      throw UsageError(s.where + ": the step's repeat block " + std::to_string(s.repeat) + " / cycle " +
+                       std::to_string(s.cycle) + " is not one of the protocol's " +
+                       std::to_string(protocol.repeats.size()) + " repeat blocks");
+  // The scenario the steps run in: a Repeat with ageing lowers its SOH after each cycle.
+  Scenario now = sc;
+  {
+    // A loss per cycle is known before the run: the SOH the last cycle leaves must be one the cell can run.
+    Scenario last = sc;
+    for (const RepeatBlock& b : protocol.repeats) last.soh -= b.times * b.soh_loss_per_cycle;
+    if (last.soh != sc.soh) {
+      try {
+        validate(last, "scenario " + clip_input(sc.id));
+        validate_pair(base.cell, last, "scenario " + clip_input(sc.id));
+      } catch (const InputError& e) {
+        throw InputError(std::string("protocol: its Repeat ageing takes SOH from ") + format_value(sc.soh) + " to " +
+                         format_value(last.soh) + ", which this cell cannot run: " + e.what());
+      }
+    }
+  }
+  TheveninPlant plant(base.cell, plant_conditions(now));
+  const double dt = sc.dt_s;
+  double a_th = plant.thermal_decay(dt);
+  double one_c = one_c_a(base.cell, now), hold_limit = ceiling_current_a(base.cell, now);
   const SensorNoise noise = sensor_noise(sc);
   // issue 25: every current a step asks of the cell within kMaxCurrentCRate
   // (before, "Charge at 1e6 A for 10 s" ended at SOC 134 and 8e7 degC).
-  const double i_limit = limits::kMaxCurrentCRate * one_c;
+  double i_limit = limits::kMaxCurrentCRate * one_c;
   auto current_error = [&](const ProtocolStep& s, double i, const std::string& what) {
     return InputError(s.where + " \"" + clip_input(s.text) + "\": " + what + " |I| = " + format_value(std::fabs(i)) +
                       " A is more than " + format_value(limits::kMaxCurrentCRate) + " C of cell " +
@@ -246,17 +268,46 @@ ProtocolResult run_protocol(const SimRequest& base, const Protocol& protocol, Pr
     return TrueReading{x.time_s, plant.terminal_voltage(x, i_before, r), i_before, x.temp_k - phys::kCelsiusToKelvin,
                        x.soc};
   };
+  // |I| throughput of the repeat cycle under way [Ah], and the ageing at its end.
+  double cycle_ah = 0.0;
+  auto end_cycle = [&](const ProtocolStep& last) {
+    const RepeatBlock& b = protocol.repeats[last.repeat - 1];
+    const double loss = b.soh_loss_per_cycle + b.soh_loss_per_ah * cycle_ah;
+    cycle_ah = 0.0;
+    if (!(loss > 0.0)) return;
+    now.soh -= loss;
+    try {
+      validate(now, "scenario " + clip_input(sc.id));
+      validate_pair(base.cell, now, "scenario " + clip_input(sc.id));
+    } catch (const InputError& e) {
+      throw InputError(b.where + " \"" + clip_input(b.header) + "\": after cycle " + std::to_string(last.cycle) +
+                       " the SOH is " + format_value(now.soh) + ", which this cell cannot run: " + e.what());
+    }
+    // The aged cell: capacity and resistances at the new SOH; SOC (a fraction of
+    // the capacity), polarization, temperature and time carry over.
+    plant = TheveninPlant(base.cell, plant_conditions(now));
+    a_th = plant.thermal_decay(dt);
+    one_c = one_c_a(base.cell, now);
+    hold_limit = ceiling_current_a(base.cell, now);
+    i_limit = limits::kMaxCurrentCRate * one_c;
+  };
   for (std::size_t k = 0; k < protocol.steps.size(); ++k) {
     const ProtocolStep& s = protocol.steps[k];
+    if (k > 0 && protocol.steps[k - 1].repeat != 0 &&
+        (s.repeat != protocol.steps[k - 1].repeat || s.cycle != protocol.steps[k - 1].cycle))
+      end_cycle(protocol.steps[k - 1]);
     StepSummary sum;
     sum.index = static_cast<std::uint32_t>(k);
     sum.text = s.text;
     sum.kind = s.kind;
     sum.start_s = x.time_s;
+    sum.cycle = s.cycle;
+    sum.soh = now.soh;
     bool by_time = false;
     const std::uint64_t n_max = max_intervals(s, sc, &by_time);
     if (s.kind == StepKind::kController) {
       SimRequest req = base;
+      req.scenario = now;
       req.method = s.method;
       req.record_trace = false;
       req.trace_sink = nullptr;
@@ -286,6 +337,7 @@ ProtocolResult run_protocol(const SimRequest& base, const Protocol& protocol, Pr
       sum.intervals = r.record.steps;
       sum.charge_ah = r.record.throughput_ah;
       sum.energy_wh = seg.energy_wh;
+      cycle_ah += r.record.throughput_ah;  // a controller only charges
       sum.end_reason = seg.end == ChargeSegment::End::kUntil      ? reason_of(s.until[static_cast<std::size_t>(seg.until_met)])
                        : seg.end == ChargeSegment::End::kMaxSteps ? time_reason(s, dt)
                                                                   : segment_reason(seg.end);
@@ -294,14 +346,15 @@ ProtocolResult run_protocol(const SimRequest& base, const Protocol& protocol, Pr
     } else {
       Conditions conds(s, one_c, false);
       const double fixed = s.kind == StepKind::kCharge || s.kind == StepKind::kDischarge
-                               ? (s.set == SetPoint::kPower ? 0.0 : step_current_a(s, base.cell, sc))
+                               ? (s.set == SetPoint::kPower ? 0.0 : step_current_a(s, base.cell, now))
                                : 0.0;
+      if (!(std::fabs(fixed) <= i_limit)) throw current_error(s, fixed, "on the aged cell (SOH " + format_value(now.soh) + "), the current");
       const double power_sign = s.kind == StepKind::kDischarge ? -1.0 : 1.0;
       for (std::uint64_t n = 0;; ++n) {
         if (base.interrupted && (++since_poll & 4095u) == 0 && base.interrupted())
           throw InputError("protocol: interrupted in " + s.where);
         const TrueReading truth = truth_of(i_prev);
-        const Measurement<double> md = read_sensors(truth, noise, pn.next(), sc);
+        const Measurement<double> md = read_sensors(truth, noise, pn.next(), now);
         if (n == 0) conds.start(md);
         if (n > 0) {
           const int hit = conds.met(md);
@@ -348,6 +401,7 @@ ProtocolResult run_protocol(const SimRequest& base, const Protocol& protocol, Pr
         if (trace)
           trace->row({sum.index, truth.time_s, i, truth.v_volt, md.v_volt, md.i_amp, soc_before, md.soc, truth.temp_c});
         sum.charge_ah += i * dt / phys::kSecondsPerHour;
+        cycle_ah += std::fabs(i) * dt / phys::kSecondsPerHour;
         sum.energy_wh += i * 0.5 * (v_start + v_end) * dt / phys::kSecondsPerHour;
         ++sum.intervals;
         i_prev = i;
@@ -359,7 +413,7 @@ ProtocolResult run_protocol(const SimRequest& base, const Protocol& protocol, Pr
     }
     // The reading that ended the step: the next step's first (given back).
     const TrueReading truth = truth_of(i_prev);
-    const Measurement<double> md = read_sensors(truth, noise, pn.next(), sc);
+    const Measurement<double> md = read_sensors(truth, noise, pn.next(), now);
     pn.give_back();
     sum.duration_s = x.time_s - sum.start_s;
     sum.end_v_true_volt = truth.v_volt;
@@ -370,7 +424,9 @@ ProtocolResult run_protocol(const SimRequest& base, const Protocol& protocol, Pr
     sum.end_temp_c = truth.temp_c;
     out.steps.push_back(std::move(sum));
   }
+  if (protocol.steps.back().repeat != 0) end_cycle(protocol.steps.back());
   out.final_state = x;
+  out.final_soh = now.soh;
   return out;
 }
 

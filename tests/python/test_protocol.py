@@ -1,5 +1,6 @@
 """krbms.Protocol: PyBaMM's Experiment phrasing parsed and run (docs/protocols.md)."""
 import json
+import math
 
 import numpy as np
 import pytest
@@ -77,3 +78,26 @@ def test_grid_takes_a_protocol_as_text_or_object():
         krbms.grid(protocol="Chrage with kdo until 80 % SOC", **kw)
     with pytest.raises(TypeError):
         krbms.grid(protocol=3, **kw)
+
+
+def test_repeat_with_ageing_in_python_and_the_cli():
+    text = "Repeat 3 times with ageing 1 % SOH per cycle: Charge at 1 A for 10 minutes; Rest for 1 minute; End repeat"
+    p = krbms.Protocol(text.split("; "))  # a list of steps: the header and 'End repeat' are items too
+    assert str(p) == text and len(p) == 6
+    assert [s["cycle"] for s in p.steps] == [1, 1, 2, 2, 3, 3]
+    r = p.run("RW9", "S1", seed=5)
+    soh0 = krbms.Scenario("S1").soh
+    assert [s["cycle"] for s in r.steps] == [1, 1, 2, 2, 3, 3]
+    assert [round(s["soh"], 12) for s in r.steps] == [round(soh0 - 0.01 * (k // 2), 12) for k in range(6)]
+    assert math.isclose(r.final_soh, soh0 - 0.03, abs_tol=1e-12)
+    out = json.loads(run_cli("simulate", "--protocol", text, "--scenario", "S1", "--seed", "5", "--json").stdout)
+    assert [s["cycle"] for s in out["steps"]] == [1, 1, 2, 2, 3, 3]
+    assert [s["soh"] for s in out["steps"]] == [s["soh"] for s in r.steps]
+    assert out["final_soh"] == r.final_soh
+    table = run_cli("simulate", "--protocol", text, "--scenario", "S1", "--seed", "5").stdout
+    assert "cycle    SOH as written" in table and "SOH 1.0000 at the start, 0.9700 after the last step" in table
+    # Without a Repeat the JSON has neither key.
+    plain = json.loads(run_cli("simulate", "--protocol", "Rest for 2 s", "--json").stdout)
+    assert "final_soh" not in plain and "cycle" not in plain["steps"][0]
+    err = run_cli("simulate", "--protocol", "Repeat 0 times: Rest for 1 s", check=False)
+    assert err.returncode == 3 and "whole number from 1 to 100000" in err.stderr

@@ -78,13 +78,34 @@ struct ProtocolStep {
   std::vector<Until> until;             ///< any one met ends the step; "for" is a kTime condition
   std::string text;                     ///< the step as written
   std::string where;                    ///< e.g. "--protocol step 2", "p.txt:4"
+  /// Inside a "Repeat N times: ...; End repeat" block: the block (1-based
+  /// index into Protocol::repeats) and the cycle (1..N); 0 outside any.
+  std::uint32_t repeat = 0, cycle = 0;
+};
+
+/// "Repeat <N> times [with ageing <x> % SOH per cycle | per Ah]: <steps>; End
+/// repeat": the block's steps run N times in order (Protocol::steps holds
+/// them N times, cycle 1..N). With ageing, the cell's SOH drops by x % (SOH
+/// points) after each cycle, or by x % per Ah the cycle moved through the cell
+/// (the integral of |I|); the plant is rebuilt at the new SOH (capacity
+/// Q_fresh SOH, resistances grown as A2) with its SOC, polarization and
+/// temperature carried over, and every later step runs on the aged cell
+/// (docs/protocols.md "Repeat").
+struct RepeatBlock {
+  std::uint32_t times = 1;
+  double soh_loss_per_cycle = 0.0;  ///< SOH fraction lost after each cycle (0.005 for "0.5 % SOH per cycle")
+  double soh_loss_per_ah = 0.0;     ///< SOH fraction lost per Ah of |I| throughput in the cycle
+  std::string header;               ///< as written before the ':', e.g. "Repeat 10 times"
+  std::string where;
 };
 
 struct Protocol {
   std::vector<ProtocolStep> steps;
+  std::vector<RepeatBlock> repeats;
   /// The controller steps' indices into `steps`.
   std::vector<std::size_t> controller_steps() const;
-  /// The steps as written, joined with "; ".
+  /// The steps as written, joined with "; " (a repeat block once, as
+  /// "<header>: <its steps>; End repeat"): parse_protocol(text()) gives this protocol.
   std::string text() const;
 };
 
@@ -158,6 +179,8 @@ struct StepSummary {
   /// "soc limit" (its current took the true SOC out of [0, 1]).
   std::string end_reason;
   int record = -1;  ///< kController: index into ProtocolResult::records
+  std::uint32_t cycle = 0;  ///< its repeat cycle (ProtocolStep::cycle; 0 outside a repeat)
+  double soh = 1.0;         ///< the cell's SOH while the step ran (lower after ageing cycles)
 };
 
 struct ProtocolResult {
@@ -166,6 +189,7 @@ struct ProtocolResult {
   std::vector<RunRecord> records;       ///< one per controller step, in order (times from the step's start)
   std::uint64_t seed = 0;               ///< the sensor-noise seed (charge_noise_seed of the request)
   PlantState final_state;
+  double final_soh = 1.0;               ///< the SOH after the last step (the scenario's unless a Repeat aged the cell)
 };
 
 /// Runs `protocol` on the plant of `base` (cell, scenario: soc0, ambient,
