@@ -209,6 +209,21 @@ TEST_F(RealDataTest, ValidateOnTheTwinsOwnFileIsBelowItsVoltageNoise) {
   EXPECT_GT(w.rmse_v, 2 * sigma);
 }
 
+TEST_F(RealDataTest, ValidateWithSohKeepsTheDefaultWindowAndSaysTheSohWasGiven) {
+  // issue 28 item 3: --soh changes the plant's SOH, not which window is validated.
+  const std::string path = pulse_twin(0.0);
+  const CliRun plain = run_cli("validate " + path + " --cell RW9 --json");
+  const CliRun given = run_cli("validate " + path + " --cell RW9 --soh 0.9 --json");
+  ASSERT_EQ(plain.code, 0) << plain.out;
+  ASSERT_EQ(given.code, 0) << given.out;
+  const auto a = nlohmann::json::parse(plain.out), b = nlohmann::json::parse(given.out);
+  EXPECT_EQ(a["first_step"], b["first_step"]);
+  EXPECT_EQ(a["last_step"], b["last_step"]);
+  EXPECT_EQ(b["soh"].get<double>(), 0.9);
+  const CliRun text = run_cli("validate " + path + " --cell RW9 --soh 0.9");
+  EXPECT_NE(text.out.find("SOH 0.9000 (--soh)"), std::string::npos) << text.out;
+}
+
 TEST_F(RealDataTest, ValidateRejectsAWindowNotAfterARest) {
   const std::string path = pulse_twin(0.0);
   krbms::ValidationOptions o;

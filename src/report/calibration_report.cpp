@@ -318,6 +318,7 @@ ValidationResult validate_nasa_file(const std::string& path, const CellParams& c
   if (!v) throw InputError(path + ": the validation window data.step(" + std::to_string(first) + "..) was not found");
   ValidationResult r = v->finish();
   r.soh_step = soh_step;
+  r.soh_given = options.soh > 0;
   return r;
 }
 
@@ -329,7 +330,9 @@ std::string validation_summary(const ValidationResult& r, const std::string& pat
     << printf_number("%.3f", r.charge_in_ah) << " Ah in\n";
   o << "start: SOC " << printf_number("%.4f", r.soc0) << " from the last voltage of rest data.step(" << r.rest_step << ") ("
     << printf_number("%.4f", r.v_rest_v) << " V); SOH " << printf_number("%.4f", r.soh)
-    << (r.soh_step ? " (reference discharge data.step(" + std::to_string(r.soh_step) + "))" : std::string(" (no reference discharge before)"))
+    << (r.soh_given  ? std::string(" (--soh)")
+        : r.soh_step ? " (reference discharge data.step(" + std::to_string(r.soh_step) + "))"
+                     : std::string(" (no reference discharge before)"))
     << "\n";
   o << "rmse_mV " << printf_number("%.2f", r.rmse_v * 1e3) << "  max_abs_mV " << printf_number("%.1f", r.max_abs_v * 1e3)
     << "  mean_mV " << printf_number("%+.2f", r.mean_v * 1e3) << "  samples " << r.samples << "  first_step " << r.first_step
@@ -341,7 +344,7 @@ nlohmann::json validation_json(const ValidationResult& r, const std::string& pat
   return {{"file", path},          {"cell", cell_name},          {"rmse_mV", r.rmse_v * 1e3}, {"max_abs_mV", r.max_abs_v * 1e3},
           {"mean_mV", r.mean_v * 1e3}, {"samples", r.samples},   {"first_step", r.first_step}, {"last_step", r.last_step},
           {"start_date", r.start_date}, {"duration_h", r.duration_s / 3600.0}, {"soc0", r.soc0}, {"rest_step", r.rest_step},
-          {"v_rest_v", r.v_rest_v},    {"soh", r.soh},               {"soh_step", r.soh_step},
+          {"v_rest_v", r.v_rest_v},    {"soh", r.soh},               {"soh_step", r.soh_step}, {"soh_given", r.soh_given},
           {"charge_out_ah", r.charge_out_ah}, {"charge_in_ah", r.charge_in_ah}};
 }
 

@@ -69,7 +69,8 @@ struct ValidationResult {
   double soc0 = 0.0, v_rest_v = 0.0;       ///< initial SOC and the rest voltage it came from
   std::size_t rest_step = 0;
   double soh = 1.0;                        ///< plant SOH (last reference discharge before the window / q_fresh)
-  std::size_t soh_step = 0;                ///< that reference discharge (0: none, SOH 1)
+  std::size_t soh_step = 0;                ///< that reference discharge (0: none, SOH 1, or given)
+  bool soh_given = false;                  ///< the SOH was given (validate --soh), not read from the file
   double duration_s = 0.0;
   double charge_in_ah = 0.0, charge_out_ah = 0.0;  ///< measured, over the window
   std::string start_date;
