@@ -99,7 +99,7 @@ T mutated(int only = -1) {
 // must be described in schema.hpp, and this is the one place that says so.
 #if defined(__x86_64__) && defined(__GLIBCXX__)
 static_assert(sizeof(Scenario) == 256, "Scenario changed: describe the new field in include/krbms/sim/schema.hpp");
-static_assert(sizeof(MethodParams<double>) == 392,
+static_assert(sizeof(MethodParams<double>) == 472,
               "a method's parameters changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(CellParams) == 232, "CellParams changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(SupervisorConfig<double>) == 216,
@@ -109,7 +109,7 @@ static_assert(sizeof(SupervisorConfig<double>) == 216,
 TEST(Schema, NamesAreUniqueAndEveryMemberIsDescribed) {
   EXPECT_EQ(schema::fields<Scenario>().size(), 25u);
   // 1 CC-CV + 2 MPC + 18 K-R (gate included) + 1 frozen weights + 5 K-OF + 11 K-DO + 10 EKF.
-  EXPECT_EQ(schema::fields<MethodParams<double>>().size(), 48u);
+  EXPECT_EQ(schema::fields<MethodParams<double>>().size(), 58u);
   std::vector<std::string> names;
   for (const auto& f : schema::fields<Scenario>()) names.push_back(f.name);
   for (const auto& f : schema::fields<MethodParams<double>>()) names.push_back(f.name);
@@ -118,7 +118,7 @@ TEST(Schema, NamesAreUniqueAndEveryMemberIsDescribed) {
   for (const auto& f : schema::fields<MethodParams<double>>()) {
     const std::string n = f.name;
     EXPECT_TRUE(n.rfind("cccv_", 0) == 0 || n.rfind("mpc_", 0) == 0 || n.rfind("kr_", 0) == 0 ||
-                n.rfind("gate", 0) == 0 || n.rfind("kof_", 0) == 0 || n.rfind("kdo_", 0) == 0 ||
+                n.rfind("gate", 0) == 0 || n.rfind("kof_", 0) == 0 || n.rfind("kdo_", 0) == 0 || n.rfind("kad_", 0) == 0 ||
                 n.rfind("ekf_", 0) == 0)
         << n << ": a method parameter is named with its controller's prefix";
   }
@@ -327,6 +327,16 @@ const CField kCFields[] = {
     {"kdo_max_rate_factor", KRBMS_METHOD_KDO, [](krbms_params& p, double v) { p.kdo_max_rate_factor = v; return true; }},
     {"kdo_sigma_v_volt", KRBMS_METHOD_KDO, [](krbms_params& p, double v) { p.kdo_sigma_v_volt = v; return true; }},
     {"kdo_sigma_soc", KRBMS_METHOD_KDO, [](krbms_params& p, double v) { p.kdo_sigma_soc = v; return true; }},
+    {"kad_margin_v", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_margin_v = v; return true; }},
+    {"kad_horizon_s", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_horizon_s = v; return true; }},
+    {"kad_q_ohm2_per_s", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_q_ohm2_per_s = v; return true; }},
+    {"kad_q_offset_v2_per_s", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_q_offset_v2_per_s = v; return true; }},
+    {"kad_prior_ohm", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_prior_ohm = v; return true; }},
+    {"kad_prior_offset_v", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_prior_offset_v = v; return true; }},
+    {"kad_soft_start_frac", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_soft_start_frac = v; return true; }},
+    {"kad_r_floor_frac", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_r_floor_frac = v; return true; }},
+    {"kad_soc_gain", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_soc_gain = v; return true; }},
+    {"kad_sigma_v_volt", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_sigma_v_volt = v; return true; }},
 };
 
 krbms_params c_params(krbms_method method) {

@@ -70,7 +70,8 @@ static_assert(kMethodTable[c_method_index(KRBMS_METHOD_CCCV)].kind == Controller
                   kMethodTable[c_method_index(KRBMS_METHOD_KR_NO_SOH)].kr_feature_mask == kMaskNoSoh &&
                   kMethodTable[c_method_index(KRBMS_METHOD_KR_GATED)].kr_gate && kMethodTable[c_method_index(KRBMS_METHOD_KR_FROZEN)].kr_frozen &&
                   kMethodTable[c_method_index(KRBMS_METHOD_KOF)].kind == ControllerKind::kKof &&
-                  kMethodTable[c_method_index(KRBMS_METHOD_KDO)].kind == ControllerKind::kKdo,
+                  kMethodTable[c_method_index(KRBMS_METHOD_KDO)].kind == ControllerKind::kKdo &&
+                  kMethodTable[c_method_index(KRBMS_METHOD_KAD)].kind == ControllerKind::kKad,
               "krbms_core.h's krbms_method values name other rows of kMethodTable");
 
 /// What lives inside the caller's opaque storage.
@@ -350,6 +351,11 @@ void weights_into(const KofController<S>& k, D* d) noexcept {
 }
 template <class S, class D>
 void weights_into(const KdoController<S>& k, D* d) noexcept {
+  d->kof_r_extra_ohm = k.extra_resistance();
+  d->kdo_offset_v = k.offset_v();
+}
+template <class S, class D>
+void weights_into(const KadController<S>& k, D* d) noexcept {
   d->kof_r_extra_ohm = k.extra_resistance();
   d->kdo_offset_v = k.offset_v();
 }

@@ -54,6 +54,7 @@ MethodParams<double> bms_sensor_params(const MethodParams<double>& p, const Scen
   q.ekf.sigma_soc *= s.noise_scale;
   q.kdo.sigma_v_volt *= s.noise_scale;
   q.kdo.sigma_soc *= s.noise_scale;
+  q.kad.sigma_v_volt *= s.noise_scale;
   return q;
 }
 

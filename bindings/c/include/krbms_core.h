@@ -42,7 +42,7 @@
 extern "C" {
 #endif
 
-#define KRBMS_CORE_API_VERSION 2 /* 2: krbms_params fields in schema order (issue 26) */
+#define KRBMS_CORE_API_VERSION 3 /* 3: KRBMS_METHOD_KAD and its kad_* fields (issue 27); 2: krbms_params fields in schema order (issue 26) */
 
 /** Capacity of the believed OCV(SOC) table. */
 #define KRBMS_OCV_MAX_POINTS 64
@@ -93,7 +93,8 @@ typedef enum krbms_method {
   KRBMS_METHOD_KR_FROZEN = 8,   /**< "kr_frozen": KR_full with fixed read-out weights kr_frozen_w2 */
   KRBMS_METHOD_KOF = 9,         /**< "kof": offset-free K step, eK as an extra resistance */
   KRBMS_METHOD_KDO = 10,        /**< "kdo" (alias "recommended"): K step with a disturbance observer */
-  KRBMS_METHOD_COUNT = 11
+  KRBMS_METHOD_KAD = 11,        /**< "kad": K step with an augmented disturbance model (issue 27) */
+  KRBMS_METHOD_COUNT = 12
 } krbms_method;
 
 /** Result codes. krbms_status_string() gives a one-line description. */
@@ -125,13 +126,15 @@ typedef enum krbms_status {
  * KRBMS_CORE_CONFIGS names the configs in krbms_params, in order. */
 #define KRBMS_CONFIG_FIELDS_ONLY 1
 #include "krbms/control/cccv_config.h"
+#include "krbms/control/kad_config.h"
 #include "krbms/control/kdo_config.h"
 #include "krbms/control/kof_config.h"
 #include "krbms/control/kr_config.h"
 #include "krbms/control/mpc_config.h"
 #undef KRBMS_CONFIG_FIELDS_ONLY
 #define KRBMS_CORE_CONFIGS(X) \
-  X(cccv, KRBMS_CCCV_FIELDS) X(mpc, KRBMS_MPC_FIELDS) X(kr, KRBMS_KR_FIELDS) X(kof, KRBMS_KOF_FIELDS) X(kdo, KRBMS_KDO_FIELDS)
+  X(cccv, KRBMS_CCCV_FIELDS) X(mpc, KRBMS_MPC_FIELDS) X(kr, KRBMS_KR_FIELDS) X(kof, KRBMS_KOF_FIELDS) X(kdo, KRBMS_KDO_FIELDS) \
+      X(kad, KRBMS_KAD_FIELDS)
 #define KRBMS_C_REAL_DOUBLE(name, member, def, unit, range, doc) double name;
 #define KRBMS_C_REAL_FLOAT(name, member, def, unit, range, doc) float name;
 #define KRBMS_C_INT(name, member, cxx_type, c_type, def, unit, range, doc) c_type name;
@@ -214,8 +217,8 @@ typedef struct krbms_diagnostics {
   double gate;            /**< kr_gated: the gate's last value; 1 otherwise */
   int n_weights;          /**< 16 (reservoir), 8 (linear) or 0 */
   double weights[KRBMS_MAX_WEIGHTS];  /**< the current read-out weights w2 */
-  double kof_r_extra_ohm; /**< kof, kdo: the identified extra series resistance; 0 otherwise */
-  double kdo_offset_v;    /**< kdo: the identified voltage offset; 0 otherwise */
+  double kof_r_extra_ohm; /**< kof, kdo, kad: the identified extra series resistance; 0 otherwise */
+  double kdo_offset_v;    /**< kdo, kad: the identified voltage offset; 0 otherwise */
   uint32_t state_bytes;   /**< sizeof of this method's controller state */
 } krbms_diagnostics;
 

@@ -25,6 +25,7 @@
 
 #include "krbms/control/cccv_config.h"
 #include "krbms/control/ekf_config.h"
+#include "krbms/control/kad_config.h"
 #include "krbms/control/kdo_config.h"
 #include "krbms/control/kof_config.h"
 #include "krbms/control/kr_config.h"
@@ -41,6 +42,7 @@ enum class ControllerKind : std::uint8_t {
   kKrLinear,  ///< KrController<S, KrHead::kLinear>
   kKof,       ///< KofController
   kKdo,       ///< KdoController
+  kKad,       ///< KadController
   kEkf,       ///< EkfController (control/ekf.hpp; host only)
   kOracle,    ///< the oracle: knows the plant, built by simulate() (sim/simulate.cpp)
 };
@@ -48,7 +50,7 @@ enum class ControllerKind : std::uint8_t {
 /// Every method's configuration: (member, struct), in schema order (the
 /// order of TOML keys, CLI flags and Python keywords; each config's
 /// describe_<member>() is in its header).
-#define KRBMS_METHOD_CONFIGS(X) X(cccv, CccvConfig) X(mpc, MpcConfig) X(kr, KrConfig) X(kof, KofConfig) X(kdo, KdoConfig) X(ekf, EkfConfig)
+#define KRBMS_METHOD_CONFIGS(X) X(cccv, CccvConfig) X(mpc, MpcConfig) X(kr, KrConfig) X(kof, KofConfig) X(kdo, KdoConfig) X(kad, KadConfig) X(ekf, EkfConfig)
 
 /// One member per config of KRBMS_METHOD_CONFIGS.
 template <class S>
@@ -101,6 +103,9 @@ inline constexpr MethodSpec kMethodTable[] = {
      ControllerKind::kKof, kMaskAll, false, false, 9, nullptr},
     {"kdo", "K-DO", "krbms's K step with a disturbance observer: extra resistance and offset (docs/near-oracle.md)",
      ControllerKind::kKdo, kMaskAll, false, false, 10, nullptr},
+    {"kad", "K-AD", "krbms's K step with an augmented disturbance model: missed RC polarization identified online, "
+     "voltage predicted over a horizon (docs/near-oracle.md)",
+     ControllerKind::kKad, kMaskAll, false, false, 11, nullptr},
     {"ekf", "EKF", "joint EKF (Plett 2004) re-identifying SOC, V1, V2, R0; K step on the re-identified model",
      ControllerKind::kEkf, kMaskAll, false, false, kNoCMethod, nullptr},
     {"oracle", "Oracle", "knows the true plant and state, no noise: the physical bound", ControllerKind::kOracle,
@@ -195,6 +200,7 @@ KrConfig<S> kr_variant_config(const MethodSpec& m, KrConfig<S> cfg) noexcept {
 #define KRBMS_CONTROL_METHOD_TABLE_CLASSES_HPP
 #include "krbms/control/cccv.hpp"
 #include "krbms/control/ekf.hpp"
+#include "krbms/control/kad.hpp"
 #include "krbms/control/kdo.hpp"
 #include "krbms/control/kof.hpp"
 #include "krbms/control/konly.hpp"
@@ -230,6 +236,9 @@ ConfigStatus build_controller(const MethodSpec& m, const EcmModel<S>& model, con
     case ControllerKind::kKdo:
       if ((s = KdoController<S>::check(model, ctx, c.kdo)) != ConfigStatus::kOk) return s;
       return made(place.template make<KdoController<S>>(model, ctx, c.kdo));
+    case ControllerKind::kKad:
+      if ((s = KadController<S>::check(model, ctx, c.kad)) != ConfigStatus::kOk) return s;
+      return made(place.template make<KadController<S>>(model, ctx, c.kad));
     case ControllerKind::kEkf:
       if ((s = EkfController<S>::check(model, ctx, c.ekf)) != ConfigStatus::kOk) return s;
       return made(place.template make<EkfController<S>>(model, ctx, c.ekf));
@@ -277,6 +286,7 @@ constexpr decltype(auto) visit_core_kind(ControllerKind k, F&& f) noexcept {
     case ControllerKind::kKrLinear: return f(TypeTag<KrController<S, KrHead::kLinear>>{});
     case ControllerKind::kKof: return f(TypeTag<KofController<S>>{});
     case ControllerKind::kKdo: return f(TypeTag<KdoController<S>>{});
+    case ControllerKind::kKad: return f(TypeTag<KadController<S>>{});
     default: return f(TypeTag<KrController<S, KrHead::kReservoir>>{});  // kKrFull
   }
 }

@@ -114,7 +114,7 @@ void describe_scenario(Sc& s, V& v) {
   v.number("soc_bias", s.soc_bias, "", closed(-0.5, 0.5), "added to every SOC reading (A41)");
   v.number("temp_bias_c", s.temp_bias_c, "degC", closed(-50.0, 50.0), "added to every temperature reading (A41)");
   v.flag("noise_known", s.noise_known,
-         "the BMS is configured with the actual sensor noise (ekf and kdo sensor sigmas x noise_scale) (A41)");
+         "the BMS is configured with the actual sensor noise (ekf, kdo and kad sensor sigmas x noise_scale) (A41)");
   v.text("belief_cell", s.belief_cell,
          "believe this built-in cell's literature parameters instead of the plant's own (empty: the plant's) (A41)");
   v.choice("belief", s.belief, kBeliefChoices, "where the controller's believed ECM is taken (A10)");

@@ -1,0 +1,215 @@
+// K-AD ("K step with an augmented disturbance model"; issue 27): the K step
+// on the believed ECM plus a model of what the believed ECM misses, identified
+// online and used to predict the voltage before it reaches the limit.
+//
+// Why K-DO is not enough (issue 27, docs/near-oracle.md): K-DO takes the
+// residual eK as an extra series resistance r_x and an offset d, both learned
+// by first-order averages. When 4.20 V is reached while the polarization the
+// believed model misses is still building (a cold or aged cell, a low SOC0, a
+// higher-resistance cell), r_x lags the residual and the true voltage rises
+// tens of mV above the limit (97 mV on RW9 S5 at 5 degC).
+//
+// The disturbance model (offset-free MPC's augmented disturbance, Pannocchia
+// & Rawlings 2003; Maeder, Borrelli & Morari 2009): the residual is a linear
+// system driven by the current the BMS applies,
+//   eK(t) = dR0 I(t-1) + dR1 u1(t) + dR2 u2(t) + d,
+//   u_j(t) = a_j u_j(t-1) + (1 - a_j) I(t-1),  a_j = exp(-dt / (R_j,m C_j,m)),
+// i.e. the believed model's own RC modes with unknown extra resistances dR0,
+// dR1, dR2 and a slow offset d (a wrong OCV, a biased SOC). theta = (dR0, dR1,
+// dR2, d) is estimated by a Kalman filter with a random-walk model (each
+// resistance may drift by q_ohm2_per_s, as Arrhenius does while the cell
+// warms), so the missed polarization is a state with its own dynamics, not a
+// lagging average.
+//
+// The current: the largest I in [0, I_max] whose predicted true voltage stays
+// at V_target - margin at the start of the interval (the ohmic jump) and at
+// constant current over the next horizon_s (one control period at least):
+//   V(t + n dt | I) = OCV(SOC_obs) + n dt dOCV/dQ I
+//                     + a1^n V1 + (1 - a1^n) R1,m I + a2^n V2 + (1 - a2^n) R2,m I + (R0,m + dR0) I
+//                     + dR1 [a1^n u1 + (1 - a1^n) I] + dR2 [a2^n u2 + (1 - a2^n) I] + d,
+// linear in I, so each n gives a bound (V_target - margin - a_n) / b_n. Its
+// slope b_n is floored at r_floor_frac R0,m (no cell has a negative
+// resistance; the split between dR0 and d is weakly identified at a constant
+// current). The first step, before anything is identified, runs at
+// soft_start_frac I_max: its response identifies dR0 at the onset.
+// Firmware rules: no heap, no exceptions, float or double, finite output in
+// [0, I_max] for any input (a non-finite or non-positive-definite filter
+// state restarts the filter from its prior).
+#pragma once
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include "krbms/base/constants.hpp"
+#include "krbms/control/kad_config.h"
+#include "krbms/control/observer.hpp"
+
+namespace krbms {
+
+template <class S>
+class KadController final : public Controller<S> {
+ public:
+  static constexpr int kP = 4;  ///< dR0, dR1, dR2, d
+
+  KadController(const EcmModel<S>& model, const ChargeContext<S>& ctx, const KadConfig<S>& cfg) noexcept
+      : obs_(model, ctx.dt_s), ctx_(ctx), cfg_(cfg) {
+    const S dt = ctx.dt_s;
+    q_[0] = q_[1] = q_[2] = cfg.q_ohm2_per_s * dt;
+    q_[3] = cfg.q_offset_v2_per_s * dt;
+    r_var_ = cfg.sigma_v_volt * cfg.sigma_v_volt;
+    steps_ahead_ = static_cast<int>(std::ceil(static_cast<double>(cfg.horizon_s / dt) - 1e-9));
+    if (steps_ahead_ < 1) steps_ahead_ = 1;
+    if (steps_ahead_ > kMaxStepsAhead) steps_ahead_ = kMaxStepsAhead;
+    reset();
+  }
+
+  static ConfigStatus check(const EcmModel<S>& model, const ChargeContext<S>& ctx, const KadConfig<S>& cfg) noexcept {
+    const ConfigStatus s = check_model_context(model, ctx);
+    if (s != ConfigStatus::kOk) return s;
+    const S pos[] = {cfg.q_ohm2_per_s, cfg.q_offset_v2_per_s, cfg.prior_ohm, cfg.prior_offset_v, cfg.sigma_v_volt};
+    for (S p : pos)
+      if (!finite_positive(p)) return ConfigStatus::kBadParameter;
+    const S unit[] = {cfg.soft_start_frac, cfg.r_floor_frac, cfg.soc_gain};
+    for (S g : unit)
+      if (!finite_positive(g) || g > S(1)) return ConfigStatus::kBadParameter;
+    if (!std::isfinite(static_cast<double>(cfg.margin_v)) || cfg.margin_v < S(0)) return ConfigStatus::kBadParameter;
+    if (!std::isfinite(static_cast<double>(cfg.horizon_s)) || cfg.horizon_s < S(0) || cfg.horizon_s > S(3600))
+      return ConfigStatus::kBadParameter;
+    return ConfigStatus::kOk;
+  }
+
+  void reset() noexcept override {
+    obs_.reset();
+    restart_filter();
+    u1_ = u2_ = i_prev_ = S(0);
+    started_ = false;
+    counters_ = {};
+  }
+
+  StepResult<S> step(const Measurement<S>& m) noexcept override {
+    StepResult<S> out;
+    if (!admit_reading(m, counters_, out)) {
+      obs_.propagate(S(0));
+      advance_features(S(0));
+      return out;
+    }
+    const S ek = m.v_volt - obs_.predict_voltage(m.soc);
+    learn(ek);
+    obs_.correct(m.soc, cfg_.soc_gain);
+    const S i = choose_current();
+    const S ik_model = obs_.k_current(ctx_.v_target_volt);
+    if (i >= ctx_.i_max_amp) out.flags |= kFlagIkSatHigh;
+    if (!(i > S(0))) out.flags |= kFlagIkSatLow;
+    obs_.propagate(i);
+    advance_features(i);
+    started_ = true;
+    out.current_a = i;
+    out.i_k_a = clamp_safe(ik_model, S(0), ctx_.i_max_amp);
+    out.r_a = i - out.i_k_a;  // the correction relative to the plain K step
+    out.ek_v = ek;
+    out.soc_obs = obs_.soc();
+    return out;
+  }
+
+  /// The identified extra resistances dR0, dR1, dR2 [Ohm] and offset d [V].
+  const S* theta() const noexcept { return th_; }
+  S extra_resistance() const noexcept { return th_[0] + th_[1] + th_[2]; }
+  S offset_v() const noexcept { return th_[3]; }
+  ControllerCounters counters() const noexcept override { return counters_; }
+  Estimates<S> estimates() const noexcept override {
+    Estimates<S> e = observer_estimates(obs_);
+    e.r_extra_ohm = extra_resistance();
+    e.r0_ohm = obs_.model().r0_ohm + th_[0];
+    e.offset_v = th_[3];
+    return e;
+  }
+
+ private:
+  static constexpr int kMaxStepsAhead = 3600;
+
+  void restart_filter() noexcept {
+    for (int i = 0; i < kP; ++i) {
+      th_[i] = S(0);
+      for (int j = 0; j < kP; ++j) p_[i][j] = S(0);
+    }
+    p_[0][0] = p_[1][1] = p_[2][2] = cfg_.prior_ohm * cfg_.prior_ohm;
+    p_[3][3] = cfg_.prior_offset_v * cfg_.prior_offset_v;
+  }
+
+  /// The Kalman update of theta on this residual (features: the current of
+  /// the last interval, the two filtered currents, 1).
+  void learn(S ek) noexcept {
+    const S h[kP] = {i_prev_, u1_, u2_, S(1)};
+    for (int i = 0; i < kP; ++i) p_[i][i] += q_[i];
+    S ph[kP];
+    S s = r_var_, pred = S(0);
+    for (int i = 0; i < kP; ++i) {
+      S acc = S(0);
+      for (int j = 0; j < kP; ++j) acc += p_[i][j] * h[j];
+      ph[i] = acc;
+      s += h[i] * acc;
+      pred += h[i] * th_[i];
+    }
+    const S innov = ek - pred;
+    if (!(s > S(0)) || !std::isfinite(static_cast<double>(innov))) {
+      restart_filter();
+      return;
+    }
+    bool ok = true;
+    for (int i = 0; i < kP; ++i) {
+      th_[i] += ph[i] / s * innov;
+      for (int j = 0; j < kP; ++j) p_[i][j] -= ph[i] * ph[j] / s;
+      ok = ok && std::isfinite(static_cast<double>(th_[i])) && p_[i][i] > S(0);
+    }
+    if (!ok) restart_filter();
+  }
+
+  S choose_current() const noexcept {
+    const EcmModel<S>& md = obs_.model();
+    const S aim = ctx_.v_target_volt - cfg_.margin_v;
+    const S soc = obs_.soc(), ocv = md.ocv(soc), v1 = obs_.v1(), v2 = obs_.v2();
+    const S b_floor = cfg_.r_floor_frac * md.r0_ohm;
+    S best = ctx_.i_max_amp;
+    auto bound = [&](S a, S b) {
+      b = std::max(b, b_floor);
+      best = std::min(best, (aim - a) / b);
+    };
+    // The start of the interval: the ohmic jump on the present polarization.
+    bound(ocv + v1 + v2 + th_[1] * u1_ + th_[2] * u2_ + th_[3], md.r0_ohm + th_[0]);
+    // Constant current over the horizon (SOC moves by I dt / Q per step).
+    const S soc_up = std::min(S(1), soc + S(0.01));
+    const S docv_per_step = soc_up > soc ? (md.ocv(soc_up) - ocv) / (soc_up - soc) * ctx_.dt_s /
+                                               (S(phys::kSecondsPerHour) * md.q_ah)
+                                         : S(0);
+    const S a1 = obs_.a1(), a2 = obs_.a2();
+    S a1n = S(1), a2n = S(1);
+    for (int n = 1; n <= steps_ahead_; ++n) {
+      a1n *= a1;
+      a2n *= a2;
+      const S a = ocv + a1n * v1 + a2n * v2 + th_[1] * a1n * u1_ + th_[2] * a2n * u2_ + th_[3];
+      const S b = md.r0_ohm + th_[0] + (S(1) - a1n) * (md.r1_ohm + th_[1]) + (S(1) - a2n) * (md.r2_ohm + th_[2]) +
+                  docv_per_step * static_cast<S>(n);
+      bound(a, b);
+    }
+    if (!started_) best = std::min(best, cfg_.soft_start_frac * ctx_.i_max_amp);
+    return clamp_safe(best, S(0), ctx_.i_max_amp);
+  }
+
+  void advance_features(S i) noexcept {
+    const S a1 = obs_.a1(), a2 = obs_.a2();
+    u1_ = a1 * u1_ + (S(1) - a1) * i;
+    u2_ = a2 * u2_ + (S(1) - a2) * i;
+    i_prev_ = i;
+  }
+
+  EcmObserver<S> obs_;
+  ChargeContext<S> ctx_;
+  KadConfig<S> cfg_;
+  S th_[kP] = {}, p_[kP][kP] = {}, q_[kP] = {};
+  S r_var_ = 0, u1_ = 0, u2_ = 0, i_prev_ = 0;
+  int steps_ahead_ = 1;
+  bool started_ = false;
+  ControllerCounters counters_{};
+};
+
+}  // namespace krbms
