@@ -218,6 +218,22 @@ TEST(Lut, EvenGridSegmentEqualsTheBisection) {
       ASSERT_EQ(even.segment(q), lo) << q;
     }
   }
+  // The same grid in float (a float controller's believed OCV) is off its
+  // even points by its rounding alone: still the O(1) guess, and the same
+  // segments as the bisection.
+  Lut<float> evenf;
+  ASSERT_TRUE(evenf.assign(c.ocv.soc.data(), c.ocv.v_volt.data(), static_cast<int>(c.ocv.soc.size())));
+  ASSERT_GT(evenf.inv_spacing, 0.0f);
+  Lut<float> bisectf = evenf;
+  bisectf.inv_spacing = 0.0f;
+  for (double qd : queries(c.ocv.soc)) {
+    const float q = static_cast<float>(qd);
+    EXPECT_EQ(evenf(q), bisectf(q)) << q;
+    if (q > evenf.x[0] && q < evenf.x[evenf.n - 1]) {
+      const int lo = static_cast<int>(std::upper_bound(evenf.x, evenf.x + evenf.n, q) - evenf.x) - 1;
+      ASSERT_EQ(evenf.segment(q), lo) << q;
+    }
+  }
   // A grid that is not even is detected (and then bisected).
   const double xs[] = {0.0, 0.1, 0.5, 1.0}, ys[] = {3.0, 3.5, 3.8, 4.2};
   Lut<double> uneven;

@@ -10,14 +10,24 @@
 namespace krbms {
 
 /// (n - 1) / (x[n-1] - x[0]) when the strictly increasing grid x[0..n-1] is
-/// evenly spaced to within 1e-6 of a spacing, else 0 (see segment_index).
+/// evenly spaced to within 1e-6 of a spacing plus the rounding of S (a few
+/// ulps of the grid's largest |x|), else 0 (see segment_index). The rounding
+/// allowance matters for float: a 0.02-spaced SOC grid stored in float is
+/// off its even points by up to ~3e-8 (1.5e-6 of a spacing), and without the
+/// allowance every float table fell back to the bisection (six dependent
+/// compare-and-move steps per lookup, two lookups per K-R step). The guess
+/// is only a starting point: segment_index corrects it to the exact segment
+/// either way, so the value looked up does not depend on this test.
 template <class S>
 S even_inv_spacing(const S* x, int n) noexcept {
   if (n < 2) return S(0);
   const double h = (static_cast<double>(x[n - 1]) - static_cast<double>(x[0])) / (n - 1);
   if (!(h > 0.0)) return S(0);
+  const double ulp = sizeof(S) >= sizeof(double) ? 0x1.0p-52 : 0x1.0p-23;
+  const double tol = 1e-6 * h + 8.0 * ulp * fm::fmax(fm::fabs(static_cast<double>(x[0])), fm::fabs(static_cast<double>(x[n - 1])));
+  if (!(tol < 0.25 * h)) return S(0);  // a grid too fine for S to tell its points apart reliably
   for (int k = 1; k < n - 1; ++k)
-    if (!(fm::fabs(static_cast<double>(x[k]) - (static_cast<double>(x[0]) + k * h)) <= 1e-6 * h)) return S(0);
+    if (!(fm::fabs(static_cast<double>(x[k]) - (static_cast<double>(x[0]) + k * h)) <= tol)) return S(0);
   return static_cast<S>(1.0 / h);
 }
 
