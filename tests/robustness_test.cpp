@@ -58,13 +58,33 @@ TEST(MismatchClasses, EachChangesExactlyTheFieldItNames) {
     const double t = c.id == "tilt+20mV" ? 0.02 : c.id == "tilt-20mV" || c.id == "worst" ? -0.02 : 0.0;
     for (double soc : {0.1, 0.5, 0.9})
       EXPECT_NEAR(b.m.ocv(soc) - b0.m.ocv(soc), o + t * (soc - 0.5) / 0.8, 1e-12) << c.id << " at " << soc;
-    // The plant: only the drift changes it (at t = 0 it is the same cell).
+    // The operating classes of issue 27 change one operating field each, to the value their id names.
+    Scenario back = s;
+    bool operating = true;
+    if (c.id.rfind("amb", 0) == 0) {
+      EXPECT_EQ(s.t_amb_c, std::stod(c.id.substr(3))) << c.id;
+      back.t_amb_c = base.t_amb_c;
+    } else if (c.id == "soh-0.1") {
+      EXPECT_NEAR(s.soh, base.soh - 0.1, 1e-15);
+      back.soh = base.soh;
+    } else if (c.id.rfind("soc0=", 0) == 0) {
+      EXPECT_EQ(s.soc0, std::stod(c.id.substr(5))) << c.id;
+      back.soc0 = base.soc0;
+    } else if (c.id == "dt5s") {
+      EXPECT_EQ(s.dt_s, 5.0);
+      back.dt_s = base.dt_s;
+    } else {
+      operating = false;
+    }
+    // The plant: among the belief classes only the drift changes it (at t = 0 it is the same cell).
     const TheveninPlant plant(cell, plant_conditions(s));
     const double late = 0.9 * nominal_charge_s(s);
     const double drift = c.id == "drift+30%" || c.id == "worst" ? 0.30 : 0.0;
-    EXPECT_NEAR(plant.resistances(298.15, late).r0_ohm / plant0.resistances(298.15, late).r0_ohm, 1.0 + drift * 0.9,
-                1e-12)
-        << c.id;
+    if (!operating) {
+      EXPECT_NEAR(plant.resistances(298.15, late).r0_ohm / plant0.resistances(298.15, late).r0_ohm, 1.0 + drift * 0.9,
+                  1e-12)
+          << c.id;
+    }
     // The sensors: noise scale and biases only where named.
     EXPECT_EQ(s.noise_scale, c.id == "noise4x" || c.id == "worst" ? 4.0 : 1.0) << c.id;
     EXPECT_EQ(s.soc_bias, c.id == "soc+3%" ? 0.03 : c.id == "soc-3%" || c.id == "worst" ? -0.03 : 0.0) << c.id;
@@ -73,7 +93,6 @@ TEST(MismatchClasses, EachChangesExactlyTheFieldItNames) {
     EXPECT_EQ(b.bms.kdo.sigma_v_volt, b0.bms.kdo.sigma_v_volt * s.noise_scale) << c.id;
     EXPECT_EQ(b.bms.ekf.sigma_soc, b0.bms.ekf.sigma_soc * s.noise_scale) << c.id;
     // Nothing else of the scenario moves.
-    Scenario back = s;
     back.ocv_offset_v = base.ocv_offset_v;
     back.ocv_tilt_v = base.ocv_tilt_v;
     back.capacity_belief_frac = base.capacity_belief_frac;
@@ -249,8 +268,10 @@ TEST(Robustness, RowsClassesAndVerdictsFollowFromTheRuns) {
   s.threads = 2;
   const RobustnessResult r = run_robustness(s);
   const std::size_t n_methods = robustness_methods().size();
-  // 14 synthetic classes x 3 scenarios on RW9, plus the real cell in S1 and S3.
-  EXPECT_EQ(r.rows.size(), (14 * 3 + 2) * n_methods);
+  // 14 belief classes and 8 operating classes x 3 scenarios on RW9, but amb5C in S3 (S3 is at 5 degC: its
+  // clean row), plus the real cell in S1 and S3.
+  EXPECT_EQ(r.rows.size(), (14 * 3 + 8 * 3 - 1 + 2) * n_methods);
+  for (const auto& x : r.rows) EXPECT_FALSE(x.mismatch == "amb5C" && x.scenario == "S3");
   EXPECT_EQ(r.classes.size(), mismatch_classes().size() * n_methods);
   EXPECT_EQ(r.verdicts.size(), mismatch_classes().size());
   std::set<std::string> ids;
@@ -275,10 +296,11 @@ TEST(Robustness, RowsClassesAndVerdictsFollowFromTheRuns) {
   EXPECT_DOUBLE_EQ(row->p95_ov_mV, std::max(ov[0], ov[1]));  // nearest rank of 2: the larger
   EXPECT_DOUBLE_EQ(row->t80_over_oracle, ((t80[0] + t80[1]) / 2) / ((t80_oracle[0] + t80_oracle[1]) / 2));
   EXPECT_EQ(row->goal_met, row->p95_ov_mV <= kGoalP95OvMv && row->t80_over_oracle <= kGoalT80Ratio);
-  // The oracle never overshoots; the clean class is the paper's scenario itself.
+  // The oracle never overshoots (beyond the rounding of its root search: 1e-15 V in the cold
+  // classes); the clean class is the paper's scenario itself.
   for (const auto& x : r.rows)
     if (x.method == "oracle") {
-      EXPECT_EQ(x.p95_ov_mV, 0.0) << x.mismatch;
+      EXPECT_LE(x.p95_ov_mV, 1e-9) << x.mismatch;
     }
   for (const auto& run : r.parts[0].runs) EXPECT_NE(run.scenario, "S1-clean");
 }

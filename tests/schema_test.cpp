@@ -368,6 +368,7 @@ std::string method_of(const std::string& name) {
   if (name.rfind("mpc_", 0) == 0) return "mpc";
   if (name.rfind("kof_", 0) == 0) return "kof";
   if (name.rfind("kdo_", 0) == 0) return "kdo";
+  if (name.rfind("kad_", 0) == 0) return "kad";
   if (name.rfind("ekf_", 0) == 0) return "ekf";
   return "kr_gated";  // kr_ and gate_: every K-R check, the gate's included
 }

@@ -264,7 +264,8 @@ PanelPlot residual_figure(const ResidualResult& r) {
 
 BarPlot robustness_figure(const RobustnessResult& r) {
   BarPlot b;
-  b.title = "14 mismatch classes at the paper's operating point: p95 overshoot over every cell, scenario and trial of a class\n(" +
+  b.title = std::to_string(mismatch_classes().size()) +
+            " mismatch and operating classes: p95 overshoot over every cell, scenario and trial of a class\n(" +
             std::to_string(r.trials) + " trials per row)";
   b.ylabel = "p95 peak voltage above 4.20 V [mV] (log axis; 0 mV drawn as a stub at 0.1 mV)";
   b.xlabel = "mismatch class (the codes: caption and docs/near-oracle.md)";

@@ -110,6 +110,18 @@ const std::vector<MismatchClass>& mismatch_classes() {
       {"worst", "all at once, each at its worse sign (OCV -20 mV, tilt -20 mV, capacity +10 %, SOC -3 %, T +3 degC, "
                 "4x noise, +30 % drift)",
        worst_case},
+      // issue 27: operating conditions where 4.20 V comes early, while the
+      // polarization the belief misses is still building (cold, aged and
+      // cold at S5, a higher SOH loss, a half-charged start) and longer
+      // control periods.
+      {"amb-10C", "ambient -10 degC (the belief stays at 25 degC)", [](Scenario& x) { x.t_amb_c = -10.0; }},
+      {"amb0C", "ambient 0 degC", [](Scenario& x) { x.t_amb_c = 0.0; }},
+      {"amb5C", "ambient 5 degC (S5: aged and cold; S3 is at 5 degC already and is left out)", [](Scenario& x) { x.t_amb_c = 5.0; }},
+      {"amb10C", "ambient 10 degC", [](Scenario& x) { x.t_amb_c = 10.0; }},
+      {"soh-0.1", "SOH 0.1 below the scenario's (S1 and S3 0.9, S5 0.7)", [](Scenario& x) { x.soh -= 0.1; }},
+      {"soc0=0.3", "the charge starts at SOC 0.3", [](Scenario& x) { x.soc0 = 0.3; }},
+      {"soc0=0.5", "the charge starts at SOC 0.5", [](Scenario& x) { x.soc0 = 0.5; }},
+      {"dt5s", "control period 5 s (the plant and sensors too)", [](Scenario& x) { x.dt_s = 5.0; }},
       {"rw26-lit", "plant: the real cell RW26 (calibrated from NASA data); belief: the literature RW9",
        [](Scenario& x) {
          x.belief_cell = kRealCellBelief;
@@ -121,7 +133,7 @@ const std::vector<MismatchClass>& mismatch_classes() {
 }
 
 const std::vector<std::string>& robustness_methods() {
-  static const std::vector<std::string> m = {"oracle", "konly", "kr", "kr_linear", "mpc", "kof", "ekf", "kdo"};
+  static const std::vector<std::string> m = {"oracle", "konly", "kr", "kr_linear", "mpc", "kof", "ekf", "kdo", "kad"};
   return m;
 }
 
@@ -131,8 +143,9 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
   if (trials > 0) s.trials = trials;
   RobustnessResult out;
   out.name = "robustness";
-  out.title = "Beyond the paper: 14 mismatch classes at the paper's operating point (OCV, capacity, SOC and "
-              "temperature bias, noise, drift, a real cell), K-DO against the oracle";
+  out.title = "Beyond the paper: 22 mismatch and operating classes (OCV, capacity, SOC and temperature bias, noise, "
+              "drift; cold, aged and cold, lower SOH, a half-charged start, a 5 s control period; a real cell), "
+              "K-DO and K-AD against the oracle";
   out.trials = s.trials;
   out.reduced = s.trials < settings.trials;
   // Scenario variant id -> (base scenario id, class id).
@@ -144,6 +157,7 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
       // RW26 was measured between SOH 0.87 and 1.03: S5's 0.8 is outside it (as in reproduce's real-cell section).
       if (c.real_cell && (base.soh < rw26.soh_min || base.soh > std::max(rw26.soh_max, 1.0))) continue;
       const Scenario v = scenario_variant(base, c.id, c.mutate);
+      if (v.id == base.id && c.id != "clean") continue;  // the class changes nothing here (S3 is at 5 degC): clean has it
       origin[v.id] = {base.id, c.id};
       (c.real_cell ? real : synthetic).push_back(v);
     }

@@ -57,6 +57,9 @@ class KadController final : public Controller<S> {
     q_[0] = q_[1] = q_[2] = cfg.q_ohm2_per_s * dt;
     q_[3] = cfg.q_offset_v2_per_s * dt;
     r_var_ = cfg.sigma_v_volt * cfg.sigma_v_volt;
+    // The aim moves below V_target with the square root of the configured
+    // voltage noise, as K-DO's (a noisier reading moves the current more).
+    margin_ = cfg.margin_v * std::sqrt(std::max(S(1), cfg.sigma_v_volt / S(paper::kSigmaV_v)));
     steps_ahead_ = static_cast<int>(std::ceil(static_cast<double>(cfg.horizon_s / dt) - 1e-9));
     if (steps_ahead_ < 1) steps_ahead_ = 1;
     if (steps_ahead_ > kMaxStepsAhead) steps_ahead_ = kMaxStepsAhead;
@@ -166,7 +169,7 @@ class KadController final : public Controller<S> {
 
   S choose_current() const noexcept {
     const EcmModel<S>& md = obs_.model();
-    const S aim = ctx_.v_target_volt - cfg_.margin_v;
+    const S aim = ctx_.v_target_volt - margin_;
     const S soc = obs_.soc(), ocv = md.ocv(soc), v1 = obs_.v1(), v2 = obs_.v2();
     const S b_floor = cfg_.r_floor_frac * md.r0_ohm;
     S best = ctx_.i_max_amp;
@@ -206,7 +209,7 @@ class KadController final : public Controller<S> {
   ChargeContext<S> ctx_;
   KadConfig<S> cfg_;
   S th_[kP] = {}, p_[kP][kP] = {}, q_[kP] = {};
-  S r_var_ = 0, u1_ = 0, u2_ = 0, i_prev_ = 0;
+  S r_var_ = 0, margin_ = 0, u1_ = 0, u2_ = 0, i_prev_ = 0;
   int steps_ahead_ = 1;
   bool started_ = false;
   ControllerCounters counters_{};

@@ -1,0 +1,150 @@
+// K-AD (control/kad.hpp; issue 27): the augmented disturbance model
+// identified from a plant written out here with known extra resistances, and
+// the closed loop against the oracle where K-DO overshoots (the limit reached
+// while the missed polarization is still building) and at the paper's
+// operating point.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "krbms/control/kad.hpp"
+#include "krbms/sim/builtin_cells.hpp"
+#include "krbms/sim/simulate.hpp"
+#include "krbms/study/robustness.hpp"
+#include "test_support.hpp"
+
+namespace krbms {
+namespace {
+
+TEST(Kad, IdentifiesTheExtraResistancesOfAPlantWrittenOutHere) {
+  // The plant: the believed model's equations (exact ZOH of each RC pair,
+  // coulomb counting) with R0 = 1.8 R0,m and R1 = 2 R1,m at the believed time
+  // constant (C1 halved), the OCV 10 mV above the believed one, noise-free.
+  // The residual is then exactly dR0 I_prev + dR1 u1 + d: the filter must
+  // find dR0 = 0.8 R0,m, dR1 = R1,m, dR2 = 0, d = 10 mV, and the loop must
+  // end with the true voltage at the aim.
+  const EcmModel<double> md = test::model();
+  const ChargeContext<double> ctx = test::context();
+  KadConfig<double> cfg;
+  cfg.sigma_v_volt = 1e-4;  // the readings are exact here
+  KadController<double> k(md, ctx, cfg);
+  const double r0 = 1.8 * md.r0_ohm, r1 = 2.0 * md.r1_ohm, offset = 0.010;
+  const double a1 = std::exp(-ctx.dt_s / (md.r1_ohm * md.c1_farad)), a2 = std::exp(-ctx.dt_s / (md.r2_ohm * md.c2_farad));
+  double soc = 0.3, v1 = 0, v2 = 0, i_prev = 0, v_true = 0, v_peak = 0;
+  std::vector<double> currents;
+  for (int n = 0; n < 4000; ++n) {
+    Measurement<double> m;
+    m.time_s = n;
+    m.soc = soc;
+    m.temp_c = 25;
+    v_true = md.ocv(soc) + offset + i_prev * r0 + v1 + v2;
+    v_peak = std::max(v_peak, v_true);
+    m.v_volt = v_true;
+    m.i_amp = i_prev;
+    const double i = k.step(m).current_a;
+    ASSERT_TRUE(i >= 0.0 && i <= ctx.i_max_amp) << n << " " << i;
+    currents.push_back(i);
+    v1 = a1 * v1 + (1 - a1) * r1 * i;
+    v2 = a2 * v2 + (1 - a2) * md.r2_ohm * i;
+    soc += i * ctx.dt_s / (3600.0 * md.q_ah);
+    i_prev = i;
+  }
+  EXPECT_NEAR(k.theta()[0], r0 - md.r0_ohm, 0.05 * (r0 - md.r0_ohm));
+  EXPECT_NEAR(k.theta()[1], r1 - md.r1_ohm, 0.05 * (r1 - md.r1_ohm));
+  EXPECT_NEAR(k.theta()[2], 0.0, 0.05 * md.r2_ohm);
+  EXPECT_NEAR(k.offset_v(), offset, 1e-3);
+  // It never passes the limit and ends at the aim (V_target - margin).
+  EXPECT_LE(v_peak, ctx.v_target_volt + 1e-4);
+  EXPECT_NEAR(v_true, ctx.v_target_volt - cfg.margin_v, 1e-3);
+  // The soft start: the first current is soft_start_frac x I_max.
+  EXPECT_DOUBLE_EQ(currents.front(), cfg.soft_start_frac * ctx.i_max_amp);
+}
+
+struct Stats {
+  double p95_ov_mv, mean_t80_s;
+};
+
+Stats run(const char* method, const char* cell, Scenario sc, int trials) {
+  std::vector<double> ov;
+  double t80 = 0;
+  for (int t = 0; t < trials; ++t) {
+    SimRequest r;
+    r.cell = builtin_cell(cell);
+    r.scenario = sc;
+    r.method = method;
+    r.trial = static_cast<std::uint64_t>(t);
+    const SimResult s = simulate(r);
+    EXPECT_EQ(s.record.invalid_current_steps, 0u);
+    EXPECT_TRUE(s.record.reached_80) << method << " " << sc.id;
+    ov.push_back(s.record.ov_mv);
+    t80 += s.record.t80_s / trials;
+  }
+  std::sort(ov.begin(), ov.end());
+  return {ov[static_cast<std::size_t>(std::ceil(0.95 * trials)) - 1], t80};
+}
+
+TEST(Kad, StaysNearTheOracleWhereTheLimitComesEarly) {
+  // issue 27's rows: K-DO overshoots by 50-130 mV in each (measured); the
+  // goal (issue 17) is p95 OV <= 5 mV and t80 <= 1.03 x the oracle's.
+  struct Case {
+    const char* cell;
+    const char* scen;
+    double t_amb_c, soc0;
+  };
+  const Case cases[] = {{"RW9", "S5", 5.0, 0.1}, {"RW3", "S3", 0.0, 0.1}, {"RW9", "S3", 5.0, 0.3}, {"RW13", "S5", 10.0, 0.1}};
+  for (const Case& c : cases) {
+    Scenario sc = builtin_scenario(c.scen);
+    sc.t_amb_c = c.t_amb_c;
+    sc.soc0 = c.soc0;
+    sc.id = std::string(c.scen) + "-case";
+    const Stats kad = run("kad", c.cell, sc, 5), oracle = run("oracle", c.cell, sc, 1), kdo = run("kdo", c.cell, sc, 5);
+    EXPECT_LE(kad.p95_ov_mv, kGoalP95OvMv) << c.cell << " " << c.scen << " " << c.t_amb_c;
+    EXPECT_LE(kad.mean_t80_s, kGoalT80Ratio * oracle.mean_t80_s) << c.cell << " " << c.scen << " " << c.t_amb_c;
+    EXPECT_LT(kad.p95_ov_mv, kdo.p95_ov_mv) << c.cell << " " << c.scen << " " << c.t_amb_c;
+  }
+}
+
+TEST(Kad, MeetsTheGoalAtThePapersOperatingPoint) {
+  for (const char* scen : {"S1", "S3", "S5"})
+    for (const char* cell : {"RW9", "RW20"}) {
+      const Scenario sc = builtin_scenario(scen);
+      const Stats kad = run("kad", cell, sc, 5), oracle = run("oracle", cell, sc, 1);
+      EXPECT_LE(kad.p95_ov_mv, kGoalP95OvMv) << cell << " " << scen;
+      EXPECT_LE(kad.mean_t80_s, kGoalT80Ratio * oracle.mean_t80_s) << cell << " " << scen;
+    }
+}
+
+TEST(Kad, RefusesImpossibleParametersAndStaysFiniteOnHostileReadings) {
+  const EcmModel<double> md = test::model();
+  const ChargeContext<double> ctx = test::context();
+  EXPECT_EQ(KadController<double>::check(md, ctx, KadConfig<double>{}), ConfigStatus::kOk);
+  auto bad = [&](auto mutate) {
+    KadConfig<double> c;
+    mutate(c);
+    return KadController<double>::check(md, ctx, c) == ConfigStatus::kBadParameter;
+  };
+  EXPECT_TRUE(bad([](KadConfig<double>& c) { c.q_ohm2_per_s = 0; }));
+  EXPECT_TRUE(bad([](KadConfig<double>& c) { c.soft_start_frac = 1.5; }));
+  EXPECT_TRUE(bad([](KadConfig<double>& c) { c.horizon_s = -1; }));
+  EXPECT_TRUE(bad([](KadConfig<double>& c) { c.sigma_v_volt = std::nan(""); }));
+  EXPECT_TRUE(bad([](KadConfig<double>& c) { c.margin_v = -0.001; }));
+  // Readings far outside anything physical, then NaN, then sane again: the
+  // current stays finite and in [0, I_max] (the filter restarts when it must).
+  KadController<float> f(convert_model<float>(md), convert_context<float>(ctx), KadConfig<float>{});
+  const float vs[] = {3.7f, 1e30f, -1e30f, std::nanf(""), 4.1f, 0.0f, 3.9f, 4.3f, 3.8f};
+  for (int rep = 0; rep < 50; ++rep)
+    for (float v : vs) {
+      Measurement<float> m;
+      m.v_volt = v;
+      m.soc = 0.5f;
+      m.temp_c = 25.0f;
+      m.i_amp = 1.0f;
+      const float i = f.step(m).current_a;
+      ASSERT_TRUE(std::isfinite(i) && i >= 0.0f && i <= static_cast<float>(ctx.i_max_amp)) << v << " -> " << i;
+    }
+}
+
+}  // namespace
+}  // namespace krbms
