@@ -39,7 +39,7 @@ def run(cli, args):
 
 
 LABELS = {"K-only": "konly", "K-R": "kr", "KR_linear": "kr_linear", "MPC": "mpc", "K-OF": "kof", "EKF": "ekf",
-          "K-DO": "kdo", "Oracle": "oracle"}
+          "K-DO": "kdo", "K-AD": "kad", "Oracle": "oracle"}
 
 
 def main():
