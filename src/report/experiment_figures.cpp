@@ -267,7 +267,7 @@ BarPlot robustness_figure(const RobustnessResult& r) {
   b.title = std::to_string(mismatch_classes().size()) +
             " mismatch and operating classes: p95 overshoot over every cell, scenario and trial of a class\n(" +
             std::to_string(r.trials) + " trials per row)";
-  b.ylabel = "p95 peak voltage above 4.20 V [mV] (log axis; 0 mV drawn as a stub at 0.1 mV)";
+  b.ylabel = "p95 peak above 4.20 V [mV] (log; 0 mV: a stub at 0.1)";
   b.xlabel = "mismatch class (the codes: caption and docs/near-oracle.md)";
   b.log_y = true;
   b.log_y_min = 0.1;

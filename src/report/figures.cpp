@@ -29,8 +29,11 @@ std::string data_string(const std::string& s) {
 std::string num(double v) { return std::isfinite(v) ? fmt::format("{:.9g}", v) : "NaN"; }
 
 /// Colours that stay distinguishable in print (Okabe & Ito 2008 palette; its
-/// yellow #F0E442, unreadable as a thin line on white, replaced by Tol's wine #882255).
-const char* kColors[] = {"#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#882255"};
+/// yellow #F0E442, unreadable as a thin line on white, replaced by Tol's wine #882255), then Tol's
+/// olive #999933 and grey #BBBBBB (Tol 2021, "muted"), so a bar plot of 9 or 10 methods repeats no colour.
+const char* kColors[] = {"#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00",
+                         "#56B4E9", "#000000", "#882255", "#999933", "#BBBBBB"};
+constexpr std::size_t kNColors = sizeof(kColors) / sizeof(kColors[0]);
 /// Series k of a line plot: its own dash pattern and a width that narrows
 /// with k, so lines drawn on top of each other stay visible as bands.
 const int kDash[] = {1, 2, 4, 5, 2, 1, 4, 2};
@@ -150,7 +153,7 @@ std::string line_commands(const LinePlot& p, const std::string& dat, size_t inde
   for (size_t k = 0; k < p.series.size(); ++k) {
     const Series& s = p.series[k];
     const std::string idx = std::to_string(k + index_offset);
-    const std::string color = gnuplot_string(kColors[(s.color >= 0 ? static_cast<size_t>(s.color) : k) % 8]);
+    const std::string color = gnuplot_string(kColors[(s.color >= 0 ? static_cast<size_t>(s.color) : k) % kNColors]);
     const std::string point = std::to_string(s.point >= 0 ? s.point : kPoint[k % 8]);
     const std::string axes = s.y2 ? "axes x1y2 " : "";
     if (k) plot += ", \\\n     ";
@@ -234,7 +237,7 @@ std::string plot_commands(const BarPlot& p, const std::string& dat) {
   for (size_t s = 0; s < p.series.size(); ++s) {
     if (s) plot += ", \\\n     ";
     const std::string col = std::to_string(2 + 2 * s), ecol = std::to_string(3 + 2 * s);
-    plot += gnuplot_path(dat) + " using " + col + ":" + ecol + (s == 0 ? ":xtic(1)" : "") + " lc rgb " + gnuplot_string(kColors[s % 8]) +
+    plot += gnuplot_path(dat) + " using " + col + ":" + ecol + (s == 0 ? ":xtic(1)" : "") + " lc rgb " + gnuplot_string(kColors[s % kNColors]) +
             " title " + gnuplot_string(p.series[s]);
   }
   if (!p.yref_title.empty())  // a level line across the chart, in the key

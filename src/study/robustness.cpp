@@ -143,7 +143,7 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
   if (trials > 0) s.trials = trials;
   RobustnessResult out;
   out.name = "robustness";
-  out.title = "Beyond the paper: 22 mismatch and operating classes (OCV, capacity, SOC and temperature bias, noise, "
+  out.title = "Beyond the paper: 23 mismatch and operating classes (OCV, capacity, SOC and temperature bias, noise, "
               "drift; cold, aged and cold, lower SOH, a half-charged start, a 5 s control period; a real cell), "
               "K-DO and K-AD against the oracle";
   out.trials = s.trials;
