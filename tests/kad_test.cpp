@@ -106,6 +106,43 @@ TEST(Kad, StaysNearTheOracleWhereTheLimitComesEarly) {
   }
 }
 
+TEST(Kad, StaysNearTheOracleOnACellWithTheResistancesRealRwCellsShow) {
+  // issue 27: R0 0.095, R1 0.12, R2 0.06 Ohm at 25 degC (docs/nasa.md: R0 ~ 0.1 Ohm, R0+R1+R2 ~ 0.25-0.3
+  // Ohm), the paper-fit RW9's time constants kept; believed with S1's 15 % mismatch, at 25 and 5 degC.
+  // Measured: K-DO overshoots 13 and 81 mV (trial 0); K-AD's soft start and model keep it within the goal.
+  CellParams cell = builtin_cell("RW9");
+  const double tau1 = cell.r1_ohm * cell.c1_farad, tau2 = cell.r2_ohm * cell.c2_farad;
+  cell.name = "RW9-nasa-level";
+  cell.r0_ohm = 0.095;
+  cell.r1_ohm = 0.12;
+  cell.c1_farad = tau1 / 0.12;
+  cell.r2_ohm = 0.06;
+  cell.c2_farad = tau2 / 0.06;
+  for (double t_amb : {25.0, 5.0}) {
+    Scenario sc = builtin_scenario("S1");
+    sc.t_amb_c = t_amb;
+    std::vector<double> ov;
+    double t80 = 0;
+    for (int t = 0; t < 3; ++t) {
+      SimRequest r;
+      r.cell = cell;
+      r.scenario = sc;
+      r.method = "kad";
+      r.trial = static_cast<std::uint64_t>(t);
+      const SimResult s = simulate(r);
+      ov.push_back(s.record.ov_mv);
+      t80 += s.record.t80_s / 3;
+    }
+    SimRequest o;
+    o.cell = cell;
+    o.scenario = sc;
+    o.method = "oracle";
+    const double oracle_t80 = simulate(o).record.t80_s;
+    EXPECT_LE(*std::max_element(ov.begin(), ov.end()), kGoalP95OvMv) << t_amb;
+    EXPECT_LE(t80, kGoalT80Ratio * oracle_t80) << t_amb;
+  }
+}
+
 TEST(Kad, MeetsTheGoalAtThePapersOperatingPoint) {
   for (const char* scen : {"S1", "S3", "S5"})
     for (const char* cell : {"RW9", "RW20"}) {
