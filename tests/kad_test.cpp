@@ -110,14 +110,9 @@ TEST(Kad, StaysNearTheOracleOnACellWithTheResistancesRealRwCellsShow) {
   // issue 27: R0 0.095, R1 0.12, R2 0.06 Ohm at 25 degC (docs/nasa.md: R0 ~ 0.1 Ohm, R0+R1+R2 ~ 0.25-0.3
   // Ohm), the paper-fit RW9's time constants kept; believed with S1's 15 % mismatch, at 25 and 5 degC.
   // Measured: K-DO overshoots 13 and 81 mV (trial 0); K-AD's soft start and model keep it within the goal.
-  CellParams cell = builtin_cell("RW9");
-  const double tau1 = cell.r1_ohm * cell.c1_farad, tau2 = cell.r2_ohm * cell.c2_farad;
-  cell.name = "RW9-nasa-level";
-  cell.r0_ohm = 0.095;
-  cell.r1_ohm = 0.12;
-  cell.c1_farad = tau1 / 0.12;
-  cell.r2_ohm = 0.06;
-  cell.c2_farad = tau2 / 0.06;
+  const CellParams cell = with_rw_level_resistances(builtin_cell("RW9"));
+  ASSERT_EQ(cell.r0_ohm, 0.095);
+  ASSERT_NEAR(cell.r1_ohm * cell.c1_farad, builtin_cell("RW9").r1_ohm * builtin_cell("RW9").c1_farad, 1e-9);
   for (double t_amb : {25.0, 5.0}) {
     Scenario sc = builtin_scenario("S1");
     sc.t_amb_c = t_amb;

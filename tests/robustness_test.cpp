@@ -269,8 +269,15 @@ TEST(Robustness, RowsClassesAndVerdictsFollowFromTheRuns) {
   const RobustnessResult r = run_robustness(s);
   const std::size_t n_methods = robustness_methods().size();
   // 14 belief classes and 8 operating classes x 3 scenarios on RW9, but amb5C in S3 (S3 is at 5 degC: its
-  // clean row), plus the real cell in S1 and S3.
-  EXPECT_EQ(r.rows.size(), (14 * 3 + 8 * 3 - 1 + 2) * n_methods);
+  // clean row), RW9 with real-RW resistances in S1, S3, S5, plus the real cell in S1 and S3.
+  EXPECT_EQ(r.rows.size(), (14 * 3 + 8 * 3 - 1 + 3 + 2) * n_methods);
+  // The rw-R rows ran on RW9 with the RW-level resistances (its own part), at the scenario's own conditions.
+  const ExperimentPart* rw_r = nullptr;
+  for (const auto& part : r.parts)
+    if (part.name == "rw-R") rw_r = &part;
+  ASSERT_NE(rw_r, nullptr);
+  ASSERT_FALSE(rw_r->runs.empty());
+  for (const auto& run : rw_r->runs) EXPECT_EQ(run.scenario.rfind("-rw-R"), run.scenario.size() - 5) << run.scenario;
   for (const auto& x : r.rows) EXPECT_FALSE(x.mismatch == "amb5C" && x.scenario == "S3");
   EXPECT_EQ(r.classes.size(), mismatch_classes().size() * n_methods);
   EXPECT_EQ(r.verdicts.size(), mismatch_classes().size());

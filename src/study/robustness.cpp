@@ -90,6 +90,18 @@ RobustnessVerdict class_verdict(const std::string& cls, const std::map<std::stri
 
 }  // namespace
 
+CellParams with_rw_level_resistances(const CellParams& cell) {
+  // docs/nasa.md: RW26's pulse test gives an onset drop of ~0.1 Ohm and R0 + R1 + R2 ~ 0.25-0.3 Ohm at 25 degC.
+  CellParams c = cell;
+  const double tau1 = cell.r1_ohm * cell.c1_farad, tau2 = cell.r2_ohm * cell.c2_farad;
+  c.r0_ohm = 0.095;
+  c.r1_ohm = 0.12;
+  c.c1_farad = tau1 / c.r1_ohm;
+  c.r2_ohm = 0.06;
+  c.c2_farad = tau2 / c.r2_ohm;
+  return c;
+}
+
 const std::vector<MismatchClass>& mismatch_classes() {
   static const std::vector<MismatchClass> c = {
       {"clean", "the paper's scenario: resistance mismatch only", [](Scenario&) {}},
@@ -122,6 +134,9 @@ const std::vector<MismatchClass>& mismatch_classes() {
       {"soc0=0.3", "the charge starts at SOC 0.3", [](Scenario& x) { x.soc0 = 0.3; }},
       {"soc0=0.5", "the charge starts at SOC 0.5", [](Scenario& x) { x.soc0 = 0.5; }},
       {"dt5s", "control period 5 s (the plant and sensors too)", [](Scenario& x) { x.dt_s = 5.0; }},
+      {"rw-R", "plant resistances at the level real RW cells show (R0 0.095, R1 0.12, R2 0.06 Ohm at 25 degC, "
+               "each cell's time constants kept); belief the scenario's mismatch below them",
+       [](Scenario&) {}, false, with_rw_level_resistances},
       {"rw26-lit", "plant: the real cell RW26 (calibrated from NASA data); belief: the literature RW9",
        [](Scenario& x) {
          x.belief_cell = kRealCellBelief;
@@ -143,17 +158,27 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
   if (trials > 0) s.trials = trials;
   RobustnessResult out;
   out.name = "robustness";
-  out.title = "Beyond the paper: 23 mismatch and operating classes (OCV, capacity, SOC and temperature bias, noise, "
-              "drift; cold, aged and cold, lower SOH, a half-charged start, a 5 s control period; a real cell), "
+  out.title = "Beyond the paper: 24 mismatch and operating classes (OCV, capacity, SOC and temperature bias, noise, "
+              "drift; cold, aged and cold, lower SOH, a half-charged start, a 5 s control period; real-RW resistances; a real cell), "
               "K-DO and K-AD against the oracle";
   out.trials = s.trials;
   out.reduced = s.trials < settings.trials;
   // Scenario variant id -> (base scenario id, class id).
   std::map<std::string, std::pair<std::string, std::string>> origin;
   std::vector<Scenario> synthetic, real;
+  std::map<std::string, std::vector<Scenario>> on_other_plant;  // class id -> its scenarios (plant_cell classes)
   const CellParams rw26 = builtin_cell("RW26");
   for (const auto& base : detail::paper_scenarios(s))
     for (const auto& c : mismatch_classes()) {
+      if (c.plant_cell) {  // the same scenario on other plants: its own part, its own ids
+        Scenario v = base;
+        c.mutate(v);
+        v.id = base.id + "-" + c.id;
+        validate(v, "scenario " + clip_input(v.id));
+        origin[v.id] = {base.id, c.id};
+        on_other_plant[c.id].push_back(v);
+        continue;
+      }
       // RW26 was measured between SOH 0.87 and 1.03: S5's 0.8 is outside it (as in reproduce's real-cell section).
       if (c.real_cell && (base.soh < rw26.soh_min || base.soh > std::max(rw26.soh_max, 1.0))) continue;
       const Scenario v = scenario_variant(base, c.id, c.mutate);
@@ -162,6 +187,13 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
       (c.real_cell ? real : synthetic).push_back(v);
     }
   out.parts.push_back(detail::run_part("", s, s.cells, synthetic, robustness_methods(), s.params, "robustness"));
+  for (const auto& c : mismatch_classes()) {
+    if (!c.plant_cell || !on_other_plant.count(c.id)) continue;
+    std::vector<CellParams> plants;
+    for (const auto& cell : s.cells) plants.push_back(c.plant_cell(cell));
+    out.parts.push_back(
+        detail::run_part(c.id, s, plants, on_other_plant.at(c.id), robustness_methods(), s.params, "robustness " + c.id));
+  }
   if (!real.empty())
     out.parts.push_back(
         detail::run_part("rw26", s, {rw26}, real, robustness_methods(), s.params, "robustness rw26"));

@@ -22,7 +22,16 @@ struct MismatchClass {
   std::string description;  ///< e.g. "believed OCV 20 mV below the true one"
   std::function<void(Scenario&)> mutate;
   bool real_cell = false;   ///< the plant is RW26 (the part "rw26"), not the settings' cells
+  /// When set, the plant of each of the settings' cells is this function of it
+  /// (the part named after the class id); the belief follows the plant as in
+  /// every class (the scenario's mismatch below its resistances).
+  std::function<CellParams(const CellParams&)> plant_cell = nullptr;
 };
+
+/// The resistances real RW cells show at 25 degC (docs/nasa.md; issue 27:
+/// R0 ~ 0.1 Ohm, R0 + R1 + R2 ~ 0.25-0.3 Ohm): R0 0.095, R1 0.12, R2 0.06 Ohm,
+/// with `cell`'s own RC time constants (C1, C2 rescaled) and everything else kept.
+CellParams with_rw_level_resistances(const CellParams& cell);
 
 /// The classes in table order: clean first, the combined worst case and the
 /// real cell last.
