@@ -138,6 +138,34 @@ TEST(Kad, StaysNearTheOracleOnACellWithTheResistancesRealRwCellsShow) {
   }
 }
 
+TEST(Kad, TheUncertaintyMarginKeepsTheFirstSecondsWithinTheGoalOnRealRwResistances) {
+  // RW3 with real-RW resistances at S3 (the robustness class rw-R): in trials 11, 13 and 14 the default
+  // K-AD overshoots by 17-20 mV at t = 3 s, before two seconds of data pin the missed polarization
+  // (measured). Lowering the aim by 2 sd of the predicted voltage (kad_uncertainty_k = 2) keeps them
+  // within the goal at a t80 within it too.
+  const CellParams cell = with_rw_level_resistances(builtin_cell("RW3"));
+  const Scenario sc = builtin_scenario("S3");
+  SimRequest o;
+  o.cell = cell;
+  o.scenario = sc;
+  o.method = "oracle";
+  const double oracle_t80 = simulate(o).record.t80_s;
+  double worst_default = 0;
+  for (std::uint64_t trial : {11u, 13u, 14u}) {
+    SimRequest r;
+    r.cell = cell;
+    r.scenario = sc;
+    r.method = "kad";
+    r.trial = trial;
+    worst_default = std::max(worst_default, simulate(r).record.ov_mv);
+    r.params.kad.uncertainty_k = 2.0;
+    const SimResult k2 = simulate(r);
+    EXPECT_LE(k2.record.ov_mv, kGoalP95OvMv) << trial;
+    EXPECT_LE(k2.record.t80_s, kGoalT80Ratio * oracle_t80) << trial;
+  }
+  EXPECT_GT(worst_default, 10.0);  // what the margin is for
+}
+
 TEST(Kad, MeetsTheGoalAtThePapersOperatingPoint) {
   for (const char* scen : {"S1", "S3", "S5"})
     for (const char* cell : {"RW9", "RW20"}) {

@@ -99,7 +99,7 @@ T mutated(int only = -1) {
 // must be described in schema.hpp, and this is the one place that says so.
 #if defined(__x86_64__) && defined(__GLIBCXX__)
 static_assert(sizeof(Scenario) == 256, "Scenario changed: describe the new field in include/krbms/sim/schema.hpp");
-static_assert(sizeof(MethodParams<double>) == 472,
+static_assert(sizeof(MethodParams<double>) == 480,
               "a method's parameters changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(CellParams) == 232, "CellParams changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(SupervisorConfig<double>) == 216,
@@ -109,7 +109,7 @@ static_assert(sizeof(SupervisorConfig<double>) == 216,
 TEST(Schema, NamesAreUniqueAndEveryMemberIsDescribed) {
   EXPECT_EQ(schema::fields<Scenario>().size(), 25u);
   // 1 CC-CV + 2 MPC + 18 K-R (gate included) + 1 frozen weights + 5 K-OF + 11 K-DO + 10 EKF.
-  EXPECT_EQ(schema::fields<MethodParams<double>>().size(), 58u);
+  EXPECT_EQ(schema::fields<MethodParams<double>>().size(), 59u);
   std::vector<std::string> names;
   for (const auto& f : schema::fields<Scenario>()) names.push_back(f.name);
   for (const auto& f : schema::fields<MethodParams<double>>()) names.push_back(f.name);
@@ -336,6 +336,7 @@ const CField kCFields[] = {
     {"kad_soft_start_frac", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_soft_start_frac = v; return true; }},
     {"kad_r_floor_frac", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_r_floor_frac = v; return true; }},
     {"kad_soc_gain", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_soc_gain = v; return true; }},
+    {"kad_uncertainty_k", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_uncertainty_k = v; return true; }},
     {"kad_sigma_v_volt", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_sigma_v_volt = v; return true; }},
 };
 

@@ -78,6 +78,8 @@ class KadController final : public Controller<S> {
     if (!std::isfinite(static_cast<double>(cfg.margin_v)) || cfg.margin_v < S(0)) return ConfigStatus::kBadParameter;
     if (!std::isfinite(static_cast<double>(cfg.horizon_s)) || cfg.horizon_s < S(0) || cfg.horizon_s > S(3600))
       return ConfigStatus::kBadParameter;
+    if (!std::isfinite(static_cast<double>(cfg.uncertainty_k)) || cfg.uncertainty_k < S(0) || cfg.uncertainty_k > S(10))
+      return ConfigStatus::kBadParameter;
     return ConfigStatus::kOk;
   }
 
@@ -167,36 +169,63 @@ class KadController final : public Controller<S> {
     if (!ok) restart_filter();
   }
 
+  /// The predicted voltage's standard deviation from theta's covariance:
+  /// sqrt(c^T P c), c the prediction's coefficients of (dR0, dR1, dR2, d).
+  S predicted_sd(const S (&c)[kP]) const noexcept {
+    S v = S(0);
+    for (int i = 0; i < kP; ++i) {
+      S row = S(0);
+      for (int j = 0; j < kP; ++j) row += p_[i][j] * c[j];
+      v += c[i] * row;
+    }
+    return v > S(0) ? std::sqrt(v) : S(0);
+  }
+
+  /// The largest current whose predicted true voltage, raised by
+  /// uncertainty_k of its standard deviations, stays at the aim: the linear
+  /// bounds first, then twice the same with the aim lowered by k sd at the
+  /// current found (the sd depends on the current through the coefficients).
   S choose_current() const noexcept {
     const EcmModel<S>& md = obs_.model();
-    const S aim = ctx_.v_target_volt - margin_;
     const S soc = obs_.soc(), ocv = md.ocv(soc), v1 = obs_.v1(), v2 = obs_.v2();
     const S b_floor = cfg_.r_floor_frac * md.r0_ohm;
-    S best = ctx_.i_max_amp;
-    auto bound = [&](S a, S b) {
-      b = std::max(b, b_floor);
-      best = std::min(best, (aim - a) / b);
-    };
-    // The start of the interval: the ohmic jump on the present polarization.
-    bound(ocv + v1 + v2 + th_[1] * u1_ + th_[2] * u2_ + th_[3], md.r0_ohm + th_[0]);
-    // Constant current over the horizon (SOC moves by I dt / Q per step).
     const S soc_up = std::min(S(1), soc + S(0.01));
     const S docv_per_step = soc_up > soc ? (md.ocv(soc_up) - ocv) / (soc_up - soc) * ctx_.dt_s /
                                                (S(phys::kSecondsPerHour) * md.q_ah)
                                          : S(0);
     const S a1 = obs_.a1(), a2 = obs_.a2();
-    S a1n = S(1), a2n = S(1);
-    for (int n = 1; n <= steps_ahead_; ++n) {
-      a1n *= a1;
-      a2n *= a2;
-      const S a = ocv + a1n * v1 + a2n * v2 + th_[1] * a1n * u1_ + th_[2] * a2n * u2_ + th_[3];
-      const S b = md.r0_ohm + th_[0] + (S(1) - a1n) * (md.r1_ohm + th_[1]) + (S(1) - a2n) * (md.r2_ohm + th_[2]) +
-                  docv_per_step * static_cast<S>(n);
-      bound(a, b);
+    S sd_start = S(0), sd_end = S(0), best = ctx_.i_max_amp;
+    for (int pass = 0; pass < (cfg_.uncertainty_k > S(0) ? 3 : 1); ++pass) {
+      best = ctx_.i_max_amp;
+      auto bound = [&](S a, S b, S sd) {
+        b = std::max(b, b_floor);
+        best = std::min(best, (margin_aim() - cfg_.uncertainty_k * sd - a) / b);
+      };
+      // The start of the interval: the ohmic jump on the present polarization.
+      bound(ocv + v1 + v2 + th_[1] * u1_ + th_[2] * u2_ + th_[3], md.r0_ohm + th_[0], sd_start);
+      // Constant current over the horizon (SOC moves by I dt / Q per step).
+      S a1n = S(1), a2n = S(1);
+      for (int n = 1; n <= steps_ahead_; ++n) {
+        a1n *= a1;
+        a2n *= a2;
+        const S a = ocv + a1n * v1 + a2n * v2 + th_[1] * a1n * u1_ + th_[2] * a2n * u2_ + th_[3];
+        const S b = md.r0_ohm + th_[0] + (S(1) - a1n) * (md.r1_ohm + th_[1]) + (S(1) - a2n) * (md.r2_ohm + th_[2]) +
+                    docv_per_step * static_cast<S>(n);
+        bound(a, b, n == steps_ahead_ ? sd_end : sd_start);
+      }
+      if (!started_) best = std::min(best, cfg_.soft_start_frac * ctx_.i_max_amp);
+      best = clamp_safe(best, S(0), ctx_.i_max_amp);
+      if (cfg_.uncertainty_k > S(0)) {
+        const S cs[kP] = {best, u1_, u2_, S(1)};
+        const S ce[kP] = {best, a1n * u1_ + (S(1) - a1n) * best, a2n * u2_ + (S(1) - a2n) * best, S(1)};
+        sd_start = predicted_sd(cs);
+        sd_end = predicted_sd(ce);
+      }
     }
-    if (!started_) best = std::min(best, cfg_.soft_start_frac * ctx_.i_max_amp);
-    return clamp_safe(best, S(0), ctx_.i_max_amp);
+    return best;
   }
+
+  S margin_aim() const noexcept { return ctx_.v_target_volt - margin_; }
 
   void advance_features(S i) noexcept {
     const S a1 = obs_.a1(), a2 = obs_.a2();
