@@ -31,7 +31,10 @@
 // slope b_n is floored at r_floor_frac R0,m (no cell has a negative
 // resistance; the split between dR0 and d is weakly identified at a constant
 // current). The first step, before anything is identified, runs at
-// soft_start_frac I_max: its response identifies dR0 at the onset.
+// soft_start_frac I_max: its response identifies dR0 at the onset. With
+// uncertainty_k > 0 the aim is lowered by k standard deviations of each
+// prediction, sqrt(c^T P c) (c: its coefficients of theta), found by two
+// fixed-point passes (off by default; its trade-off: docs/near-oracle.md).
 // Firmware rules: no heap, no exceptions, float or double, finite output in
 // [0, I_max] for any input (a non-finite or non-positive-definite filter
 // state restarts the filter from its prior).
