@@ -26,7 +26,11 @@ if [ $# -ne 2 ]; then
 fi
 src=$(cd "$(dirname "$0")/.." && pwd)
 build=$(cd "$1" 2>/dev/null && pwd) || { echo "python-env: build folder $1 does not exist (run make build first)" >&2; exit 1; }
-venv=$2
+venv_arg=$2
+case $venv_arg in
+  /*) venv=$venv_arg ;;
+  *) venv=$PWD/$venv_arg ;;  # the make default is .venv, relative to where make runs
+esac
 cache="$build/CMakeCache.txt"
 [ -f "$cache" ] || { echo "python-env: $build is not a configured CMake tree (no CMakeCache.txt; run make build)" >&2; exit 1; }
 if ! grep -q '^KRBMS_PYTHON:BOOL=ON' "$cache"; then
@@ -71,5 +75,5 @@ KRBMS_CMAKE_BUILD_DIR="$build" KRBMS_PIP_BUILD_DIR="$build/pip" PIP_NO_INPUT=1 \
 (cd / && env -u PYTHONPATH "$venv/bin/python" -c \
   'import krbms, numpy; print("python-env: krbms", krbms.__version__, "from", krbms.__file__)')
 echo "python-env: ready. Use it as"
-echo "  $venv/bin/python -c 'import krbms; print(krbms.simulate(\"RW9\", \"S5\", \"kr\"))'"
-echo "  or: source $venv/bin/activate"
+echo "  $venv_arg/bin/python -c 'import krbms; print(krbms.simulate(\"RW9\", \"S5\", \"kr\"))'"
+echo "  or: source $venv_arg/bin/activate"

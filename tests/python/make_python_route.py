@@ -31,15 +31,17 @@ assert rule, "Makefile: no `python: build` rule"
 assert rule.group(1).strip() == "bash scripts/python-env.sh $(BUILD) $(VENV)", rule.group(1)
 
 
-def route(build_dir, venv):
+def route(build_dir, venv, cwd=None):
     cmd = ["bash", str(src / "scripts" / "python-env.sh"), str(build_dir), str(venv)]
-    return subprocess.run(cmd, env=env, cwd=src, capture_output=True, text=True)
+    return subprocess.run(cmd, env=env, cwd=cwd or src, capture_output=True, text=True)
 
 
-venv = scratch / "venv"
+# As `make python` runs it: the venv given relative to the folder make runs in (VENV ?= .venv).
+venv = scratch / ".venv"
 for attempt in ("fresh", "reused"):
-    r = route(build, venv)
+    r = route(build, ".venv", cwd=scratch)
     assert r.returncode == 0, (attempt, r.stdout, r.stderr)
+    assert ".venv/bin/python -c" in r.stdout, r.stdout  # the line it prints is the path as given
     assert "python-env: ready" in r.stdout, r.stdout
     assert ("reusing the virtual environment" in r.stdout) == (attempt == "reused"), r.stdout
     vpy = venv / "bin" / "python"
