@@ -1,5 +1,5 @@
 // One fixture for the tests that run the built krbms through the shell
-// (CliTest, FrontEndsTest, FirstDay): a fresh folder per test, removed
+// (CliTest, FrontEndsTest, FirstDay, NasaTest, FaultsCli): a fresh folder per test, removed
 // afterwards, and `krbms <args>` with its exit code, stdout and stderr.
 #pragma once
 #include <gtest/gtest.h>

@@ -27,6 +27,7 @@
 #include "krbms/io/toml_io.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/sensor_faults.hpp"
+#include "cli_fixture.hpp"
 #include "test_support.hpp"
 #include "text_files.hpp"
 
@@ -1033,31 +1034,9 @@ TEST(RidgeBoundary, IllConditionedWindowKeepsThePreviousWeightsAndAFiniteCurrent
 
 // ---------------------------------------------------------------- CLI --
 
-class FaultsCli : public ::testing::Test {
+class FaultsCli : public krbms::test::CliFixture {
  protected:
-  struct Run {
-    int code = -1;
-    std::string out, err;
-  };
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("krbms_faults_cli_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string file(const std::string& n) const { return (dir_ / n).string(); }
-  Run cli(const std::string& args) {
-    const std::string out = file("stdout.txt"), err = file("stderr.txt");
-    const std::string cmd = std::string("'") + KRBMS_CLI + "' " + args + " >'" + out + "' 2>'" + err + "' </dev/null";
-    const int status = std::system(cmd.c_str());
-    Run r;
-    if (status != -1 && WIFEXITED(status)) r.code = WEXITSTATUS(status);
-    r.out = read_text_file(out);
-    r.err = read_text_file(err);
-    return r;
-  }
-  fs::path dir_;
+  FaultsCli() : CliFixture("krbms_faults_cli", KRBMS_CLI) {}
 };
 
 TEST_F(FaultsCli, FaultsWritesOneRecordPerChargeWithTheDocumentedFields) {

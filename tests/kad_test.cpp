@@ -66,12 +66,12 @@ struct Stats {
   double p95_ov_mv, mean_t80_s;
 };
 
-Stats run(const char* method, const char* cell, Scenario sc, int trials) {
+Stats run(const char* method, const CellParams& cell, const Scenario& sc, int trials) {
   std::vector<double> ov;
   double t80 = 0;
   for (int t = 0; t < trials; ++t) {
     SimRequest r;
-    r.cell = builtin_cell(cell);
+    r.cell = cell;
     r.scenario = sc;
     r.method = method;
     r.trial = static_cast<std::uint64_t>(t);
@@ -83,6 +83,9 @@ Stats run(const char* method, const char* cell, Scenario sc, int trials) {
   }
   std::sort(ov.begin(), ov.end());
   return {ov[static_cast<std::size_t>(std::ceil(0.95 * trials)) - 1], t80};
+}
+Stats run(const char* method, const char* cell, const Scenario& sc, int trials) {
+  return run(method, builtin_cell(cell), sc, trials);
 }
 
 TEST(Kad, StaysNearTheOracleWhereTheLimitComesEarly) {
@@ -116,25 +119,10 @@ TEST(Kad, StaysNearTheOracleOnACellWithTheResistancesRealRwCellsShow) {
   for (double t_amb : {25.0, 5.0}) {
     Scenario sc = builtin_scenario("S1");
     sc.t_amb_c = t_amb;
-    std::vector<double> ov;
-    double t80 = 0;
-    for (int t = 0; t < 3; ++t) {
-      SimRequest r;
-      r.cell = cell;
-      r.scenario = sc;
-      r.method = "kad";
-      r.trial = static_cast<std::uint64_t>(t);
-      const SimResult s = simulate(r);
-      ov.push_back(s.record.ov_mv);
-      t80 += s.record.t80_s / 3;
-    }
-    SimRequest o;
-    o.cell = cell;
-    o.scenario = sc;
-    o.method = "oracle";
-    const double oracle_t80 = simulate(o).record.t80_s;
-    EXPECT_LE(*std::max_element(ov.begin(), ov.end()), kGoalP95OvMv) << t_amb;
-    EXPECT_LE(t80, kGoalT80Ratio * oracle_t80) << t_amb;
+    // 3 trials: the nearest-rank p95 is the largest overshoot.
+    const Stats kad = run("kad", cell, sc, 3), oracle = run("oracle", cell, sc, 1);
+    EXPECT_LE(kad.p95_ov_mv, kGoalP95OvMv) << t_amb;
+    EXPECT_LE(kad.mean_t80_s, kGoalT80Ratio * oracle.mean_t80_s) << t_amb;
   }
 }
 

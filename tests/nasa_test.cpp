@@ -36,6 +36,7 @@
 #include "krbms/sim/plant.hpp"
 #include "krbms/sim/text.hpp"
 #include "krbms/base/rng.hpp"
+#include "cli_fixture.hpp"
 #include "text_files.hpp"
 
 #ifndef KRBMS_CLI
@@ -111,39 +112,9 @@ std::string read_error(const std::string& path) {
   return read_error_of([&] { read_all(path); });
 }
 
-class NasaTest : public ::testing::Test {
+class NasaTest : public krbms::test::CliFixture {
  protected:
-  void SetUp() override {
-    std::string tmpl = ::testing::TempDir();
-    if (tmpl.empty() || tmpl.back() != '/') tmpl += '/';
-    tmpl += "krbms_nasa_test_XXXXXX";
-    std::vector<char> buf(tmpl.begin(), tmpl.end());
-    buf.push_back('\0');
-    ASSERT_NE(::mkdtemp(buf.data()), nullptr);
-    dir_ = buf.data();
-  }
-  void TearDown() override {
-    std::error_code ec;
-    if (!dir_.empty()) fs::remove_all(dir_, ec);
-  }
-  std::string file(const std::string& name) const { return (dir_ / name).string(); }
-
-  struct Run {
-    int code = -1;
-    std::string out, err;
-  };
-  Run cli(const std::string& args) {
-    const std::string out = file("stdout.txt"), err = file("stderr.txt");
-    const std::string cmd = std::string("'") + KRBMS_CLI + "' " + args + " >'" + out + "' 2>'" + err + "' </dev/null";
-    const int status = std::system(cmd.c_str());
-    Run r;
-    if (status != -1 && WIFEXITED(status)) r.code = WEXITSTATUS(status);
-    r.out = slurp(out);
-    r.err = slurp(err);
-    return r;
-  }
-
-  fs::path dir_;
+  NasaTest() : CliFixture("krbms_nasa_test", KRBMS_CLI) {}
 };
 
 

@@ -137,12 +137,12 @@ def grid_plot(self, metric="ov_mV", ax=None, path=None):
     ax: a matplotlib Axes (else a new figure); path: also save there.
     Returns the matplotlib Figure. Needs matplotlib."""
     what = "GridResult.plot()"
-    rows = self.summary
-    rows = rows.to_dict("records") if hasattr(rows, "to_dict") else list(rows)
-    rows = [r for r in rows if r["metric"] == metric]
+    summary = self.summary
+    summary = summary.to_dict("records") if hasattr(summary, "to_dict") else list(summary)
+    rows = [r for r in summary if r["metric"] == metric]
     if not rows:
         raise ValueError(f"{what}: no metric {metric!r} in this grid's summary (one of: "
-                         f"{', '.join(sorted({r['metric'] for r in (self.summary.to_dict('records') if hasattr(self.summary, 'to_dict') else self.summary)}))})")
+                         f"{', '.join(sorted({r['metric'] for r in summary}))})")
     plt = _need("matplotlib.pyplot", "python3-matplotlib", what)
     groups, methods = [], []
     for r in rows:
