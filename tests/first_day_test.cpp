@@ -213,7 +213,7 @@ TEST_F(FirstDay, SohOutsideTheCellsDataIsRefusedNamingTheFlagThatAllowsIt) {
   const krbms::SimResult r = krbms::simulate(req);
   EXPECT_GT(r.record.steps, 0u);
   const krbms::TheveninPlant plant(rw26, krbms::plant_conditions(req.scenario));
-  const double r0 = plant.resistances(rw26.t_ref_k, 0.0).r0_ohm;
+  const double r0 = plant.resistances(rw26.t_ref_k, 0.0, 0.5).r0_ohm;
   EXPECT_NEAR(r0, rw26.r0_ohm * (1.0 + rw26.r0_growth_at_soh80 * (1.0 - 0.8) / 0.2), 1e-12);
   // The scenario file spelling: soh_extrapolate = true.
   krbms::test::spit(file("s.toml"), "base = \"S5\"\nsoh_extrapolate = true\n");

@@ -84,12 +84,12 @@ TEST(Plant, ResistancesScaleWithTemperatureAgeAndDrift) {
   cond.r0_drift_ramp_s = 1000.0;
   const TheveninPlant p(c, cond);
   const double f = p.arrhenius(278.15);
-  const Resistances start = p.resistances(278.15, 0.0);
+  const Resistances start = p.resistances(278.15, 0.0, 0.5);
   EXPECT_NEAR(start.r0_ohm, c.r0_ohm * 1.8 * f, 1e-15);  // +80 % at SOH 0.8 (spec §2)
   EXPECT_NEAR(start.r1_ohm, c.r1_ohm * 1.5 * f, 1e-15);  // +50 %
   EXPECT_NEAR(start.r2_ohm, c.r2_ohm * 1.5 * f, 1e-15);
-  EXPECT_NEAR(p.resistances(278.15, 500.0).r0_ohm, start.r0_ohm * 1.15, 1e-15);
-  EXPECT_NEAR(p.resistances(278.15, 5000.0).r0_ohm, start.r0_ohm * 1.3, 1e-15);
+  EXPECT_NEAR(p.resistances(278.15, 500.0, 0.5).r0_ohm, start.r0_ohm * 1.15, 1e-15);
+  EXPECT_NEAR(p.resistances(278.15, 5000.0, 0.5).r0_ohm, start.r0_ohm * 1.3, 1e-15);
   // Linear in (1 - SOH) between: SOH 0.9 gives half the growth.
   cond = PlantConditions{};
   cond.soh = 0.9;

@@ -121,7 +121,7 @@ TEST(RealDataPlant, DischargeCurrentIsIntegratedNotClamped) {
   const krbms::TheveninPlant plant(cell, cond);
   krbms::PlantState x = plant.initial_state(0.6);
   const double i = -3.0, dt = 10.0;  // discharge
-  const krbms::Resistances r = plant.resistances(x.temp_k, x.time_s);
+  const krbms::Resistances r = plant.resistances(x);
   plant.step(x, i, dt);
   // Closed forms: SOC falls by |I| dt / (3600 Q); V1 = R1 I (1 - exp(-dt / (R1 C1))).
   EXPECT_NEAR(x.soc, 0.6 + i * dt / (3600.0 * cell.q_fresh_ah), 1e-12);
@@ -207,6 +207,35 @@ TEST_F(RealDataTest, ValidateOnTheTwinsOwnFileIsBelowItsVoltageNoise) {
   wrong.r0_ohm *= 1.3;
   const krbms::ValidationResult w = krbms::validate_nasa_file(path, wrong, o);
   EXPECT_GT(w.rmse_v, 2 * sigma);
+}
+
+TEST_F(RealDataTest, ValidateDrivesATwinsHysteresisAndSocTablesFromTheBranchItRestsOn) {
+  // issue 28 item 1: a twin file written by a plant with hysteresis and
+  // SOC-dependent resistances validates at its noise against the same cell
+  // (the validator starts on the branch the last step left and takes the
+  // SOC from the rest voltage minus M h), and is seen to differ without them.
+  const double sigma = 0.002;
+  krbms::CellParams truth = krbms::builtin_cell("RW9", krbms::kLiteratureCellSet);
+  truth.hyst_m_volt = 0.015;
+  truth.hyst_gamma = 60.0;  // a branch is reached within ~0.05 SOC (Plett 2015 fits LFP/NMC at 10-100)
+  truth.rsoc_soc = {0.0, 0.3, 1.0};
+  truth.rsoc_r0_factor = {1.6, 1.0, 1.2};
+  truth.rsoc_r1_factor = {2.0, 1.0, 1.0};
+  truth.rsoc_r2_factor = {1.5, 1.0, 1.3};
+  const std::string path = pulse_twin(sigma, nullptr, 11, &truth);
+  krbms::ValidationOptions o;
+  o.soh = 1.0;
+  const krbms::ValidationResult v = krbms::validate_nasa_file(path, truth, o);
+  std::printf("[ hysteresis twin ] rmse %.3f mV against its own cell (noise %.1f mV)\n", v.rmse_v * 1e3, sigma * 1e3);
+  EXPECT_LT(v.rmse_v, 1.05 * sigma);
+  krbms::CellParams no_hyst = truth;
+  no_hyst.hyst_m_volt = 0.0;
+  no_hyst.hyst_gamma = 0.0;
+  EXPECT_GT(krbms::validate_nasa_file(path, no_hyst, o).rmse_v, 2 * sigma);
+  krbms::CellParams no_tables = truth;
+  no_tables.rsoc_soc.clear(), no_tables.rsoc_r0_factor.clear(), no_tables.rsoc_r1_factor.clear(),
+      no_tables.rsoc_r2_factor.clear();
+  EXPECT_GT(krbms::validate_nasa_file(path, no_tables, o).rmse_v, 1.5 * sigma);
 }
 
 TEST_F(RealDataTest, ValidateWithSohKeepsTheDefaultWindowAndSaysTheSohWasGiven) {

@@ -81,7 +81,7 @@ TEST(MismatchClasses, EachChangesExactlyTheFieldItNames) {
     const double late = 0.9 * nominal_charge_s(s);
     const double drift = c.id == "drift+30%" || c.id == "worst" ? 0.30 : 0.0;
     if (!operating) {
-      EXPECT_NEAR(plant.resistances(298.15, late).r0_ohm / plant0.resistances(298.15, late).r0_ohm, 1.0 + drift * 0.9,
+      EXPECT_NEAR(plant.resistances(298.15, late, 0.5).r0_ohm / plant0.resistances(298.15, late, 0.5).r0_ohm, 1.0 + drift * 0.9,
                   1e-12)
           << c.id;
     }

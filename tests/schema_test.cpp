@@ -101,7 +101,7 @@ T mutated(int only = -1) {
 static_assert(sizeof(Scenario) == 256, "Scenario changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(MethodParams<double>) == 480,
               "a method's parameters changed: describe the new field in include/krbms/sim/schema.hpp");
-static_assert(sizeof(CellParams) == 232, "CellParams changed: describe the new field in include/krbms/sim/schema.hpp");
+static_assert(sizeof(CellParams) == 344, "CellParams changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(SupervisorConfig<double>) == 216,
               "SupervisorConfig changed: describe the new field in include/krbms/sim/schema.hpp");
 #endif
@@ -474,27 +474,39 @@ struct CellMutator : Mutator {
   }
   void numbers(const char* n, std::vector<double>& m, const char*, const char*) {
     if (!mine()) return;
-    const bool soc = std::string(n) == "ocv.soc";
+    const bool soc = std::string(n) == "ocv.soc" || std::string(n) == "rsoc_soc";
     for (std::size_t j = 0; j < m.size(); ++j) m[j] = soc ? m[j] * m[j] : m[j] + 0.001 * static_cast<double>(j + 1);  // SOC still 0 to 1
   }
 };
 
-CellParams mutated_cell(int only = -1) {
+/// RW9, and for a change of an rsoc_* field (or of every field, only < 0)
+/// with a 3-point SOC table of factors 1 (the four arrays go together).
+CellParams cell_base(int only = -1) {
   CellParams c = builtin_cell("RW9");
+  const std::string name = only < 0 ? "rsoc_" : schema::fields<CellParams>()[static_cast<std::size_t>(only)].name;
+  if (name.rfind("rsoc_", 0) == 0) {
+    c.rsoc_soc = {0.0, 0.5, 1.0};
+    c.rsoc_r0_factor = c.rsoc_r1_factor = c.rsoc_r2_factor = {1.0, 1.0, 1.0};
+  }
+  return c;
+}
+
+CellParams mutated_cell(int only = -1) {
+  CellParams c = cell_base(only);
   schema::describe(c, CellMutator{{only}});
   return c;
 }
 
 TEST(CellSchema, EveryMemberIsDescribedAndChangingAnyOneFieldMakesIdenticalFalse) {
-  // 2 texts + 15 numbers + the two OCV arrays.
+  // 2 texts + 17 numbers + the four SOC-table arrays + the two OCV arrays.
   const auto& f = schema::fields<CellParams>();
-  ASSERT_EQ(f.size(), 19u);
+  ASSERT_EQ(f.size(), 25u);
   for (std::size_t a = 0; a < f.size(); ++a)
     for (std::size_t b = a + 1; b < f.size(); ++b) EXPECT_NE(f[a].name, f[b].name);
   const CellParams rw9 = builtin_cell("RW9");
   EXPECT_TRUE(identical(rw9, builtin_cell("RW9")));
   for (int k = 0; k < static_cast<int>(f.size()); ++k) {
-    EXPECT_FALSE(identical(rw9, mutated_cell(k))) << f[k].name;
+    EXPECT_FALSE(identical(cell_base(k), mutated_cell(k))) << f[k].name;
     EXPECT_TRUE(identical(mutated_cell(k), mutated_cell(k))) << f[k].name;
     EXPECT_NO_THROW(validate(mutated_cell(k))) << f[k].name;
   }
@@ -513,8 +525,11 @@ TEST(CellSchema, EveryFieldRoundTripsThroughToml) {
     EXPECT_TRUE(identical(c, t)) << cell_to_toml(c) << "\n" << cell_to_toml(t);
     EXPECT_EQ(cell_to_toml(t), cell_to_toml(c));
   }
-  // The layout: every scalar at the top, the OCV arrays in [ocv] at the end.
-  const std::string text = cell_to_toml(builtin_cell("RW9"));
+  // The layout: every scalar at the top, the OCV arrays in [ocv] at the end
+  // (a cell with the optional hysteresis, which a cell without it does not write).
+  CellParams full = mutated_cell();
+  ASSERT_GT(full.hyst_m_volt, 0.0);
+  const std::string text = cell_to_toml(full);
   EXPECT_EQ(text.rfind("# krbms cell file:", 0), 0u);
   const std::size_t ocv = text.find("\n\n[ocv]\nsoc = [");
   ASSERT_NE(ocv, std::string::npos);
@@ -534,7 +549,9 @@ std::string with_line(const CellParams& c, const std::string& field, const std::
 }
 
 TEST(CellSchema, OutOfRangeIsRefusedAlikeByValidationAndTomlNamingTheField) {
-  const CellParams rw9 = builtin_cell("RW9");
+  CellParams rw9 = builtin_cell("RW9");
+  rw9.hyst_m_volt = 0.01;  // so that its file has the hyst_* lines to change
+  rw9.hyst_gamma = 10.0;
   std::size_t n = 0, refused = 0;
   for (const FieldProbe& p : boundary_probes<CellParams>()) {
     CellParams c = rw9;

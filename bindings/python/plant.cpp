@@ -29,7 +29,7 @@ class PyPlant {
     seed_ = seed.is_none() ? krbms::trial_seed(b, cell_.name, sc_.id, k) : seed_or(seed);
     rng_ = krbms::Rng(seed_);
     x_ = plant_.initial_state(sc_.soc0);
-    rx_ = plant_.resistances(x_.temp_k, x_.time_s);
+    rx_ = plant_.resistances(x_);
     i_prev_ = 0.0;
     invalid_ = 0;
     steps_taken_ = 0;
@@ -59,7 +59,7 @@ class PyPlant {
     if (!krbms::TheveninPlant::physical(x_))
       krbms::TheveninPlant::fail_unphysical(x_, "Plant.step (cell " + krbms::clip_input(cell_.name) + ", scenario " +
                                                     krbms::clip_input(sc_.id) + ")");
-    rx_ = plant_.resistances(x_.temp_k, x_.time_s);
+    rx_ = plant_.resistances(x_);
     i_prev_ = i;
     ++steps_taken_;
     return read();
@@ -150,6 +150,8 @@ void bind_plant(py::module_& m) {
       .def_property_readonly("soc", [](const PyPlant& p) { return p.state().soc; }, "true SOC")
       .def_property_readonly("v1_volt", [](const PyPlant& p) { return p.state().v1_volt; }, "fast RC voltage [V]")
       .def_property_readonly("v2_volt", [](const PyPlant& p) { return p.state().v2_volt; }, "slow RC voltage [V]")
+      .def_property_readonly("hyst_volt", [](const PyPlant& p) { return p.state().hyst_volt; },
+                             "hysteresis voltage M h [V] (0 for a cell without hysteresis)")
       .def_property_readonly("temp_k", [](const PyPlant& p) { return p.state().temp_k; }, "true cell temperature [K]")
       .def_property_readonly("temp_c", [](const PyPlant& p) { return p.state().temp_k - krbms::phys::kCelsiusToKelvin; },
                              "true cell temperature [degC]")
@@ -162,9 +164,10 @@ void bind_plant(py::module_& m) {
         d["soc"] = p.state().soc;
         d["v1_volt"] = p.state().v1_volt;
         d["v2_volt"] = p.state().v2_volt;
+        d["hyst_volt"] = p.state().hyst_volt;
         d["temp_k"] = p.state().temp_k;
         return d;
-      }, "The true state as a dict: time_s, soc, v1_volt, v2_volt, temp_k.")
+      }, "The true state as a dict: time_s, soc, v1_volt, v2_volt, hyst_volt, temp_k.")
       .def_property_readonly("resistances", [](const PyPlant& p) {
         py::dict d;
         d["r0_ohm"] = p.resistances().r0_ohm;

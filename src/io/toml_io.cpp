@@ -193,7 +193,11 @@ struct CellWriter {
   TomlWriter w{o};
   bool in_ocv = false;
   template <class T>
-  void number(const char* n, const T& m, const char* u, schema::Range r, const char* d) { w.number(n, m, u, r, d); }
+  void number(const char* n, const T& m, const char* u, schema::Range r, const char* d) {
+    // A cell without hysteresis (every paper cell) writes no hyst_* keys: its file is as before.
+    if (std::string(n).rfind("hyst_", 0) == 0 && m == 0) return;
+    w.number(n, m, u, r, d);
+  }
   template <class T>
   void integer(const char* n, const T& m, const char* u, schema::Range r, const char* d) { w.integer(n, m, u, r, d); }
   void flag(const char* n, const bool& m, const char* d) { w.flag(n, m, d); }
@@ -202,6 +206,7 @@ struct CellWriter {
   void text(const char* n, const std::string& m, const char* d) { w.text(n, m, d); }
   void numbers(const char* n, const std::vector<double>& m, const char* u, const char* d) {
     const std::string name = n;
+    if (m.empty()) return;  // the optional SOC tables (rsoc_*) of a cell without them
     if (name.rfind("ocv.", 0) != 0) return w.numbers(n, m, u, d);
     if (!in_ocv) o << "\n[ocv]\n";
     in_ocv = true;

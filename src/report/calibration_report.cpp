@@ -265,6 +265,19 @@ std::string cell_cxx(const CellParams& c, const std::string& command) {
 }
 
 // ------------------------------------------------------------ validate
+namespace {
+/// +1 when the last step with current before data.step(rest) charged, -1 when it discharged, 0 when none did.
+int hysteresis_branch(const StepIndex& index, std::size_t rest) {
+  int branch = 0;
+  for (const auto& e : index.steps) {
+    if (e.number >= rest) break;
+    if (e.type == 'C') branch = 1;
+    else if (e.type == 'D') branch = -1;
+  }
+  return branch;
+}
+}  // namespace
+
 ValidationResult validate_nasa_file(const std::string& path, const CellParams& cell, const ValidationOptions& options) {
   StepIndex index;
   {
@@ -310,7 +323,7 @@ ValidationResult validate_nasa_file(const std::string& path, const CellParams& c
     const int f = step.type == 'C' ? fc : fd;
     for (double& i : step.current_a) i *= f;
     if (step.number == first - 1) {
-      v = std::make_unique<TwinValidator>(cell, soh, step, options);
+      v = std::make_unique<TwinValidator>(cell, soh, step, options, hysteresis_branch(index, first - 1));
       continue;
     }
     if (v) v->add(step);

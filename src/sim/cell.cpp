@@ -43,6 +43,24 @@ void validate(const CellParams& c, const std::string& where) {
       fail_field(where, "ocv.v_volt" + idx, t.v_volt[k], "OCV must be strictly increasing with SOC (previous " +
                                                      format_value(t.v_volt[k - 1]) + ")");
   }
+  // Hysteresis and SOC-dependent resistances (issue 28).
+  const std::size_t ns = c.rsoc_soc.size();
+  const std::pair<const char*, const std::vector<double>*> factors[] = {
+      {"rsoc_r0_factor", &c.rsoc_r0_factor}, {"rsoc_r1_factor", &c.rsoc_r1_factor}, {"rsoc_r2_factor", &c.rsoc_r2_factor}};
+  if (ns == 1 || ns > 64)
+    throw InputError(where + ": rsoc_soc has " + std::to_string(ns) + " points: needs none, or 2 to 64");
+  for (const auto& [name, f] : factors)
+    if (f->size() != ns)
+      throw InputError(where + ": " + name + " has " + std::to_string(f->size()) + " points but rsoc_soc has " +
+                       std::to_string(ns));
+  for (std::size_t k = 0; k < ns; ++k) {
+    const std::string idx = "[" + std::to_string(k) + "]";
+    require_range(where, "rsoc_soc" + idx, c.rsoc_soc[k], 0.0, 1.0);
+    if (k > 0 && !(c.rsoc_soc[k] > c.rsoc_soc[k - 1]))
+      fail_field(where, "rsoc_soc" + idx, c.rsoc_soc[k],
+                 "SOC points must be strictly increasing (previous " + format_value(c.rsoc_soc[k - 1]) + ")");
+    for (const auto& [name, f] : factors) require_range(where, name + idx, (*f)[k], 0.05, 20.0);
+  }
   // The table spans SOC 0 to 1: the plant never extrapolates it (issue 19).
   constexpr double kSpanTol = 1e-9;
   if (!(t.soc.front() <= kSpanTol))

@@ -1,5 +1,6 @@
 #include "krbms/sim/plant.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -48,6 +49,26 @@ TheveninPlant::TheveninPlant(const CellParams& cell, const PlantConditions& cond
   ocv_inv_spacing_ = even_inv_spacing(cell_.ocv.soc.data(), static_cast<int>(cell_.ocv.soc.size()));
   ea_over_r_k_ = cell_.ea_j_per_mol / phys::kGasConstant_j_per_mol_k;
   inv_t_ref_per_k_ = 1.0 / cell_.t_ref_k;
+  has_rsoc_ = cell_.has_soc_resistances();
+  has_hyst_ = cell_.has_hysteresis();
+}
+
+void TheveninPlant::apply_soc_factors(Resistances& r, double soc) const {
+  const std::vector<double>& s = cell_.rsoc_soc;
+  const std::size_t n = s.size();
+  // Linear between the points, the end values beyond them (and for NaN: the state check stops the run).
+  std::size_t lo = 0;
+  double w = 0.0;
+  if (soc >= s.back()) {
+    lo = n - 2, w = 1.0;
+  } else if (soc > s.front()) {
+    lo = static_cast<std::size_t>(std::upper_bound(s.begin(), s.end(), soc) - s.begin()) - 1;
+    w = (soc - s[lo]) / (s[lo + 1] - s[lo]);
+  }
+  auto f = [&](const std::vector<double>& t) { return t[lo] + w * (t[lo + 1] - t[lo]); };
+  r.r0_ohm *= f(cell_.rsoc_r0_factor);
+  r.r1_ohm *= f(cell_.rsoc_r1_factor);
+  r.r2_ohm *= f(cell_.rsoc_r2_factor);
 }
 
 void TheveninPlant::fail_unphysical(const PlantState& x, const std::string& who) {
@@ -81,7 +102,7 @@ PlantState TheveninPlant::initial_state(double soc) const {
 }
 
 double TheveninPlant::terminal_voltage(const PlantState& x, double i) const {
-  return terminal_voltage(x, i, resistances(x.temp_k, x.time_s));
+  return terminal_voltage(x, i, resistances(x));
 }
 
 double TheveninPlant::thermal_decay(double dt) const {
@@ -89,7 +110,7 @@ double TheveninPlant::thermal_decay(double dt) const {
 }
 
 void TheveninPlant::step(PlantState& x, double i, double dt) const {
-  step(x, i, dt, resistances(x.temp_k, x.time_s), thermal_decay(dt));
+  step(x, i, dt, resistances(x), thermal_decay(dt));
 }
 
 void TheveninPlant::step(PlantState& x, double i, double dt, const Resistances& r, double a_th) const {

@@ -139,7 +139,7 @@ double drive_current(const DriveCycle& d, double t) {
 /// within [-limit, limit].
 double hold_current(const TheveninPlant& plant, const PlantState& x, double i_prev, double target, double dt,
                     double a_th, double limit) {
-  const Resistances r = plant.resistances(x.temp_k, x.time_s);
+  const Resistances r = plant.resistances(x);
   const RcDecays decays = plant.rc_decays(r, dt);
   auto f = [&](double i) {
     PlantState y = x;
@@ -264,7 +264,7 @@ ProtocolResult run_protocol(const SimRequest& base, const Protocol& protocol, Pr
   double i_prev = 0.0;
   std::uint64_t since_poll = 0;
   auto truth_of = [&](double i_before) {
-    const Resistances r = plant.resistances(x.temp_k, x.time_s);
+    const Resistances r = plant.resistances(x);
     return TrueReading{x.time_s, plant.terminal_voltage(x, i_before, r), i_before, x.temp_k - phys::kCelsiusToKelvin,
                        x.soc};
   };
@@ -390,7 +390,7 @@ ProtocolResult run_protocol(const SimRequest& base, const Protocol& protocol, Pr
           case StepKind::kRest:
           case StepKind::kController: break;
         }
-        const Resistances r = plant.resistances(x.temp_k, x.time_s);
+        const Resistances r = plant.resistances(x);
         const double v_start = plant.terminal_voltage(x, i, r);
         const double soc_before = x.soc;
         plant.step(x, i, dt, r, a_th);

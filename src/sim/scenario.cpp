@@ -130,7 +130,7 @@ EcmModel<double> believed_model(const CellParams& plant_cell, const Scenario& s)
   double r0 = cell.r0_ohm, r1 = cell.r1_ohm, r2 = cell.r2_ohm, q = cell.q_fresh_ah;
   if (s.belief == BeliefReference::kTrueCondition) {
     const TheveninPlant plant(cell, plant_conditions(s));
-    const Resistances r = plant.resistances(s.t_amb_c + phys::kCelsiusToKelvin, 0.0);
+    const Resistances r = plant.resistances(s.t_amb_c + phys::kCelsiusToKelvin, 0.0, s.soc0);
     r0 = r.r0_ohm;
     r1 = r.r1_ohm;
     r2 = r.r2_ohm;

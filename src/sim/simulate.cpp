@@ -37,7 +37,7 @@ class OracleController final : public Controller<double> {
   StepResult<double> step(const Measurement<double>&) noexcept override {
     ++counters_.steps;
     const PlantState& x = *x_;
-    const Resistances r = plant_.resistances(x.temp_k, x.time_s);
+    const Resistances r = plant_.resistances(x);
     const RcDecays decays = plant_.rc_decays(r, ctx_.dt_s);  // the same for every trial current
     const double vt = ctx_.v_target_volt;
     auto v_end = [&](double i) {
@@ -45,7 +45,7 @@ class OracleController final : public Controller<double> {
       plant_.step(y, i, ctx_.dt_s, r, a_th_, decays);
       return plant_.terminal_voltage(y, i);
     };
-    double hi = std::clamp((vt - plant_.ocv(x.soc) - x.v1_volt - x.v2_volt) / r.r0_ohm, 0.0, ctx_.i_max_amp);
+    double hi = std::clamp((vt - plant_.open_circuit(x) - x.v1_volt - x.v2_volt) / r.r0_ohm, 0.0, ctx_.i_max_amp);
     double f_hi = v_end(hi) - vt, i = hi;
     if (f_hi > 0.0) {
       // Illinois regula falsi on the bracket [0, hi]: V_end is nearly linear
@@ -196,7 +196,7 @@ SimResult run(const SimRequest& req, ChargeSegment* seg = nullptr) {
   // ends early does not allocate its whole length up front.
   if (req.record_trace && !req.trace_sink) res.trace.reserve(std::min<std::uint32_t>(steps, 1u << 16));
 
-  Resistances res_x = plant.resistances(x.temp_k, x.time_s);  // of the current state x
+  Resistances res_x = plant.resistances(x);  // of the current state x
   double ocv_x = plant.ocv(x.soc);                              // of the current state x
   double i_prev = seg ? seg->i_prev : 0.0, peak_v = -1e300, peak_s = 0.0, sq_err = 0.0, sum_abs_r = 0.0;
   double v_end_last = -1e300, v_end_before = -1e300;  // the true V at the ends of the last two steps
@@ -235,7 +235,7 @@ SimResult run(const SimRequest& req, ChargeSegment* seg = nullptr) {
     const double soc_before = x.soc;
     plant.step(x, i, dt, res_x, a_th);
     if (!TheveninPlant::physical(x)) TheveninPlant::fail_unphysical(x, charge_name(req, seg));  // issue 25
-    res_x = plant.resistances(x.temp_k, x.time_s);
+    res_x = plant.resistances(x);
     ocv_x = plant.ocv(x.soc);
     const double v_end = TheveninPlant::terminal_voltage_at(ocv_x, x, i, res_x);
     v_end_before = v_end_last;

@@ -87,7 +87,7 @@ class TwinRunner {
       run_step('R', "rest post reference charge", 0.0, kRest, p_.rest_post_charge_s);
       TwinReference ref;
       ref.soh = soh;
-      const Resistances r = plant_->resistances(x_.temp_k, x_.time_s);
+      const Resistances r = plant_->resistances(x_);
       ref.r0_ohm = r.r0_ohm;
       ref.r1_ohm = r.r1_ohm;
       ref.r2_ohm = r.r2_ohm;
@@ -149,13 +149,13 @@ class TwinRunner {
     double t_rel = 0.0, q_as = 0.0;
     const std::size_t max_samples = static_cast<std::size_t>(std::ceil(max_s / p_.dt_s - 1e-9));
     for (std::size_t k = 0; k < max_samples; ++k) {
-      const Resistances r = plant_->resistances(x_.temp_k, x_.time_s);
+      const Resistances r = plant_->resistances(x_);
       double i = current_a;
-      if (cv) i = std::clamp((p_.v_max_v - plant_->ocv(x_.soc) - x_.v1_volt - x_.v2_volt) / r.r0_ohm, 0.0, current_a);
+      if (cv) i = std::clamp((p_.v_max_v - plant_->open_circuit(x_) - x_.v1_volt - x_.v2_volt) / r.r0_ohm, 0.0, current_a);
       double v = plant_->terminal_voltage(x_, i, r);
       if (mode == kCcCv && !cv && v >= p_.v_max_v) {  // the charger switches to CV at this sample
         cv = true;
-        i = std::clamp((p_.v_max_v - plant_->ocv(x_.soc) - x_.v1_volt - x_.v2_volt) / r.r0_ohm, 0.0, current_a);
+        i = std::clamp((p_.v_max_v - plant_->open_circuit(x_) - x_.v1_volt - x_.v2_volt) / r.r0_ohm, 0.0, current_a);
         v = plant_->terminal_voltage(x_, i, r);
       }
       s.relative_time_s.push_back(t_rel);

@@ -116,7 +116,8 @@ struct TwinValidator::PlantHolder {
   PlantState x;
 };
 
-TwinValidator::TwinValidator(const CellParams& cell, double soh, const nasa::Step& rest, const ValidationOptions& opt)
+TwinValidator::TwinValidator(const CellParams& cell, double soh, const nasa::Step& rest, const ValidationOptions& opt,
+                             int branch)
     : cell_(cell), opt_(opt) {
   if (rest.empty()) throw InputError("validation: the rest before the window (data.step(" + std::to_string(rest.number) + ")) has no samples");
   r_.rest_step = rest.number;
@@ -125,7 +126,9 @@ TwinValidator::TwinValidator(const CellParams& cell, double soh, const nasa::Ste
   double v = 0.0;
   for (std::size_t k = rest.samples() - n; k < rest.samples(); ++k) v += rest.voltage_v[k];
   r_.v_rest_v = v / static_cast<double>(n);
-  r_.soc0 = soc_from_ocv(cell_.ocv, r_.v_rest_v);
+  // With hysteresis the rest voltage is OCV + M h on the branch the last step left.
+  const double h0 = cell_.hyst_m_volt * (branch > 0 ? 1.0 : branch < 0 ? -1.0 : 0.0);
+  r_.soc0 = soc_from_ocv(cell_.ocv, r_.v_rest_v - h0);
   r_.soh = soh;
   PlantConditions cond;
   cond.soh = soh;
@@ -133,6 +136,7 @@ TwinValidator::TwinValidator(const CellParams& cell, double soh, const nasa::Ste
   cond.t_amb_c = std::isfinite(t_last) ? std::clamp(t_last, -40.0, 80.0) : cell_.t_ref_k - phys::kCelsiusToKelvin;
   plant_ = std::make_shared<PlantHolder>(PlantHolder{TheveninPlant(cell_, cond), PlantState{}});
   plant_->x = plant_->plant.initial_state(r_.soc0);
+  plant_->x.hyst_volt = h0;
 }
 
 void TwinValidator::add(const nasa::Step& s) {

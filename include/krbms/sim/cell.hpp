@@ -35,9 +35,26 @@ struct CellParams {
   double rrc_growth_at_soh80 = paper::kRrcGrowthAtSoh80; ///< same for R1, R2
   double soh_min = 1.0;           ///< SOH range seen in the NASA data (information only)
   double soh_max = 1.0;
+  /// Optional structure beyond the paper's ECM (issue 28): none of it is set
+  /// in the paper's cells, and a cell without it is the paper's twin bit for bit.
+  /// One-state hysteresis (Plett, Battery Management Systems vol. 1, 2015,
+  /// sec. 2.7): dh/dt = -gamma |I| / (3600 Q) (h - sgn I), V += hyst_m_volt h,
+  /// h in [-1, 1]; the OCV table is the mean of the two branches.
+  double hyst_m_volt = 0.0;       ///< half-width M of the hysteresis band [V]; 0: none
+  double hyst_gamma = 0.0;        ///< rate of approach to a branch per unit of SOC moved
+  /// Resistances as tables in SOC: R_j(SOC) = R_j x factor_j(SOC), linear
+  /// between the points, constant beyond the ends (the temperature and ageing
+  /// laws multiply as before; C1, C2 stay constant, so the time constants
+  /// follow R). Empty: no SOC dependence.
+  std::vector<double> rsoc_soc;
+  std::vector<double> rsoc_r0_factor;
+  std::vector<double> rsoc_r1_factor;
+  std::vector<double> rsoc_r2_factor;
   OcvTable ocv;
   std::string source;             ///< provenance (citation or calibration file)
 
+  bool has_hysteresis() const { return hyst_m_volt > 0.0; }
+  bool has_soc_resistances() const { return !rsoc_soc.empty(); }
   /// Heat capacity m*cp [J/K].
   double heat_capacity_j_per_k() const { return mass_kg * cp_j_per_kg_k; }
 };

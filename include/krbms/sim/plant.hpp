@@ -5,6 +5,10 @@
 //   dSOC/dt = I / (3600 Q),  Q = Q_fresh SOH                   [Ah]
 //   m cp dT/dt = Q_gen - hA (T - T_amb),  Q_gen = I^2 R0 + I (V1 + V2)
 //   R(T) = R_ref f_age(SOH) exp(Ea/R_gas (1/T - 1/T_ref))     (every resistance)
+// and, only for a cell that has them (issue 28; none of the paper's cells):
+//   R_j x factor_j(SOC)                        tables in SOC (CellParams::rsoc_*)
+//   V_term += V_h,  V_h <- e V_h + (1 - e) M sgn(I),  e = exp(-gamma |I| dt / (3600 Q))
+//                                              one-state hysteresis (Plett 2015, vol. 1, sec. 2.7)
 //
 // Following Drake's System/Context split, a TheveninPlant is immutable after
 // construction; the state that changes lives in PlantState, owned by the caller.
@@ -32,6 +36,7 @@ struct PlantState {
   double v1_volt = 0.0;
   double v2_volt = 0.0;
   double temp_k = paper::kTRef_k;
+  double hyst_volt = 0.0;  ///< hysteresis voltage M h in [-M, M] (0 for a cell without hysteresis)
 };
 
 struct Resistances {
@@ -56,12 +61,18 @@ class TheveninPlant {
   double r0_age_factor() const { return r0_age_; }
   /// True resistances at a temperature and time (drift applies to R0 only).
   /// This and the step below are inline: a simulator calls them every step.
-  Resistances resistances(double temp_k, double time_s) const {
+  /// At a SOC too: it matters only for a cell with SOC tables (rsoc_*).
+  Resistances resistances(double temp_k, double time_s, double soc) const {
     const double f_t = arrhenius(temp_k);
     const double ramp = fm::min(1.0, fm::max(0.0, time_s / cond_.r0_drift_ramp_s));  // time_s, ramp > 0: not NaN
     const double drift = 1.0 + cond_.r0_drift_frac * ramp;
-    return {cell_.r0_ohm * r0_age_ * f_t * drift, cell_.r1_ohm * rrc_age_ * f_t, cell_.r2_ohm * rrc_age_ * f_t};
+    Resistances r{cell_.r0_ohm * r0_age_ * f_t * drift, cell_.r1_ohm * rrc_age_ * f_t, cell_.r2_ohm * rrc_age_ * f_t};
+    if (has_rsoc_) apply_soc_factors(r, soc);
+    return r;
   }
+  Resistances resistances(const PlantState& x) const { return resistances(x.temp_k, x.time_s, x.soc); }
+  /// OCV(SOC) plus the hysteresis voltage: the cell's voltage at zero current with relaxed RC pairs.
+  double open_circuit(const PlantState& x) const { return ocv(x.soc) + x.hyst_volt; }
 
   double terminal_voltage(const PlantState& x, double current_a) const;
   /// The same with the resistances of state x already computed (a simulator
@@ -72,7 +83,7 @@ class TheveninPlant {
   /// The same with OCV(x.soc) already computed (a simulator needs it three
   /// times per step at two states).
   static double terminal_voltage_at(double ocv_volt, const PlantState& x, double current_a, const Resistances& r) {
-    return ocv_volt + current_a * r.r0_ohm + x.v1_volt + x.v2_volt;
+    return ocv_volt + x.hyst_volt + current_a * r.r0_ohm + x.v1_volt + x.v2_volt;
   }
 
   /// Advances the state by dt under constant current (zero-order hold).
@@ -89,7 +100,9 @@ class TheveninPlant {
     const double q_gen = i * i * r.r0_ohm + i * (x.v1_volt + x.v2_volt);
     x.v1_volt = rc_step(x.v1_volt, a.a1, r.r1_ohm, i);
     x.v2_volt = rc_step(x.v2_volt, a.a2, r.r2_ohm, i);
-    x.soc += i * dt_s / (phys::kSecondsPerHour * capacity_ah_);
+    const double dsoc = i * dt_s / (phys::kSecondsPerHour * capacity_ah_);
+    x.soc += dsoc;
+    if (has_hyst_) step_hysteresis(x, dsoc);
     // m cp dT/dt = Q - hA (T - Ta): exact for constant Q over dt.
     const double t_inf = cond_.t_amb_c + phys::kCelsiusToKelvin + q_gen / cell_.ha_w_per_k;
     x.temp_k = t_inf + (x.temp_k - t_inf) * thermal_decay;
@@ -124,7 +137,16 @@ class TheveninPlant {
   const PlantConditions& conditions() const { return cond_; }
 
  private:
+  void apply_soc_factors(Resistances& r, double soc) const;
+  /// V_h <- e V_h + (1 - e) M sgn(dsoc), e = exp(-gamma |dsoc|).
+  void step_hysteresis(PlantState& x, double dsoc) const {
+    if (dsoc == 0.0) return;
+    const double e = fm::exp(-cell_.hyst_gamma * fm::fabs(dsoc));
+    x.hyst_volt = e * x.hyst_volt + (1.0 - e) * (dsoc > 0.0 ? cell_.hyst_m_volt : -cell_.hyst_m_volt);
+  }
   CellParams cell_;
+  bool has_rsoc_ = false;
+  bool has_hyst_ = false;
   PlantConditions cond_;
   double capacity_ah_;
   double r0_age_;

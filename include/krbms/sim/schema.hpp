@@ -197,6 +197,14 @@ void describe_cell(C& c, V& v) {
            "fractional increase of R1, R2 at SOH 0.8");
   v.number("soh_min", c.soh_min, "", closed(0.1, 1.2), "lowest SOH seen in the NASA data (information only)");
   v.number("soh_max", c.soh_max, "", closed(0.1, 1.2), "highest SOH seen in the NASA data (information only)");
+  v.number("hyst_m_volt", c.hyst_m_volt, "V", closed(0.0, 0.2),
+           "hysteresis: half-width of the band between the charge and discharge OCV (0: none; Plett 2015 vol. 1 sec. 2.7)");
+  v.number("hyst_gamma", c.hyst_gamma, "", closed(0.0, 1e4),
+           "hysteresis: rate of approach to a branch per unit of SOC moved (exp(-gamma dSOC))");
+  v.numbers("rsoc_soc", c.rsoc_soc, "", "SOC-dependent resistances: SOC points, strictly increasing in [0, 1] (empty: none)");
+  v.numbers("rsoc_r0_factor", c.rsoc_r0_factor, "", "R0 multiplier at each rsoc_soc point, in [0.05, 20]");
+  v.numbers("rsoc_r1_factor", c.rsoc_r1_factor, "", "R1 multiplier at each rsoc_soc point, in [0.05, 20]");
+  v.numbers("rsoc_r2_factor", c.rsoc_r2_factor, "", "R2 multiplier at each rsoc_soc point, in [0.05, 20]");
   v.numbers("ocv.soc", c.ocv.soc, "", "OCV table: SOC grid from 0 to 1, strictly increasing, 2 to 64 points");
   v.numbers("ocv.v_volt", c.ocv.v_volt, "V", "OCV table: voltage at each SOC, in [1, 5], strictly increasing");
 }

@@ -84,7 +84,9 @@ double soc_from_ocv(const OcvTable& t, double v);
 class TwinValidator {
  public:
   /// `rest` is the step before the window (a rest): its last voltage sets the SOC.
-  TwinValidator(const CellParams& cell, double soh, const nasa::Step& rest, const ValidationOptions& opt);
+  /// `branch`: the hysteresis branch the cell rests on (+1 after a charge,
+  /// -1 after a discharge, 0 unknown); matters only for a cell with hysteresis.
+  TwinValidator(const CellParams& cell, double soh, const nasa::Step& rest, const ValidationOptions& opt, int branch = 0);
   /// The next step of the window, current already normalized (charge positive).
   void add(const nasa::Step& s);
   ValidationResult finish();
