@@ -236,11 +236,11 @@ void BM_PlantStep(benchmark::State& state) {
   const TheveninPlant p(cell, plant_conditions(sc));
   const double i = ceiling_current_a(cell, sc), a_th = p.thermal_decay(sc.dt_s);
   PlantState x = p.initial_state(sc.soc0);
-  Resistances res = p.resistances(x.temp_k, x.time_s);
+  Resistances res = p.resistances(x);
   for (auto _ : state) {
     benchmark::DoNotOptimize(p.terminal_voltage(x, i, res));
     p.step(x, i, sc.dt_s, res, a_th);
-    res = p.resistances(x.temp_k, x.time_s);
+    res = p.resistances(x);
     benchmark::DoNotOptimize(p.terminal_voltage(x, i, res));
     if (x.soc > 0.95) x = p.initial_state(sc.soc0);
   }

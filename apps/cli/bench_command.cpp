@@ -195,12 +195,12 @@ double time_plant_ns(int n, int reps) {
   double acc = 0;
   for (int r = 0; r <= reps; ++r) {
     PlantState x = plant.initial_state(sc.soc0);
-    Resistances res = plant.resistances(x.temp_k, x.time_s);
+    Resistances res = plant.resistances(x);
     const auto a = Clock::now();
     for (int k = 0; k < n; ++k) {
       acc += plant.terminal_voltage(x, i, res);
       plant.step(x, i, sc.dt_s, res, a_th);
-      res = plant.resistances(x.temp_k, x.time_s);
+      res = plant.resistances(x);
       acc += plant.terminal_voltage(x, i, res);
     }
     if (r > 0) means.push_back(ns_between(a, Clock::now()) / n);
