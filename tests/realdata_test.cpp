@@ -228,6 +228,22 @@ TEST_F(RealDataTest, ValidateDrivesATwinsHysteresisAndSocTablesFromTheBranchItRe
   const krbms::ValidationResult v = krbms::validate_nasa_file(path, truth, o);
   std::printf("[ hysteresis twin ] rmse %.3f mV against its own cell (noise %.1f mV)\n", v.rmse_v * 1e3, sigma * 1e3);
   EXPECT_LT(v.rmse_v, 1.05 * sigma);
+  // The rest / load split: the rest samples are the window's samples at |I| <= 10 mA, counted here
+  // from the file, and the two RMSEs recombine into the whole.
+  std::size_t rest = 0, all = 0;
+  {
+    krbms::nasa::StepReader reader(path);
+    Step s;
+    while (reader.next(s))
+      if (s.number >= v.first_step && s.number <= v.last_step)
+        for (double i : s.current_a) rest += std::fabs(i) <= 0.01, ++all;
+  }
+  EXPECT_EQ(v.samples, all);
+  EXPECT_EQ(v.rest_samples, rest);
+  EXPECT_GT(v.rest_samples, 100u);
+  EXPECT_EQ(v.rest_samples + v.load_samples, v.samples);
+  EXPECT_NEAR(std::hypot(v.rmse_rest_v * std::sqrt(double(v.rest_samples)), v.rmse_load_v * std::sqrt(double(v.load_samples))),
+              v.rmse_v * std::sqrt(double(v.samples)), 1e-9);
   krbms::CellParams no_hyst = truth;
   no_hyst.hyst_m_volt = 0.0;
   no_hyst.hyst_gamma = 0.0;
@@ -236,6 +252,83 @@ TEST_F(RealDataTest, ValidateDrivesATwinsHysteresisAndSocTablesFromTheBranchItRe
   no_tables.rsoc_soc.clear(), no_tables.rsoc_r0_factor.clear(), no_tables.rsoc_r1_factor.clear(),
       no_tables.rsoc_r2_factor.clear();
   EXPECT_GT(krbms::validate_nasa_file(path, no_tables, o).rmse_v, 1.5 * sigma);
+}
+
+// issue 28: calibrate --fit-steps (the declared-window fit).
+TEST_F(RealDataTest, DeclaredWindowFitRecoversATwinsHysteresis) {
+  // The fit alone (fit_thevenin on windows built here, the truth's OCV): each
+  // random-walk run of a twin whose truth has hysteresis, after a 2-h rest,
+  // simulated as krbms validate does; M, gamma and R0 come back.
+  const double sigma = 0.001;
+  krbms::TwinProtocol p;
+  krbms::CellParams truth = p.cell;
+  truth.hyst_m_volt = 0.015;
+  truth.hyst_gamma = 40.0;
+  p.cell = truth;
+  p.cycle_soh = {1.0, 0.99, 0.98};
+  p.random_walk_steps = 24;
+  p.rest_post_discharge_s = 6 * 3600.0;  // relaxed (tau2 of the test cell ~ 1 h) as validate's start assumes
+  p.discharge_positive = false;  // charge positive, as the fit takes it
+  p.sigma_v_v = sigma;
+  p.seed = 5;
+  std::vector<Step> steps;
+  krbms::generate_twin_steps(p, [&](const Step& s) { steps.push_back(s); });
+  std::vector<krbms::FitSegment> segs;
+  int branch = 0;
+  for (std::size_t k = 1; k < steps.size(); ++k) {
+    const bool rw = steps[k].comment.find("random walk") != std::string::npos;
+    if (rw && steps[k - 1].comment.find("random walk") == std::string::npos && steps[k - 1].type == 'R') {
+      krbms::FitSegment seg;
+      const Step& rest = steps[k - 1];
+      double v = 0;
+      for (std::size_t j = rest.samples() - 5; j < rest.samples(); ++j) v += rest.voltage_v[j] / 5;
+      seg.v_rest_v = v;
+      seg.hyst_branch = branch;
+      const double soh = p.cycle_soh[segs.size()];
+      seg.capacity_ah = truth.q_fresh_ah * soh;
+      seg.r0_age = 1 + truth.r0_growth_at_soh80 * (1 - soh) / 0.2;  // A2, as TheveninPlant
+      seg.rrc_age = 1 + truth.rrc_growth_at_soh80 * (1 - soh) / 0.2;
+      segs.push_back(seg);
+    }
+    if (rw && !segs.empty()) segs.back().steps.push_back(steps[k]);
+    if (steps[k].type == 'C') branch = 1;
+    else if (steps[k].type == 'D') branch = -1;
+  }
+  ASSERT_EQ(segs.size(), 3u);
+  krbms::FitStructure st;
+  st.hysteresis = true;
+  const krbms::TheveninFit fit = krbms::fit_thevenin(segs, truth, truth.r0_ohm * 1.3, st);
+  ASSERT_TRUE(fit.fitted) << fit.note;
+  std::printf("[ declared fit ] RMSE %.3f mV; M %.2f mV (truth 15), gamma %.1f (truth 40); R0 %+.2f %%, R1 %+.1f %%\n",
+              fit.rmse_v * 1e3, fit.hyst_m_volt * 1e3, fit.hyst_gamma, 100 * (fit.r0_ohm / truth.r0_ohm - 1),
+              100 * (fit.r1_ohm / truth.r1_ohm - 1));
+  // 2.0 mV here against 1 mV of noise: every run starts at SOC ~0.001, in the
+  // test cell's OCV knee, where the twin's SOC leaves [0, 1] and validate's
+  // (and so the fit's) is clamped; the truth itself scores 1.3 mV there without hysteresis.
+  EXPECT_LT(fit.rmse_v, 2.5 * sigma);
+  EXPECT_NEAR(fit.hyst_m_volt, truth.hyst_m_volt, 0.1 * truth.hyst_m_volt);
+  EXPECT_NEAR(std::log(fit.hyst_gamma), std::log(truth.hyst_gamma), std::log(1.3));
+  EXPECT_NEAR(fit.r0_ohm, truth.r0_ohm, 0.03 * truth.r0_ohm);
+  // The same windows without the hysteresis in the model leave the band in the residual.
+  const krbms::TheveninFit plain = krbms::fit_thevenin(segs, truth, truth.r0_ohm * 1.3);
+  EXPECT_GT(plain.rmse_v, 3 * sigma);
+}
+
+TEST_F(RealDataTest, DeclaredStepsAreRefusedWhenTheyDoNotFollowARest) {
+  const std::string path = pulse_twin(0.0);
+  krbms::CalibrationOptions opt;
+  opt.fit_windows = {{4, 6}};  // data.step(3) is the reference discharge
+  try {
+    krbms::calibrate_nasa_file(path, opt);
+    ADD_FAILURE() << "accepted a window after a discharge";
+  } catch (const krbms::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--fit-steps 4-6: data.step(3)"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-steps 4-").code, 2);
+  EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-steps 9-3").code, 2);
+  EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-hysteresis").code, 2);
+  EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-steps 4-6").code, 3);
+  EXPECT_FALSE(fs::exists(file("x.toml")));
 }
 
 TEST_F(RealDataTest, ValidateWithSohKeepsTheDefaultWindowAndSaysTheSohWasGiven) {
@@ -377,9 +470,11 @@ TEST(RealDataRw26, BuiltinCellIsTheCheckedInToml) {
 
 TEST(RealDataRw26, BuiltinCellRegeneratesFromTheFile) {
   SKIP_WITHOUT_RW26();
-  // The command of docs/nasa.md: krbms calibrate ../shared/data/nasa/RW26.mat --name RW26 --out data/cells/RW26.toml ...
+  // The command of docs/nasa.md: krbms calibrate ../shared/data/nasa/RW26.mat --name RW26 --fit-steps random-walk
+  // --out data/cells/RW26.toml ...
   krbms::CalibrationOptions opt;
   opt.cell_name = "RW26";
+  opt.fit_random_walk_days = true;
   const krbms::CalibrationResult r = krbms::calibrate_nasa_file(rw26_path(), opt);
   expect_same_cell(krbms::parse_cell_toml(krbms::calibrated_cell_toml(r), "regenerated"),
                    krbms::load_cell_toml(repo_file("data/cells/RW26.toml")));

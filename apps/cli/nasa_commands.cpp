@@ -7,6 +7,7 @@
 
 #include "krbms/report/calibration_report.hpp"
 #include "krbms/sim/error.hpp"
+#include "krbms/sim/text.hpp"
 #include "krbms/study/calibrate.hpp"
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/nasa_mat.hpp"
@@ -23,6 +24,9 @@ struct NasaCli {
   std::size_t ext_from = 1, ext_to = 0;
   std::string cal_file, cal_out, cal_plot, cal_method = "auto", cal_name, cal_cxx;
   bool cal_json = false;
+  std::string cal_fit_steps;
+  bool cal_fit_hyst = false;
+  std::size_t cal_fit_soc_points = 0;
   std::string insp_file;
   bool insp_json = false;
 };
@@ -32,10 +36,44 @@ NasaCli& nasa_cli() {
   return s;
 }
 
+/// "A-B[,C-D...]" -> {(A, B), ...}; UsageError naming the flag otherwise.
+std::vector<std::pair<std::size_t, std::size_t>> parse_step_ranges(const std::string& text) {
+  std::vector<std::pair<std::size_t, std::size_t>> out;
+  if (text.empty()) return out;
+  std::size_t pos = 0;
+  while (pos <= text.size()) {
+    const std::size_t end = std::min(text.find(',', pos), text.size());
+    const std::string item = text.substr(pos, end - pos);
+    const std::size_t dash = item.find('-');
+    auto number = [&](const std::string& t) -> std::size_t {
+      if (t.empty() || t.size() > 9 || t.find_first_not_of("0123456789") != std::string::npos)
+        throw krbms::UsageError("--fit-steps: " + krbms::quote_input(item) + " is not FIRST-LAST (step numbers, e.g. 311-574)");
+      return static_cast<std::size_t>(std::stoul(t));
+    };
+    if (dash == std::string::npos) number("");
+    const std::size_t a = number(item.substr(0, dash)), b = number(item.substr(dash + 1));
+    if (a < 2 || b < a)
+      throw krbms::UsageError("--fit-steps: " + krbms::quote_input(item) +
+                              ": needs 2 <= FIRST <= LAST (the step before FIRST is the rest the SOC is read from)");
+    if (out.size() >= 64) throw krbms::UsageError("--fit-steps: at most 64 windows");
+    out.emplace_back(a, b);
+    pos = end + 1;
+  }
+  return out;
+}
+
 int run_calibrate(NasaCli& c) {
   krbms::CalibrationOptions opt;
   opt.ocv_method = krbms::parse_ocv_method(c.cal_method);
   opt.cell_name = c.cal_name;
+  opt.fit_random_walk_days = c.cal_fit_steps == "random-walk";
+  if (!opt.fit_random_walk_days) opt.fit_windows = parse_step_ranges(c.cal_fit_steps);
+  if ((c.cal_fit_hyst || c.cal_fit_soc_points) && opt.fit_windows.empty() && !opt.fit_random_walk_days)
+    throw krbms::UsageError("--fit-hysteresis and --fit-soc-points need --fit-steps (the windows they are fitted on)");
+  if (c.cal_fit_soc_points == 1) throw krbms::UsageError("--fit-soc-points: a table needs 2 to 64 points, not 1");
+  opt.structure.hysteresis = c.cal_fit_hyst;
+  for (std::size_t k = 0; k < c.cal_fit_soc_points; ++k)
+    opt.structure.soc_points.push_back(static_cast<double>(k) / static_cast<double>(c.cal_fit_soc_points - 1));
   const krbms::CalibrationResult r = krbms::calibrate_nasa_file(c.cal_file, opt);
   const std::string toml = krbms::calibrated_cell_toml(r);
   krbms::parse_cell_toml(toml, c.cal_out);  // what --cell-file will read: fail here, not later
@@ -46,6 +84,9 @@ int run_calibrate(NasaCli& c) {
     std::string cmd = "krbms calibrate " + std::filesystem::path(c.cal_file).filename().string();
     if (!c.cal_name.empty()) cmd += " --name " + c.cal_name;
     if (c.cal_method != "auto") cmd += " --ocv-method " + c.cal_method;
+    if (!c.cal_fit_steps.empty()) cmd += " --fit-steps " + c.cal_fit_steps;
+    if (c.cal_fit_hyst) cmd += " --fit-hysteresis";
+    if (c.cal_fit_soc_points) cmd += " --fit-soc-points " + std::to_string(c.cal_fit_soc_points);
     krbms::write_file_atomic(c.cal_cxx, krbms::cell_cxx(krbms::parse_cell_toml(toml, c.cal_out), cmd + " --cxx-out ..."));
   }
   if (!c.cal_plot.empty()) krbms::write_calibration_plots(r, c.cal_plot);
@@ -115,6 +156,15 @@ void add_nasa_commands(CLI::App& app) {
   c.calibrate->add_option("--name", c.cal_name, "cell name in the TOML (default: the file name)");
   c.calibrate->add_option("--cxx-out", c.cal_cxx, "also write the cell as C++ assignments (src/sim/builtin_rw26.inc)");
   c.calibrate->add_flag("--json", c.cal_json, "print one JSON object instead of the summary");
+  c.calibrate->add_option("--fit-steps", c.cal_fit_steps,
+                          "FIRST-LAST[,FIRST-LAST...] or random-walk: fit R0..C2 and Ea on these steps (each after a rest, "
+                          "simulated as validate does) instead of the pulsed-load test; random-walk = the second random-walk "
+                          "day after every pulsed-load test (default: none; docs/nasa.md)");
+  c.calibrate->add_flag("--fit-hysteresis", c.cal_fit_hyst,
+                        "with --fit-steps: fit a one-state hysteresis too (hyst_m_volt, hyst_gamma; default: off)");
+  c.calibrate->add_option("--fit-soc-points", c.cal_fit_soc_points,
+                          "with --fit-steps: fit R0, R1, R2 as tables at N evenly spaced SOC points (2-64; default 0: none)")
+      ->check(CLI::Range(0, 64));
   c.inspect = app.add_subcommand("inspect", "list the steps of a NASA RW .mat file by type and comment");
   c.inspect->add_option("file", c.insp_file, "NASA Randomized Battery Usage .mat file")->required();
   c.inspect->add_flag("--json", c.insp_json, "print one JSON object instead of the tables");

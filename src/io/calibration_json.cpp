@@ -33,6 +33,20 @@ nlohmann::json dynamic_json(const CalibrationResult& r) {
                                                {"r2_ohm", d.r2_ohm}, {"c2_farad", d.c2_farad}}}};
 }
 
+nlohmann::json declared_json(const CalibrationResult& r) {
+  const TheveninFit& d = r.declared;
+  nlohmann::json wins = nlohmann::json::array();
+  for (std::size_t k = 0; k < r.declared_labels.size(); ++k)
+    wins.push_back({{"label", r.declared_labels[k]},
+                    {"rmse_mv", k < d.segment_rmse_v.size() ? json_number(d.segment_rmse_v[k] * 1e3) : nlohmann::json(nullptr)}});
+  return {{"fitted", d.fitted}, {"solver", d.solver}, {"samples", d.samples}, {"evaluations", d.evaluations},
+          {"rmse_mv", d.rmse_v * 1e3}, {"windows", wins}, {"ea_j_per_mol", d.ea_j_per_mol},
+          {"hyst_m_volt", d.hyst_m_volt}, {"hyst_gamma", d.hyst_gamma}, {"rsoc_soc", d.rsoc_soc},
+          {"rsoc_r0_factor", d.rsoc_r0_factor}, {"rsoc_r1_factor", d.rsoc_r1_factor}, {"rsoc_r2_factor", d.rsoc_r2_factor},
+          {"at_t_ref_fresh", {{"r0_ohm", d.r0_ohm}, {"r1_ohm", d.r1_ohm}, {"c1_farad", d.c1_farad},
+                              {"r2_ohm", d.r2_ohm}, {"c2_farad", d.c2_farad}}}};
+}
+
 nlohmann::json ageing_json(const CalibrationResult& r) {
   nlohmann::json pts = nlohmann::json::array();
   for (const auto& p : r.pulse_resistances)
@@ -111,6 +125,7 @@ nlohmann::json calibration_json(const CalibrationResult& r) {
                                {"rc_relaxation", json_number(r.rms_vs_pulse_rc_relaxation_v * 1e3)},
                                {"average", json_number(r.rms_vs_pulse_average_v * 1e3)}}},
           {"dynamic_fit", dynamic_json(r)},
+          {"declared_fit", declared_json(r)},
           {"ageing", ageing_json(r)},
           {"steps", r.file.steps},
           {"empty_steps", r.file.empty_steps},

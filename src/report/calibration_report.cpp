@@ -35,8 +35,20 @@ FileSummary inspect_nasa_file(const std::string& path, const CalibrationOptions&
 }
 
 CalibrationResult calibrate_nasa_file(const std::string& path, const CalibrationOptions& options) {
+  CalibrationOptions opt = options;
+  if (opt.fit_random_walk_days) {  // issue 28: the training days, from a first pass over the file
+    StepIndex index;
+    nasa::StepReader first_pass(path, options.limits);
+    nasa::Step step;
+    while (first_pass.next(step)) index.add(step);
+    const auto days = random_walk_training_days(index);
+    if (days.empty())
+      throw InputError(path + ": --fit-steps random-walk: no second random-walk day after any pulsed-load test "
+                              "(a rest of at least 20 min, then random-walk steps; docs/nasa.md)");
+    opt.fit_windows.insert(opt.fit_windows.end(), days.begin(), days.end());
+  }
   nasa::StepReader reader(path, options.limits);
-  Calibrator cal(options, path);
+  Calibrator cal(opt, path);
   nasa::Step step;
   while (reader.next(step)) cal.add(step);
   FileSummary s;
@@ -155,6 +167,27 @@ std::string calibration_summary(const CalibrationResult& r) {
       << printf_number("%.2f", d.r1_ohm * 1e3) << " mOhm, C1 " << printf_number("%.0f", d.c1_farad) << " F, R2 "
       << printf_number("%.2f", d.r2_ohm * 1e3) << " mOhm, C2 " << printf_number("%.0f", d.c2_farad) << " F\n";
   }
+  if (r.declared.fitted) {  // issue 28: calibrate --fit-steps
+    const auto& d = r.declared;
+    o << "declared fit " << d.solver << " on " << d.samples << " samples of " << r.declared_labels.size()
+      << " window(s) simulated as validate does, RMSE " << printf_number("%.2f", d.rmse_v * 1e3) << " mV, " << d.evaluations
+      << " evaluations\n";
+    for (std::size_t k = 0; k < r.declared_labels.size() && k < d.segment_rmse_v.size(); ++k)
+      o << "  " << r.declared_labels[k] << ": RMSE " << printf_number("%.2f", d.segment_rmse_v[k] * 1e3) << " mV\n";
+    o << "  Ea " << printf_number("%.0f", d.ea_j_per_mol) << " J/mol; at " << printf_number("%.1f", d.temp_c)
+      << " C (measured mean), fresh: R0 " << printf_number("%.2f", d.r0_ohm_at_temp * 1e3) << " mOhm, R1 "
+      << printf_number("%.2f", d.r1_ohm_at_temp * 1e3) << " mOhm tau1 " << printf_number("%.1f", d.tau1_s_at_temp) << " s, R2 "
+      << printf_number("%.2f", d.r2_ohm_at_temp * 1e3) << " mOhm tau2 " << printf_number("%.0f", d.tau2_s_at_temp) << " s\n";
+    if (d.hyst_m_volt > 0)
+      o << "  hysteresis M " << printf_number("%.2f", d.hyst_m_volt * 1e3) << " mV, gamma " << printf_number("%.1f", d.hyst_gamma) << "\n";
+    if (!d.rsoc_soc.empty()) {
+      o << "  SOC tables (R0, R1, R2 factors):";
+      for (std::size_t k = 0; k < d.rsoc_soc.size(); ++k)
+        o << " " << printf_number("%.2f", d.rsoc_soc[k]) << ": " << printf_number("%.2f", d.rsoc_r0_factor[k]) << "/"
+          << printf_number("%.2f", d.rsoc_r1_factor[k]) << "/" << printf_number("%.2f", d.rsoc_r2_factor[k]) << ";";
+      o << "\n";
+    }
+  }
   o << "in the file  R0 " << printf_number("%.2f", r.cell.r0_ohm * 1e3) << " mOhm, R1 " << printf_number("%.2f", r.cell.r1_ohm * 1e3)
     << " mOhm, C1 " << printf_number("%.0f", r.cell.c1_farad) << " F, R2 " << printf_number("%.2f", r.cell.r2_ohm * 1e3)
     << " mOhm, C2 " << printf_number("%.0f", r.cell.c2_farad) << " F, Ea " << printf_number("%.0f", r.cell.ea_j_per_mol)
@@ -258,6 +291,10 @@ std::string cell_cxx(const CellParams& c, const std::string& command) {
       {"r0_growth_at_soh80", c.r0_growth_at_soh80}, {"rrc_growth_at_soh80", c.rrc_growth_at_soh80},
       {"soh_min", c.soh_min}, {"soh_max", c.soh_max}};
   for (const auto& [name, v] : fields) o << "c." << name << " = " << num(v) << ";\n";
+  if (c.has_hysteresis()) o << "c.hyst_m_volt = " << num(c.hyst_m_volt) << ";\nc.hyst_gamma = " << num(c.hyst_gamma) << ";\n";
+  if (c.has_soc_resistances())
+    o << "c.rsoc_soc = " << vec(c.rsoc_soc) << ";\nc.rsoc_r0_factor = " << vec(c.rsoc_r0_factor) << ";\nc.rsoc_r1_factor = "
+      << vec(c.rsoc_r1_factor) << ";\nc.rsoc_r2_factor = " << vec(c.rsoc_r2_factor) << ";\n";
   o << "c.ocv.soc = " << vec(c.ocv.soc) << ";\n";
   o << "c.ocv.v_volt = " << vec(c.ocv.v_volt) << ";\n";
   o << "c.source = " << str(c.source) << ";\n";
@@ -350,6 +387,8 @@ std::string validation_summary(const ValidationResult& r, const std::string& pat
   o << "rmse_mV " << printf_number("%.2f", r.rmse_v * 1e3) << "  max_abs_mV " << printf_number("%.1f", r.max_abs_v * 1e3)
     << "  mean_mV " << printf_number("%+.2f", r.mean_v * 1e3) << "  samples " << r.samples << "  first_step " << r.first_step
     << "  last_step " << r.last_step << "\n";
+  o << "split: at rest (|I| <= 10 mA) rmse_mV " << printf_number("%.2f", r.rmse_rest_v * 1e3) << " over " << r.rest_samples
+    << " samples; under load rmse_mV " << printf_number("%.2f", r.rmse_load_v * 1e3) << " over " << r.load_samples << " samples\n";
   return o.str();
 }
 
@@ -358,7 +397,9 @@ nlohmann::json validation_json(const ValidationResult& r, const std::string& pat
           {"mean_mV", r.mean_v * 1e3}, {"samples", r.samples},   {"first_step", r.first_step}, {"last_step", r.last_step},
           {"start_date", r.start_date}, {"duration_h", r.duration_s / 3600.0}, {"soc0", r.soc0}, {"rest_step", r.rest_step},
           {"v_rest_v", r.v_rest_v},    {"soh", r.soh},               {"soh_step", r.soh_step}, {"soh_given", r.soh_given},
-          {"charge_out_ah", r.charge_out_ah}, {"charge_in_ah", r.charge_in_ah}};
+          {"charge_out_ah", r.charge_out_ah}, {"charge_in_ah", r.charge_in_ah},
+          {"rest", {{"rmse_mV", r.rmse_rest_v * 1e3}, {"samples", r.rest_samples}}},
+          {"load", {{"rmse_mV", r.rmse_load_v * 1e3}, {"samples", r.load_samples}}}};
 }
 
 void write_validation_plot(const ValidationResult& r, const std::string& dir, const std::string& title) {

@@ -412,6 +412,15 @@ struct Calibrator::State {
   bool in_pulse_test = false;
   std::vector<PulseResistance> pulse_r;
   std::vector<std::size_t> pulse_r_ref;  // index into refs of the reference discharge before it (SIZE_MAX: none)
+  // Issue 28: the declared fit windows (opt.fit_windows), as stored (sign normalized in finish).
+  struct Window {
+    nasa::Step rest;                     // data.step(first - 1)
+    bool have_rest = false;
+    int branch = 0;                      // hysteresis branch: the last step with current before the rest
+    std::vector<nasa::Step> steps;
+  };
+  std::vector<Window> windows;
+  int last_branch = 0;
 
   void warn(const std::string& w) { warnings.push_back(source + ": " + w); }
   [[noreturn]] void fail(const std::string& w) const { throw InputError(source + ": " + w); }
@@ -427,6 +436,7 @@ struct Calibrator::State {
   std::size_t select_references(CalibrationResult& r, const FileSummary& file, double& soh_min, double& soh_max);
   void fit_ocvs_and_dynamics(CalibrationResult& r);
   void fit_ageing(CalibrationResult& r) const;
+  void fit_declared(CalibrationResult& r, const FileSummary& file);
   CellParams build_cell(const CalibrationResult& r, double soh_min, double soh_max, std::string& resistances_from,
                         bool& use_dynamic, bool& use_fit,
                         bool& use_ageing) const;
@@ -473,6 +483,21 @@ void Calibrator::State::add(const nasa::Step& s) {
 
   if (ocv_pending) process_ocv(s.type == 'R' ? &s : nullptr);
   if (!opt.statistics_only) collect(s);
+  if (!opt.statistics_only && !opt.fit_windows.empty()) {
+    windows.resize(opt.fit_windows.size());
+    for (std::size_t w = 0; w < windows.size(); ++w) {
+      const auto [first, last] = opt.fit_windows[w];
+      if (s.number + 1 == first) {
+        windows[w].rest = s;
+        windows[w].have_rest = true;
+        windows[w].branch = last_branch;
+      } else if (s.number >= first && s.number <= last) {
+        windows[w].steps.push_back(s);
+      }
+    }
+  }
+  if (s.type == 'C') last_branch = 1;
+  else if (s.type == 'D') last_branch = -1;
 
   if (!opt.statistics_only && is_reference_discharge(s)) {
     RefSummary rs;
@@ -1016,11 +1041,66 @@ void Calibrator::State::fit_ageing(CalibrationResult& r) const {
 
 }
 
+/// Issue 28: R0..C2, Ea and the structure fitted on the declared windows,
+/// each simulated as krbms validate simulates it (SOC from the rest before
+/// it, the SOH of the last reference discharge before it with the cell's
+/// ageing laws, currents in the project's sign by step type).
+void Calibrator::State::fit_declared(CalibrationResult& r, const FileSummary& file) {
+  if (opt.fit_windows.empty()) return;
+  const OcvTable& ocv = r.ocv_method == OcvMethod::kPulse     ? r.ocv_pulse
+                        : r.ocv_method == OcvMethod::kAverage ? r.ocv_average
+                        : r.ocv_method == OcvMethod::kPaper   ? r.ocv_paper
+                                                              : r.ocv_rc;
+  const double r0_growth = r.ageing.fitted && r.ageing.growth_at_soh80 > -0.5 && r.ageing.growth_at_soh80 < 5.0
+                               ? r.ageing.growth_at_soh80
+                               : base.r0_growth_at_soh80;
+  auto age = [](double growth, double soh) { return 1.0 + growth * (1.0 - soh) / (1.0 - 0.8); };  // as TheveninPlant (A2)
+  const int fd = file.sign_factor('D'), fc = file.sign_factor('C');
+  std::vector<FitSegment> segs;
+  windows.resize(opt.fit_windows.size());
+  for (std::size_t w = 0; w < windows.size(); ++w) {
+    const auto [first, last] = opt.fit_windows[w];
+    const std::string name = "--fit-steps " + std::to_string(first) + "-" + std::to_string(last);
+    Window& win = windows[w];
+    if (!win.have_rest || win.rest.type != 'R' || win.rest.empty())
+      fail(name + ": data.step(" + std::to_string(first - 1) +
+           ") before the window is not a rest with samples (the window's SOC is taken from a rest's voltage)");
+    if (win.steps.empty())
+      fail(name + ": the file has no step with samples in data.step(" + std::to_string(first) + ".." + std::to_string(last) + ")");
+    double soh = 1.0;
+    for (const auto& ref : r.references)
+      if (ref.step < first) soh = ref.soh;
+    FitSegment seg;
+    const std::size_t n = std::min<std::size_t>(5, win.rest.samples());
+    double v = 0.0;
+    for (std::size_t k = win.rest.samples() - n; k < win.rest.samples(); ++k) v += win.rest.voltage_v[k];
+    seg.v_rest_v = v / static_cast<double>(n);
+    seg.hyst_branch = win.branch;
+    seg.capacity_ah = r.q_fresh_ah * soh;
+    seg.r0_age = age(r0_growth, soh);
+    seg.rrc_age = age(base.rrc_growth_at_soh80, soh);
+    seg.steps = std::move(win.steps);
+    for (auto& st : seg.steps) scale_current(st, st.type == 'C' ? fc : fd);
+    seg.label = "data.step(" + std::to_string(first) + ".." + std::to_string(last) + "), SOH " + printf_number("%.3f", soh);
+    r.declared_labels.push_back(seg.label);
+    segs.push_back(std::move(seg));
+  }
+  CellParams fit_base = base;
+  fit_base.ocv = ocv;
+  FitStructure structure = opt.structure;
+  // The pulse OCV's rests follow discharge pulses: its table is the discharge branch.
+  if (structure.hysteresis && r.ocv_method == OcvMethod::kPulse) structure.ocv_branch = -1;
+  r.declared = fit_thevenin(segs, fit_base, r.r_int_ohm, structure);
+  r.declared_ocv_shift_v = structure.ocv_branch < 0 ? r.declared.hyst_m_volt : 0.0;
+  if (!r.declared.fitted) fail("the fit on the declared steps (--fit-steps) failed: " + r.declared.note);
+}
+
 /// The cell: measured fields, RC fitted (method rc) or built-in, the rest built-in.
 CellParams Calibrator::State::build_cell(const CalibrationResult& r, double soh_min, double soh_max,
                                          std::string& resistances_from, bool& use_dynamic, bool& use_fit,
                                          bool& use_ageing) const {
   CellParams c = base;
+  double ocv_shift_v = 0.0;
   c.name = opt.cell_name.empty() ? std::filesystem::path(source).stem().string() : opt.cell_name;
   if (c.name.empty()) c.name = "calibrated";
   c.q_fresh_ah = r.q_fresh_ah;
@@ -1056,6 +1136,19 @@ CellParams Calibrator::State::build_cell(const CalibrationResult& r, double soh_
   } else {
     resistances_from = "R0 = the R_int line";
   }
+  if (r.declared.fitted) {  // issue 28: the fit on the declared windows replaces the others
+    const TheveninFit& d = r.declared;
+    c.ea_j_per_mol = d.ea_j_per_mol;
+    c.r0_ohm = d.r0_ohm, c.r1_ohm = d.r1_ohm, c.c1_farad = d.c1_farad, c.r2_ohm = d.r2_ohm, c.c2_farad = d.c2_farad;
+    c.hyst_m_volt = d.hyst_m_volt;
+    ocv_shift_v = r.declared_ocv_shift_v;
+    c.hyst_gamma = d.hyst_gamma;
+    c.rsoc_soc = d.rsoc_soc;
+    c.rsoc_r0_factor = d.rsoc_r0_factor, c.rsoc_r1_factor = d.rsoc_r1_factor, c.rsoc_r2_factor = d.rsoc_r2_factor;
+    use_dynamic = true;
+    use_fit = false;
+    resistances_from = "the fit on the declared steps (--fit-steps), fresh values at t_ref (Arrhenius extrapolation) with its Ea";
+  }
   if (use_fit) {
     c.r1_ohm = r.rc.r1_ohm;
     c.c1_farad = r.rc.c1_farad;
@@ -1073,6 +1166,7 @@ CellParams Calibrator::State::build_cell(const CalibrationResult& r, double soh_
     case OcvMethod::kAverage: c.ocv = r.ocv_average; break;
     default: c.ocv = r.ocv_rc; break;
   }
+  for (double& v : c.ocv.v_volt) v += ocv_shift_v;  // issue 28: a discharge-branch table made the mean (+M)
   return c;
 }
 
@@ -1099,7 +1193,13 @@ std::string Calibrator::State::provenance(const CalibrationResult& r, const File
       break;
     default: src << "by ohmic + RC compensation (krbms rc) from data.step(" << r.r_int_step << ")"; break;
   }
-  if (use_dynamic)
+  if (r.declared.fitted) {
+    src << "; R0, R1, C1, R2, C2, Ea" << (opt.structure.hysteresis ? ", hysteresis" : "")
+        << (opt.structure.soc_points.empty() ? "" : ", SOC tables of R0, R1, R2") << " fitted (" << r.declared.solver
+        << ") to the measured voltage of " << r.declared_labels.size() << " declared window(s) (";
+    for (std::size_t k = 0; k < r.declared_labels.size(); ++k) src << (k ? "; " : "") << r.declared_labels[k];
+    src << "), RMSE " << printf_number("%.1f", r.declared.rmse_v * 1e3) << " mV; the t_ref values EXTRAPOLATED by Arrhenius";
+  } else if (use_dynamic)
     src << "; R0, R1, C1, R2, C2 fitted (" << r.dynamic.solver << ") to the measured voltage of "
         << r.fit_segments.size() << " segment(s) at " << printf_number("%.1f", r.dynamic.temp_c)
         << " degC, RMSE " << printf_number("%.1f", r.dynamic.rmse_v * 1e3) << " mV, with Ea = "
@@ -1124,6 +1224,7 @@ CalibrationResult Calibrator::finish(FileSummary summary) {
   const std::size_t n_fresh = st.select_references(r, summary, soh_min, soh_max);
   st.fit_ocvs_and_dynamics(r);
   st.fit_ageing(r);
+  st.fit_declared(r, summary);
   bool use_dynamic = false, use_fit = false, use_ageing = false;
   CellParams c = st.build_cell(r, soh_min, soh_max, r.cell_resistances_from, use_dynamic, use_fit, use_ageing);
   c.source = st.provenance(r, summary, n_fresh, use_dynamic, use_fit, use_ageing);

@@ -9,6 +9,7 @@
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/text.hpp"
 #include "krbms/study/calibrate.hpp"
+#include "krbms/study/twin_validation.hpp"
 
 namespace krbms {
 
@@ -267,11 +268,19 @@ namespace {
 /// A segment flattened: per sample the model inputs that do not depend on
 /// the parameters (OCV from coulomb counting, current, Arrhenius factor, dt).
 struct Flat {
-  std::vector<double> ocv, i, i_hold, arr, d, dt, v, w;
+  std::vector<double> ocv, soc, i, i_hold, arr, d, dt, dq, v, w;
   std::vector<std::size_t> seg_end;
+  struct Seg {
+    bool from_rest = false;  // SOC from the rest voltage, kept in [0, 1] (a declared window)
+    double v_rest = 0.0;
+    int branch = 0;
+    double r0_age = 1.0, rrc_age = 1.0;
+  };
+  std::vector<Seg> segs;
 };
 
 void flatten(const FitSegment& seg, const CellParams& base, const OcvTable& ocv, Flat& f) {
+  const bool from_rest = std::isfinite(seg.v_rest_v);
   double soc = seg.soc0;
   const nasa::Step* prev = nullptr;
   std::size_t prev_k = 0;
@@ -283,53 +292,101 @@ void flatten(const FitSegment& seg, const CellParams& base, const OcvTable& ocv,
         // Mean current within a step, the last sample's across a boundary (as krbms validate).
         const double i_hold = k > 0 ? 0.5 * (s.current_a[k - 1] + s.current_a[k]) : prev->current_a[prev_k];
         f.i_hold.back() = i_hold;
-        soc += i_hold * dt / (phys::kSecondsPerHour * seg.capacity_ah);
+        const double dq = i_hold * dt / (phys::kSecondsPerHour * seg.capacity_ah);
+        f.dq.back() = dq;
+        soc += dq;
       }
       f.ocv.push_back(ocv_at(ocv, std::clamp(soc, 0.0, 1.0)));
-      f.w.push_back(soc >= seg.soc_min ? 1.0 : 0.0);
+      f.soc.push_back(std::clamp(soc, 0.0, 1.0));
+      f.w.push_back(from_rest || soc >= seg.soc_min ? 1.0 : 0.0);
       f.i.push_back(s.current_a[k]);
       f.arr.push_back(arrhenius_c(base, s.temperature_c[k]));
       f.d.push_back(std::isfinite(s.temperature_c[k]) ? 1.0 / (s.temperature_c[k] + phys::kCelsiusToKelvin) - 1.0 / base.t_ref_k : 0.0);
       f.v.push_back(s.voltage_v[k]);
       f.dt.push_back(0.0);
       f.i_hold.push_back(0.0);
+      f.dq.push_back(0.0);
       prev = &s;
       prev_k = k;
     }
   }
   f.seg_end.push_back(f.v.size());
+  f.segs.push_back({from_rest, seg.v_rest_v, seg.hyst_branch, seg.r0_age, seg.rrc_age});
 }
 
-/// Parameters at the reference factor arr_fit: x = log(R0, R1, tau1, R2, tau2).
+/// Parameters at the reference factor arr_fit: x = log(R0, R1, tau1, R2, tau2),
+/// then log(Ea / R_gas) [K] when fit_ea, then log(M), log(gamma) with
+/// hysteresis, then the log SOC factors of R0, R1, R2 (every knot but ref_knot).
 struct Model {
-  const Flat* f;
-  double arr_fit;
+  const Flat* f = nullptr;
+  double arr_fit = 1.0;
   double d_fit = 0.0;      // 1/T_fit - 1/T_ref
-  bool fit_ea = false;     // x[5] = log(Ea / R_gas) [K]
+  bool fit_ea = false;
   int evals = 0;
+  const OcvTable* ocv = nullptr;
+  bool hyst = false;
+  double ocv_shift = 0.0;  // mean OCV = table + ocv_shift M (FitStructure::ocv_branch)
+  std::vector<double> knots;
+  std::size_t ref_knot = 0;
+  std::size_t first_hyst() const { return fit_ea ? 6 : 5; }
+  std::size_t first_factor() const { return first_hyst() + (hyst ? 2 : 0); }
+  std::size_t size() const { return first_factor() + (knots.empty() ? 0 : 3 * (knots.size() - 1)); }
+  double factor(const double* x, std::size_t table, std::size_t k) const {
+    if (k == ref_knot) return 1.0;
+    return std::exp(x[first_factor() + table * (knots.size() - 1) + (k < ref_knot ? k : k - 1)]);
+  }
   double sse(const double* x, std::vector<double>* per_seg = nullptr) {
     ++evals;
     const double ea_r = fit_ea ? std::exp(x[5]) : 0.0;
     const double scale = fit_ea ? 1.0 : 1.0 / arr_fit;
     const double r0 = std::exp(x[0]) * scale, r1 = std::exp(x[1]) * scale, r2 = std::exp(x[3]) * scale;
     const double c1 = std::exp(x[2]) / std::exp(x[1]), c2 = std::exp(x[4]) / std::exp(x[3]);
+    const double m = hyst ? std::exp(x[first_hyst()]) : 0.0, gamma = hyst ? std::exp(x[first_hyst() + 1]) : 0.0;
+    const std::size_t nk = knots.size();
+    double fac[3][64];
+    for (std::size_t t = 0; t < 3 && nk; ++t)
+      for (std::size_t k = 0; k < nk; ++k) fac[t][k] = factor(x, t, k);
     double total = 0.0, seg = 0.0;
     std::size_t start = 0, si = 0;
-    double v1 = 0, v2 = 0;
+    double v1 = 0, v2 = 0, hs = 0, soc = 0;
     for (std::size_t k = 0; k < f->v.size(); ++k) {
+      const Flat::Seg& sg = f->segs[si];
       if (k == start) {
         v1 = v2 = 0;
+        hs = sg.branch;
+        if (sg.from_rest) soc = soc_from_ocv(*ocv, sg.v_rest - m * hs - m * ocv_shift);
+      }
+      const double soc_k = sg.from_rest ? soc : f->soc[k];
+      const double ocv_k = (sg.from_rest ? ocv_at(*ocv, soc_k) : f->ocv[k]) + m * ocv_shift;
+      double f0 = 1.0, f1 = 1.0, f2 = 1.0;
+      if (nk) {
+        std::size_t lo = 0;
+        double w = 0.0;
+        if (soc_k >= knots.back()) lo = nk - 2, w = 1.0;
+        else if (soc_k > knots.front()) {
+          lo = static_cast<std::size_t>(std::upper_bound(knots.begin(), knots.end(), soc_k) - knots.begin()) - 1;
+          w = (soc_k - knots[lo]) / (knots[lo + 1] - knots[lo]);
+        }
+        f0 = fac[0][lo] + w * (fac[0][lo + 1] - fac[0][lo]);
+        f1 = fac[1][lo] + w * (fac[1][lo + 1] - fac[1][lo]);
+        f2 = fac[2][lo] + w * (fac[2][lo + 1] - fac[2][lo]);
       }
       const double a = fit_ea ? std::exp(ea_r * (f->d[k] - d_fit)) : f->arr[k], i = f->i[k];
-      const double r = f->v[k] - (f->ocv[k] + i * r0 * a + v1 + v2);
+      const double r = f->v[k] - (ocv_k + m * hs + i * r0 * a * sg.r0_age * f0 + v1 + v2);
       seg += f->w[k] * r * r;
       const double h = f->dt[k];
       if (h > 0) {
-        const double R1 = r1 * a, R2 = r2 * a;
+        const double R1 = r1 * a * sg.rrc_age * f1, R2 = r2 * a * sg.rrc_age * f2;
         const double e1 = std::exp(-h / (R1 * c1)), e2 = std::exp(-h / (R2 * c2));
         v1 = e1 * v1 + (1 - e1) * R1 * f->i_hold[k];
         v2 = e2 * v2 + (1 - e2) * R2 * f->i_hold[k];
       }
+      const double dq = f->dq[k];
+      if (hyst && dq != 0.0) {  // as TheveninPlant: h <- e h + (1 - e) sgn(dSOC), e = exp(-gamma |dSOC|)
+        const double e = std::exp(-gamma * std::fabs(dq));
+        hs = e * hs + (1.0 - e) * (dq > 0 ? 1.0 : -1.0);
+      }
+      if (sg.from_rest) soc = std::clamp(soc + dq, 0.0, 1.0);
       if (k + 1 == f->seg_end[si]) {
         double n = 0;
         for (std::size_t j = start; j < f->seg_end[si]; ++j) n += f->w[j];
@@ -352,7 +409,8 @@ double nlopt_cost(unsigned n, const double* x, double* grad, void* data) {
 
 }  // namespace
 
-TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellParams& base, double r0_guess) {
+TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellParams& base, double r0_guess,
+                         const FitStructure& structure) {
   TheveninFit fit;
   fit.solver = "NLopt LN_BOBYQA";
   Flat f;
@@ -371,12 +429,22 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
     return fit;
   }
   fit.temp_c = t_n ? t_sum / static_cast<double>(t_n) : base.t_ref_k - phys::kCelsiusToKelvin;
-  Model model{&f, arrhenius_c(base, fit.temp_c)};
+  Model model;
+  model.f = &f;
+  model.arr_fit = arrhenius_c(base, fit.temp_c);
   model.d_fit = 1.0 / (fit.temp_c + phys::kCelsiusToKelvin) - 1.0 / base.t_ref_k;
   // Ea is fitted too: the power discharge heats the cell from 38 to 57 degC,
   // so the data holds the temperature dependence (docs/nasa.md: with the
   // built-in 25 kJ/mol the fit RMSE is 22 mV, with Ea fitted 6 mV).
   model.fit_ea = true;
+  model.ocv = &base.ocv;
+  model.hyst = structure.hysteresis;
+  model.ocv_shift = structure.ocv_branch < 0 ? 1.0 : structure.ocv_branch > 0 ? -1.0 : 0.0;
+  if (structure.soc_points.size() == 1 || structure.soc_points.size() > 64)
+    throw InputError("dynamic fit: SOC tables need 2 to 64 points, not " + std::to_string(structure.soc_points.size()));
+  model.knots = structure.soc_points;
+  for (std::size_t k = 0; k < model.knots.size(); ++k)
+    if (std::fabs(model.knots[k] - 0.5) < std::fabs(model.knots[model.ref_knot] - 0.5)) model.ref_knot = k;
   const double r0g = r0_guess > 0 && r0_guess < 1 ? r0_guess * model.arr_fit : 0.1;
   std::vector<double> x = {std::log(r0g), std::log(0.03), std::log(30.0), std::log(0.03), std::log(1000.0)};
   // Bounds: resistances 0.1 mOhm-1 Ohm; tau1 1-300 s, tau2 300-50 000 s (the
@@ -389,6 +457,14 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
     lbv.push_back(std::log(1e3 / phys::kGasConstant_j_per_mol_k));
     ubv.push_back(std::log(1e5 / phys::kGasConstant_j_per_mol_k));
   }
+  if (model.hyst) {
+    // M 0.1-100 mV, gamma 0.5-2000 per unit SOC (Plett 2015 vol. 1 sec. 2.7; fits to LFP/NMC cells at 10-100).
+    x.push_back(std::log(0.01)), lbv.push_back(std::log(1e-4)), ubv.push_back(std::log(0.1));
+    x.push_back(std::log(20.0)), lbv.push_back(std::log(0.5)), ubv.push_back(std::log(2000.0));
+  }
+  const std::size_t n_factors = model.knots.empty() ? 0 : 3 * (model.knots.size() - 1);
+  for (std::size_t k = 0; k < n_factors; ++k)
+    x.push_back(0.0), lbv.push_back(std::log(0.05)), ubv.push_back(std::log(20.0));  // the schema's factor range
   for (std::size_t k = 0; k < x.size(); ++k) x[k] = std::clamp(x[k], lbv[k] + 1e-6, ubv[k] - 1e-6);
   double best = 0.0;
   try {
@@ -398,7 +474,7 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
     opt.set_min_objective(nlopt_cost, &model);
     opt.set_xtol_rel(1e-7);
     opt.set_ftol_rel(1e-12);
-    opt.set_maxeval(4000);
+    opt.set_maxeval(x.size() > 6 ? 600 * static_cast<int>(x.size()) : 4000);
     opt.set_initial_step(0.3);
     opt.optimize(x, best);
   } catch (const std::exception& e) {
@@ -432,6 +508,18 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
   fit.r2_ohm = fit.r2_ohm_at_temp / model.arr_fit;
   fit.c1_farad = fit.tau1_s_at_temp / fit.r1_ohm_at_temp;
   fit.c2_farad = fit.tau2_s_at_temp / fit.r2_ohm_at_temp;
+  if (model.hyst) {
+    fit.hyst_m_volt = std::exp(x[model.first_hyst()]);
+    fit.hyst_gamma = std::exp(x[model.first_hyst() + 1]);
+  }
+  if (!model.knots.empty()) {
+    fit.rsoc_soc = model.knots;
+    for (std::size_t k = 0; k < model.knots.size(); ++k) {
+      fit.rsoc_r0_factor.push_back(model.factor(x.data(), 0, k));
+      fit.rsoc_r1_factor.push_back(model.factor(x.data(), 1, k));
+      fit.rsoc_r2_factor.push_back(model.factor(x.data(), 2, k));
+    }
+  }
   return fit;
 }
 

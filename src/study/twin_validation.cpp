@@ -64,6 +64,29 @@ const StepIndexEntry* StepIndex::find(std::size_t number) const {
   return nullptr;
 }
 
+namespace {
+/// The window of the default rule after position `anchor` of the index:
+/// {first, last} positions, or {0, 0} when there is none.
+std::pair<std::size_t, std::size_t> window_after(const StepIndex& index, std::size_t anchor, const ValidationOptions& opt) {
+  const auto& st = index.steps;
+  std::size_t first = 0;
+  for (std::size_t k = anchor; k + 1 < st.size(); ++k)
+    if (st[k].type == 'R' && st[k].samples > 0 && st[k].duration_s >= opt.min_anchor_rest_s && !is_characterization(st[k + 1].comment)) {
+      first = k + 1;
+      break;
+    }
+  if (first == 0) return {0, 0};
+  std::size_t last = first;
+  const double t0 = st[first].t_start_s;
+  for (std::size_t k = first; k < st.size(); ++k) {
+    if (is_characterization(st[k].comment)) break;
+    if (st[k].samples > 0 && st[k].t_start_s >= t0 + opt.default_span_s) break;
+    last = k;
+  }
+  return {first, last};
+}
+}  // namespace
+
 std::pair<std::size_t, std::size_t> default_validation_window(const StepIndex& index, const ValidationOptions& opt,
                                                               const std::string& where) {
   const auto& st = index.steps;
@@ -82,23 +105,28 @@ std::pair<std::size_t, std::size_t> default_validation_window(const StepIndex& i
   if (anchor == st.size())
     throw InputError(where + ": no default validation window: the file has neither a pulsed-load test nor a reference discharge "
                              "(give --from-step and --to-step)");
-  std::size_t first = 0;
-  for (std::size_t k = anchor; k + 1 < st.size(); ++k)
-    if (st[k].type == 'R' && st[k].samples > 0 && st[k].duration_s >= opt.min_anchor_rest_s && !is_characterization(st[k + 1].comment)) {
-      first = k + 1;
-      break;
-    }
+  const auto [first, last] = window_after(index, anchor, opt);
   if (first == 0)
     throw InputError(where + ": no default validation window: no rest of at least " + std::to_string(static_cast<int>(opt.min_anchor_rest_s)) +
                      " s followed by random-walk steps after data.step(" + std::to_string(st[anchor].number) + ")");
-  std::size_t last = first;
-  const double t0 = st[first].t_start_s;
-  for (std::size_t k = first; k < st.size(); ++k) {
-    if (is_characterization(st[k].comment)) break;
-    if (st[k].samples > 0 && st[k].t_start_s >= t0 + opt.default_span_s) break;
-    last = k;
-  }
   return {st[first].number, st[last].number};
+}
+
+std::vector<std::pair<std::size_t, std::size_t>> random_walk_training_days(const StepIndex& index, const ValidationOptions& opt) {
+  const auto& st = index.steps;
+  std::vector<std::pair<std::size_t, std::size_t>> days;
+  for (std::size_t k = 0; k < st.size(); ++k) {
+    if (nasa::normalized_comment(st[k].comment) != "rest post pulsed load") continue;
+    const auto w1 = window_after(index, k, opt);
+    if (w1.first == 0) continue;
+    const auto w2 = window_after(index, w1.second, opt);
+    // The second day only when it follows the first without a characterization step between them.
+    if (w2.first == 0 || w2.first <= w1.second) continue;
+    bool between = false;
+    for (std::size_t j = w1.second + 1; j < w2.first; ++j) between = between || is_characterization(st[j].comment);
+    if (!between) days.emplace_back(st[w2.first].number, st[w2.second].number);
+  }
+  return days;
 }
 
 double soc_from_ocv(const OcvTable& t, double v) {
@@ -182,6 +210,7 @@ void TwinValidator::add(const nasa::Step& s) {
     const double e = s.voltage_v[k] - v_sim;
     sse_ += e * e;
     sum_ += e;
+    if (std::fabs(i) <= 0.01) sse_rest_ += e * e, ++r_.rest_samples;  // a rest: the logger's zero current
     r_.max_abs_v = std::max(r_.max_abs_v, std::fabs(e));
     ++r_.samples;
     if (seen_++ % stride_ == 0) {
@@ -209,6 +238,9 @@ ValidationResult TwinValidator::finish() {
   if (r_.samples == 0) throw InputError("validation: the window has no samples");
   r_.rmse_v = std::sqrt(sse_ / static_cast<double>(r_.samples));
   r_.mean_v = sum_ / static_cast<double>(r_.samples);
+  r_.load_samples = r_.samples - r_.rest_samples;
+  r_.rmse_rest_v = r_.rest_samples ? std::sqrt(sse_rest_ / static_cast<double>(r_.rest_samples)) : 0.0;
+  r_.rmse_load_v = r_.load_samples ? std::sqrt(std::max(0.0, sse_ - sse_rest_) / static_cast<double>(r_.load_samples)) : 0.0;
   return std::move(r_);
 }
 

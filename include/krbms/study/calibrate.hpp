@@ -58,6 +58,14 @@ struct CalibrationOptions {
   double incomplete_margin_v = 0.15;      ///< a reference discharge ending this far above the lowest end voltage is incomplete
   std::size_t plot_points = 500;          ///< raw OCV samples kept for the figures
   bool statistics_only = false;           ///< inspect: step statistics only, no reference-cycle checks
+  /// Issue 28: windows data.step(first..last) to fit R0..C2 and Ea (and
+  /// `structure`) on instead of the pulsed-load test, each simulated as
+  /// `krbms validate` does (calibrate --fit-steps). Each must follow a rest.
+  std::vector<std::pair<std::size_t, std::size_t>> fit_windows;
+  FitStructure structure;                 ///< what the fit on fit_windows identifies beyond the 2-RC
+  /// calibrate --fit-steps random-walk: fit_windows = random_walk_training_days()
+  /// of the file (study/twin_validation.hpp; a first pass over the file finds them).
+  bool fit_random_walk_days = false;
   nasa::ReaderLimits limits;
 };
 
@@ -171,6 +179,11 @@ struct CalibrationResult {
   double rms_vs_pulse_paper_v = 0.0, rms_vs_pulse_rc_v = 0.0, rms_vs_pulse_rc_relaxation_v = 0.0,
          rms_vs_pulse_average_v = 0.0;
   TheveninFit dynamic;                   ///< R0..C2 fitted to pulsed-load and power-discharge voltage
+  /// R0..C2, Ea and the structure fitted on the declared windows (--fit-steps);
+  /// its resistances are fresh values at t_ref (each window at its own SOH).
+  TheveninFit declared;
+  std::vector<std::string> declared_labels;  ///< one per window: data.step(a..b), SOH x
+  double declared_ocv_shift_v = 0.0;     ///< added to the OCV table: M when a discharge-branch table became the mean
   std::vector<FitSegment> fit_segments;  ///< what the dynamic fit used (the steps, current normalized)
   std::vector<PulseResistance> pulse_resistances;
   AgeingFit ageing;

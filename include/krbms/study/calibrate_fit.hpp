@@ -10,6 +10,7 @@
 // the project's convention: charge positive); nothing needs a data file.
 #pragma once
 #include <cstddef>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -72,6 +73,27 @@ struct FitSegment {
   /// below the lowest rest of a pulsed-load test the pulse OCV is extrapolated.
   double soc_min = 0.0;
   std::string label;               ///< e.g. "pulsed load, data.step(9..35)"
+  // A declared window (calibrate --fit-steps, issue 28), simulated as
+  // `krbms validate` does: the SOC starts from the rest voltage v_rest_v
+  // (minus M h on the branch `hyst_branch`) through the OCV table and is kept
+  // in [0, 1] at every sample; every sample is fitted. NaN: soc0 as given.
+  double v_rest_v = std::numeric_limits<double>::quiet_NaN();
+  int hyst_branch = 0;             ///< +1 after a charge, -1 after a discharge, 0 unknown
+  double r0_age = 1.0;             ///< ageing factors of the segment's SOH (A2): its resistances are fresh x these
+  double rrc_age = 1.0;
+};
+
+/// What the dynamic fit identifies beyond R0, R1, tau1, R2, tau2 and Ea (issue 28).
+struct FitStructure {
+  bool hysteresis = false;         ///< M and gamma of the one-state hysteresis (CellParams::hyst_*)
+  /// The branch the OCV table was measured on: -1 when it comes from rests
+  /// after discharge pulses (the pulse OCV), so that the model's mean OCV is
+  /// the table + M (and the calibrated cell's table is shifted by M); 0 when
+  /// the table is already the mean.
+  int ocv_branch = 0;
+  /// SOC points of R0, R1, R2 factor tables (CellParams::rsoc_*), fitted in
+  /// log with the point nearest SOC 0.5 fixed at 1 (the scalars carry the level). Empty: none.
+  std::vector<double> soc_points;
 };
 
 /// R0, R1, C1, R2, C2 by least squares on measured voltage.
@@ -90,6 +112,9 @@ struct TheveninFit {
   std::size_t samples = 0;         ///< fitted samples (SOC >= soc_min)
   int evaluations = 0;
   std::string solver;              ///< "NLopt LN_BOBYQA"
+  // FitStructure's parameters (zero / empty when not fitted):
+  double hyst_m_volt = 0.0, hyst_gamma = 0.0;
+  std::vector<double> rsoc_soc, rsoc_r0_factor, rsoc_r1_factor, rsoc_r2_factor;
 };
 
 /// Fits the model V = OCV(SOC) + I R0(T) + V1 + V2 (the twin's, measured
@@ -98,7 +123,9 @@ struct TheveninFit {
 /// activation energy Ea (one for all resistances), bounded BOBYQA in log
 /// parameters, deterministic. The t_ref values use the fitted Ea.
 /// `r0_guess` seeds R0 (e.g. the rest-to-discharge step).
-TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellParams& base, double r0_guess);
+/// `structure` adds hysteresis and SOC tables to the parameters (the default: neither).
+TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellParams& base, double r0_guess,
+                         const FitStructure& structure = {});
 
 /// Model voltage of one segment with a cell's R and C at t_ref (Arrhenius
 /// with the measured temperature), for the figures and the tests.

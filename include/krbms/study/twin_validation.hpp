@@ -59,6 +59,16 @@ struct ValidationOptions {
 std::pair<std::size_t, std::size_t> default_validation_window(const StepIndex& index, const ValidationOptions& opt,
                                                               const std::string& where);
 
+/// Issue 28, the training days of `calibrate --fit-steps random-walk`: after
+/// every pulsed-load test, the SECOND window of the default window's rule (a
+/// rest of at least min_anchor_rest_s, then up to default_span_s of random
+/// walk, stopping before a reference or pulsed-load step). The first window
+/// after a test -- the default validation window after the first test, and
+/// the end-of-life window of docs/nasa.md after the 13th -- is never among them.
+/// Empty when the file has no such days.
+std::vector<std::pair<std::size_t, std::size_t>> random_walk_training_days(const StepIndex& index,
+                                                                           const ValidationOptions& opt = {});
+
 struct ValidationTrace {
   std::vector<double> t_s, v_meas_v, v_sim_v, i_a;  ///< decimated to max_trace_points
 };
@@ -66,6 +76,9 @@ struct ValidationTrace {
 struct ValidationResult {
   std::size_t first_step = 0, last_step = 0, samples = 0;
   double rmse_v = 0.0, max_abs_v = 0.0, mean_v = 0.0;  ///< of measured - simulated
+  /// The error split (issue 28): samples at rest (measured |I| <= 10 mA) and under load.
+  double rmse_rest_v = 0.0, rmse_load_v = 0.0;
+  std::size_t rest_samples = 0, load_samples = 0;
   double soc0 = 0.0, v_rest_v = 0.0;       ///< initial SOC and the rest voltage it came from
   std::size_t rest_step = 0;
   double soh = 1.0;                        ///< plant SOH (last reference discharge before the window / q_fresh)
@@ -95,7 +108,7 @@ class TwinValidator {
   CellParams cell_;
   ValidationOptions opt_;
   ValidationResult r_;
-  double sse_ = 0.0, sum_ = 0.0;
+  double sse_ = 0.0, sum_ = 0.0, sse_rest_ = 0.0;
   std::size_t stride_ = 1, seen_ = 0;
   bool have_prev_ = false;
   double t_prev_ = 0.0, i_prev_ = 0.0;
