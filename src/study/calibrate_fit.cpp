@@ -411,6 +411,16 @@ double nlopt_cost(unsigned n, const double* x, double* grad, void* data) {
 
 TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellParams& base, double r0_guess,
                          const FitStructure& structure) {
+  // With structure, in two stages: the 2-RC alone first, then everything from
+  // its optimum (the structure at its neutral values: factors 1, M = 1 mV), so
+  // that the richer model starts in the 2-RC's basin (from the generic start
+  // BOBYQA found a 228 mOhm / 50 000 s slow pair on RW26's days instead).
+  const bool staged = structure.hysteresis || !structure.soc_points.empty();
+  TheveninFit stage1;
+  if (staged) {
+    stage1 = fit_thevenin(segments, base, r0_guess);
+    if (!stage1.fitted) return stage1;
+  }
   TheveninFit fit;
   fit.solver = "NLopt LN_BOBYQA";
   Flat f;
@@ -465,6 +475,12 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
   const std::size_t n_factors = model.knots.empty() ? 0 : 3 * (model.knots.size() - 1);
   for (std::size_t k = 0; k < n_factors; ++k)
     x.push_back(0.0), lbv.push_back(std::log(0.05)), ubv.push_back(std::log(20.0));  // the schema's factor range
+  if (staged) {
+    x[0] = std::log(stage1.r0_ohm_at_temp), x[1] = std::log(stage1.r1_ohm_at_temp), x[2] = std::log(stage1.tau1_s_at_temp);
+    x[3] = std::log(stage1.r2_ohm_at_temp), x[4] = std::log(stage1.tau2_s_at_temp);
+    x[5] = std::log(stage1.ea_j_per_mol / phys::kGasConstant_j_per_mol_k);
+    if (model.hyst) x[6] = std::log(1e-3);
+  }
   for (std::size_t k = 0; k < x.size(); ++k) x[k] = std::clamp(x[k], lbv[k] + 1e-6, ubv[k] - 1e-6);
   double best = 0.0;
   try {
@@ -475,7 +491,7 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
     opt.set_xtol_rel(1e-7);
     opt.set_ftol_rel(1e-12);
     opt.set_maxeval(x.size() > 6 ? 600 * static_cast<int>(x.size()) : 4000);
-    opt.set_initial_step(0.3);
+    opt.set_initial_step(staged ? 0.1 : 0.3);
     opt.optimize(x, best);
   } catch (const std::exception& e) {
     // NLopt throws on roundoff-limited convergence with x still the best point.
@@ -485,7 +501,7 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
     }
   }
   model.sse(x.data(), &fit.segment_rmse_v);
-  fit.evaluations = model.evals;
+  fit.evaluations = model.evals + stage1.evaluations;
   fit.fitted = true;
   double sse_all = 0.0;
   for (std::size_t k = 0; k < fit.segment_rmse_v.size(); ++k) {
