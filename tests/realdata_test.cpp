@@ -314,6 +314,49 @@ TEST_F(RealDataTest, DeclaredWindowFitRecoversATwinsHysteresis) {
   EXPECT_GT(plain.rmse_v, 3 * sigma);
 }
 
+TEST(TrainingDays, AreTheSecondRandomWalkDayAfterEachPulsedLoadTest) {
+  // A hand-made index: two pulsed-load tests; after the first, three days of
+  // random walk (1-h rests between 2-h blocks); after the second, one day and
+  // then a reference discharge before any second day.
+  krbms::StepIndex index;
+  double t = 0.0;
+  auto add = [&](char type, const std::string& comment, double dur) {
+    krbms::StepIndexEntry e;
+    e.number = index.steps.size() + 1;
+    e.type = type;
+    e.comment = comment;
+    e.t_start_s = t;
+    e.duration_s = dur;
+    e.t_end_s = t + dur;
+    e.samples = 10;
+    index.steps.push_back(e);
+    t += dur;
+  };
+  auto day = [&](int blocks) {
+    for (int b = 0; b < blocks; ++b) {
+      add('D', "discharge (random walk)", 3600.0);
+      add('R', "rest post random walk discharge", 3600.0);
+    }
+  };
+  add('D', "pulsed load (discharge)", 600.0);
+  add('R', "rest post pulsed load", 7200.0);  // step 2
+  day(36);                                      // steps 3..74: 72 h
+  add('D', "pulsed load (discharge)", 600.0);   // 75
+  add('R', "rest post pulsed load", 7200.0);    // 76
+  day(12);                                      // 77..100: 24 h
+  add('D', "reference discharge", 3600.0);      // 101
+  add('R', "rest post reference discharge", 5400.0);
+  day(12);
+  const auto days = krbms::random_walk_training_days(index);
+  // Day 1 after test 1: steps 3..26 (24 h from step 3's start); day 2 starts
+  // after the next rest of >= 20 min (step 26, a 1-h rest): steps 27..50.
+  ASSERT_EQ(days.size(), 1u);
+  EXPECT_EQ(days[0], std::make_pair(std::size_t{27}, std::size_t{50}));
+  // And day 1 is the default validation window, which is never a training day.
+  krbms::ValidationOptions vo;
+  EXPECT_EQ(krbms::default_validation_window(index, vo, "index"), std::make_pair(std::size_t{3}, std::size_t{26}));
+}
+
 TEST_F(RealDataTest, DeclaredStepsAreRefusedWhenTheyDoNotFollowARest) {
   const std::string path = pulse_twin(0.0);
   krbms::CalibrationOptions opt;
@@ -328,6 +371,12 @@ TEST_F(RealDataTest, DeclaredStepsAreRefusedWhenTheyDoNotFollowARest) {
   EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-steps 9-3").code, 2);
   EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-hysteresis").code, 2);
   EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-steps 4-6").code, 3);
+  // The extract holds one random-walk day after its pulsed-load test, no second one.
+  const std::string extract = (fs::path(KRBMS_SOURCE_DIR) / "data/nasa/RW26_extract.mat").string();
+  const CliRun rw = run_cli("calibrate " + extract + " --out " + file("x.toml") +
+                            " --fit-steps random-walk");
+  EXPECT_EQ(rw.code, 3);
+  EXPECT_NE(rw.out.find("no second random-walk day"), std::string::npos) << rw.out;
   EXPECT_FALSE(fs::exists(file("x.toml")));
 }
 
