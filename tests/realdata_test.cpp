@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <random>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -312,6 +313,81 @@ TEST_F(RealDataTest, DeclaredWindowFitRecoversATwinsHysteresis) {
   // The same windows without the hysteresis in the model leave the band in the residual.
   const krbms::TheveninFit plain = krbms::fit_thevenin(segs, truth, truth.r0_ohm * 1.3);
   EXPECT_GT(plain.rmse_v, 3 * sigma);
+}
+
+/// A declared window written by the plant itself: a relaxed rest at SOC 0.5,
+/// then 1-min steps of random current at 1 Hz (the fit's model exactly:
+/// the current held across a step boundary, temperatures the plant's),
+/// voltage noise sigma from `seed`.
+krbms::FitSegment plant_window(const krbms::CellParams& cell, double sigma, std::uint64_t seed) {
+  const krbms::TheveninPlant plant(cell, krbms::PlantConditions{});
+  krbms::PlantState x = plant.initial_state(0.5);
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, sigma);
+  std::mt19937_64 profile(7);  // the same current profile for every seed
+  std::uniform_real_distribution<double> amps(0.5, 3.0);
+  krbms::FitSegment seg;
+  seg.capacity_ah = cell.q_fresh_ah;
+  seg.v_rest_v = plant.ocv(0.5);
+  double t = 0.0;
+  for (int k = 0; k < 180; ++k) {
+    Step st;
+    st.number = static_cast<std::size_t>(k + 2);
+    st.type = 'D';
+    const double i = (x.soc > 0.5 ? -1.0 : 1.0) * amps(profile);  // SOC stays near 0.5
+    for (int n = 0; n < 60; ++n) {
+      if (n > 0 || k > 0) plant.step(x, st.current_a.empty() && k > 0 ? seg.steps.back().current_a.back() : i, 1.0), t += 1.0;
+      st.relative_time_s.push_back(n);
+      st.time_s.push_back(t);
+      st.current_a.push_back(i);
+      st.voltage_v.push_back(plant.terminal_voltage(x, i) + noise(rng));
+      st.temperature_c.push_back(x.temp_k - 273.15);
+    }
+    seg.steps.push_back(std::move(st));
+  }
+  return seg;
+}
+
+TEST(FitUncertainty, MatchesTheSpreadOverNoiseSeedsWhereTheModelIsExact) {
+  // issue 28: each fitted parameter's standard error. On windows that differ
+  // only in their noise seed, the spread of the fitted log R0 and log R1 over
+  // the seeds estimates the true standard error; the reported one must be of its size.
+  const double sigma = 0.002;
+  const krbms::CellParams truth = krbms::builtin_cell("RW9", krbms::kLiteratureCellSet);
+  std::vector<double> l0, l1, se0, se1;
+  double rho = 0.0;
+  for (std::uint64_t seed = 21; seed < 41; ++seed) {
+    const krbms::TheveninFit fit = krbms::fit_thevenin({plant_window(truth, sigma, seed)}, truth, truth.r0_ohm);
+    ASSERT_TRUE(fit.fitted) << fit.note;
+    ASSERT_GE(fit.uncertainty.size(), 6u);
+    EXPECT_EQ(fit.uncertainty[0].name, "R0 [Ohm]");
+    EXPECT_DOUBLE_EQ(fit.uncertainty[0].value, fit.r0_ohm_at_temp);
+    EXPECT_LT(fit.rmse_v, 1.05 * sigma);  // the model is exact: the residual is the noise
+    l0.push_back(std::log(fit.r0_ohm_at_temp));
+    l1.push_back(std::log(fit.r1_ohm_at_temp));
+    se0.push_back(fit.uncertainty[0].rel_se);
+    se1.push_back(fit.uncertainty[1].rel_se);
+    rho = std::max(rho, std::fabs(fit.residual_rho));
+  }
+  auto mean = [](const std::vector<double>& v) {
+    double m = 0;
+    for (double x : v) m += x / static_cast<double>(v.size());
+    return m;
+  };
+  auto sd = [&](const std::vector<double>& v) {
+    const double m = mean(v);
+    double s = 0;
+    for (double x : v) s += (x - m) * (x - m);
+    return std::sqrt(s / static_cast<double>(v.size() - 1));
+  };
+  std::printf("[ uncertainty ] R0: spread %.3g %%, reported %.3g %%; R1: spread %.3g %%, reported %.3g %%; |rho| <= %.3f\n",
+              100 * sd(l0), 100 * mean(se0), 100 * sd(l1), 100 * mean(se1), rho);
+  EXPECT_LT(rho, 0.1);  // white noise: no inflation to speak of
+  // 20 seeds: the sample SD lies within a factor 1.5 of the true one with > 99 % probability (chi-square, 19 dof).
+  EXPECT_GT(mean(se0), sd(l0) / 1.5);
+  EXPECT_LT(mean(se0), sd(l0) * 1.5);
+  EXPECT_GT(mean(se1), sd(l1) / 1.5);
+  EXPECT_LT(mean(se1), sd(l1) * 1.5);
 }
 
 TEST(TrainingDays, AreTheSecondRandomWalkDayAfterEachPulsedLoadTest) {

@@ -19,6 +19,14 @@ nlohmann::json pulse_json(const CalibrationResult& r) {
           {"test_charge_ah", r.pulse.test_charge_ah}, {"rests", pts}};
 }
 
+nlohmann::json uncertainty_json(const TheveninFit& d) {
+  nlohmann::json u = nlohmann::json::array();
+  for (const auto& x : d.uncertainty)
+    u.push_back({{"name", x.name}, {"value", x.value}, {"rel_se", json_number(x.rel_se)}, {"at_bound", x.at_bound}});
+  return {{"method", "Gauss-Newton (J^T J)^-1 s^2 of the log parameters, x (1 + rho) / (1 - rho)"},
+          {"residual_lag1_autocorrelation", d.residual_rho}, {"parameters", u}};
+}
+
 nlohmann::json dynamic_json(const CalibrationResult& r) {
   const TheveninFit& d = r.dynamic;
   nlohmann::json segs = nlohmann::json::array();
@@ -27,6 +35,7 @@ nlohmann::json dynamic_json(const CalibrationResult& r) {
                     {"rmse_mv", k < d.segment_rmse_v.size() ? json_number(d.segment_rmse_v[k] * 1e3) : nlohmann::json(nullptr)}});
   return {{"fitted", d.fitted}, {"note", d.note}, {"solver", d.solver}, {"samples", d.samples}, {"evaluations", d.evaluations},
           {"rmse_mv", d.rmse_v * 1e3}, {"segments", segs}, {"ea_j_per_mol", d.ea_j_per_mol},
+          {"uncertainty", uncertainty_json(d)},
           {"at_measured_temperature", {{"temp_c", d.temp_c}, {"r0_ohm", d.r0_ohm_at_temp}, {"r1_ohm", d.r1_ohm_at_temp},
                                        {"tau1_s", d.tau1_s_at_temp}, {"r2_ohm", d.r2_ohm_at_temp}, {"tau2_s", d.tau2_s_at_temp}}},
           {"at_t_ref_arrhenius_extrapolated", {{"r0_ohm", d.r0_ohm}, {"r1_ohm", d.r1_ohm}, {"c1_farad", d.c1_farad},
@@ -41,6 +50,7 @@ nlohmann::json declared_json(const CalibrationResult& r) {
                     {"rmse_mv", k < d.segment_rmse_v.size() ? json_number(d.segment_rmse_v[k] * 1e3) : nlohmann::json(nullptr)}});
   return {{"fitted", d.fitted}, {"solver", d.solver}, {"samples", d.samples}, {"evaluations", d.evaluations},
           {"rmse_mv", d.rmse_v * 1e3}, {"windows", wins}, {"ea_j_per_mol", d.ea_j_per_mol},
+          {"uncertainty", uncertainty_json(d)},
           {"hyst_m_volt", d.hyst_m_volt}, {"hyst_gamma", d.hyst_gamma}, {"rsoc_soc", d.rsoc_soc},
           {"rsoc_r0_factor", d.rsoc_r0_factor}, {"rsoc_r1_factor", d.rsoc_r1_factor}, {"rsoc_r2_factor", d.rsoc_r2_factor},
           {"at_t_ref_fresh", {{"r0_ohm", d.r0_ohm}, {"r1_ohm", d.r1_ohm}, {"c1_farad", d.c1_farad},

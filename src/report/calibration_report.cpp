@@ -18,6 +18,20 @@
 
 namespace krbms {
 
+namespace {
+/// "  1 s.e. (Gauss-Newton, AR(1)-inflated for residual rho 0.97): R0 [Ohm] 0.4 %, ..., Ea [J/mol] unpinned\n".
+std::string uncertainty_line(const TheveninFit& d) {
+  std::string s = "  1 s.e. (Gauss-Newton, inflated for the residuals' lag-1 autocorrelation " +
+                  printf_number("%.2f", d.residual_rho) + "):";
+  for (std::size_t k = 0; k < d.uncertainty.size(); ++k) {
+    const auto& u = d.uncertainty[k];
+    s += std::string(k ? "," : "") + " " + u.name + " " +
+         (u.at_bound ? std::string("at its bound") : std::isfinite(u.rel_se) ? printf_number("%.2g", 100 * u.rel_se) + " %" : "unpinned");
+  }
+  return s + "\n";
+}
+}  // namespace
+
 FileSummary inspect_nasa_file(const std::string& path, const CalibrationOptions& options) {
   nasa::StepReader reader(path, options.limits);
   CalibrationOptions opt = options;
@@ -163,6 +177,7 @@ std::string calibration_summary(const CalibrationResult& r) {
       << printf_number("%.2f", d.r1_ohm_at_temp * 1e3) << " mOhm tau1 " << printf_number("%.1f", d.tau1_s_at_temp) << " s, R2 "
       << printf_number("%.2f", d.r2_ohm_at_temp * 1e3) << " mOhm tau2 " << printf_number("%.0f", d.tau2_s_at_temp) << " s\n";
     o << "  Ea " << printf_number("%.0f", d.ea_j_per_mol) << " J/mol (fitted; the built-in cells: 25000)\n";
+    o << uncertainty_line(d);
     o << "  at t_ref (Arrhenius EXTRAPOLATION with that Ea): R0 " << printf_number("%.2f", d.r0_ohm * 1e3) << " mOhm, R1 "
       << printf_number("%.2f", d.r1_ohm * 1e3) << " mOhm, C1 " << printf_number("%.0f", d.c1_farad) << " F, R2 "
       << printf_number("%.2f", d.r2_ohm * 1e3) << " mOhm, C2 " << printf_number("%.0f", d.c2_farad) << " F\n";
@@ -178,6 +193,7 @@ std::string calibration_summary(const CalibrationResult& r) {
       << " C (measured mean), fresh: R0 " << printf_number("%.2f", d.r0_ohm_at_temp * 1e3) << " mOhm, R1 "
       << printf_number("%.2f", d.r1_ohm_at_temp * 1e3) << " mOhm tau1 " << printf_number("%.1f", d.tau1_s_at_temp) << " s, R2 "
       << printf_number("%.2f", d.r2_ohm_at_temp * 1e3) << " mOhm tau2 " << printf_number("%.0f", d.tau2_s_at_temp) << " s\n";
+    o << uncertainty_line(d);
     if (d.hyst_m_volt > 0)
       o << "  hysteresis M " << printf_number("%.2f", d.hyst_m_volt * 1e3) << " mV, gamma " << printf_number("%.1f", d.hyst_gamma) << "\n";
     if (!d.rsoc_soc.empty()) {

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <nlopt.hpp>
+#include <Eigen/Dense>
 
 #include "krbms/base/constants.hpp"
 #include "krbms/sim/error.hpp"
@@ -335,7 +336,7 @@ struct Model {
     if (k == ref_knot) return 1.0;
     return std::exp(x[first_factor() + table * (knots.size() - 1) + (k < ref_knot ? k : k - 1)]);
   }
-  double sse(const double* x, std::vector<double>* per_seg = nullptr) {
+  double sse(const double* x, std::vector<double>* per_seg = nullptr, std::vector<double>* res = nullptr) {
     ++evals;
     const double ea_r = fit_ea ? std::exp(x[5]) : 0.0;
     const double scale = fit_ea ? 1.0 : 1.0 / arr_fit;
@@ -374,6 +375,7 @@ struct Model {
       const double a = fit_ea ? std::exp(ea_r * (f->d[k] - d_fit)) : f->arr[k], i = f->i[k];
       const double r = f->v[k] - (ocv_k + m * hs + i * r0 * a * sg.r0_age * f0 + v1 + v2);
       seg += f->w[k] * r * r;
+      if (res) (*res)[k] = f->w[k] > 0 ? r : 0.0;
       const double h = f->dt[k];
       if (h > 0) {
         const double R1 = r1 * a * sg.rrc_age * f1, R2 = r2 * a * sg.rrc_age * f2;
@@ -400,6 +402,68 @@ struct Model {
     return total;
   }
 };
+
+/// TheveninFit::uncertainty (see there) at the optimum x.
+std::vector<TheveninFit::Uncertainty> parameter_uncertainty(Model& model, const std::vector<double>& x,
+                                                            const std::vector<double>& lb, const std::vector<double>& ub,
+                                                            double* rho_out) {
+  const std::size_t n = model.f->v.size(), p = x.size();
+  std::vector<double> r0(n, 0.0), rj(n, 0.0);
+  const double sse = model.sse(x.data(), nullptr, &r0);
+  std::size_t used = 0;
+  for (double w : model.f->w) used += w > 0;
+  Eigen::MatrixXd jtj = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(p), static_cast<Eigen::Index>(p));
+  Eigen::MatrixXd jac(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(p));
+  constexpr double kH = 1e-6;  // in log parameters: a relative step
+  std::vector<bool> at_bound(p, false);
+  for (std::size_t j = 0; j < p; ++j) {
+    at_bound[j] = x[j] - lb[j] < 1e-4 || ub[j] - x[j] < 1e-4;
+    std::vector<double> xh = x;
+    const double h = xh[j] + kH <= ub[j] ? kH : -kH;
+    xh[j] += h;
+    model.sse(xh.data(), nullptr, &rj);
+    for (std::size_t k = 0; k < n; ++k) jac(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(j)) = (rj[k] - r0[k]) / h;
+  }
+  jtj = jac.transpose() * jac;
+  // Lag-1 autocorrelation of the residuals within segments.
+  double num = 0.0, den = 0.0;
+  std::size_t start = 0;
+  for (std::size_t e : model.f->seg_end) {
+    for (std::size_t k = start; k < e; ++k) {
+      den += r0[k] * r0[k];
+      if (k > start) num += r0[k] * r0[k - 1];
+    }
+    start = e;
+  }
+  const double rho = den > 0 ? std::clamp(num / den, 0.0, 0.99) : 0.0;
+  if (rho_out) *rho_out = rho;
+  const double s2 = used > p ? sse / static_cast<double>(used - p) : std::numeric_limits<double>::infinity();
+  const double inflate = (1.0 + rho) / (1.0 - rho);
+  Eigen::FullPivLU<Eigen::MatrixXd> lu(jtj);
+  const bool ok = lu.isInvertible();
+  Eigen::MatrixXd cov = ok ? Eigen::MatrixXd(lu.inverse()) : Eigen::MatrixXd();
+  std::vector<TheveninFit::Uncertainty> out;
+  auto name = [&](std::size_t j) -> std::string {
+    static const char* base[] = {"R0 [Ohm]", "R1 [Ohm]", "tau1 [s]", "R2 [Ohm]", "tau2 [s]", "Ea [J/mol]"};
+    if (j < 6) return base[j];
+    if (model.hyst && j == model.first_hyst()) return "hyst_m [V]";
+    if (model.hyst && j == model.first_hyst() + 1) return "hyst_gamma";
+    const std::size_t q = j - model.first_factor(), per = model.knots.size() - 1;
+    std::size_t k = q % per;
+    if (k >= model.ref_knot) ++k;
+    return std::string(q / per == 0 ? "R0" : q / per == 1 ? "R1" : "R2") + " factor at SOC " + printf_number("%.3g", model.knots[k]);
+  };
+  for (std::size_t j = 0; j < p; ++j) {
+    TheveninFit::Uncertainty u;
+    u.name = name(j);
+    u.value = std::exp(x[j]) * (j == 5 ? phys::kGasConstant_j_per_mol_k : 1.0);
+    u.at_bound = at_bound[j];
+    const double var = ok ? cov(static_cast<Eigen::Index>(j), static_cast<Eigen::Index>(j)) * s2 * inflate : 0.0;
+    u.rel_se = ok && var >= 0 && !u.at_bound ? std::sqrt(var) : std::numeric_limits<double>::infinity();
+    out.push_back(u);
+  }
+  return out;
+}
 
 double nlopt_cost(unsigned n, const double* x, double* grad, void* data) {
   (void)n;
@@ -510,6 +574,7 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
     sse_all += fit.segment_rmse_v[k] * fit.segment_rmse_v[k] * n;
   }
   fit.rmse_v = std::sqrt(sse_all / static_cast<double>(fit.samples));
+  fit.uncertainty = parameter_uncertainty(model, x, lbv, ubv, &fit.residual_rho);
   fit.r0_ohm_at_temp = std::exp(x[0]);
   fit.r1_ohm_at_temp = std::exp(x[1]);
   fit.tau1_s_at_temp = std::exp(x[2]);

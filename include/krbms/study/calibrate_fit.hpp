@@ -112,6 +112,20 @@ struct TheveninFit {
   std::size_t samples = 0;         ///< fitted samples (SOC >= soc_min)
   int evaluations = 0;
   std::string solver;              ///< "NLopt LN_BOBYQA"
+  /// Issue 28: one line per fitted parameter (name, value, relative standard
+  /// error). Gauss-Newton at the optimum: cov = s^2 (J^T J)^-1 of the log
+  /// parameters (forward differences of the residuals), s^2 = SSE / (n - p),
+  /// inflated by sqrt((1 + rho) / (1 - rho)) for the lag-1 autocorrelation rho
+  /// of the residuals (AR(1)); a parameter the data do not pin (singular
+  /// J^T J, or its bound reached) has an infinite error.
+  struct Uncertainty {
+    std::string name;
+    double value = 0.0;        ///< in the unit of the name (at the fit's mean temperature for R and tau)
+    double rel_se = 0.0;       ///< standard error / value (of the log parameter)
+    bool at_bound = false;
+  };
+  std::vector<Uncertainty> uncertainty;
+  double residual_rho = 0.0;   ///< lag-1 autocorrelation of the residuals
   // FitStructure's parameters (zero / empty when not fitted):
   double hyst_m_volt = 0.0, hyst_gamma = 0.0;
   std::vector<double> rsoc_soc, rsoc_r0_factor, rsoc_r1_factor, rsoc_r2_factor;
