@@ -604,23 +604,4 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
   return fit;
 }
 
-std::vector<double> simulate_segment(const FitSegment& seg, const CellParams& cell) {
-  Flat f;
-  flatten(seg, cell, cell.ocv, f);
-  std::vector<double> out(f.v.size());
-  double v1 = 0, v2 = 0;
-  for (std::size_t k = 0; k < f.v.size(); ++k) {
-    const double a = f.arr[k], i = f.i[k];
-    out[k] = f.ocv[k] + i * cell.r0_ohm * a + v1 + v2;
-    const double h = f.dt[k];
-    if (h > 0) {
-      const double R1 = cell.r1_ohm * a, R2 = cell.r2_ohm * a;
-      const double e1 = std::exp(-h / (R1 * cell.c1_farad)), e2 = std::exp(-h / (R2 * cell.c2_farad));
-      v1 = e1 * v1 + (1 - e1) * R1 * f.i_hold[k];
-      v2 = e2 * v2 + (1 - e2) * R2 * f.i_hold[k];
-    }
-  }
-  return out;
-}
-
 }  // namespace krbms

@@ -141,8 +141,5 @@ struct TheveninFit {
 TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellParams& base, double r0_guess,
                          const FitStructure& structure = {});
 
-/// Model voltage of one segment with a cell's R and C at t_ref (Arrhenius
-/// with the measured temperature), for the figures and the tests.
-std::vector<double> simulate_segment(const FitSegment& seg, const CellParams& cell);
 
 }  // namespace krbms
