@@ -148,6 +148,7 @@ add_library(krbms_io STATIC
   src/io/calibration_json.cpp
   src/io/gnuplot.cpp
   src/io/nasa_mat.cpp
+  src/io/nasa_csv.cpp
   src/io/paper_fit_toml.cpp)
 target_link_libraries(krbms_io PUBLIC krbms_study ZLIB::ZLIB PRIVATE tomlplusplus::tomlplusplus)
 krbms_io_optional_sources()  # nasa_mat_v73.cpp (libhdf5), nasa_mat_writer.cpp and mat_table.cpp (libmatio) when found

@@ -18,7 +18,7 @@
 # Not built in the sanitized build (KRBMS_SANITIZE: make test's second build
 # would compile it again for nothing). `make fuzz` runs each for FUZZ_SECONDS.
 set(KRBMS_FUZZ_SECONDS 10 CACHE STRING "Seconds of libFuzzer per target in ctest fuzz.<target>")
-set(KRBMS_FUZZ_TARGETS toml protocol drive_cycle mat)
+set(KRBMS_FUZZ_TARGETS toml protocol drive_cycle mat csv)
 if(KRBMS_SANITIZE)
   return()
 endif()
@@ -48,7 +48,9 @@ if(KRBMS_CLANGXX)
     # protocol, drive_cycle
     src/sim/protocol_fuzz.cpp src/sim/protocol.cpp src/sim/methods.cpp
     # mat
-    src/io/nasa_mat_fuzz.cpp src/io/nasa_mat.cpp src/io/nasa_mat_v73_none.cpp src/study/rw_data.cpp)
+    src/io/nasa_mat_fuzz.cpp src/io/nasa_mat.cpp src/io/nasa_mat_v73_none.cpp src/study/rw_data.cpp
+    # csv (the CSV backend of the same reader; its writer needs atomic_file.cpp to link)
+    src/io/nasa_csv.cpp src/io/atomic_file.cpp)
   file(CONFIGURE OUTPUT ${_fz}/toml_impl.cpp CONTENT "// toml++'s implementation, once for krbms_fuzz\n#define TOML_IMPLEMENTATION\n#include <toml++/toml.h>\n")
   get_target_property(_fz_eigen Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
   set(_fz_flags -std=c++17 -g -O1 -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
@@ -80,7 +82,7 @@ if(KRBMS_CLANGXX)
     OUTPUT ${_fz_bin}
     COMMAND ${KRBMS_CLANGXX} -fsanitize=fuzzer,address,undefined ${_fz_objs} -lfmt -lz -o ${_fz_bin}
     DEPENDS ${_fz_objs}
-    COMMENT "Linking krbms_fuzz (toml, protocol, drive_cycle, mat)"
+    COMMENT "Linking krbms_fuzz (toml, protocol, drive_cycle, mat, csv)"
     VERBATIM)
   add_custom_target(krbms_fuzz ALL DEPENDS ${_fz_bin})
 endif()

@@ -9,9 +9,33 @@
 #include "krbms/sim/error.hpp"
 #include "krbms/study/calibrate.hpp"
 #include "krbms/io/atomic_file.hpp"
+#include "krbms/io/nasa_csv.hpp"
 #include "krbms/io/nasa_mat.hpp"
 #include "krbms/io/nasa_mat_writer.hpp"
 #include "krbms/io/toml_io.hpp"
+
+void CsvFlags::add_to(CLI::App* cmd) {
+  cmd->add_option("--csv-columns", columns,
+                  "CSV input: KEY=NAME,... naming the header's columns (keys time, relative_time, voltage, current, "
+                  "temperature, step, type, comment, date); unnamed keys are found by their aliases (time, time_s, t; "
+                  "voltage, voltage_v, v; current, current_a, i; temperature, temperature_c, temp; step, step_number; "
+                  "type, step_type; comment; date), case-insensitively, a unit suffix such as ' [V]' ignored");
+  cmd->add_option("--current-sign", sign,
+                  "CSV input: auto (default; as stored, the sign detected per step type as for a MAT file), "
+                  "charge-positive, or discharge-positive (negated on reading); required when the CSV has no type "
+                  "column (types then come from the current's sign, |I| <= 10 mA a rest); overrides a "
+                  "'# current_sign:' line of the file")
+      ->check(CLI::IsMember({"auto", "charge-positive", "discharge-positive"}))
+      ->each([this](const std::string&) { sign_given = true; });
+}
+
+krbms::nasa::ReaderLimits CsvFlags::limits() const {
+  krbms::nasa::ReaderLimits l;
+  krbms::nasa::parse_csv_columns(columns, l.csv);
+  l.csv.sign = krbms::nasa::parse_current_sign(sign);
+  l.csv.sign_given = sign_given;
+  return l;
+}
 
 namespace {
 
@@ -25,6 +49,9 @@ struct NasaCli {
   bool cal_json = false;
   std::string insp_file;
   bool insp_json = false;
+  CsvFlags cal_csv, insp_csv, ext_csv;
+  double cal_q_ah = 0.0;
+  std::size_t cal_fit_to = 0;
 };
 
 NasaCli& nasa_cli() {
@@ -36,6 +63,9 @@ int run_calibrate(NasaCli& c) {
   krbms::CalibrationOptions opt;
   opt.ocv_method = krbms::parse_ocv_method(c.cal_method);
   opt.cell_name = c.cal_name;
+  opt.limits = c.cal_csv.limits();
+  opt.q_ah = c.cal_q_ah;
+  opt.fit_to_step = c.cal_fit_to;
   const krbms::CalibrationResult r = krbms::calibrate_nasa_file(c.cal_file, opt);
   const std::string toml = krbms::calibrated_cell_toml(r);
   krbms::parse_cell_toml(toml, c.cal_out);  // what --cell-file will read: fail here, not later
@@ -65,7 +95,9 @@ int run_calibrate(NasaCli& c) {
 }
 
 int run_inspect(NasaCli& c) {
-  const krbms::FileSummary s = krbms::inspect_nasa_file(c.insp_file);
+  krbms::CalibrationOptions opt;
+  opt.limits = c.insp_csv.limits();
+  const krbms::FileSummary s = krbms::inspect_nasa_file(c.insp_file, opt);
   if (c.insp_json) std::cout << krbms::inspect_json(s).dump() << "\n";
   else std::cout << krbms::inspect_report(s);
   return 0;
@@ -73,10 +105,11 @@ int run_inspect(NasaCli& c) {
 
 /// Steps from..to of a file, renumbered from 1 only when from > 1 (the step
 /// numbers of an extract from step 1 are those of the source), written as a
-/// zlib-compressed MAT level 5 file with libmatio.
+/// zlib-compressed MAT level 5 file with libmatio, or as CSV when --out ends
+/// in .csv (io/nasa_csv.hpp).
 int run_extract(NasaCli& c) {
   if (c.ext_to != 0 && c.ext_to < c.ext_from) throw krbms::UsageError("extract: --to-step is before --from-step");
-  krbms::nasa::StepReader reader(c.ext_file);
+  krbms::nasa::StepReader reader(c.ext_file, c.ext_csv.limits());
   krbms::check_output_file(c.ext_out);  // refused before any work: the input (now recorded), a device, a folder
   krbms::nasa::RwFile out;
   krbms::nasa::Step s;
@@ -93,7 +126,10 @@ int run_extract(NasaCli& c) {
   for (auto& st : out.steps) samples += st.samples();
   // Through the one checked atomic writer: never over the input, a device, a
   // FIFO or a folder; a failed write leaves the old file (issue 25 item 2).
-  krbms::nasa::write_rw_mat(c.ext_out, out, krbms::nasa::MatWriteFormat::kV5Compressed);
+  if (krbms::nasa::is_csv_path(c.ext_out))
+    krbms::nasa::write_rw_csv(c.ext_out, out.procedure, out.description, out.steps);
+  else
+    krbms::nasa::write_rw_mat(c.ext_out, out, krbms::nasa::MatWriteFormat::kV5Compressed);
   std::cout << "wrote " << c.ext_out << ": data.step(" << out.steps.front().number << ".." << out.steps.back().number << "), "
             << out.steps.size() << " steps, " << samples << " samples, " << std::filesystem::file_size(c.ext_out) << " bytes\n";
   return 0;
@@ -104,7 +140,9 @@ int run_extract(NasaCli& c) {
 void add_nasa_commands(CLI::App& app) {
   NasaCli& c = nasa_cli();
   c.calibrate = app.add_subcommand("calibrate", "calibrate a cell from a NASA RW .mat file (spec 6) into a cell TOML");
-  c.calibrate->add_option("file", c.cal_file, "NASA Randomized Battery Usage .mat file (MAT level 5 or 7.3)")->required();
+  c.calibrate->add_option("file", c.cal_file,
+                          "NASA Randomized Battery Usage .mat file (MAT level 5 or 7.3), or the same steps as a .csv time series")
+      ->required();
   c.calibrate->add_option("--out", c.cal_out, "cell TOML to write (read it with --cell-file)")->required();
   c.calibrate->add_option("--plot", c.cal_plot, "folder for the OCV and SOH figures (gnuplot, PNG)");
   c.calibrate->add_option("--ocv-method", c.cal_method,
@@ -115,14 +153,29 @@ void add_nasa_commands(CLI::App& app) {
   c.calibrate->add_option("--name", c.cal_name, "cell name in the TOML (default: the file name)");
   c.calibrate->add_option("--cxx-out", c.cal_cxx, "also write the cell as C++ assignments (src/sim/builtin_rw26.inc)");
   c.calibrate->add_flag("--json", c.cal_json, "print one JSON object instead of the summary");
+  c.calibrate->add_option("--q-ah", c.cal_q_ah,
+                          "capacity [Ah] to use as q_fresh_ah instead of the reference discharges' (or, without any, the "
+                          "pulsed-load test's): the summary and the TOML's source say so")
+      ->check(CLI::Range(1e-3, 1e4));
+  c.calibrate->add_option("--fit-to-step", c.cal_fit_to,
+                          "fit R0..C2 only to the steps of the pulsed-load test up to this one (hold out the later pulses "
+                          "for krbms validate --from-step); the pulse OCV still uses every rest")
+      ->check(CLI::PositiveNumber);
+  c.cal_csv.add_to(c.calibrate);
   c.inspect = app.add_subcommand("inspect", "list the steps of a NASA RW .mat file by type and comment");
-  c.inspect->add_option("file", c.insp_file, "NASA Randomized Battery Usage .mat file")->required();
+  c.inspect->add_option("file", c.insp_file, "NASA Randomized Battery Usage .mat file, or a .csv time series")->required();
   c.inspect->add_flag("--json", c.insp_json, "print one JSON object instead of the tables");
+  c.insp_csv.add_to(c.inspect);
   c.extract = app.add_subcommand("extract", "write steps K..L of a NASA RW .mat file to a smaller one (data/nasa/README.md)");
-  c.extract->add_option("file", c.ext_file, "NASA Randomized Battery Usage .mat file")->required();
-  c.extract->add_option("--out", c.ext_out, "MAT file to write (zlib-compressed level 5)")->required();
+  c.extract->add_option("file", c.ext_file, "NASA Randomized Battery Usage .mat file, or a .csv time series")->required();
+  c.extract->add_option("--out", c.ext_out,
+                        "file to write: a .csv name writes the CSV form (time_s, relative_time_s, voltage_v, current_a, "
+                        "temperature_c, step, type, comment, date; exact round trip), any other a zlib-compressed MAT "
+                        "level 5 file")
+      ->required();
   c.extract->add_option("--from-step", c.ext_from, "first step (1-based)")->check(CLI::PositiveNumber);
   c.extract->add_option("--to-step", c.ext_to, "last step (default: the last)")->check(CLI::PositiveNumber);
+  c.ext_csv.add_to(c.extract);
 }
 
 int dispatch_nasa_commands() {

@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "commands.hpp"
+#include "nasa_commands.hpp"
 #include "krbms/io/toml_io.hpp"
 #include "krbms/report/calibration_report.hpp"
 #include "krbms/sim/builtin_cells.hpp"
@@ -20,6 +21,7 @@ struct ValidateOptions {
   std::size_t from_step = 0, to_step = 0;
   double soh = 0.0;
   bool json = false;
+  CsvFlags csv;
 };
 
 int run_validate(const ValidateOptions& o) {
@@ -35,7 +37,7 @@ int run_validate(const ValidateOptions& o) {
   opt.soh = o.soh;
   ValidationResult r;
   try {
-    r = validate_nasa_file(o.file, cell, opt);
+    r = validate_nasa_file(o.file, cell, opt, o.csv.limits());
   } catch (const InputError& e) {  // the twin's own messages name the step, not the file
     const std::string msg = e.what();
     if (msg.rfind(o.file, 0) == 0) throw;
@@ -60,7 +62,7 @@ void add_validate_command(CLI::App& app, Commands& commands) {
   auto o = std::make_shared<ValidateOptions>();
   auto* cmd = app.add_subcommand("validate",
                                  "drive a calibrated twin with a NASA RW file's measured current and compare its voltage");
-  cmd->add_option("file", o->file, "NASA Randomized Battery Usage .mat file")->required();
+  cmd->add_option("file", o->file, "NASA Randomized Battery Usage .mat file, or a .csv time series")->required();
   o->cell.cell.clear();  // exactly one of --cell and --cell-file
   o->cell.add_to(cmd, "cell TOML file, e.g. from krbms calibrate (instead of --cell)");
   cmd->add_option("--from-step", o->from_step, "first step of the window (1-based; the step before it must be a rest)")
@@ -71,6 +73,7 @@ void add_validate_command(CLI::App& app, Commands& commands) {
       ->check(between(0.05, 1.2));
   cmd->add_option("--plot", o->plot, "folder for validation.png (measured vs simulated voltage, error below)");
   cmd->add_flag("--json", o->json, "print one JSON object");
+  o->csv.add_to(cmd);
   commands.push_back({cmd, [o] { return run_validate(*o); }});
 }
 

@@ -5,6 +5,7 @@
 //   protocol     the charge-protocol parser (src/sim/protocol_fuzz.cpp)
 //   drive_cycle  the drive-cycle CSV reader (src/sim/protocol_fuzz.cpp)
 //   mat          the NASA RW MAT v5 reader (src/io/nasa_mat_fuzz.cpp)
+//   csv          the NASA RW reader's CSV backend (src/io/nasa_mat_fuzz.cpp)
 //   KRBMS_FUZZ_TARGET=mat build/fuzz/krbms_fuzz -max_total_time=60 CORPUS tests/fuzz/mat
 // `make test` runs each for a short fixed time (ctest -R fuzz), `make fuzz`
 // for FUZZ_SECONDS (docs/safety.md "Fuzzing").
@@ -18,6 +19,7 @@ extern "C" int krbms_fuzz_toml(const std::uint8_t* data, std::size_t size);
 extern "C" int krbms_fuzz_protocol(const std::uint8_t* data, std::size_t size);
 extern "C" int krbms_fuzz_drive_cycle(const std::uint8_t* data, std::size_t size);
 extern "C" int krbms_fuzz_mat(const std::uint8_t* data, std::size_t size);
+extern "C" int krbms_fuzz_csv(const std::uint8_t* data, std::size_t size);
 
 namespace {
 
@@ -28,7 +30,8 @@ struct Target {
 constexpr Target kTargets[] = {{"toml", krbms_fuzz_toml},
                                {"protocol", krbms_fuzz_protocol},
                                {"drive_cycle", krbms_fuzz_drive_cycle},
-                               {"mat", krbms_fuzz_mat}};
+                               {"mat", krbms_fuzz_mat},
+                               {"csv", krbms_fuzz_csv}};
 int (*g_run)(const std::uint8_t*, std::size_t) = nullptr;
 
 }  // namespace
@@ -38,7 +41,7 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
   for (const Target& t : kTargets)
     if (want && std::strcmp(want, t.name) == 0) g_run = t.run;
   if (!g_run) {
-    std::fprintf(stderr, "krbms_fuzz: set KRBMS_FUZZ_TARGET to one of toml, protocol, drive_cycle, mat (it is %s%s%s)\n",
+    std::fprintf(stderr, "krbms_fuzz: set KRBMS_FUZZ_TARGET to one of toml, protocol, drive_cycle, mat, csv (it is %s%s%s)\n",
                  want ? "'" : "", want ? want : "unset", want ? "'" : "");
     std::exit(2);
   }

@@ -4,6 +4,7 @@
 // (R2018a and earlier editions), chapter 1 "Level 5 MAT-File Format".
 #include "krbms/io/nasa_mat.hpp"
 #include "krbms/io/atomic_file.hpp"
+#include "krbms/io/nasa_csv.hpp"
 #include "krbms/sim/limits.hpp"
 
 #include <fcntl.h>
@@ -777,6 +778,15 @@ Sniff sniff_header(const Impl& im, const std::uint8_t* h, std::size_t n) {
   throw InputError(im.at("unsupported MAT-file version " + hex2(h[125], h[124]) + " (expected 0x0100 for level 5 or 0x0200 for 7.3)"));
 }
 
+/// A MAT level 5 or 7.3 header, or a plain HDF5 file: read as MAT whatever
+/// the file's name (a .csv file that is one gets the MAT reader's messages).
+bool looks_like_mat(const std::uint8_t* h, std::size_t n) {
+  static const char kHdf5Signature[8] = {'\x89', 'H', 'D', 'F', '\r', '\n', '\x1a', '\n'};
+  if (n >= 8 && std::memcmp(h, kHdf5Signature, 8) == 0) return true;
+  if (n >= 6 && std::memcmp(h, "MATLAB", 6) == 0) return true;
+  return n >= kHeaderBytes && ((h[126] == 'I' && h[127] == 'M') || (h[126] == 'M' && h[127] == 'I'));
+}
+
 std::string header_text(const std::uint8_t* h) {
   std::string s(reinterpret_cast<const char*>(h), 116);
   while (!s.empty() && (s.back() == ' ' || s.back() == '\0')) s.pop_back();
@@ -876,6 +886,12 @@ StepReader::StepReader(const std::string& path, ReaderLimits limits) : impl_(std
     if (k == 0) break;
     got += k;
   }
+  if (is_csv_path(path) && !looks_like_mat(h, got)) {  // a CSV time series (io/nasa_csv.hpp)
+    std::shared_ptr<FileSource> src(std::move(file));
+    im.backend = detail::open_csv(im, std::string(reinterpret_cast<const char*>(h), got),
+                                  [src](char* dst, std::size_t n) { return src->read_some(dst, n); });
+    return;
+  }
   const Sniff v = sniff_header(im, h, got);
   im.info.header_text = header_text(h);
   if (v == Sniff::kV73) {
@@ -895,6 +911,11 @@ StepReader::StepReader(const void* data, std::size_t size, const std::string& na
   im.info.path = name;
   im.info.file_size_bytes = size;
   const auto* h = static_cast<const std::uint8_t*>(data);
+  if (is_csv_path(name) && !looks_like_mat(h, size)) {
+    auto src = std::make_shared<MemorySource>(data, size);
+    im.backend = detail::open_csv(im, std::string(), [src](char* dst, std::size_t n) { return src->read_some(dst, n); });
+    return;
+  }
   if (sniff_header(im, h, size) == Sniff::kV73)
     throw InputError(im.at("MAT 7.3 files can only be read from disk (libhdf5)"));
   im.info.header_text = header_text(h);

@@ -10,9 +10,11 @@
 #include "krbms/sim/error.hpp"
 #include "krbms/io/nasa_mat.hpp"
 
-extern "C" int krbms_fuzz_mat(const std::uint8_t* data, std::size_t size) {
+namespace {
+
+int read_all(const std::uint8_t* data, std::size_t size, const char* name) {
   try {
-    krbms::nasa::StepReader reader(data, size, "fuzz.mat");
+    krbms::nasa::StepReader reader(data, size, name);
     krbms::nasa::Step step;
     std::size_t n = 0;
     while (reader.next(step) && ++n < 1000000) {
@@ -21,3 +23,9 @@ extern "C" int krbms_fuzz_mat(const std::uint8_t* data, std::size_t size) {
   }
   return 0;
 }
+
+}  // namespace
+
+extern "C" int krbms_fuzz_mat(const std::uint8_t* data, std::size_t size) { return read_all(data, size, "fuzz.mat"); }
+/// The CSV backend (a name ending in .csv; seeds in tests/fuzz/csv).
+extern "C" int krbms_fuzz_csv(const std::uint8_t* data, std::size_t size) { return read_all(data, size, "fuzz.csv"); }

@@ -3,6 +3,7 @@
 #pragma once
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -65,6 +66,11 @@ struct StepReader::Impl {
 namespace detail {
 /// Opens a MAT 7.3 file with libhdf5 (nasa_mat_v73.cpp); fills im.info.
 std::unique_ptr<Backend> open_v73(StepReader::Impl& im);
+/// Reads at most n bytes into dst; 0 only at the end.
+using ByteReader = std::function<std::size_t(char* dst, std::size_t n)>;
+/// The CSV backend (nasa_csv.cpp) over `read`, after the `head` bytes already
+/// read from the start of the file; reads the metadata and header rows and fills im.info.
+std::unique_ptr<Backend> open_csv(StepReader::Impl& im, std::string head, ByteReader read);
 }  // namespace detail
 
 }  // namespace krbms::nasa

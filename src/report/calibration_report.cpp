@@ -265,10 +265,11 @@ std::string cell_cxx(const CellParams& c, const std::string& command) {
 }
 
 // ------------------------------------------------------------ validate
-ValidationResult validate_nasa_file(const std::string& path, const CellParams& cell, const ValidationOptions& options) {
+ValidationResult validate_nasa_file(const std::string& path, const CellParams& cell, const ValidationOptions& options,
+                                    const nasa::ReaderLimits& limits) {
   StepIndex index;
   {
-    nasa::StepReader reader(path);
+    nasa::StepReader reader(path, limits);
     nasa::Step step;
     while (reader.next(step)) index.add(step);
   }
@@ -301,7 +302,7 @@ ValidationResult validate_nasa_file(const std::string& path, const CellParams& c
   if (options.soh > 0) soh = options.soh, soh_step = 0;
   soh = std::clamp(soh, 0.05, 1.2);
   const int fd = index.sign_factor('D'), fc = index.sign_factor('C');
-  nasa::StepReader reader(path);
+  nasa::StepReader reader(path, limits);
   nasa::Step step;
   std::unique_ptr<TwinValidator> v;
   while (reader.next(step)) {

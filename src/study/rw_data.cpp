@@ -4,7 +4,13 @@
 
 namespace krbms::nasa {
 
-const char* to_string(MatVersion v) { return v == MatVersion::kV73 ? "MAT 7.3 (HDF5)" : "MAT level 5"; }
+const char* to_string(MatVersion v) {
+  switch (v) {
+    case MatVersion::kV73: return "MAT 7.3 (HDF5)";
+    case MatVersion::kCsv: return "CSV";
+    default: return "MAT level 5";
+  }
+}
 
 std::string normalized_comment(const std::string& comment) {
   std::string out;

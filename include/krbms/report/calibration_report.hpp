@@ -14,8 +14,10 @@ FileSummary inspect_nasa_file(const std::string& path, const CalibrationOptions&
 CalibrationResult calibrate_nasa_file(const std::string& path, const CalibrationOptions& options = {});
 
 /// `krbms validate`: the twin of `cell` driven by the file's measured current
-/// over a window of steps (study/twin_validation.hpp). Reads the file twice.
-ValidationResult validate_nasa_file(const std::string& path, const CellParams& cell, const ValidationOptions& options = {});
+/// over a window of steps (study/twin_validation.hpp). Reads the file twice
+/// (`reader`: the limits, and how a CSV file is read).
+ValidationResult validate_nasa_file(const std::string& path, const CellParams& cell, const ValidationOptions& options = {},
+                                    const nasa::ReaderLimits& reader = {});
 std::string validation_summary(const ValidationResult& r, const std::string& path, const std::string& cell_name);
 nlohmann::json validation_json(const ValidationResult& r, const std::string& path, const std::string& cell_name);
 /// validation.dat/.gp/.png in `dir`: measured vs simulated voltage over the

@@ -58,6 +58,12 @@ struct CalibrationOptions {
   double incomplete_margin_v = 0.15;      ///< a reference discharge ending this far above the lowest end voltage is incomplete
   std::size_t plot_points = 500;          ///< raw OCV samples kept for the figures
   bool statistics_only = false;           ///< inspect: step statistics only, no reference-cycle checks
+  /// > 0: q_fresh_ah [Ah] as given (`--q-ah`), whatever the file's capacities
+  /// say (the SOH trajectory is then relative to it).
+  double q_ah = 0.0;
+  /// > 0: the dynamic fit uses the pulsed-load test's steps up to this one
+  /// only (`--fit-to-step`: later pulses held out for validate).
+  std::size_t fit_to_step = 0;
   nasa::ReaderLimits limits;
 };
 

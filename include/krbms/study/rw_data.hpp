@@ -6,11 +6,14 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace krbms::nasa {
 
-enum class MatVersion { kV5, kV73 };
+/// The format of an RW step file: MAT level 5, MAT 7.3 (HDF5) or a CSV time
+/// series (io/nasa_csv.hpp, docs/nasa.md "CSV input").
+enum class MatVersion { kV5, kV73, kCsv };
 const char* to_string(MatVersion v);
 
 /// A step comment as the calibration compares it: lower case, runs of white
@@ -49,12 +52,32 @@ struct MatFileInfo {
   std::string description;           ///< data.description
 };
 
+/// The sign convention of a CSV file's current column (docs/nasa.md "CSV input").
+enum class CurrentSign {
+  kAuto,               ///< as stored; the calibration detects it per step type (needs step types)
+  kChargePositive,     ///< as krbms: taken as stored
+  kDischargePositive,  ///< negated on reading, so that the steps are charge positive
+};
+
+/// How a CSV file is read (ignored for a MAT file): column names given by
+/// `--csv-columns` (the others are found by their aliases) and the sign.
+struct CsvFormat {
+  /// (key, header name) pairs: key is time, relative_time, voltage, current,
+  /// temperature, step, type, comment or date; the name is matched case-insensitively.
+  std::vector<std::pair<std::string, std::string>> columns;
+  CurrentSign sign = CurrentSign::kAuto;
+  bool sign_given = false;           ///< `--current-sign` given: overrides a '# current_sign:' line of the file
+};
+
 /// Reader limits: a file stating more than this is rejected before any
-/// allocation (a real RW step holds at most a few 10^4 samples).
+/// allocation (a real RW step holds at most a few 10^4 samples); and how a
+/// CSV file is read.
 struct ReaderLimits {
   std::uint64_t max_samples_per_step = limits::kMaxMatSamplesPerStep;  ///< 80 MB a step
   std::size_t max_string_chars = 1 << 16;
   std::size_t max_warnings = 20;     ///< further warnings are counted, not stored
+  std::size_t max_csv_record_bytes = 1 << 20;  ///< one CSV record (a line, or more with a quoted newline)
+  CsvFormat csv;
 };
 
 }  // namespace krbms::nasa
