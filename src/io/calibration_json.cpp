@@ -76,7 +76,7 @@ nlohmann::json inspect_json(const FileSummary& s) {
 nlohmann::json calibration_json(const CalibrationResult& r) {
   nlohmann::json refs = nlohmann::json::array();
   for (const auto& x : r.references)
-    refs.push_back({{"step", x.step}, {"date", x.date}, {"samples", x.samples}, {"duration_s", x.duration_s},
+    refs.push_back({{"kind", x.pulse_test ? "pulsed-load test" : "reference discharge"}, {"step", x.step}, {"date", x.date}, {"samples", x.samples}, {"duration_s", x.duration_s},
                     {"capacity_ah", x.capacity_ah}, {"soh", x.soh}, {"v_start_v", x.v_start_v}, {"v_end_v", x.v_end_v}});
   nlohmann::json by_type = nlohmann::json::object();
   for (const auto& t : r.file.types) by_type[std::string(1, t.type)] = t.count;
@@ -84,6 +84,8 @@ nlohmann::json calibration_json(const CalibrationResult& r) {
           {"version", nasa::to_string(r.file.info.version)},
           {"cell", r.cell.name},
           {"q_fresh_ah", r.q_fresh_ah},
+          {"capacity_from", r.capacity_from},
+          {"pulse_only", r.pulse_only},
           {"r_int_ohm", r.r_int_ohm},
           {"r_int_measured_ohm", r.r_int_measured_ohm},
           {"r_int_temp_c", json_number(r.r_int_temp_c)},

@@ -69,6 +69,21 @@ std::filesystem::path plot_folder(const std::string& dir) {
 /// A path in a gnuplot script (io/gnuplot.hpp: never code, whatever its characters).
 std::string quote_path(const std::filesystem::path& p) { return gnuplot_path(p.string()); }
 
+/// "reference discharges: 3 used (first data.step(3), <date>), 0 skipped", or
+/// the pulsed-load tests of a file without a reference discharge (A46).
+std::string capacity_line(const CalibrationResult& r) {
+  std::ostringstream o;
+  o << (r.pulse_only ? "complete pulsed-load tests (no reference discharge): " : "reference discharges: ") << r.references.size()
+    << " used";
+  if (!r.references.empty()) {
+    const auto& first = r.references.front();
+    o << " (first data.step(" << first.step << ")" << (first.date.empty() ? "" : ", " + first.date) << ")";
+  }
+  if (!r.pulse_only) o << ", " << r.skipped_references.size() << " skipped";
+  o << "\n";
+  return o.str();
+}
+
 std::string file_line(const FileSummary& s) {
   std::ostringstream o;
   o << s.info.path << ": " << nasa::to_string(s.info.version) << (s.info.compressed ? " (compressed)" : "") << ", "
@@ -114,14 +129,15 @@ std::string calibration_summary(const CalibrationResult& r) {
   std::ostringstream o;
   o << file_line(r.file);
   o << "current sign: " << r.file.sign_convention << "\n";
-  const auto& first = r.references.front();
-  o << "reference discharges: " << r.references.size() << " used (first data.step(" << first.step << ")"
-    << (first.date.empty() ? "" : ", " + first.date) << "), " << r.skipped_references.size() << " skipped\n";
+  o << capacity_line(r);
   const auto soh = r.soh();
-  o << "Q_fresh      " << printf_number("%.4f", r.q_fresh_ah) << " Ah (mean of the first " << std::min<std::size_t>(3, soh.size())
-    << " reference discharges)\n";
-  o << "SOH range    " << printf_number("%.3f", *std::min_element(soh.begin(), soh.end())) << " - "
-    << printf_number("%.3f", *std::max_element(soh.begin(), soh.end())) << "\n";
+  o << "Q_fresh      " << printf_number("%.4f", r.q_fresh_ah) << " Ah ("
+    << (r.capacity_from == "--q-ah" ? std::string("GIVEN by --q-ah, not measured")
+                                     : "mean of the first " + std::to_string(std::min<std::size_t>(3, soh.size())) + " " +
+                                           r.capacity_from)
+    << ")\n";
+  o << "SOH range    " << printf_number("%.3f", r.cell.soh_min) << " - " << printf_number("%.3f", r.cell.soh_max)
+    << (soh.empty() ? " (no capacity measured: assumed)" : "") << "\n";
   o << "R_int        " << printf_number("%.2f", r.r_int_ohm * 1e3) << " mOhm at t_ref (measured " << printf_number("%.2f", r.r_int_measured_ohm * 1e3)
     << " mOhm at " << (std::isfinite(r.r_int_temp_c) ? printf_number("%.1f", r.r_int_temp_c) + " C" : std::string("unknown temperature"))
     << ", data.step(" << r.r_int_step << "))\n";
@@ -132,9 +148,12 @@ std::string calibration_summary(const CalibrationResult& r) {
   else
     o << "R1, C1, R2, C2  built-in RW9 (" << r.rc.note << ")\n";
   o << "OCV(0.5)     " << printf_number("%.4f", r.ocv_at_half_v) << " V (method " << to_string(r.ocv_method) << ", "
-    << r.cell.ocv.soc.size() << " points; paper " << printf_number("%.4f", ocv_at(r.ocv_paper, 0.5)) << " V, rc "
-    << printf_number("%.4f", ocv_at(r.ocv_rc, 0.5)) << " V; predicted paper bias -" << printf_number("%.1f", r.paper_bias_predicted_v * 1e3)
-    << " mV)\n";
+    << r.cell.ocv.soc.size() << " points";
+  if (r.ocv_paper.soc.empty())
+    o << "; no reference discharge: no paper or rc table)\n";
+  else
+    o << "; paper " << printf_number("%.4f", ocv_at(r.ocv_paper, 0.5)) << " V, rc " << printf_number("%.4f", ocv_at(r.ocv_rc, 0.5))
+      << " V; predicted paper bias -" << printf_number("%.1f", r.paper_bias_predicted_v * 1e3) << " mV)\n";
   if (!r.ocv_pulse.soc.empty()) {
     o << "OCV pulse    " << r.pulse.points.size() << " rests of the pulsed-load test data.step(" << r.pulse_first_step << ".."
       << r.pulse_last_step << "), SOC scale " << printf_number("%.4f", r.pulse.capacity_ah) << " Ah; OCV(0.5) "
@@ -174,8 +193,7 @@ std::string calibrated_cell_toml(const CalibrationResult& r) {
   std::ostringstream o;
   const auto soh = r.soh();
   o << "# Calibrated by `krbms calibrate` from " << r.file.info.path << " (" << nasa::to_string(r.file.info.version) << ")\n";
-  o << "# reference discharges used: " << r.references.size() << "; first: data.step(" << r.references.front().step << ") "
-    << r.references.front().date << "\n";
+  o << "# " << capacity_line(r);
   o << "# Q_fresh " << printf_number("%.4f", r.q_fresh_ah) << " Ah, SOH " << printf_number("%.3f", r.cell.soh_min) << "-" << printf_number("%.3f", r.cell.soh_max)
     << ", R_int " << printf_number("%.2f", r.r_int_ohm * 1e3) << " mOhm, OCV(0.5) " << printf_number("%.4f", r.ocv_at_half_v) << " V (method "
     << to_string(r.ocv_method) << ")\n";

@@ -141,11 +141,34 @@ struct RefSummary {
   double raw_charge_ah = 0.0;  ///< integral of the stored current
 };
 
+/// One pulsed-load test as it streams by (its capacity for a file without a
+/// reference discharge, docs/assumptions.md A46): the charge it discharged
+/// summed as pulse_ocv() sums it (trapezoid within steps, the last current
+/// held across the gap after a non-rest step), in the stored sign.
+struct PulseTestSummary {
+  ReferenceDischarge r;
+  double q_raw_as = 0.0;
+  int factor = 0;                      ///< sign factor of its first discharge pulse (0: none yet)
+  std::size_t pulses = 0;
+  double longest_pulse_s = 0.0, last_pulse_s = 0.0, last_pulse_v_end = 0.0;
+  double v_min = std::numeric_limits<double>::infinity();
+  bool gap_pending = false;
+  double gap_t = 0.0, gap_i = 0.0;
+  /// Ran down to the cut-off: its last pulse ends at its lowest voltage and
+  /// was cut short (under 95 % of its longest pulse: stopped by the voltage
+  /// limit, not the pulse timer).
+  bool complete() const {
+    return pulses >= 2 && last_pulse_s < 0.95 * longest_pulse_s && !(last_pulse_v_end > v_min);
+  }
+  double charge_ah() const { return (factor ? factor : 1) * q_raw_as / phys::kSecondsPerHour; }
+};
+
 }  // namespace calibrator_detail
 
 namespace {
 
 using calibrator_detail::RefSummary;
+using calibrator_detail::PulseTestSummary;
 using calibrator_detail::Tail;
 
 /// Least-squares line through (t, v), evaluated at t_eval (the mean for one point).
@@ -410,6 +433,8 @@ struct Calibrator::State {
   std::string prev_prev_comment;
   // Ageing: R0 at the first pulse of every pulsed-load test.
   bool in_pulse_test = false;
+  bool in_test_summary = false;
+  std::vector<PulseTestSummary> tests;  // every pulsed-load test (A46)
   std::vector<PulseResistance> pulse_r;
   std::vector<std::size_t> pulse_r_ref;  // index into refs of the reference discharge before it (SIZE_MAX: none)
 
@@ -425,6 +450,8 @@ struct Calibrator::State {
   // Calibrator::finish, phase by phase.
   void check_signs(FileSummary& file);
   std::size_t select_references(CalibrationResult& r, const FileSummary& file, double& soh_min, double& soh_max);
+  std::size_t select_pulse_tests(CalibrationResult& r, double& soh_min, double& soh_max);
+  void set_q_fresh(CalibrationResult& r, std::size_t n_fresh, double& soh_min, double& soh_max) const;
   void fit_ocvs_and_dynamics(CalibrationResult& r);
   void fit_ageing(CalibrationResult& r) const;
   CellParams build_cell(const CalibrationResult& r, double soh_min, double soh_max, std::string& resistances_from,
@@ -585,6 +612,44 @@ double rms_between(const OcvTable& a, const OcvTable& b) {
 }  // namespace
 
 void Calibrator::State::collect(const nasa::Step& s) {
+  // Every pulsed-load test, summarized: its discharged charge and whether it
+  // ran down to the cut-off (A46).
+  {
+    const bool pl = is_pulsed_load(s), post = is_rest_post_pulsed_load(s);
+    if (pl && !in_test_summary) {
+      tests.emplace_back();
+      tests.back().r.pulse_test = true;
+      tests.back().r.step = s.number;
+      tests.back().r.date = s.date;
+      tests.back().r.v_start_v = s.voltage_v.front();
+      in_test_summary = true;
+    }
+    if (in_test_summary && (pl || post)) {
+      PulseTestSummary& t = tests.back();
+      if (t.gap_pending) {
+        const double gap = s.time_s.front() - t.gap_t;
+        if (gap > 0 && gap < 60) t.q_raw_as += -t.gap_i * gap;
+      }
+      t.q_raw_as += -trapz(s.relative_time_s, s.current_a);
+      t.gap_pending = s.type != 'R';
+      t.gap_t = s.time_s.back();
+      t.gap_i = s.current_a.back();
+      if (s.type == 'D') {
+        if (t.factor == 0) t.factor = own_factor(s, true);
+        ++t.pulses;
+        t.longest_pulse_s = std::max(t.longest_pulse_s, s.duration_s());
+        t.last_pulse_s = s.duration_s();
+        t.last_pulse_v_end = s.voltage_v.back();
+      }
+      t.v_min = std::min(t.v_min, *std::min_element(s.voltage_v.begin(), s.voltage_v.end()));
+      t.r.samples += s.samples();
+      t.r.duration_s += s.duration_s();
+      t.r.v_end_v = s.voltage_v.back();
+      if (post) in_test_summary = false;
+    } else {
+      in_test_summary = false;
+    }
+  }
   // The first pulsed-load test: from its first 'pulsed load' step to its
   // 'rest post pulsed load' (or the first step of another kind).
   if (pulse_state < 2) {
@@ -879,6 +944,7 @@ std::size_t Calibrator::State::select_references(CalibrationResult& r, const Fil
       r.references.push_back(rs.r);
     }
   }
+  if (r.references.empty() && !pulse_steps.empty()) return select_pulse_tests(r, soh_min, soh_max);
   if (r.references.empty()) {
     std::string found;
     for (const auto& g : file.groups)
@@ -886,17 +952,28 @@ std::size_t Calibrator::State::select_references(CalibrationResult& r, const Fil
     fail(std::string(refs.empty() ? "no reference discharge" : "no usable reference discharge") +
             ": no step of type 'D' with comment 'reference discharge'" +
             (refs.empty() ? "" : " of at least " + std::to_string(opt.min_reference_samples) + " samples") +
-            " (steps found: " + (found.empty() ? "none" : found) + ")");
+            " and no pulsed-load test ('pulsed load (rest)' / 'pulsed load (discharge)') to take the capacity from (steps found: " +
+            (found.empty() ? "none" : found) + ")");
   }
   if (!ocv_done)
     fail("no reference discharge of at least " + std::to_string(opt.min_ocv_samples) +
             " samples follows a rest step: R_int and the OCV cannot be measured");
   const std::size_t n_fresh = std::min<std::size_t>(3, r.references.size());
   if (n_fresh < 3) warn("only " + std::to_string(n_fresh) + " reference discharge(s): Q_fresh is their mean");
+  set_q_fresh(r, n_fresh, soh_min, soh_max);
+  if (!(r.q_fresh_ah > 0)) fail("the reference discharges deliver no charge (Q_fresh = 0)");
+  return n_fresh;
+}
+
+/// Q_fresh = the mean of the first n_fresh capacities, or --q-ah; the SOH of each.
+void Calibrator::State::set_q_fresh(CalibrationResult& r, std::size_t n_fresh, double& soh_min, double& soh_max) const {
   double q = 0.0;
   for (std::size_t k = 0; k < n_fresh; ++k) q += r.references[k].capacity_ah;
-  r.q_fresh_ah = q / static_cast<double>(n_fresh);
-  if (!(r.q_fresh_ah > 0)) fail("the reference discharges deliver no charge (Q_fresh = 0)");
+  r.q_fresh_ah = n_fresh ? q / static_cast<double>(n_fresh) : 0.0;
+  if (opt.q_ah > 0) {
+    r.q_fresh_ah = opt.q_ah;
+    r.capacity_from = "--q-ah";
+  }
   soh_min = std::numeric_limits<double>::infinity();
   soh_max = 0.0;
   for (auto& ref : r.references) {
@@ -904,7 +981,50 @@ std::size_t Calibrator::State::select_references(CalibrationResult& r, const Fil
     soh_min = std::min(soh_min, ref.soh);
     soh_max = std::max(soh_max, ref.soh);
   }
+  if (r.references.empty()) soh_min = soh_max = 1.0;  // --q-ah and no complete capacity test: SOH 1 (warned)
+}
 
+/// A file without a usable reference discharge (docs/assumptions.md A46):
+/// the capacity of every pulsed-load test that ran down to the cut-off, Q_fresh
+/// the mean of the first three (or --q-ah), R_int the onset resistance of the
+/// first test's first pulse. Returns how many capacities Q_fresh is the mean of.
+std::size_t Calibrator::State::select_pulse_tests(CalibrationResult& r, double& soh_min, double& soh_max) {
+  r.pulse_only = true;
+  r.capacity_from = "pulsed-load tests";
+  for (const auto& t : tests) {
+    if (!t.complete()) {
+      warn("the pulsed-load test from data.step(" + std::to_string(t.r.step) + ") does not run down to the cut-off (its last " +
+           "pulse is not cut short at its lowest voltage): not a capacity");
+      continue;
+    }
+    ReferenceDischarge c = t.r;
+    c.capacity_ah = t.charge_ah();
+    c.mean_current_a = 0.0;
+    r.references.push_back(c);
+  }
+  if (r.references.empty() && !(opt.q_ah > 0))
+    fail("no reference discharge, and no pulsed-load test runs down to the cut-off (from data.step(" +
+         std::to_string(pulse_steps.front().number) + ")): the capacity is unknown; give it with --q-ah");
+  if (r.references.empty()) warn("no capacity test in the file: SOH 1 at --q-ah");
+  const std::size_t n_fresh = std::min<std::size_t>(3, r.references.size());
+  if (n_fresh > 0 && n_fresh < 3) warn("only " + std::to_string(n_fresh) + " complete pulsed-load test(s): Q_fresh is their mean");
+  set_q_fresh(r, n_fresh, soh_min, soh_max);
+  if (!(r.q_fresh_ah > 0)) fail("the pulsed-load tests deliver no charge (Q_fresh = 0)");
+  // The SOC scale of the pulse OCV: the test's own charge when it reached the
+  // cut-off, else (--q-ah) the given capacity.
+  pulse_capacity_ah = !tests.empty() && tests.front().complete() ? 0.0 : opt.q_ah;
+  if (pulse_r.empty())
+    fail("no reference discharge, and the first pulse of the pulsed-load test from data.step(" +
+         std::to_string(pulse_steps.front().number) + ") does not follow a rest: R_int cannot be measured");
+  const PulseResistance& p = pulse_r.front();
+  r.r_int_ohm = p.r0_ohm;
+  r.r_int_measured_ohm = p.r0_measured_ohm;
+  r.r_int_temp_c = std::isfinite(p.temp_c) ? p.temp_c : kNaN;
+  r.r_int_step = p.step;
+  r.rc.note = "no reference discharge, so no relaxation after one; the dynamic fit on the pulses replaces them";
+  if (r.ocv_method != OcvMethod::kAuto && r.ocv_method != OcvMethod::kPulse)
+    fail(std::string("--ocv-method ") + to_string(r.ocv_method) +
+         " needs a reference discharge; a file with only a pulsed-load test has the pulse OCV (--ocv-method pulse or auto)");
   return n_fresh;
 }
 
@@ -953,6 +1073,20 @@ void Calibrator::State::fit_ocvs_and_dynamics(CalibrationResult& r) {
       power.capacity_ah = r.pulse.capacity_ah;
       power.soc_min = soc_min;
       r.fit_segments.push_back(std::move(power));
+    }
+    if (opt.fit_to_step > 0) {  // --fit-to-step: the later steps held out (validate them)
+      for (auto& seg : r.fit_segments) {
+        auto& st = seg.steps;
+        st.erase(std::remove_if(st.begin(), st.end(), [&](const nasa::Step& x) { return x.number > opt.fit_to_step; }), st.end());
+        if (!st.empty())
+          seg.label += " up to data.step(" + std::to_string(st.back().number) + ") (--fit-to-step)";
+      }
+      r.fit_segments.erase(std::remove_if(r.fit_segments.begin(), r.fit_segments.end(),
+                                          [](const FitSegment& g) { return g.steps.empty(); }),
+                           r.fit_segments.end());
+      if (r.fit_segments.empty())
+        fail("--fit-to-step " + std::to_string(opt.fit_to_step) + ": no step of the pulsed-load test data.step(" +
+             std::to_string(r.pulse_first_step) + "..) or the power discharge is left to fit");
     }
     r.dynamic = fit_thevenin(r.fit_segments, fit_base, r.r_int_ohm);
     if (!r.dynamic.fitted) warn("R0..C2 not fitted to the pulsed-load test: " + r.dynamic.note);
@@ -1079,14 +1213,20 @@ CellParams Calibrator::State::build_cell(const CalibrationResult& r, double soh_
 /// The cell's `source`: where every value came from.
 std::string Calibrator::State::provenance(const CalibrationResult& r, const FileSummary& file, std::size_t n_fresh,
                                           bool use_dynamic, bool use_fit, bool use_ageing) const {
-  const ReferenceDischarge& first = r.references.front();
   std::ostringstream src;
+  const char* what = r.pulse_only ? " complete pulsed-load tests (no reference discharge)" : " reference discharges";
   src << "krbms calibrate from " << std::filesystem::path(source).filename().string() << " ("
-      << nasa::to_string(file.info.version) << "): " << r.references.size() << " reference discharges used, the first on "
-      << (first.date.empty() ? std::string("(no date)") : first.date) << " (data.step(" << first.step
-      << ")); Q_fresh = mean of the first " << n_fresh << "; R_int from the rest-to-discharge voltage step at data.step("
-      << r.r_int_step << ")" << (std::isfinite(r.r_int_temp_c) ? ", Arrhenius-scaled to t_ref" : ", no temperature")
-      << "; OCV ";
+      << nasa::to_string(file.info.version) << "): " << r.references.size() << what << " used";
+  if (!r.references.empty()) {
+    const ReferenceDischarge& first = r.references.front();
+    src << ", the first on " << (first.date.empty() ? std::string("(no date)") : first.date) << " (data.step(" << first.step << "))";
+  }
+  if (r.capacity_from == "--q-ah")
+    src << "; Q_fresh = " << printf_number("%.6g", r.q_fresh_ah) << " Ah GIVEN (--q-ah), not measured";
+  else
+    src << "; Q_fresh = mean of the first " << n_fresh << (r.pulse_only ? " (the Ah each test discharged to the cut-off)" : "");
+  src << "; R_int from the rest-to-" << (r.pulse_only ? "pulse" : "discharge") << " voltage step at data.step(" << r.r_int_step
+      << ")" << (std::isfinite(r.r_int_temp_c) ? ", Arrhenius-scaled to t_ref" : ", no temperature") << "; OCV ";
   switch (r.ocv_method) {
     case OcvMethod::kPaper: src << "by ohmic-drop compensation (paper) from data.step(" << r.r_int_step << ")"; break;
     case OcvMethod::kPulse:
@@ -1101,7 +1241,8 @@ std::string Calibrator::State::provenance(const CalibrationResult& r, const File
   }
   if (use_dynamic)
     src << "; R0, R1, C1, R2, C2 fitted (" << r.dynamic.solver << ") to the measured voltage of "
-        << r.fit_segments.size() << " segment(s) at " << printf_number("%.1f", r.dynamic.temp_c)
+        << r.fit_segments.size() << " segment(s)"
+        << (opt.fit_to_step ? " up to data.step(" + std::to_string(opt.fit_to_step) + ") (--fit-to-step)" : std::string()) << " at " << printf_number("%.1f", r.dynamic.temp_c)
         << " degC, RMSE " << printf_number("%.1f", r.dynamic.rmse_v * 1e3) << " mV, with Ea = "
         << printf_number("%.0f", r.dynamic.ea_j_per_mol) << " J/mol fitted too; the t_ref values EXTRAPOLATED by Arrhenius";
   else
@@ -1117,6 +1258,11 @@ std::string Calibrator::State::provenance(const CalibrationResult& r, const File
 CalibrationResult Calibrator::finish(FileSummary summary) {
   State& st = *s_;
   if (st.ocv_pending) st.process_ocv(nullptr);
+  if (st.pulse_state == 1) {  // the file ends inside the first pulsed-load test
+    st.pulse_state = 2;
+    if (st.pulse_factor == 0) st.pulse_factor = 1;
+    for (auto& p : st.pulse_steps) scale_current(p, st.pulse_factor);
+  }
   st.check_signs(summary);
   CalibrationResult r = std::move(st.part);
   r.ocv_method = st.opt.ocv_method;

@@ -107,8 +107,11 @@ struct FileSummary {
   int sign_factor(char type) const;      ///< 1 for types not seen
 };
 
+/// A capacity measurement: a reference discharge or, in a file without one,
+/// a complete pulsed-load test (docs/assumptions.md A46).
 struct ReferenceDischarge {
-  std::size_t step = 0;                  ///< 1-based step number
+  bool pulse_test = false;               ///< a pulsed-load test (its first step .. its last), not a reference discharge
+  std::size_t step = 0;                  ///< 1-based step number (a pulsed-load test: its first step)
   std::string date;
   std::size_t samples = 0;
   double duration_s = 0.0;
@@ -164,6 +167,10 @@ struct CalibrationResult {
   std::size_t r_int_step = 0;            ///< the reference discharge it was measured on
   double discharge_current_a = 0.0;      ///< mean |I| of the OCV reference discharge
   std::vector<ReferenceDischarge> references;   ///< the ones used, in file order
+  /// Where q_fresh_ah came from: "reference discharges", "pulsed-load tests"
+  /// (a file without a usable reference discharge, A46) or "--q-ah".
+  std::string capacity_from = "reference discharges";
+  bool pulse_only = false;               ///< no usable reference discharge: capacity, R_int and OCV from the pulsed-load test
   std::vector<std::size_t> skipped_references;  ///< step numbers of the ones left out
   RcFit rc;
   OcvTable ocv_paper;                    ///< every table that could be computed, whatever the method
