@@ -193,7 +193,10 @@ std::string calibrated_cell_toml(const CalibrationResult& r) {
   std::ostringstream o;
   const auto soh = r.soh();
   o << "# Calibrated by `krbms calibrate` from " << r.file.info.path << " (" << nasa::to_string(r.file.info.version) << ")\n";
-  o << "# " << capacity_line(r);
+  o << "# " << (r.pulse_only ? "complete pulsed-load tests used (no reference discharge): " : "reference discharges used: ")
+    << r.references.size();
+  if (!r.references.empty()) o << "; first: data.step(" << r.references.front().step << ") " << r.references.front().date;
+  o << "\n";
   o << "# Q_fresh " << printf_number("%.4f", r.q_fresh_ah) << " Ah, SOH " << printf_number("%.3f", r.cell.soh_min) << "-" << printf_number("%.3f", r.cell.soh_max)
     << ", R_int " << printf_number("%.2f", r.r_int_ohm * 1e3) << " mOhm, OCV(0.5) " << printf_number("%.4f", r.ocv_at_half_v) << " V (method "
     << to_string(r.ocv_method) << ")\n";
