@@ -20,6 +20,7 @@
 #include "krbms/report/calibration_report.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/study/calibrate.hpp"
+#include "krbms/study/calibrate_twin.hpp"
 
 #ifndef KRBMS_CLI
 #error "KRBMS_CLI must be defined as the path of the built krbms binary"
@@ -224,6 +225,14 @@ TEST_F(CsvTest, MalformedCsvNamesTheLineTheColumnAndTheProblem) {
   const std::string h = "time,voltage,current,temperature,type,comment\n";
   const std::string good = h + "0,4.1,0,25,R,rest\n1,4.1,0,25,R,\n";
   EXPECT_EQ(error_of(good), "");
+  EXPECT_EQ(error_of("\xEF\xBB\xBF" + good), "");  // a UTF-8 byte-order mark (spreadsheet exports)
+  {
+    const std::string bom = "\xEF\xBB\xBF" + good;
+    krbms::nasa::StepReader mem(bom.data(), bom.size(), "mem.csv");
+    Step s;
+    EXPECT_TRUE(mem.next(s));
+    EXPECT_EQ(s.samples(), 2u);
+  }
   struct Case {
     std::string content, want;
   };
@@ -359,6 +368,43 @@ TEST_F(PulseOnlyTest, PredictsItsOwnHeldOutPulses) {
   const nlohmann::json rw9 =
       nlohmann::json::parse(ok("validate pulse.mat --cell RW9 --soh 1 --from-step 16 --to-step 27 --json"));
   EXPECT_GT(rw9["rmse_mV"].get<double>(), 50.0);
+}
+
+TEST(PulseOnlyTwin, EveryCompletePulseTestIsAnSohPoint) {
+  // Three pulsed-load tests of the twin (known truth) at SOH 1.0, 0.95, 0.90,
+  // each after its CC-CV charge to full, with every other step left out: the
+  // SOH trajectory is the ratio of their charges, and R0 at each first pulse
+  // gives the ageing fit.
+  std::vector<Step> steps;
+  for (double soh : {1.0, 0.95, 0.90}) {
+    krbms::TwinProtocol p;
+    p.cycle_soh = {soh};
+    p.random_walk_steps = 0;
+    p.pulsed_load_test = true;
+    p.pulse_s = 1200.0;  // 20-min pulses: 6-7 a test, a quicker test
+    krbms::generate_twin_steps(p, [&](const Step& s) {
+      if (s.comment.rfind("pulsed load", 0) == 0 || s.comment == "rest post pulsed load") steps.push_back(s);
+    });
+  }
+  for (std::size_t k = 0; k < steps.size(); ++k) steps[k].number = k + 1;
+  krbms::Calibrator cal({}, "twin_pulses");
+  for (const Step& s : steps) cal.add(s);
+  const krbms::CalibrationResult r = cal.finish(cal.summary());
+  ASSERT_TRUE(r.pulse_only);
+  ASSERT_EQ(r.references.size(), 3u);
+  // Q_fresh is their mean (A46: as the reference discharges'), so each SOH is
+  // its share; the truth is 1 : 0.95 : 0.90 up to the charge the CV cut-off
+  // and the 3.2 V knee leave in the cell (-0.2 % on the twin, docs/nasa.md;
+  // measured here: Q -0.15 %, the SOH ratios within 1.5e-4, as the
+  // systematic part cancels).
+  const double mean = (1.0 + 0.95 + 0.90) / 3.0;
+  EXPECT_NEAR(r.references[0].soh, 1.0 / mean, 0.001);
+  EXPECT_NEAR(r.references[1].soh, 0.95 / mean, 0.001);
+  EXPECT_NEAR(r.references[2].soh, 0.90 / mean, 0.001);
+  EXPECT_NEAR(r.q_fresh_ah, mean * krbms::twin_test_cell().q_fresh_ah, 0.003 * r.q_fresh_ah);
+  EXPECT_TRUE(r.ageing.fitted);
+  EXPECT_EQ(r.ageing.points, 3u);
+  EXPECT_GT(r.ageing.slope_ohm, 0.0);  // the twin's R0 grows as the SOH falls (A2)
 }
 
 }  // namespace

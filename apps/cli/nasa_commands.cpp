@@ -158,8 +158,8 @@ void add_nasa_commands(CLI::App& app) {
                           "pulsed-load test's): the summary and the TOML's source say so")
       ->check(CLI::Range(1e-3, 1e4));
   c.calibrate->add_option("--fit-to-step", c.cal_fit_to,
-                          "fit R0..C2 only to the steps of the pulsed-load test up to this one (hold out the later pulses "
-                          "for krbms validate --from-step); the pulse OCV still uses every rest")
+                          "fit R0..C2 only to the steps up to this one (of the pulsed-load test and the power discharge): "
+                          "the later pulses held out for krbms validate --from-step; the pulse OCV still uses every rest")
       ->check(CLI::PositiveNumber);
   c.cal_csv.add_to(c.calibrate);
   c.inspect = app.add_subcommand("inspect", "list the steps of a NASA RW .mat file by type and comment");

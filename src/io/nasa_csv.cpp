@@ -276,6 +276,7 @@ class CsvBackend final : public detail::Backend {
 
   // ---------------------------------------------------------- header
   void read_header() {
+    peek();  // fills the buffer (the in-memory reader starts with none)
     if (buf_.size() >= 3 && std::memcmp(buf_.data(), "\xEF\xBB\xBF", 3) == 0) pos_ = 3;  // a UTF-8 byte-order mark
     // '#' lines: metadata.
     for (;;) {

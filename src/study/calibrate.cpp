@@ -151,10 +151,10 @@ struct PulseTestSummary {
   int factor = 0;                      ///< sign factor of its first discharge pulse (0: none yet)
   std::size_t pulses = 0;
   double longest_pulse_s = 0.0, last_pulse_s = 0.0, last_pulse_v_end = 0.0;
-  double v_min = std::numeric_limits<double>::infinity();
+  double v_min = std::numeric_limits<double>::infinity();  ///< lowest voltage of its discharge pulses
   bool gap_pending = false;
   double gap_t = 0.0, gap_i = 0.0;
-  /// Ran down to the cut-off: its last pulse ends at its lowest voltage and
+  /// Ran down to the cut-off: its last pulse ends at the lowest voltage of its pulses and
   /// was cut short (under 95 % of its longest pulse: stopped by the voltage
   /// limit, not the pulse timer).
   bool complete() const {
@@ -640,8 +640,8 @@ void Calibrator::State::collect(const nasa::Step& s) {
         t.longest_pulse_s = std::max(t.longest_pulse_s, s.duration_s());
         t.last_pulse_s = s.duration_s();
         t.last_pulse_v_end = s.voltage_v.back();
+        t.v_min = std::min(t.v_min, *std::min_element(s.voltage_v.begin(), s.voltage_v.end()));
       }
-      t.v_min = std::min(t.v_min, *std::min_element(s.voltage_v.begin(), s.voltage_v.end()));
       t.r.samples += s.samples();
       t.r.duration_s += s.duration_s();
       t.r.v_end_v = s.voltage_v.back();
@@ -994,7 +994,7 @@ std::size_t Calibrator::State::select_pulse_tests(CalibrationResult& r, double& 
   for (const auto& t : tests) {
     if (!t.complete()) {
       warn("the pulsed-load test from data.step(" + std::to_string(t.r.step) + ") does not run down to the cut-off (its last " +
-           "pulse is not cut short at its lowest voltage): not a capacity");
+           "pulse is not cut short at the lowest voltage of its pulses): not a capacity");
       continue;
     }
     ReferenceDischarge c = t.r;
@@ -1117,8 +1117,16 @@ void Calibrator::State::fit_ageing(CalibrationResult& r) const {
     std::vector<double> xs, ys;
     for (std::size_t k = 0; k < pulse_r.size(); ++k) {
       PulseResistance pr = pulse_r[k];
-      if (pulse_r_ref[k] >= refs.size()) continue;
-      pr.soh = refs[pulse_r_ref[k]].r.capacity_ah / r.q_fresh_ah;
+      if (r.pulse_only) {  // the SOH of the pulsed-load test the pulse opens (A46), if it reached the cut-off
+        const PulseTestSummary* t = nullptr;
+        for (const auto& x : tests)
+          if (x.r.step <= pr.step) t = &x;
+        if (!t || !t->complete()) continue;
+        pr.soh = t->charge_ah() / r.q_fresh_ah;
+      } else {
+        if (pulse_r_ref[k] >= refs.size()) continue;
+        pr.soh = refs[pulse_r_ref[k]].r.capacity_ah / r.q_fresh_ah;
+      }
       r.pulse_resistances.push_back(pr);
       xs.push_back(1.0 - pr.soh);
       ys.push_back(pr.r0_ohm);
