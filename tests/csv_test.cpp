@@ -368,6 +368,12 @@ TEST_F(PulseOnlyTest, PredictsItsOwnHeldOutPulses) {
   const nlohmann::json rw9 =
       nlohmann::json::parse(ok("validate pulse.mat --cell RW9 --soh 1 --from-step 16 --to-step 27 --json"));
   EXPECT_GT(rw9["rmse_mV"].get<double>(), 50.0);
+  // The pulse-only cell on the extract's default held-out day (random walk,
+  // data.step(36..273)): measured 13.3 mV, against 17.7 mV for the cell
+  // calibrated from the whole extract (docs/nasa.md).
+  const nlohmann::json day = nlohmann::json::parse(ok("validate " + extract_mat() + " --cell-file all.toml --json"));
+  EXPECT_EQ(day["first_step"], 36);
+  EXPECT_LT(day["rmse_mV"].get<double>(), 15.0) << day.dump();
 }
 
 TEST(PulseOnlyTwin, EveryCompletePulseTestIsAnSohPoint) {
