@@ -36,7 +36,7 @@ using krbms::nasa::Step;
 
 std::string extract_mat() { return (fs::path(KRBMS_SOURCE_DIR) / "data" / "nasa" / "RW26_extract.mat").string(); }
 
-std::vector<Step> read_all(const std::string& path, const krbms::nasa::ReaderLimits& limits = {}) {
+std::vector<Step> csv_read_all(const std::string& path, const krbms::nasa::ReaderLimits& limits = {}) {
   krbms::nasa::StepReader r(path, limits);
   std::vector<Step> out;
   Step s;
@@ -44,7 +44,7 @@ std::vector<Step> read_all(const std::string& path, const krbms::nasa::ReaderLim
   return out;
 }
 
-std::string g17(double x) {
+std::string csv_g17(double x) {
   char b[40];
   std::snprintf(b, sizeof b, "%.17g", x);
   return b;
@@ -62,7 +62,7 @@ class CsvTest : public krbms::test::CliFixture {
   std::string error_of(const std::string& content, const krbms::nasa::ReaderLimits& limits = {}) {
     const std::string p = write("bad.csv", content);
     try {
-      read_all(p, limits);
+      csv_read_all(p, limits);
     } catch (const krbms::InputError& e) {
       const std::string m = e.what();
       EXPECT_EQ(m.rfind(p + ": ", 0), 0u) << "the message must start with the file: " << m;
@@ -75,7 +75,7 @@ class CsvTest : public krbms::test::CliFixture {
 // ============================================================== part A: the round trip
 TEST_F(CsvTest, ExtractedCsvReadsBackSampleForSample) {
   ok("extract " + extract_mat() + " --out x.csv");
-  const std::vector<Step> mat = read_all(extract_mat()), csv = read_all(file("x.csv"));
+  const std::vector<Step> mat = csv_read_all(extract_mat()), csv = csv_read_all(file("x.csv"));
   ASSERT_EQ(csv.size(), 273u);
   ASSERT_EQ(mat.size(), csv.size());
   for (std::size_t k = 0; k < mat.size(); ++k) {
@@ -104,7 +104,7 @@ TEST_F(CsvTest, ExtractedCsvCalibratesAndValidatesAsTheMat) {
   EXPECT_EQ(c.cell.ocv.v_volt, m.cell.ocv.v_volt);
   EXPECT_EQ(c.cell.r0_ohm, m.cell.r0_ohm);
   // q_fresh is the reference discharge data.step(3), by a trapezoid written here.
-  const Step ref = read_all(file("x.csv"))[2];
+  const Step ref = csv_read_all(file("x.csv"))[2];
   ASSERT_EQ(ref.comment, "reference discharge");
   double q = 0;
   for (std::size_t k = 1; k < ref.samples(); ++k)
@@ -126,7 +126,7 @@ TEST_F(CsvTest, HandWrittenCsvWithOtherNamesOrderAndDischargePositiveSign) {
   // Other names (two by alias, three by --csv-columns), another order, no
   // type and no relative_time column (types from the current, relativeTime
   // from time), the current discharge positive as declared on the command line.
-  const std::vector<Step> mat = read_all(extract_mat());
+  const std::vector<Step> mat = csv_read_all(extract_mat());
   const krbms::CalibrationResult m = krbms::calibrate_nasa_file(extract_mat());
   ASSERT_NE(m.file.sign_convention.find("discharge current is stored positive"), std::string::npos);
   std::string dp = "Comment,Step_Index,Volts,Test_Time (s),Amps,Cell_Temp\n";
@@ -134,10 +134,10 @@ TEST_F(CsvTest, HandWrittenCsvWithOtherNamesOrderAndDischargePositiveSign) {
   for (const Step& s : mat)
     for (std::size_t k = 0; k < s.samples(); ++k) {
       const std::string n = std::to_string(s.number), com = k == 0 ? "\"" + s.comment + "\"" : "";
-      dp += com + "," + n + "," + g17(s.voltage_v[k]) + "," + g17(s.time_s[k]) + "," + g17(s.current_a[k]) + "," +
-            g17(s.temperature_c[k]) + "\n";
-      cp += n + "," + g17(s.time_s[k]) + "," + g17(s.voltage_v[k]) + "," + g17(-s.current_a[k]) + "," +
-            g17(s.temperature_c[k]) + "," + std::string(1, s.type) + "," + com + "\n";
+      dp += com + "," + n + "," + csv_g17(s.voltage_v[k]) + "," + csv_g17(s.time_s[k]) + "," + csv_g17(s.current_a[k]) + "," +
+            csv_g17(s.temperature_c[k]) + "\n";
+      cp += n + "," + csv_g17(s.time_s[k]) + "," + csv_g17(s.voltage_v[k]) + "," + csv_g17(-s.current_a[k]) + "," +
+            csv_g17(s.temperature_c[k]) + "," + std::string(1, s.type) + "," + com + "\n";
     }
   write("dp.csv", dp);
   write("cp.csv", cp);
@@ -145,7 +145,7 @@ TEST_F(CsvTest, HandWrittenCsvWithOtherNamesOrderAndDischargePositiveSign) {
   krbms::nasa::parse_csv_columns("voltage=Volts,current=amps,temperature=Cell_Temp", opt.limits.csv);
   opt.limits.csv.sign = krbms::nasa::CurrentSign::kDischargePositive;
   opt.limits.csv.sign_given = true;
-  const std::vector<Step> steps = read_all(file("dp.csv"), opt.limits);
+  const std::vector<Step> steps = csv_read_all(file("dp.csv"), opt.limits);
   ASSERT_EQ(steps.size(), mat.size());
   std::size_t same_type = 0;
   for (std::size_t k = 0; k < mat.size(); ++k) {
@@ -302,7 +302,7 @@ TEST_F(PulseOnlyTest, CalibratesFromThePulseTestsCharge) {
   // samples (written here): the calibration integrates within steps and holds
   // the last current across the gaps between steps, so the two differ by at
   // most max(|I|) x gap over the 26 boundaries.
-  const std::vector<Step> steps = read_all(file("pulse.mat"));
+  const std::vector<Step> steps = csv_read_all(file("pulse.mat"));
   std::vector<double> t, i;
   for (const Step& s : steps) t.insert(t.end(), s.time_s.begin(), s.time_s.end()), i.insert(i.end(), s.current_a.begin(), s.current_a.end());
   double q = 0, bound = 0;

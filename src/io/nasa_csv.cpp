@@ -17,7 +17,7 @@
 
 namespace krbms::nasa {
 
-namespace {
+namespace csv_impl {  // named, not anonymous: unity builds merge anonymous namespaces
 
 std::string lower(std::string s) {
   for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -71,7 +71,7 @@ int key_index(const std::string& key) {
   return -1;
 }
 
-std::string quoted(const std::string& s) { return "'" + s + "'"; }
+std::string in_quotes(const std::string& s) { return "'" + s + "'"; }
 
 /// A record of fields, and where it started.
 struct Record {
@@ -137,7 +137,7 @@ class CsvBackend final : public detail::Backend {
       }
       if (col_[cStep] >= 0 && !row_.comment.empty() && row_.comment != out.comment)
         fail_at(row_.line, col_name(cComment),
-                "comment " + quoted(row_.comment) + " differs from " + quoted(out.comment) + " of its step (step " +
+                "comment " + in_quotes(row_.comment) + " differs from " + in_quotes(out.comment) + " of its step (step " +
                     step_key_ + ", from line " + std::to_string(step_line_) + ")");
       if (col_[cStep] >= 0 && col_[cType] >= 0 && row_.type != type)
         fail_at(row_.line, col_name(cType),
@@ -166,7 +166,7 @@ class CsvBackend final : public detail::Backend {
     throw InputError(im_.at("line " + std::to_string(line) + (column.empty() ? "" : ", column " + column) + ": " + what));
   }
   std::string col_name(int c) const {
-    return col_[c] >= 0 ? quoted(header_[static_cast<std::size_t>(col_[c])]) : std::string(kKeys[c]);
+    return col_[c] >= 0 ? in_quotes(header_[static_cast<std::size_t>(col_[c])]) : std::string(kKeys[c]);
   }
   static std::string num(double x) {
     char b[40];
@@ -303,11 +303,11 @@ class CsvBackend final : public detail::Backend {
     col_.fill(-1);
     for (const auto& [key, name] : im_.limits.csv.columns) {
       const int c = key_index(key);
-      if (c < 0) throw UsageError("--csv-columns: unknown column key " + quoted(key));
+      if (c < 0) throw UsageError("--csv-columns: unknown column key " + in_quotes(key));
       for (std::size_t k = 0; k < header_.size(); ++k)
         if (lower(trim(header_[k])) == lower(trim(name))) col_[c] = static_cast<int>(k);
       if (col_[c] < 0)
-        fail_at(h.line, "", "--csv-columns " + key + "=" + name + ": no column " + quoted(name) + " in the header (" +
+        fail_at(h.line, "", "--csv-columns " + key + "=" + name + ": no column " + in_quotes(name) + " in the header (" +
                                 header_list() + ")");
     }
     for (int c = 0; c < cCount; ++c) {
@@ -316,8 +316,8 @@ class CsvBackend final : public detail::Backend {
         if (!is_alias(c, header_key(header_[k]))) continue;
         if (taken(static_cast<int>(k))) continue;
         if (col_[c] >= 0)
-          fail_at(h.line, "", "two columns for " + std::string(kKeys[c]) + ": " + quoted(header_[static_cast<std::size_t>(col_[c])]) +
-                                  " and " + quoted(header_[k]) + " (name one with --csv-columns " + kKeys[c] + "=NAME)");
+          fail_at(h.line, "", "two columns for " + std::string(kKeys[c]) + ": " + in_quotes(header_[static_cast<std::size_t>(col_[c])]) +
+                                  " and " + in_quotes(header_[k]) + " (name one with --csv-columns " + kKeys[c] + "=NAME)");
         col_[c] = static_cast<int>(k);
       }
     }
@@ -331,7 +331,7 @@ class CsvBackend final : public detail::Backend {
                           "be given (--current-sign charge-positive|discharge-positive, or a '# current_sign: ...' line)");
     std::string cols;
     for (int c = 0; c < cCount; ++c)
-      if (col_[c] >= 0) cols += (cols.empty() ? "" : ", ") + std::string(kKeys[c]) + "=" + quoted(header_[static_cast<std::size_t>(col_[c])]);
+      if (col_[c] >= 0) cols += (cols.empty() ? "" : ", ") + std::string(kKeys[c]) + "=" + in_quotes(header_[static_cast<std::size_t>(col_[c])]);
     im_.info.header_text = "CSV, columns " + cols + "; current " + to_string(sign_);
   }
 
@@ -342,7 +342,7 @@ class CsvBackend final : public detail::Backend {
   }
   std::string header_list() const {
     std::string s;
-    for (const auto& h : header_) s += (s.empty() ? "" : ", ") + quoted(h);
+    for (const auto& h : header_) s += (s.empty() ? "" : ", ") + in_quotes(h);
     return s.size() > 400 ? s.substr(0, 400) + "..." : s;
   }
 
@@ -355,7 +355,7 @@ class CsvBackend final : public detail::Backend {
       try {
         sign_ = parse_current_sign(lower(value));
       } catch (const UsageError&) {
-        fail_at(line_, "", "current_sign " + quoted(value) + ": expected auto, charge-positive or discharge-positive");
+        fail_at(line_, "", "current_sign " + in_quotes(value) + ": expected auto, charge-positive or discharge-positive");
       }
     } else if (key == "procedure") {
       im_.info.procedure = value.substr(0, im_.limits.max_string_chars);
@@ -378,9 +378,9 @@ class CsvBackend final : public detail::Backend {
     const auto res = std::from_chars(b, e, x);
     const std::string shown = f.size() > 40 ? f.substr(0, 40) + "..." : f;
     if (res.ec == std::errc::result_out_of_range)
-      fail_at(r.line, col_name(c), quoted(shown) + " is out of the range of a double");
-    if (res.ec != std::errc() || res.ptr != e) fail_at(r.line, col_name(c), quoted(shown) + " is not a number");
-    if (!std::isfinite(x)) fail_at(r.line, col_name(c), quoted(shown) + (std::isnan(x) ? " is NaN" : " is infinite"));
+      fail_at(r.line, col_name(c), in_quotes(shown) + " is out of the range of a double");
+    if (res.ec != std::errc() || res.ptr != e) fail_at(r.line, col_name(c), in_quotes(shown) + " is not a number");
+    if (!std::isfinite(x)) fail_at(r.line, col_name(c), in_quotes(shown) + (std::isnan(x) ? " is NaN" : " is infinite"));
     return x;
   }
 
@@ -419,7 +419,7 @@ class CsvBackend final : public detail::Backend {
       const std::string t = field(cType);
       const char u = t.size() == 1 ? static_cast<char>(std::toupper(static_cast<unsigned char>(t[0]))) : 0;
       if (u != 'C' && u != 'D' && u != 'R')
-        fail_at(r.line, col_name(cType), "type " + quoted(t.size() > 40 ? t.substr(0, 40) + "..." : t) + ": expected C, D or R");
+        fail_at(r.line, col_name(cType), "type " + in_quotes(t.size() > 40 ? t.substr(0, 40) + "..." : t) + ": expected C, D or R");
       w.type = u;
     } else if (col_[cStep] >= 0 || w.marker) {
       w.type = 0;  // from the step's median current at its end
@@ -460,16 +460,16 @@ class CsvBackend final : public detail::Backend {
   std::string step_key_;
 };
 
-}  // namespace
+}  // namespace csv_impl
 
 namespace detail {
 std::unique_ptr<Backend> open_csv(StepReader::Impl& im, std::string head, ByteReader read) {
-  return std::make_unique<CsvBackend>(im, std::move(head), std::move(read));
+  return std::make_unique<csv_impl::CsvBackend>(im, std::move(head), std::move(read));
 }
 }  // namespace detail
 
 bool is_csv_path(const std::string& path) {
-  return path.size() >= 4 && lower(path.substr(path.size() - 4)) == ".csv";
+  return path.size() >= 4 && csv_impl::lower(path.substr(path.size() - 4)) == ".csv";
 }
 
 void parse_csv_columns(const std::string& spec, CsvFormat& format) {
@@ -477,19 +477,19 @@ void parse_csv_columns(const std::string& spec, CsvFormat& format) {
   while (a <= spec.size()) {
     std::size_t b = spec.find(',', a);
     if (b == std::string::npos) b = spec.size();
-    const std::string item = trim(spec.substr(a, b - a));
+    const std::string item = csv_impl::trim(spec.substr(a, b - a));
     a = b + 1;
     if (item.empty()) {
       if (b == spec.size()) break;
       continue;
     }
     const std::size_t eq = item.find('=');
-    const std::string key = eq == std::string::npos ? item : lower(trim(item.substr(0, eq)));
-    const std::string name = eq == std::string::npos ? std::string() : trim(item.substr(eq + 1));
+    const std::string key = eq == std::string::npos ? item : csv_impl::lower(csv_impl::trim(item.substr(0, eq)));
+    const std::string name = eq == std::string::npos ? std::string() : csv_impl::trim(item.substr(eq + 1));
     if (eq == std::string::npos || name.empty())
-      throw UsageError("--csv-columns: " + quoted(item) + " is not KEY=NAME (e.g. time=Test_Time,voltage=Volts)");
-    if (key_index(key) < 0)
-      throw UsageError("--csv-columns: unknown key " + quoted(key) +
+      throw UsageError("--csv-columns: " + csv_impl::in_quotes(item) + " is not KEY=NAME (e.g. time=Test_Time,voltage=Volts)");
+    if (csv_impl::key_index(key) < 0)
+      throw UsageError("--csv-columns: unknown key " + csv_impl::in_quotes(key) +
                        " (keys: time, relative_time, voltage, current, temperature, step, type, comment, date)");
     for (const auto& kv : format.columns)
       if (kv.first == key) throw UsageError("--csv-columns: " + key + " given twice");
@@ -501,7 +501,7 @@ CurrentSign parse_current_sign(const std::string& s) {
   if (s == "auto") return CurrentSign::kAuto;
   if (s == "charge-positive") return CurrentSign::kChargePositive;
   if (s == "discharge-positive") return CurrentSign::kDischargePositive;
-  throw UsageError("--current-sign " + quoted(s) + ": expected auto, charge-positive or discharge-positive");
+  throw UsageError("--current-sign " + csv_impl::in_quotes(s) + ": expected auto, charge-positive or discharge-positive");
 }
 
 const char* to_string(CurrentSign s) {
@@ -512,7 +512,7 @@ const char* to_string(CurrentSign s) {
   }
 }
 
-namespace {
+namespace csv_impl {
 
 /// A CSV field: quoted (RFC 4180) when it holds a comma, quote, line break or
 /// leading/trailing blank, or is empty but must be kept as text.
@@ -545,16 +545,16 @@ std::string one_line(std::string s) {
   return s;
 }
 
-}  // namespace
+}  // namespace csv_impl
 
 void write_rw_csv(const std::string& path, const std::string& procedure, const std::string& description,
                   const std::vector<Step>& steps) {
   AtomicFile f(path);
   std::string o;
   o += "# krbms RW steps as CSV (docs/nasa.md \"CSV input\"); current as stored (sign detected per step type)\n";
-  o += "# procedure: " + one_line(procedure) + "\n";
-  o += "# description: " + one_line(description) + "\n";
-  for (int c = 0; c < cCount; ++c) o += std::string(c ? "," : "") + kWrittenNames[c];
+  o += "# procedure: " + csv_impl::one_line(procedure) + "\n";
+  o += "# description: " + csv_impl::one_line(description) + "\n";
+  for (int c = 0; c < csv_impl::cCount; ++c) o += std::string(c ? "," : "") + csv_impl::kWrittenNames[c];
   o += '\n';
   std::size_t k = 0;
   for (const Step& s : steps) {
@@ -563,11 +563,11 @@ void write_rw_csv(const std::string& path, const std::string& procedure, const s
     const std::string type(1, s.type);
     auto tail = [&](bool first) {
       o += ',' + step_no + ',';
-      put_text(o, type);
+      csv_impl::put_text(o, type);
       o += ',';
-      if (first) put_text(o, s.comment);
+      if (first) csv_impl::put_text(o, s.comment);
       o += ',';
-      if (first) put_text(o, s.date);
+      if (first) csv_impl::put_text(o, s.date);
       o += '\n';
     };
     if (s.empty()) {
@@ -575,15 +575,15 @@ void write_rw_csv(const std::string& path, const std::string& procedure, const s
       tail(true);
     }
     for (std::size_t j = 0; j < s.samples(); ++j) {
-      put_number(o, s.time_s[j]);
+      csv_impl::put_number(o, s.time_s[j]);
       o += ',';
-      put_number(o, s.relative_time_s[j]);
+      csv_impl::put_number(o, s.relative_time_s[j]);
       o += ',';
-      put_number(o, s.voltage_v[j]);
+      csv_impl::put_number(o, s.voltage_v[j]);
       o += ',';
-      put_number(o, s.current_a[j]);
+      csv_impl::put_number(o, s.current_a[j]);
       o += ',';
-      put_number(o, s.temperature_c[j]);
+      csv_impl::put_number(o, s.temperature_c[j]);
       tail(j == 0);
     }
     if (o.size() > (1 << 16)) {
