@@ -66,6 +66,12 @@ struct CalibrationOptions {
   /// calibrate --fit-steps random-walk: fit_windows = random_walk_training_days()
   /// of the file (study/twin_validation.hpp; a first pass over the file finds them).
   bool fit_random_walk_days = false;
+  /// > 0: q_fresh_ah [Ah] as given (`--q-ah`), whatever the file's capacities
+  /// say (the SOH trajectory is then relative to it).
+  double q_ah = 0.0;
+  /// > 0: the dynamic fit uses the pulsed-load test's steps up to this one
+  /// only (`--fit-to-step`: later pulses held out for validate).
+  std::size_t fit_to_step = 0;
   nasa::ReaderLimits limits;
 };
 
@@ -109,8 +115,11 @@ struct FileSummary {
   int sign_factor(char type) const;      ///< 1 for types not seen
 };
 
+/// A capacity measurement: a reference discharge or, in a file without one,
+/// a complete pulsed-load test (docs/assumptions.md A46).
 struct ReferenceDischarge {
-  std::size_t step = 0;                  ///< 1-based step number
+  bool pulse_test = false;               ///< a pulsed-load test (its first step .. its last), not a reference discharge
+  std::size_t step = 0;                  ///< 1-based step number (a pulsed-load test: its first step)
   std::string date;
   std::size_t samples = 0;
   double duration_s = 0.0;
@@ -166,6 +175,10 @@ struct CalibrationResult {
   std::size_t r_int_step = 0;            ///< the reference discharge it was measured on
   double discharge_current_a = 0.0;      ///< mean |I| of the OCV reference discharge
   std::vector<ReferenceDischarge> references;   ///< the ones used, in file order
+  /// Where q_fresh_ah came from: "reference discharges", "pulsed-load tests"
+  /// (a file without a usable reference discharge, A46) or "--q-ah".
+  std::string capacity_from = "reference discharges";
+  bool pulse_only = false;               ///< no usable reference discharge: capacity, R_int and OCV from the pulsed-load test
   std::vector<std::size_t> skipped_references;  ///< step numbers of the ones left out
   RcFit rc;
   OcvTable ocv_paper;                    ///< every table that could be computed, whatever the method
