@@ -447,6 +447,16 @@ TEST_F(RealDataTest, DeclaredStepsAreRefusedWhenTheyDoNotFollowARest) {
   EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-steps 9-3").code, 2);
   EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-hysteresis").code, 2);
   EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-steps 4-6").code, 3);
+  // A bound on what the declared windows may hold in memory, named.
+  krbms::CalibrationOptions small;
+  small.fit_windows = {{10, 20}};
+  small.max_fit_samples = 100;
+  try {
+    krbms::calibrate_nasa_file(path, small);
+    ADD_FAILURE() << "accepted windows over the sample bound";
+  } catch (const krbms::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--fit-steps: the windows hold more than 100 samples"), std::string::npos) << e.what();
+  }
   // The extract holds one random-walk day after its pulsed-load test, no second one.
   const std::string extract = (fs::path(KRBMS_SOURCE_DIR) / "data/nasa/RW26_extract.mat").string();
   const CliRun rw = run_cli("calibrate " + extract + " --out " + file("x.toml") +

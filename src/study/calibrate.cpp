@@ -446,6 +446,7 @@ struct Calibrator::State {
   };
   std::vector<Window> windows;
   int last_branch = 0;
+  std::size_t declared_samples = 0;
 
   void warn(const std::string& w) { warnings.push_back(source + ": " + w); }
   [[noreturn]] void fail(const std::string& w) const { throw InputError(source + ": " + w); }
@@ -519,6 +520,12 @@ void Calibrator::State::add(const nasa::Step& s) {
         windows[w].have_rest = true;
         windows[w].branch = last_branch;
       } else if (s.number >= first && s.number <= last) {
+        // A bound on what the fit holds in memory (the samples, the fit's per-sample
+        // inputs and the uncertainty's Jacobian: ~300 bytes a sample at 20 parameters).
+        declared_samples += s.samples();
+        if (declared_samples > opt.max_fit_samples)
+          fail("--fit-steps: the windows hold more than " + std::to_string(opt.max_fit_samples) +
+               " samples (RW26's 13 random-walk days hold 83 156; the whole file 697 936): declare fewer steps");
         windows[w].steps.push_back(s);
       }
     }

@@ -66,6 +66,9 @@ struct CalibrationOptions {
   /// calibrate --fit-steps random-walk: fit_windows = random_walk_training_days()
   /// of the file (study/twin_validation.hpp; a first pass over the file finds them).
   bool fit_random_walk_days = false;
+  /// The declared windows hold at most this many samples (the fit keeps them,
+  /// its per-sample inputs and the uncertainty's Jacobian: ~300 bytes each).
+  std::size_t max_fit_samples = 1000000;
   /// > 0: q_fresh_ah [Ah] as given (`--q-ah`), whatever the file's capacities
   /// say (the SOH trajectory is then relative to it).
   double q_ah = 0.0;
