@@ -447,6 +447,8 @@ TEST_F(RealDataTest, DeclaredStepsAreRefusedWhenTheyDoNotFollowARest) {
   EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-steps 9-3").code, 2);
   EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-hysteresis").code, 2);
   EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-steps 4-6").code, 3);
+  EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --from-step 4 --to-step 6").code, 3);  // the same window
+  EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --from-step 4").code, 2);
   // A bound on what the declared windows may hold in memory, named.
   krbms::CalibrationOptions small;
   small.fit_windows = {{10, 20}};

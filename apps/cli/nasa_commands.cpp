@@ -49,6 +49,7 @@ struct NasaCli {
   std::string cal_file, cal_out, cal_plot, cal_method = "auto", cal_name, cal_cxx;
   bool cal_json = false;
   std::string cal_fit_steps;
+  std::size_t cal_from = 0, cal_to = 0;
   bool cal_fit_hyst = false;
   std::size_t cal_fit_soc_points = 0;
   std::string insp_file;
@@ -95,6 +96,13 @@ int run_calibrate(NasaCli& c) {
   opt.cell_name = c.cal_name;
   opt.fit_random_walk_days = c.cal_fit_steps == "random-walk";
   if (!opt.fit_random_walk_days) opt.fit_windows = parse_step_ranges(c.cal_fit_steps);
+  if (c.cal_from || c.cal_to) {  // one declared window, spelled as validate spells its window
+    if (!c.cal_from || !c.cal_to) throw krbms::UsageError("calibrate: --from-step and --to-step go together (one fit window)");
+    if (c.cal_from < 2 || c.cal_to < c.cal_from)
+      throw krbms::UsageError("calibrate: --from-step " + std::to_string(c.cal_from) + " --to-step " + std::to_string(c.cal_to) +
+                              ": needs 2 <= FIRST <= LAST (the step before FIRST is the rest the SOC is read from)");
+    opt.fit_windows.emplace_back(c.cal_from, c.cal_to);
+  }
   if ((c.cal_fit_hyst || c.cal_fit_soc_points) && opt.fit_windows.empty() && !opt.fit_random_walk_days)
     throw krbms::UsageError("--fit-hysteresis and --fit-soc-points need --fit-steps (the windows they are fitted on)");
   if (c.cal_fit_soc_points == 1) throw krbms::UsageError("--fit-soc-points: a table needs 2 to 64 points, not 1");
@@ -115,6 +123,7 @@ int run_calibrate(NasaCli& c) {
     if (!c.cal_name.empty()) cmd += " --name " + c.cal_name;
     if (c.cal_method != "auto") cmd += " --ocv-method " + c.cal_method;
     if (!c.cal_fit_steps.empty()) cmd += " --fit-steps " + c.cal_fit_steps;
+    if (c.cal_from) cmd += " --from-step " + std::to_string(c.cal_from) + " --to-step " + std::to_string(c.cal_to);
     if (c.cal_fit_hyst) cmd += " --fit-hysteresis";
     if (c.cal_fit_soc_points) cmd += " --fit-soc-points " + std::to_string(c.cal_fit_soc_points);
     krbms::write_file_atomic(c.cal_cxx, krbms::cell_cxx(krbms::parse_cell_toml(toml, c.cal_out), cmd + " --cxx-out ..."));
@@ -198,6 +207,9 @@ void add_nasa_commands(CLI::App& app) {
                           "FIRST-LAST[,FIRST-LAST...] or random-walk: fit R0..C2 and Ea on these steps (each after a rest, "
                           "simulated as validate does) instead of the pulsed-load test; random-walk = the second random-walk "
                           "day after every pulsed-load test (default: none; docs/nasa.md)");
+  c.calibrate->add_option("--from-step", c.cal_from, "with --to-step: one fit window data.step(FIRST..LAST), as --fit-steps FIRST-LAST")
+      ->check(CLI::PositiveNumber);
+  c.calibrate->add_option("--to-step", c.cal_to, "with --from-step: the fit window's last step")->check(CLI::PositiveNumber);
   c.calibrate->add_flag("--fit-hysteresis", c.cal_fit_hyst,
                         "with --fit-steps: fit a one-state hysteresis too (hyst_m_volt, hyst_gamma; default: off)");
   c.calibrate->add_option("--fit-soc-points", c.cal_fit_soc_points,
