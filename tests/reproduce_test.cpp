@@ -1,5 +1,6 @@
 // Experiments, figures and the reproduction report on a tiny configuration.
 #include <gtest/gtest.h>
+#include <fmt/format.h>
 
 #include <atomic>
 #include <chrono>
@@ -9,6 +10,7 @@
 #include <thread>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <sstream>
 #include <unistd.h>
 
 #include "krbms/control/controllers.hpp"
@@ -398,6 +400,26 @@ TEST(Reproduce, WritesEveryFigureAndTraceableVerdicts) {
     }
     const std::string v = c["verdict"];
     EXPECT_EQ(v, yes == n ? "supported" : yes == 0 ? "not supported" : "mixed") << c["id"];
+  }
+  // Issue 31: the finding about the paper's twin, from the real cell's runs (read back here from realcell/runs.csv).
+  {
+    std::istringstream csv(read_text_file(o.out_dir + "/realcell/runs.csv"));
+    std::string line;
+    std::getline(csv, line);
+    double t80 = 0;
+    int n = 0;
+    while (std::getline(csv, line)) {
+      std::vector<std::string> f;
+      std::stringstream ls(line);
+      for (std::string x; std::getline(ls, x, ',');) f.push_back(x);
+      if (f.size() > 5 && f[0] == "RW26" && f[1] == "S1" && f[2] == "cccv") t80 += std::stod(f[5]), ++n;
+    }
+    ASSERT_GT(n, 0);
+    const std::string expect = "CC-CV at 1 C (S1) reaches 80 % SOC in " + fmt::format("{:.0f}", t80 / n) + " s on RW26";
+    EXPECT_NE(report.find(expect), std::string::npos) << expect;
+    EXPECT_NE(report.find("measured R0 of " + fmt::format("{:.1f}", builtin_cell("RW26").r0_ohm * 1e3) + " mOhm"),
+              std::string::npos);
+    EXPECT_NE(report.find("times less than the measured RW cell"), std::string::npos);  // the paper-fit set's comparison
   }
   fs::remove_all(o.out_dir);
 }

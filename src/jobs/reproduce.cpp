@@ -250,6 +250,9 @@ ReproduceResult reproduce(const ReproduceOptions& given) {
   ri.grid_runs = &mg.runs;
   ri.grid_table_md = read_text_file(out + "/grid/table.md");
   ri.real_cell_table_md = read_text_file(out + "/realcell/table.md");
+  ri.real_cell_runs = &real_runs;
+  ri.real_cell_r0_ohm = real.cells[0].r0_ohm;
+  for (const auto& c : mg.grid.cells) ri.grid_cell_r0_ohm.push_back(c.r0_ohm);
   ri.claims = &res.claims;
   ri.experiments = &exps;
   ri.faults = faults ? &*faults : nullptr;

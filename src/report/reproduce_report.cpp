@@ -9,6 +9,7 @@
 #include "krbms/report/experiment_tables.hpp"
 #include "krbms/report/fault_report.hpp"
 #include "krbms/report/paper_compare.hpp"
+#include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/methods.hpp"
 #include "krbms/sim/text.hpp"
 #include "krbms/study/stats.hpp"
@@ -189,6 +190,37 @@ std::string headline_md(const std::vector<RunRecord>& runs) {
   return s;
 }
 
+namespace {
+/// Issue 31: what a measured RW cell says about the paper's twin, from the runs.
+std::string real_cell_finding_md(const ReportInputs& in) {
+  if (!in.real_cell_runs || in.grid_cell_r0_ohm.empty()) return "";
+  double t80 = 0.0;
+  std::size_t n = 0;
+  for (const auto& r : *in.real_cell_runs)
+    if (r.scenario == "S1" && r.method == "cccv") t80 += r.t80_s, ++n;
+  double paper = 0.0;
+  std::size_t m = 0;
+  for (const auto& p : paper_table3())
+    if (p.scenario == "S1" && p.method == "cccv") paper += p.t80_s.mean, ++m;
+  if (!n || !m) return "";
+  t80 /= static_cast<double>(n);
+  paper /= static_cast<double>(m);
+  const auto [lo, hi] = std::minmax_element(in.grid_cell_r0_ohm.begin(), in.grid_cell_r0_ohm.end());
+  const std::string first = "**What a measured cell says about the paper's twin.** CC-CV at 1 C (S1) reaches 80 % SOC in " +
+         printf_number("%.0f", t80) + " s on RW26 against the " + printf_number("%.0f", paper) +
+         " s the paper reports for each of its four cells: with RW26's measured R0 of " +
+         printf_number("%.1f", in.real_cell_r0_ohm * 1e3) + " mOhm (25 degC, fresh) the charge leaves 1 C for the " +
+         "4.20 V limit before 80 % SOC; the paper's " + printf_number("%.0f", paper) +
+         " s is the CC phase alone (SOC 0.1 to 0.8 at 1 C takes 2520 s), so its cells never reach 4.20 V below 80 % SOC.";
+  if (in.cell_set != kPaperFitCellSet) return first + "\n\n";
+  return first + " The main grid's cells (paper-fit), fitted to reproduce the paper's model-only rows, have R0 " +
+         printf_number("%.1f", *lo * 1e3) + "-" + printf_number("%.1f", *hi * 1e3) + " mOhm: " +
+         printf_number("%.0f", in.real_cell_r0_ohm / *hi) + "-" + printf_number("%.0f", in.real_cell_r0_ohm / *lo) +
+         " times less than the measured RW cell. The paper's twin therefore is not a realistic RW cell (a finding about "
+         "the paper, issue 31; RW26 is a sibling of its cells, docs/nasa.md).\n\n";
+}
+}  // namespace
+
 std::string report_md(const ReportInputs& in) {
   std::string r = "# krbms reproduction of Pasupuleti (2026), K-R charging control\n\n";
   r += "Paper: R. Pasupuleti, \"Causally Consistent Residual Learning for Lithium-Ion Batteries: Aging Compensation "
@@ -241,7 +273,7 @@ std::string report_md(const ReportInputs& in) {
          "validated against held-out measured voltage). The controllers' belief is that cell's own calibration, "
          "mismatched as every scenario says; a scenario whose SOH lies outside RW26's measured range (0.87-1.03: S5's "
          "0.80) is not run. Data: `realcell/`.\n\n" +
-         t.substr(t.find('\n') + 1) + "\n";
+         real_cell_finding_md(in) + t.substr(t.find('\n') + 1) + "\n";
   }
   r += experiments_md(in);
   if (in.faults) r += faults_md(in);

@@ -32,6 +32,9 @@ struct ReportInputs {
   const std::vector<RunRecord>* grid_runs = nullptr;
   std::string grid_table_md;                       ///< grid/table.md as written
   std::string real_cell_table_md;                  ///< realcell/table.md (RW26), empty: not run
+  const std::vector<RunRecord>* real_cell_runs = nullptr;  ///< its runs (issue 31: the finding about the paper's twin)
+  double real_cell_r0_ohm = 0.0;                   ///< RW26's R0 at t_ref, fresh
+  std::vector<double> grid_cell_r0_ohm;            ///< the main grid's cells' R0 at t_ref, fresh
   const std::vector<Claim>* claims = nullptr;
   const std::vector<ExperimentResult>* experiments = nullptr;  ///< in run order
   const FaultsResult* faults = nullptr;            ///< nullptr: the campaign did not run
