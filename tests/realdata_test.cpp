@@ -45,6 +45,7 @@ using krbms::nasa::Step;
 /// The full RW26 file, relative to the repository root (docs/nasa.md).
 std::string rw26_path() { return (fs::path(KRBMS_SOURCE_DIR) / ".." / "shared" / "data" / "nasa" / "RW26.mat").string(); }
 bool have_rw26() { return fs::exists(rw26_path()); }
+std::string repo_file(const std::string& rel) { return (fs::path(KRBMS_SOURCE_DIR) / rel).string(); }
 #define SKIP_WITHOUT_RW26() \
   if (!have_rw26()) GTEST_SKIP() << "../shared/data/nasa/RW26.mat is not present (a fresh clone): full-file test skipped"
 
@@ -460,8 +461,7 @@ TEST_F(RealDataTest, DeclaredStepsAreRefusedWhenTheyDoNotFollowARest) {
     EXPECT_NE(std::string(e.what()).find("--fit-steps: the windows hold more than 100 samples"), std::string::npos) << e.what();
   }
   // The extract holds one random-walk day after its pulsed-load test, no second one.
-  const std::string extract = (fs::path(KRBMS_SOURCE_DIR) / "data/nasa/RW26_extract.mat").string();
-  const CliRun rw = run_cli("calibrate " + extract + " --out " + file("x.toml") +
+  const CliRun rw = run_cli("calibrate " + repo_file("data/nasa/RW26_extract.mat") + " --out " + file("x.toml") +
                             " --fit-steps random-walk");
   EXPECT_EQ(rw.code, 3);
   EXPECT_NE(rw.out.find("no second random-walk day"), std::string::npos) << rw.out;
@@ -599,7 +599,6 @@ TEST(RealDataRw26, PulseOcvAtHalfLiesOnTheRestEndVoltages) {
 // ============================================================== the built-in cell RW26 and the extract
 using krbms::test::expect_same_cell;
 
-std::string repo_file(const std::string& rel) { return (fs::path(KRBMS_SOURCE_DIR) / rel).string(); }
 
 TEST(RealDataRw26, BuiltinCellIsTheCheckedInToml) {
   expect_same_cell(krbms::builtin_cell("RW26"), krbms::load_cell_toml(repo_file("data/cells/RW26.toml")));

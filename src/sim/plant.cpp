@@ -16,13 +16,16 @@ namespace krbms {
 namespace {
 /// Reference SOH at which the spec states the resistance growth (spec §2).
 constexpr double kAgeingReferenceSoh = 0.80;
+}  // namespace
 
 /// OPEN (spec §2): shape of resistance growth with SOH. We take it linear in
 /// (1 - SOH) through the paper's point at SOH 0.8 and extrapolate the same
 /// line below 0.8 and above 1.0 (docs/assumptions.md, A2).
-double age_factor(double growth_at_ref, double soh) {
-  return 1.0 + growth_at_ref * (1.0 - soh) / (1.0 - kAgeingReferenceSoh);
+double ageing_factor(double growth_at_soh80, double soh) {
+  return 1.0 + growth_at_soh80 * (1.0 - soh) / (1.0 - kAgeingReferenceSoh);
 }
+
+namespace {
 
 /// InputError "<where>: <field> = <v>: must be in ..." when v is outside the
 /// range of the scenario field `field` (a condition comes from it).
@@ -42,8 +45,8 @@ TheveninPlant::TheveninPlant(const CellParams& cell, const PlantConditions& cond
   check_scenario_range(where, "r0_drift_frac", cond_.r0_drift_frac);
   require_positive(where, "r0_drift_ramp_s", cond_.r0_drift_ramp_s);
   capacity_ah_ = cell_.q_fresh_ah * cond_.soh;
-  r0_age_ = age_factor(cell_.r0_growth_at_soh80, cond_.soh);
-  rrc_age_ = age_factor(cell_.rrc_growth_at_soh80, cond_.soh);
+  r0_age_ = ageing_factor(cell_.r0_growth_at_soh80, cond_.soh);
+  rrc_age_ = ageing_factor(cell_.rrc_growth_at_soh80, cond_.soh);
   if (!(r0_age_ > 0.0)) fail_field(where, "soh", cond_.soh, "gives a non-positive R0 ageing factor for this cell");
   if (!(rrc_age_ > 0.0)) fail_field(where, "soh", cond_.soh, "gives a non-positive R1/R2 ageing factor for this cell");
   ocv_inv_spacing_ = even_inv_spacing(cell_.ocv.soc.data(), static_cast<int>(cell_.ocv.soc.size()));

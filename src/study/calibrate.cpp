@@ -14,6 +14,8 @@
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/text.hpp"
 #include "krbms/sim/builtin_cells.hpp"
+#include "krbms/sim/plant.hpp"
+#include "krbms/study/twin_validation.hpp"
 
 namespace krbms {
 
@@ -512,7 +514,6 @@ void Calibrator::State::add(const nasa::Step& s) {
   if (ocv_pending) process_ocv(s.type == 'R' ? &s : nullptr);
   if (!opt.statistics_only) collect(s);
   if (!opt.statistics_only && !opt.fit_windows.empty()) {
-    windows.resize(opt.fit_windows.size());
     for (std::size_t w = 0; w < windows.size(); ++w) {
       const auto [first, last] = opt.fit_windows[w];
       if (s.number + 1 == first) {
@@ -926,6 +927,7 @@ FileSummary Calibrator::State::summary() const {
 Calibrator::Calibrator(CalibrationOptions options, std::string source_name) : s_(std::make_unique<State>()) {
   s_->opt = std::move(options);
   s_->source = std::move(source_name);
+  s_->windows.resize(s_->opt.fit_windows.size());
   if (s_->opt.ocv_points < 2 || s_->opt.ocv_points > 64)
     throw UsageError("OCV table of " + std::to_string(s_->opt.ocv_points) + " points: the controller's table holds 2 to 64");
 }
@@ -1203,10 +1205,8 @@ void Calibrator::State::fit_declared(CalibrationResult& r, const FileSummary& fi
   const double r0_growth = r.ageing.fitted && r.ageing.growth_at_soh80 > -0.5 && r.ageing.growth_at_soh80 < 5.0
                                ? r.ageing.growth_at_soh80
                                : base.r0_growth_at_soh80;
-  auto age = [](double growth, double soh) { return 1.0 + growth * (1.0 - soh) / (1.0 - 0.8); };  // as TheveninPlant (A2)
   const int fd = file.sign_factor('D'), fc = file.sign_factor('C');
   std::vector<FitSegment> segs;
-  windows.resize(opt.fit_windows.size());
   for (std::size_t w = 0; w < windows.size(); ++w) {
     const auto [first, last] = opt.fit_windows[w];
     const std::string name = "--fit-steps " + std::to_string(first) + "-" + std::to_string(last);
@@ -1220,14 +1220,11 @@ void Calibrator::State::fit_declared(CalibrationResult& r, const FileSummary& fi
     for (const auto& ref : r.references)
       if (ref.step < first) soh = ref.soh;
     FitSegment seg;
-    const std::size_t n = std::min<std::size_t>(5, win.rest.samples());
-    double v = 0.0;
-    for (std::size_t k = win.rest.samples() - n; k < win.rest.samples(); ++k) v += win.rest.voltage_v[k];
-    seg.v_rest_v = v / static_cast<double>(n);
+    seg.v_rest_v = rest_voltage_v(win.rest);  // as krbms validate starts a window
     seg.hyst_branch = win.branch;
     seg.capacity_ah = r.q_fresh_ah * soh;
-    seg.r0_age = age(r0_growth, soh);
-    seg.rrc_age = age(base.rrc_growth_at_soh80, soh);
+    seg.r0_age = ageing_factor(r0_growth, soh);
+    seg.rrc_age = ageing_factor(base.rrc_growth_at_soh80, soh);
     seg.steps = std::move(win.steps);
     for (auto& st : seg.steps) scale_current(st, st.type == 'C' ? fc : fd);
     seg.label = "data.step(" + std::to_string(first) + ".." + std::to_string(last) + "), SOH " + printf_number("%.3f", soh);
@@ -1272,7 +1269,7 @@ CellParams Calibrator::State::build_cell(const CalibrationResult& r, double soh_
     // resistances are fresh (SOH 1) values that the twin ages (A2), so divide
     // by the ageing factor at that SOH (C unchanged: tau = R C is kept there).
     const double soh_fit = r.pulse.capacity_ah / r.q_fresh_ah;
-    auto age = [&](double growth) { return 1.0 + growth * (1.0 - soh_fit) / (1.0 - 0.8); };  // as TheveninPlant (A2)
+    auto age = [&](double growth) { return ageing_factor(growth, soh_fit); };  // as TheveninPlant (A2)
     resistances_from = "the dynamic fit's, at t_ref (the Arrhenius extrapolation), with its Ea";
     if (age(c.r0_growth_at_soh80) > 0 && age(c.rrc_growth_at_soh80) > 0) {
       c.r0_ohm /= age(c.r0_growth_at_soh80);

@@ -412,7 +412,6 @@ std::vector<TheveninFit::Uncertainty> parameter_uncertainty(Model& model, const 
   const double sse = model.sse(x.data(), nullptr, &r0);
   std::size_t used = 0;
   for (double w : model.f->w) used += w > 0;
-  Eigen::MatrixXd jtj = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(p), static_cast<Eigen::Index>(p));
   Eigen::MatrixXd jac(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(p));
   constexpr double kH = 1e-6;  // in log parameters: a relative step
   std::vector<bool> at_bound(p, false);
@@ -424,7 +423,7 @@ std::vector<TheveninFit::Uncertainty> parameter_uncertainty(Model& model, const 
     model.sse(xh.data(), nullptr, &rj);
     for (std::size_t k = 0; k < n; ++k) jac(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(j)) = (rj[k] - r0[k]) / h;
   }
-  jtj = jac.transpose() * jac;
+  const Eigen::MatrixXd jtj = jac.transpose() * jac;
   // Lag-1 autocorrelation of the residuals within segments.
   double num = 0.0, den = 0.0;
   std::size_t start = 0;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <limits>
 #include <memory>
 
 #include "krbms/base/constants.hpp"
@@ -129,6 +130,14 @@ std::vector<std::pair<std::size_t, std::size_t>> random_walk_training_days(const
   return days;
 }
 
+double rest_voltage_v(const nasa::Step& rest) {
+  const std::size_t n = std::min<std::size_t>(5, rest.samples());
+  if (n == 0) return std::numeric_limits<double>::quiet_NaN();
+  double v = 0.0;
+  for (std::size_t k = rest.samples() - n; k < rest.samples(); ++k) v += rest.voltage_v[k];
+  return v / static_cast<double>(n);
+}
+
 double soc_from_ocv(const OcvTable& t, double v) {
   const auto& x = t.soc;
   const auto& y = t.v_volt;
@@ -149,11 +158,7 @@ TwinValidator::TwinValidator(const CellParams& cell, double soh, const nasa::Ste
     : cell_(cell), opt_(opt) {
   if (rest.empty()) throw InputError("validation: the rest before the window (data.step(" + std::to_string(rest.number) + ")) has no samples");
   r_.rest_step = rest.number;
-  // Mean of the last (up to) five samples: less noise, and the rest is relaxed there.
-  const std::size_t n = std::min<std::size_t>(5, rest.samples());
-  double v = 0.0;
-  for (std::size_t k = rest.samples() - n; k < rest.samples(); ++k) v += rest.voltage_v[k];
-  r_.v_rest_v = v / static_cast<double>(n);
+  r_.v_rest_v = rest_voltage_v(rest);
   // With hysteresis the rest voltage is OCV + M h on the branch the last step left.
   const double h0 = cell_.hyst_m_volt * (branch > 0 ? 1.0 : branch < 0 ? -1.0 : 0.0);
   r_.soc0 = soc_from_ocv(cell_.ocv, r_.v_rest_v - h0);

@@ -39,6 +39,10 @@ struct PlantState {
   double hyst_volt = 0.0;  ///< hysteresis voltage M h in [-M, M] (0 for a cell without hysteresis)
 };
 
+/// The factor a resistance grows by at `soh` when it grows by the fraction
+/// growth_at_soh80 at SOH 0.8: linear in 1 - SOH (OPEN, docs/assumptions.md A2).
+double ageing_factor(double growth_at_soh80, double soh);
+
 struct Resistances {
   double r0_ohm, r1_ohm, r2_ohm;
 };

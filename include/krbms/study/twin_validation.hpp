@@ -92,6 +92,9 @@ struct ValidationResult {
 
 /// SOC at which the table's OCV equals v (clamped to 0..1; the table is increasing).
 double soc_from_ocv(const OcvTable& t, double v);
+/// The voltage a window starts from: the mean of the rest's last (up to) five
+/// samples (less noise; the rest is relaxed there). NaN for an empty rest.
+double rest_voltage_v(const nasa::Step& rest);
 
 /// Streams the window's steps through the twin.
 class TwinValidator {
