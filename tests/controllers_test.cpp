@@ -377,7 +377,7 @@ void expect_refit_equals_window_ridge(double tol) {
   Eigen::Matrix<double, 60, 1> y;
   kr.window(phi, y);
   Eigen::Matrix<double, C::kN, 1> ref = Eigen::Matrix<double, C::kN, 1>::Zero();
-  ASSERT_TRUE((ridge_solve<double, 60, C::kN>(phi, y, 0.1, ref)));
+  ASSERT_TRUE((ridge_solve<double, 60, C::kN>(phi, y, KrConfig<double>{}.lambda, ref)));
   EXPECT_LT((kr.weights() - ref).cwiseAbs().maxCoeff(), tol);
   EXPECT_GT(ref.cwiseAbs().maxCoeff(), 1e-3);  // a non-trivial fit
 }

@@ -421,6 +421,8 @@ TEST(Reproduce, WritesEveryFigureAndTraceableVerdicts) {
               std::string::npos);
     EXPECT_NE(report.find("times less than the measured RW cell"), std::string::npos);  // the paper-fit set's comparison
   }
+  // Issue 31: the count of Table 3's 144 numbers within tolerance (Protocol.PaperAgreement... checks the rule).
+  EXPECT_NE(report.find(" of 144** Table 3 numbers are within tolerance"), std::string::npos);
   fs::remove_all(o.out_dir);
 }
 

@@ -45,4 +45,32 @@ std::string paper_fit_to_toml(const PaperFit& f, const std::vector<CellParams>& 
   return o;
 }
 
+std::string paper_lambda_to_toml(const PaperLambdaFit& f, const std::string& cell_set) {
+  std::string o =
+      "# krbms fit-paper --fit-lambda: K-R's ridge lambda (docs/assumptions.md A5, on the feature scales of A6) inferred\n"
+      "# from the t80 column of the paper's Table 3 K-R rows (issue 31), on the cells of the set below. Regenerate with\n"
+      "#   krbms fit-paper --fit-lambda --out data/paper_lambda.toml\n"
+      "# after data/paper_fit.toml. The compiled default kr_lambda (include/krbms/control/kr_config.h) is `lambda`\n"
+      "# (ctest Protocol.CompiledLambdaIsTheCheckedInFit).\n";
+  o += fmt::format("cell_set = \"{}\"\ntrials = {}\nbase_seed = {}\nlog10_lo = {}\nlog10_hi = {}\nlog10_step = {}\n", cell_set,
+                   f.options.trials, f.options.base_seed, exact(f.grid.log10_lo), exact(f.grid.log10_hi), exact(f.grid.log10_step));
+  o += "# the lowest cost on the grid; the grid values around it with every row's t80 within 1 % (nan: none)\n";
+  o += "lambda = " + exact(f.lambda) + "\n";
+  auto num = [](double x) { return std::isnan(x) ? std::string("nan") : exact(x); };
+  o += "within_lo = " + num(f.within_lo) + "\nwithin_hi = " + num(f.within_hi) + "\n";
+  o += "\n# the profile: cost = sum ((twin - paper) / max(paper std, 10 s))^2 of t80 over the rows\n[profile]\n";
+  std::string l, c, w;
+  for (std::size_t k = 0; k < f.lambdas.size(); ++k) {
+    l += (k ? ", " : "") + exact(f.lambdas[k]);
+    c += (k ? ", " : "") + fmt::format("{:.6g}", f.costs[k]);
+    w += (k ? ", " : "") + std::to_string(f.rows_within[k]);
+  }
+  o += "lambda = [" + l + "]\ncost = [" + c + "]\nrows_within = [" + w + "]\n";
+  o += "\n# the rows at the best lambda: the paper's mean t80 and the twin's\n";
+  for (std::size_t k = 0; k < f.rows.size(); ++k)
+    o += fmt::format("[[row]]\ncell = \"{}\"\nscenario = \"{}\"\npaper_t80_s = {}\ntwin_t80_s = {:.6g}\n", f.cells[k],
+                     f.rows[k].scenario, exact(f.rows[k].t80_s), f.twin[k].t80_s);
+  return o;
+}
+
 }  // namespace krbms

@@ -53,6 +53,55 @@ std::string paper_compare_short_md(const std::vector<PaperComparison>& rows) {
   return o;
 }
 
+namespace {
+
+/// Why a group of numbers misses, where a measurement says so.
+std::string miss_reason(const PaperNumber& n) {
+  if (n.scenario == "S3" && n.method == "cccv" && n.metric == "t80")
+    return "0.7 SOC at 0.5 C takes 5 040 s; no stop rule reproduces 3 800 s (A11)";
+  if (n.method == "kr" && n.metric == "t80") return "the ridge's lambda (A5) sets how much R acts in the fresh cell";
+  if (n.method == "mpc") return "the paper's MPC is another controller than the twin's (issue 31: its reading is not identified)";
+  return "not identified (issue 31: the metric window and definitions, the plant above SOC 0.5)";
+}
+
+}  // namespace
+
+std::string paper_agreement_md(const PaperAgreement& a) {
+  const PaperTolerance tol;
+  std::string o = fmt::format(
+      "**{} of {}** Table 3 numbers are within tolerance (t80 ±{:.0f} %, OV ±max({:.0f} mV, {:.0f} %), RMSE ±max({:.0f} mV, "
+      "{:.0f} %) of the paper's mean): {} of the {} numbers of fitted rows, {} of the {} of predicted rows.\n\n",
+      a.within, a.numbers.size(), 100 * tol.t80_rel, tol.ov_abs_mv, 100 * tol.ov_rel, tol.rmse_abs_mv, 100 * tol.rmse_rel,
+      a.fitted_within, a.fitted, a.predicted_within, a.predicted);
+  if (a.within == a.numbers.size()) return o;
+  o += "Every miss, by scenario, method and metric (the cells that miss; paper and twin ranges over them):\n\n"
+       "| scenario | method | metric | row | cells missing | paper | twin | reason |\n|---|---|---|---|---|---:|---:|---|\n";
+  for (std::size_t i = 0; i < a.numbers.size(); ++i) {
+    const PaperNumber& n = a.numbers[i];
+    if (n.within) continue;
+    bool first = true;  // the first miss of its group prints the group
+    for (std::size_t j = 0; j < i && first; ++j) {
+      const PaperNumber& m = a.numbers[j];
+      first = m.within || m.scenario != n.scenario || m.method != n.method || m.metric != n.metric;
+    }
+    if (!first) continue;
+    std::string cells;
+    double plo = n.paper, phi = n.paper, tlo = n.twin, thi = n.twin;
+    for (const PaperNumber& m : a.numbers)
+      if (!m.within && m.scenario == n.scenario && m.method == n.method && m.metric == n.metric) {
+        cells += (cells.empty() ? "" : ", ") + m.cell;
+        plo = std::min(plo, m.paper), phi = std::max(phi, m.paper), tlo = std::min(tlo, m.twin), thi = std::max(thi, m.twin);
+      }
+    const int d = n.metric == "t80" ? 0 : 1;
+    auto range = [d](double lo, double hi) {
+      return lo == hi ? fmt::format("{:.{}f}", lo, d) : fmt::format("{:.{}f}–{:.{}f}", lo, d, hi, d);
+    };
+    o += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} |\n", n.scenario, method_info(n.method).label, n.metric,
+                     n.fitted ? "fitted" : "predicted", cells, range(plo, phi), range(tlo, thi), miss_reason(n));
+  }
+  return o;
+}
+
 std::vector<Figure> paper_compare_figures(const std::vector<PaperComparison>& rows) {
   std::vector<Figure> out;
   for (int which = 0; which < 2; ++which) {

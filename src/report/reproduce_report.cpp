@@ -252,7 +252,7 @@ std::string report_md(const ReportInputs& in) {
     r += "## Paper vs twin, row by row (Table 3)\n\nThe paper's mean ± std over 20 trials beside the twin's (same "
          "cell, scenario and method); Δ = twin − paper. A row is *fitted* when the cell set's unpublished values "
          "were fitted to it (`krbms fit-paper`), *predicted* otherwise.\n\n" +
-         paper_compare_short_md(in.paper) + "\n" +
+         paper_compare_short_md(in.paper) + "\n" + paper_agreement_md(paper_agreement(in.paper)) + "\n" +
          figure_md(in, "paper_vs_twin_ov", "overshoot, paper vs twin",
                    "Each marker is one cell and scenario of one method: the paper's Table 3 mean overshoot across, the "
                    "twin's up, each with its ± std as error bars. Markers on the line twin = paper are reproduced; "

@@ -97,7 +97,7 @@ std::array<double, kPaperFitParams> paper_fit_values(const CellParams& c) {
 }
 
 std::vector<PaperFitTarget> twin_rows(const CellParams& cell, const std::vector<PaperFitTarget>& rows,
-                                      const PaperFitOptions& opt) {
+                                      const PaperFitOptions& opt, const MethodParams<double>& params) {
   const std::size_t n = rows.size() * opt.trials;
   std::vector<RunRecord> rec(n);
   parallel_for(n, opt.threads, [&](std::size_t k) {
@@ -107,6 +107,7 @@ std::vector<PaperFitTarget> twin_rows(const CellParams& cell, const std::vector<
     req.method = rows[k / opt.trials].method;
     req.trial = k % opt.trials;
     req.base_seed = opt.base_seed;
+    req.params = params;
     rec[k] = simulate(req).record;
   });
   std::vector<PaperFitTarget> out = rows;
@@ -187,6 +188,62 @@ PaperFitCell fit_cell_to_rows(const CellParams& cell, const std::vector<PaperFit
     if (x[i] <= lb[i] + 1e-6 || x[i] >= ub[i] - 1e-6) out.at_bound.push_back(kPaperFitNames[i]);
   }
   return out;
+}
+
+std::vector<PaperFitTarget> paper_lambda_targets(const std::string& cell) {
+  std::vector<PaperFitTarget> t;
+  for (const PaperRow& p : paper_table3())
+    if (p.cell == cell && p.method == "kr")
+      t.push_back({p.scenario, p.method, p.t80_s.mean, p.ov_mv.mean, p.rmse_mv.mean, p.t80_s.std, p.ov_mv.std, p.rmse_mv.std, true});
+  return t;
+}
+
+PaperLambdaFit fit_lambda_to_rows(const std::vector<CellParams>& cells, const std::vector<std::vector<PaperFitTarget>>& rows,
+                                  const PaperFitOptions& opt, const PaperLambdaGrid& grid) {
+  if (cells.size() != rows.size() || cells.empty()) throw UsageError("fit-paper --fit-lambda: one list of rows per cell");
+  if (!(grid.log10_step > 0) || !(grid.log10_hi >= grid.log10_lo) || !(std::pow(10.0, grid.log10_hi) <= kKrMaxLambda))
+    throw UsageError("fit-paper --fit-lambda: the grid must rise in positive steps up to at most " + std::to_string(kKrMaxLambda));
+  PaperLambdaFit f;
+  f.options = opt;
+  f.grid = grid;
+  for (std::size_t c = 0; c < cells.size(); ++c)
+    for (const auto& r : rows[c]) f.cells.push_back(cells[c].name), f.rows.push_back(r);
+  const int n = static_cast<int>(std::floor((grid.log10_hi - grid.log10_lo) / grid.log10_step + 1e-9)) + 1;
+  double best_cost = INFINITY;
+  for (int g = 0; g < n; ++g) {
+    // Grid values from their index, the exponent rounded to 1e-9 (so that
+    // 10^2 is exactly 100, not 10^2.0000000000000004).
+    const double lambda = std::pow(10.0, std::round((grid.log10_lo + g * grid.log10_step) * 1e9) / 1e9);
+    MethodParams<double> p;
+    p.kr.lambda = lambda;
+    std::vector<PaperFitTarget> twin;
+    for (std::size_t c = 0; c < cells.size(); ++c) {
+      const std::vector<PaperFitTarget> t = twin_rows(cells[c], rows[c], opt, p);
+      twin.insert(twin.end(), t.begin(), t.end());
+    }
+    double cost = 0;
+    std::size_t within = 0;
+    for (std::size_t k = 0; k < twin.size(); ++k) {
+      const double d = twin[k].t80_s - f.rows[k].t80_s;
+      cost += (d / std::max(f.rows[k].t80_sd, kFloorT80S)) * (d / std::max(f.rows[k].t80_sd, kFloorT80S));
+      within += std::fabs(d) <= 0.01 * std::fabs(f.rows[k].t80_s);
+    }
+    f.lambdas.push_back(lambda);
+    f.costs.push_back(cost);
+    f.rows_within.push_back(within);
+    if (cost < best_cost) best_cost = cost, f.best = static_cast<std::size_t>(g), f.twin = twin;
+  }
+  f.lambda = f.lambdas[f.best];
+  f.within_lo = f.within_hi = NAN;
+  const std::size_t all = f.rows.size();
+  if (f.rows_within[f.best] == all) {
+    std::size_t lo = f.best, hi = f.best;
+    while (lo > 0 && f.rows_within[lo - 1] == all) --lo;
+    while (hi + 1 < f.lambdas.size() && f.rows_within[hi + 1] == all) ++hi;
+    f.within_lo = f.lambdas[lo];
+    f.within_hi = f.lambdas[hi];
+  }
+  return f;
 }
 
 PaperFit fit_paper(const std::vector<CellParams>& cells, const PaperFitOptions& opt, const Progress& progress) {

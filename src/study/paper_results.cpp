@@ -1,5 +1,8 @@
 #include "krbms/study/paper_results.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 #include "krbms/study/stats.hpp"
 
 namespace krbms {
@@ -90,5 +93,25 @@ std::vector<PaperComparison> compare_with_paper(const std::vector<RunRecord>& ru
 }
 
 bool paper_row_is_model_only(const std::string& method) { return method == "cccv" || method == "konly"; }
+
+PaperAgreement paper_agreement(const std::vector<PaperComparison>& rows, const PaperTolerance& tol) {
+  PaperAgreement a;
+  for (const PaperComparison& r : rows) {
+    if (r.trials == 0) continue;
+    auto add = [&](const char* metric, double paper, double twin, double tolerance) {
+      PaperNumber n{r.paper.scenario, r.paper.method, r.paper.cell, metric, r.fitted, paper, twin, tolerance, false};
+      n.within = std::fabs(twin - paper) <= tolerance;  // NaN: not within
+      a.within += n.within;
+      (r.fitted ? a.fitted : a.predicted) += 1;
+      (r.fitted ? a.fitted_within : a.predicted_within) += n.within;
+      a.numbers.push_back(std::move(n));
+    };
+    const double p_t = r.paper.t80_s.mean, p_o = r.paper.ov_mv.mean, p_r = r.paper.rmse_mv.mean;
+    add("t80", p_t, r.t80_s.mean, tol.t80_rel * std::fabs(p_t));
+    add("OV", p_o, r.ov_mv.mean, std::max(tol.ov_abs_mv, tol.ov_rel * std::fabs(p_o)));
+    add("RMSE", p_r, r.rmse_mv.mean, std::max(tol.rmse_abs_mv, tol.rmse_rel * std::fabs(p_r)));
+  }
+  return a;
+}
 
 }  // namespace krbms

@@ -19,7 +19,7 @@
 #ifndef KRBMS_KR_FIELDS
 
 #define KRBMS_KR_FIELDS(REAL, INT, FLAG, HOST_FLAG)                                                                 \
-  REAL(kr_lambda, lambda, 0.1, "", (lo_open(0.0, kKrMaxLambda)), "K-R ridge lambda on the scaled features (A5)")   \
+  REAL(kr_lambda, lambda, 100.0, "", (lo_open(0.0, kKrMaxLambda)), "K-R ridge lambda on the scaled features (A5)")   \
   REAL(kr_r_max_a, r_max_a, paper::kRMax_a, "A", (positive()), "K-R: bound on the correction R")                    \
   INT(kr_feature_mask, feature_mask, std::uint8_t, uint32_t, kMaskAll, "", (closed(0, 255)),                        \
       "K-R: bit k enables feature k of [eK, eK^2, T, SOC, eK*SOC, SOH, T*eK, dT/dt]; the method may clear more")     \

@@ -13,4 +13,9 @@ namespace krbms {
 /// diagnostics (relative 1-sigma, bounds hit, cost, evaluations).
 std::string paper_fit_to_toml(const PaperFit& f, const std::vector<CellParams>& cells);
 
+/// The lambda fit of `krbms fit-paper --fit-lambda` (data/paper_lambda.toml):
+/// the settings, `lambda` (the compiled default of kr_lambda must equal it),
+/// the range with every row within 1 %, the whole profile and the rows.
+std::string paper_lambda_to_toml(const PaperLambdaFit& f, const std::string& cell_set);
+
 }  // namespace krbms

@@ -13,6 +13,9 @@ namespace krbms {
 std::string paper_compare_md(const std::vector<PaperComparison>& rows);
 /// Per (scenario, method), the means over the four cells: paper vs twin.
 std::string paper_compare_short_md(const std::vector<PaperComparison>& rows);
+/// The count of Table 3 numbers within tolerance (paper_agreement), then
+/// every miss, grouped by scenario, method and metric, with its known reason.
+std::string paper_agreement_md(const PaperAgreement& a);
 /// paper_vs_twin_ov and paper_vs_twin_t80: one marker per cell x scenario x
 /// method, by method, with the identity line.
 std::vector<Figure> paper_compare_figures(const std::vector<PaperComparison>& rows);

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "krbms/sim/cell.hpp"
+#include "krbms/sim/methods.hpp"
 #include "krbms/study/grid.hpp"
 
 namespace krbms {
@@ -69,8 +70,40 @@ PaperFitCell fit_cell_to_rows(const CellParams& cell, const std::vector<PaperFit
 
 /// The twin's mean t80, OV and RMSE of `targets`' rows for `cell` (the
 /// fit's model; also how a round-trip test makes its synthetic rows).
+/// `params`: the methods' parameters (the defaults unless given).
 std::vector<PaperFitTarget> twin_rows(const CellParams& cell, const std::vector<PaperFitTarget>& rows,
-                                      const PaperFitOptions& opt);
+                                      const PaperFitOptions& opt, const MethodParams<double>& params = {});
+
+/// Issue 31: K-R's ridge lambda (A5, on the fixed feature scales of A6)
+/// inferred from the t80 column of Table 3's K-R rows, the way the protocol
+/// was inferred from K-only's: the R step's shrinkage sets how far below
+/// I_max K-R charges in the fresh cell (S1), while S3 and S5 sit at -R_max
+/// for any lambda tried. A one-dimensional search on a log grid (every grid
+/// value evaluated: the profile is the identifiability statement), common
+/// random numbers, the cost sum ((twin - paper) / max(paper std, 10 s))^2
+/// over the rows, as fit-paper weighs t80.
+struct PaperLambdaGrid {
+  double log10_lo = -1.0, log10_hi = 4.0, log10_step = 0.1;
+};
+struct PaperLambdaFit {
+  PaperFitOptions options;
+  PaperLambdaGrid grid;
+  std::vector<double> lambdas, costs;       ///< the profile, every grid value
+  std::vector<std::size_t> rows_within;     ///< per grid value: rows whose t80 is within 1 % of the paper's
+  std::size_t best = 0;                     ///< index of the lowest cost (the first on a tie)
+  double lambda = 0;                        ///< lambdas[best]
+  /// The grid values next to the best with every row within 1 % (a
+  /// contiguous run; NaN when the best itself is not such a value).
+  double within_lo = 0, within_hi = 0;
+  std::vector<std::string> cells;           ///< per row
+  std::vector<PaperFitTarget> rows;         ///< the paper's (K-R) rows
+  std::vector<PaperFitTarget> twin;         ///< the twin's at the best lambda
+};
+/// `rows[k]` are the rows of `cells[k]` (paper_lambda_targets, or made up by a round-trip test).
+PaperLambdaFit fit_lambda_to_rows(const std::vector<CellParams>& cells, const std::vector<std::vector<PaperFitTarget>>& rows,
+                                  const PaperFitOptions& opt, const PaperLambdaGrid& grid = {});
+/// Table 3's K-R rows of one cell, t80 only (their OV and RMSE are predictions).
+std::vector<PaperFitTarget> paper_lambda_targets(const std::string& cell);
 
 /// Every cell of `cells` fitted to its Table 3 rows.
 PaperFit fit_paper(const std::vector<CellParams>& cells, const PaperFitOptions& opt, const Progress& progress = {});

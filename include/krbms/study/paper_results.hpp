@@ -35,6 +35,26 @@ struct PaperComparison {
 /// set, whose fit used the model-only rows.
 std::vector<PaperComparison> compare_with_paper(const std::vector<RunRecord>& runs, bool fitted_cells);
 
+/// How many of Table 3's numbers the twin reproduces (issue 31): a twin mean
+/// is within tolerance of the paper's when |twin - paper| <= 1 % of it for
+/// t80, max(3 mV, 20 %) for OV, max(5 mV, 10 %) for RMSE.
+struct PaperTolerance {
+  double t80_rel = 0.01;
+  double ov_abs_mv = 3.0, ov_rel = 0.20;
+  double rmse_abs_mv = 5.0, rmse_rel = 0.10;
+};
+struct PaperNumber {
+  std::string scenario, method, cell, metric;  ///< metric: "t80", "OV" or "RMSE"
+  bool fitted = false;
+  double paper = 0, twin = 0, tolerance = 0;
+  bool within = false;
+};
+struct PaperAgreement {
+  std::vector<PaperNumber> numbers;  ///< every number of the rows the twin has, in row order (t80, OV, RMSE)
+  std::size_t within = 0, fitted = 0, fitted_within = 0, predicted = 0, predicted_within = 0;
+};
+PaperAgreement paper_agreement(const std::vector<PaperComparison>& rows, const PaperTolerance& tol = {});
+
 /// Rows fixed by plant and belief alone (no learning, no tuning): CC-CV and
 /// K-only. The others (MPC, K-R) are predictions of a twin fitted to these.
 bool paper_row_is_model_only(const std::string& method);
