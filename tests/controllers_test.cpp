@@ -4,6 +4,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <set>
@@ -151,6 +152,55 @@ TEST(Ridge, PackedLdltSolveEqualsAnIndependentQrSolve) {
   expect_packed_solve_equals_qr<double, 8>(1e-10);
   expect_packed_solve_equals_qr<float, 16>(2e-3);
   expect_packed_solve_equals_qr<float, 8>(2e-3);
+}
+
+// The left-looking solver the refit uses performs, entry by entry, the same
+// operations in the same order as the right-looking reference: the same
+// result bit for bit, and the same refusals (the controllers' outputs depend
+// on this: docs/firmware.md, reproduce). Windows like the refit's (ReLU
+// features, some units never active), badly scaled and nearly singular ones,
+// exact zeros and signed zeros in G and b.
+template <class S, int N>
+void expect_packed_solve_equals_reference() {
+  std::mt19937_64 gen(29);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  std::uniform_int_distribution<int> pick(0, 9);
+  int solved = 0, refused = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const int rows = 1 + trial % 60;
+    Eigen::MatrixXd phi(rows, N);
+    for (int r = 0; r < rows; ++r)
+      for (int c = 0; c < N; ++c) phi(r, c) = std::max(0.0, nd(gen)) * std::pow(10.0, (c * trial) % 7 - 3);
+    if (trial % 3 == 0) phi.col(trial % N).setZero();  // a unit that never fired
+    if (trial % 5 == 0 && N > 2) phi.col(1) = phi.col(0) * 3.0;  // collinear
+    Eigen::MatrixXd g = phi.transpose() * phi;
+    Eigen::VectorXd b = phi.transpose() * Eigen::VectorXd::NullaryExpr(rows, [&] { return nd(gen); });
+    if (trial % 7 == 0) {
+      g(N - 1, 0) = g(0, N - 1) = -0.0;
+      b[N / 2] = -0.0;
+    }
+    if (trial % 11 == 0) g(2, 2) = -g(2, 2) - 1.0;  // indefinite: refused by both
+    const double lambdas[] = {0.1, 1e-4, 1e-12, 0.0, 10.0};
+    const S lambda = static_cast<S>(lambdas[pick(gen) % 5]);
+    const std::vector<S> p = pair_packed<S, N>(g);
+    std::vector<S> bs(N);
+    for (int i = 0; i < N; ++i) bs[static_cast<size_t>(i)] = static_cast<S>(b[i]);
+    std::vector<S> w(N, S(0.5)), w_ref(N, S(0.5));
+    const bool ok = ridge_solve_packed<S, N>(p.data(), lambda, bs.data(), w.data());
+    const bool ok_ref = ridge_solve_packed_reference<S, N>(p.data(), lambda, bs.data(), w_ref.data());
+    ASSERT_EQ(ok, ok_ref) << "trial " << trial;
+    ASSERT_EQ(0, std::memcmp(w.data(), w_ref.data(), sizeof(S) * N)) << "trial " << trial;
+    (ok ? solved : refused) += 1;
+  }
+  EXPECT_GT(solved, 200);  // both outcomes exercised
+  EXPECT_GT(refused, 10);
+}
+
+TEST(Ridge, PackedLdltSolveIsBitIdenticalToTheRightLookingReference) {
+  expect_packed_solve_equals_reference<double, 16>();
+  expect_packed_solve_equals_reference<float, 16>();
+  expect_packed_solve_equals_reference<double, 8>();
+  expect_packed_solve_equals_reference<float, 8>();
 }
 
 TEST(Ridge, PackedLdltSolveRejectsWhatIsNotPositiveDefinite) {

@@ -8,6 +8,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 namespace krbms {
@@ -66,25 +67,12 @@ struct Lanes2<float> {
   typedef float type __attribute__((vector_size(2 * sizeof(float))));
 };
 
-/// Solves (G + lambda I) w = b, G symmetric positive semi-definite stored as
-/// PairPacked<N>, by the square-root-free Cholesky factorization
-/// G + lambda I = L D L^T without pivoting (Golub & Van Loan, "Matrix
-/// Computations", 4th ed., §4.1-4.2: a symmetric positive definite matrix
-/// needs no pivoting and the factorization is as stable as Cholesky's).
-/// Returns false and leaves `w` untouched when a pivot is not positive and
-/// finite (the matrix is not positive definite to working precision) or the
-/// solution is not finite.
-///
-/// Why not Eigen's LLT here: for 16 x 16 Eigen's dynamic-size panel updates
-/// and blocked triangular solves cost about twice this (krbms bench: refit),
-/// and the refit is on the controller's step path. Here the columns are
-/// updated in aligned pairs of rows (the compiler's SIMD), b is eliminated as
-/// an extra column (the forward solve costs no latency), each pivot's
-/// reciprocal is started as soon as its column is final, and no square root
-/// or division sits in the back substitution. ridge_solve (Eigen LLT) stays
-/// the reference the tests compare against.
+/// The right-looking form of ridge_solve_packed below (column k updates every
+/// later column in turn): the same arithmetic entry by entry, so the same
+/// result bit for bit (tested). The scalar build (EIGEN_DONT_VECTORIZE) uses
+/// it; the tests compare against it.
 template <class S, int N>
-bool ridge_solve_packed(const S* g_packed, S lambda, const S* b, S* w) noexcept {
+bool ridge_solve_packed_reference(const S* g_packed, S lambda, const S* b, S* w) noexcept {
   using P = PairPacked<N>;
   alignas(16) S a[P::kSize];
   for (int k = 0; k < P::kSize; ++k) a[k] = g_packed[k];
@@ -128,6 +116,138 @@ bool ridge_solve_packed(const S* g_packed, S lambda, const S* b, S* w) noexcept 
     if (!std::isfinite(static_cast<double>(z[i]))) return false;
   for (int i = 0; i < N; ++i) w[i] = z[i];
   return true;
+}
+
+/// col(k) - data() of each column of PairPacked<N>: col(k)[i] = entry (i, k).
+template <int N>
+struct PackedColumns {
+  int at[N] = {};
+  constexpr PackedColumns() noexcept {
+    for (int k = 0; k < N; ++k) at[k] = PairPacked<N>::offset(k) - PairPacked<N>::start(k);
+  }
+};
+
+/// Makes x opaque to the optimizer (an empty asm that may have changed it);
+/// plain C++ elsewhere.
+template <class T>
+inline void opaque(T& x) noexcept {
+#if defined(__GNUC__)
+  __asm__("" : "+r"(x));
+#else
+  (void)x;
+#endif
+}
+
+/// Solves (G + lambda I) w = b, G symmetric positive semi-definite stored as
+/// PairPacked<N>, by the square-root-free Cholesky factorization
+/// G + lambda I = L D L^T without pivoting (Golub & Van Loan, "Matrix
+/// Computations", 4th ed., §4.1-4.2: a symmetric positive definite matrix
+/// needs no pivoting and the factorization is as stable as Cholesky's).
+/// Returns false and leaves `w` untouched when a pivot is not positive and
+/// finite (the matrix is not positive definite to working precision) or the
+/// solution is not finite.
+///
+/// Why not Eigen's LLT here: for 16 x 16 Eigen's dynamic-size panel updates
+/// and blocked triangular solves cost about twice this (krbms bench: refit),
+/// and the refit is on the controller's step path.
+///
+/// Left-looking: column j is loaded once into registers (aligned pairs of
+/// rows, each pair one two-lane vector), receives the updates
+/// A(i, j) -= A(i, k) L(j, k) of every finished column k < j in increasing k,
+/// is stored once, and its pivot's reciprocal is taken; b is eliminated by
+/// column j right after (z <- L^-1 b). Every entry sees the same operations
+/// in the same order as in the right-looking ridge_solve_packed_reference, so
+/// the result is the same bit for bit; what changes is the work around them:
+/// no copy of G, no load or store of the column being updated inside the
+/// k loop, one vector operation per pair (the right-looking loops spent about
+/// half the refit's instructions on loads, stores and loop control). The
+/// j loop is unrolled (the pair count of each column a constant), the k loop
+/// not (a fully unrolled factorization is about 4000 instructions of
+/// straight-line code, front-end bound and slower).
+template <class S, int N>
+bool ridge_solve_packed(const S* g_packed, S lambda, const S* b, S* w) noexcept {
+#if defined(EIGEN_DONT_VECTORIZE)  // a scalar build (the Cortex-M4F proxy of docs/firmware.md)
+  return ridge_solve_packed_reference<S, N>(g_packed, lambda, b, w);
+#else
+  using P = PairPacked<N>;
+  using V = typename Lanes2<S>::type;
+  constexpr int kPairs = N / 2;
+  alignas(16) S a_store[P::kSize];  // the finished columns, A(i, k) = L(i, k) d_k; col(k)[i] = A(i, k)
+  // Hidden from the optimizer (an empty asm that "may change" the pointer),
+  // so that the unrolled j loop keeps the finished columns in memory instead
+  // of promoting all 144 entries to registers and spilling them.
+  S* a = a_store;
+  opaque(a);
+  static constexpr PackedColumns<N> kCol{};
+  const auto col = [a](int k) noexcept { return a + kCol.at[k]; };
+  alignas(16) S z[N];
+  std::memcpy(z, b, sizeof z);
+  S rd[N] = {};  // 1 / d_k
+  const auto pivot_ok = [](S d) { return d > S(0) && d <= std::numeric_limits<S>::max(); };
+  V prev[kPairs] = {};  // column j - 1
+  S r_prev = S(0);      // 1 / d_{j-1}
+#pragma GCC unroll 16
+  for (int j = 0; j < N; ++j) {
+    const int p0 = P::start(j) / 2;
+    V acc[kPairs];
+    const S* gj = g_packed + P::offset(j) - P::start(j);
+#pragma GCC unroll 8
+    for (int p = p0; p < kPairs; ++p) std::memcpy(&acc[p], gj + 2 * p, sizeof(V));
+    acc[j / 2][j & 1] += lambda;
+    int k_end = j - 1;
+    opaque(k_end);  // the k loop stays a loop: see above
+    for (int k = 0; k < k_end; ++k) {
+      const S* ck = col(k);
+      const S c = ck[j] * rd[k];
+      const V cv = {c, c};
+#pragma GCC unroll 8
+      for (int p = p0; p < kPairs; ++p) {
+        V y;
+        std::memcpy(&y, ck + 2 * p, sizeof y);
+        acc[p] = acc[p] - y * cv;
+      }
+    }
+    if (j > 0) {  // k = j - 1, the column just finished, from registers: the critical path
+      const S c = prev[j / 2][j & 1] * r_prev;
+      const V cv = {c, c};
+#pragma GCC unroll 8
+      for (int p = p0; p < kPairs; ++p) acc[p] = acc[p] - prev[p] * cv;
+    }
+    S* cj = col(j);
+#pragma GCC unroll 8
+    for (int p = p0; p < kPairs; ++p) std::memcpy(cj + 2 * p, &acc[p], sizeof(V));
+    const S d = acc[j / 2][j & 1];
+    if (!pivot_ok(d)) return false;
+    const S r = S(1) / d;
+    rd[j] = r;
+    r_prev = r;
+#pragma GCC unroll 8
+    for (int p = p0; p < kPairs; ++p) prev[p] = acc[p];
+    const S zj = z[j] * r;  // z[i] -= A(i, j) z[j] / d_j, i > j
+    if (!(j & 1) && j + 1 < N) z[j + 1] -= acc[j / 2][1] * zj;
+    const V zv = {zj, zj};
+#pragma GCC unroll 8
+    for (int p = j / 2 + 1; p < kPairs; ++p) {
+      V x;
+      std::memcpy(&x, z + 2 * p, sizeof x);
+      x = x - acc[p] * zv;
+      std::memcpy(z + 2 * p, &x, sizeof x);
+    }
+  }
+  // x = L^-T D^-1 z, L(i, j) = A(i, j) / d_j; the newest x_{j+1} enters last.
+#pragma GCC unroll 16
+  for (int j = N - 1; j >= 0; --j) {
+    const S* cj = col(j);
+    S s = S(0);
+#pragma GCC unroll 16
+    for (int i = N - 1; i > j; --i) s += cj[i] * z[i];
+    z[j] = (z[j] - s) * rd[j];
+  }
+  for (int i = 0; i < N; ++i)
+    if (!std::isfinite(static_cast<double>(z[i]))) return false;
+  for (int i = 0; i < N; ++i) w[i] = z[i];
+  return true;
+#endif
 }
 
 }  // namespace krbms
