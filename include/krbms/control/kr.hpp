@@ -199,8 +199,9 @@ class KrController final : public Controller<S> {
     const S e = b[0], t = b[1], soc = b[2], dtdt = b[3];
     Features f;
     f << e, e * e, t, soc, e * soc, ctx_.soh_est, t * e, dtdt;
-    for (int k = 0; k < kF; ++k)
-      if (!(cfg_.feature_mask & (1u << k))) f[k] = S(0);
+    if ((cfg_.feature_mask & 0xFFu) != 0xFFu)  // KR_full has every feature: one predictable branch
+      for (int k = 0; k < kF; ++k)
+        if (!(cfg_.feature_mask & (1u << k))) f[k] = S(0);
     return f;
   }
 
@@ -293,17 +294,21 @@ class KrController final : public Controller<S> {
     V hv[kN / 2], ov[kN / 2];
     std::memcpy(hv, h.data(), sizeof hv);
     std::memcpy(ov, o.data(), sizeof ov);
-    S* const g = gram_.data();
+    // Every pair starts at an even entry of the (Eigen-aligned) storage: an
+    // aligned vector, whose load the compiler can fold into the addition.
+    static_assert(Packed::offset(1) % 2 == 0 && alignof(decltype(gram_)) % sizeof(V) == 0, "aligned pairs");
+    S* const g = static_cast<S*>(__builtin_assume_aligned(gram_.data(), sizeof(V)));
 #pragma GCC unroll 16
     for (int j = 0; j < kN; ++j) {
       const V hj = {h[j], h[j]}, oj = {o[j], o[j]};
       S* const cj = g + Packed::offset(j) - Packed::start(j);  // cj[i] = G(i, j)
 #pragma GCC unroll 8
       for (int p = Packed::start(j) / 2; p < kN / 2; ++p) {
+        V* const pair = static_cast<V*>(__builtin_assume_aligned(cj + 2 * p, sizeof(V)));
         V c;
-        std::memcpy(&c, cj + 2 * p, sizeof c);
+        std::memcpy(&c, pair, sizeof c);
         c = c + (hv[p] * hj - ov[p] * oj);
-        std::memcpy(cj + 2 * p, &c, sizeof c);
+        std::memcpy(pair, &c, sizeof c);
       }
     }
 #endif
@@ -311,14 +316,16 @@ class KrController final : public Controller<S> {
 
   void push(const Base& b, const Hidden& h, S y) noexcept {
     const int win = cfg_.window;
-    Hidden h_old = Hidden::Zero();
-    S y_old = S(0);
     if (filled_ == win) {  // the oldest sample leaves the window
-      h_old = phi(assemble(base_buf_.row(head_).transpose()));
-      y_old = y_buf_[head_];
+      const Hidden h_old = phi(assemble(base_buf_.row(head_).transpose()));
+      const S y_old = y_buf_[head_];
+      add_outer(h, h_old);
+      rhs_ += h * y - h_old * y_old;
+    } else {  // filling: the same arithmetic with a zero sample leaving
+      const Hidden zero = Hidden::Zero();
+      add_outer(h, zero);
+      rhs_ += h * y - zero * S(0);
     }
-    add_outer(h, h_old);
-    rhs_ += h * y - h_old * y_old;
     base_buf_.row(head_) = b.transpose();
     y_buf_[head_] = y;
     head_ = (head_ + 1) % win;
