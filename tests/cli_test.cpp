@@ -111,7 +111,7 @@ TEST_F(CliTest, ListShowsEveryCellScenarioAndMethod) {
   EXPECT_EQ(list_section(r.out, "scenarios"), (std::vector<std::string>{"S1", "S3", "S5", "S1", "S3", "S5"}));
   EXPECT_EQ(list_section(r.out, "methods"),
             (std::vector<std::string>{"cccv", "mpc", "konly", "kr", "kr_linear", "kr_no_cross", "kr_no_soh", "kr_gated",
-                                      "kof", "kdo", "kad", "ekf", "oracle", "recommended"}));
+                                      "kof", "kdo", "kad", "ekf", "oracle", "oracle_causal", "recommended"}));
   // And the library's registries agree with what the tool prints.
   std::vector<std::string> cells;
   for (std::size_t set = 0; set < krbms::cell_set_names().size(); ++set)

@@ -119,11 +119,17 @@ class CoreExample : public ::testing::Test {
       ASSERT_EQ(rows[n].size(), 8u) << n;
       ASSERT_EQ(rows[n][0], static_cast<double>(n));
       if (use_float) {  // %.9g round-trips a float
-        ASSERT_EQ(static_cast<float>(rows[n][2]), static_cast<float>(sim.trace[n].current_a)) << "step " << n;
+        // The example writes the command; the trace holds what the charger delivered for it (A47).
+        // (simulate()'s charger clamp first: float(I_max) may round above the double I_max)
+        // (the float the text round-trips, not the double nearest the text)
+        const double cmd = std::min(static_cast<double>(static_cast<float>(rows[n][2])),
+                                    method_charge_context(req.cell, req.scenario, method).i_max_amp);
+        ASSERT_EQ(static_cast<float>(applied_current(cmd, req.scenario)), static_cast<float>(sim.trace[n].current_a))
+            << "step " << n;
         ASSERT_EQ(static_cast<float>(rows[n][5]), static_cast<float>(sim.trace[n].ek_v)) << "step " << n;
         ASSERT_EQ(static_cast<float>(rows[n][4]), static_cast<float>(sim.trace[n].r_a)) << "step " << n;
       } else {  // %.17g round-trips a double
-        ASSERT_EQ(rows[n][2], sim.trace[n].current_a) << "step " << n;
+        ASSERT_EQ(applied_current(rows[n][2], req.scenario), sim.trace[n].current_a) << "step " << n;
         ASSERT_EQ(rows[n][3], sim.trace[n].i_k_a) << "step " << n;
         ASSERT_EQ(rows[n][4], sim.trace[n].r_a) << "step " << n;
         ASSERT_EQ(rows[n][5], sim.trace[n].ek_v) << "step " << n;

@@ -89,6 +89,13 @@ TEST(MismatchClasses, EachChangesExactlyTheFieldItNames) {
     EXPECT_EQ(s.noise_scale, c.id == "noise4x" || c.id == "worst" ? 4.0 : 1.0) << c.id;
     EXPECT_EQ(s.soc_bias, c.id == "soc+3%" ? 0.03 : c.id == "soc-3%" || c.id == "worst" ? -0.03 : 0.0) << c.id;
     EXPECT_EQ(s.temp_bias_c, c.id == "temp+3C" || c.id == "worst" ? 3.0 : c.id == "temp-3C" ? -3.0 : 0.0) << c.id;
+    // The sensor and actuator classes (A47): one field each, to the value and sign their id names.
+    EXPECT_EQ(s.v_sensor_bias_v, c.id == "vbias-10mV" ? -0.010 : c.id == "vbias+10mV" ? 0.010 : 0.0) << c.id;
+    EXPECT_EQ(s.i_sensor_bias_a, c.id == "ibias-50mA" ? -0.050 : c.id == "ibias+50mA" ? 0.050 : 0.0) << c.id;
+    EXPECT_EQ(s.i_sensor_gain_frac, c.id == "igain-2%" ? -0.02 : c.id == "igain+2%" ? 0.02 : 0.0) << c.id;
+    EXPECT_EQ(s.actuator_gain_frac, c.id == "act+3%" ? 0.03 : c.id == "act-3%" ? -0.03 : 0.0) << c.id;
+    // Only a voltage sensor reading low lets the goal allow more overshoot, by exactly its bias.
+    EXPECT_EQ(c.ov_allowance_mv, c.id == "vbias-10mV" ? 10.0 : 0.0) << c.id;
     // The BMS knows the noise it is given: the EKF's and K-DO's sigmas follow noise_scale.
     EXPECT_EQ(b.bms.kdo.sigma_v_volt, b0.bms.kdo.sigma_v_volt * s.noise_scale) << c.id;
     EXPECT_EQ(b.bms.ekf.sigma_soc, b0.bms.ekf.sigma_soc * s.noise_scale) << c.id;
@@ -100,6 +107,10 @@ TEST(MismatchClasses, EachChangesExactlyTheFieldItNames) {
     back.temp_bias_c = base.temp_bias_c;
     back.noise_scale = base.noise_scale;
     back.r0_drift_frac = base.r0_drift_frac;
+    back.v_sensor_bias_v = base.v_sensor_bias_v;
+    back.i_sensor_bias_a = base.i_sensor_bias_a;
+    back.i_sensor_gain_frac = base.i_sensor_gain_frac;
+    back.actuator_gain_frac = base.actuator_gain_frac;
     back.id = base.id;
     EXPECT_TRUE(identical(back, base)) << c.id;
   }
@@ -177,6 +188,37 @@ TEST(MismatchClasses, TheRealCellClassBelievesTheLiteratureCell) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("belief_cell = 'RW99'"), std::string::npos) << e.what();
   }
+}
+
+// Issue 27 item 3, A47: the causal oracle keeps the *measured* voltage at
+// 4.20 V, so a sensor reading b low lets the true voltage reach 4.20 V + |b|;
+// without a voltage sensor bias it is the oracle bit for bit. Both oracles
+// get what they command, up to what the charger delivers at I_max.
+TEST(Oracles, TheCausalOracleRegulatesTheSensorAndBothRespectTheCharger) {
+  SimRequest r;
+  r.cell = builtin_cell("RW9");
+  r.scenario = builtin_scenario("S3");  // 4.20 V comes at ~900 s: most of the charge is voltage-limited
+  r.method = "oracle";
+  r.record_trace = true;
+  SimRequest c = r;
+  c.method = "oracle_causal";
+  const SimResult o = simulate(r), oc = simulate(c);
+  EXPECT_EQ(oc.record.t80_s, o.record.t80_s);
+  ASSERT_EQ(oc.trace.size(), o.trace.size());
+  for (std::size_t k = 0; k < o.trace.size(); ++k) ASSERT_EQ(oc.trace[k].current_a, o.trace[k].current_a) << k;
+  r.scenario.v_sensor_bias_v = c.scenario.v_sensor_bias_v = -0.010;
+  const SimResult o2 = simulate(r), oc2 = simulate(c);
+  EXPECT_EQ(o2.record.ov_mv, o.record.ov_mv);          // the oracle reads no sensor
+  EXPECT_NEAR(oc2.record.ov_mv, 10.0, 1e-6);           // the true voltage held at 4.21 V
+  EXPECT_LT(oc2.record.t80_s, o2.record.t80_s);        // and so it charges faster than the oracle
+  r.scenario.v_sensor_bias_v = 0.0;
+  r.scenario.actuator_gain_frac = -0.03;  // the charger delivers 3 % less: at most 0.97 I_max
+  const SimResult o3 = simulate(r);
+  double peak = 0.0;
+  for (const auto& row : o3.trace) peak = std::max(peak, row.current_a);
+  const double i_max = charge_context(r.cell, r.scenario).i_max_amp;
+  EXPECT_NEAR(peak, 0.97 * i_max, 1e-9);
+  EXPECT_GT(o3.record.t80_s, o.record.t80_s);
 }
 
 // ------------------------------------------------------------------- K-DO
@@ -268,9 +310,9 @@ TEST(Robustness, RowsClassesAndVerdictsFollowFromTheRuns) {
   s.threads = 2;
   const RobustnessResult r = run_robustness(s);
   const std::size_t n_methods = robustness_methods().size();
-  // 14 belief classes and 8 operating classes x 3 scenarios on RW9, but amb5C in S3 (S3 is at 5 degC: its
-  // clean row), RW9 with real-RW resistances in S1, S3, S5, plus the real cell in S1 and S3.
-  EXPECT_EQ(r.rows.size(), (14 * 3 + 8 * 3 - 1 + 3 + 2) * n_methods);
+  // 14 belief classes, 8 operating and 8 sensor/actuator classes x 3 scenarios on RW9, but amb5C in S3 (S3 is
+  // at 5 degC: its clean row), RW9 with real-RW resistances in S1, S3, S5, plus the real cell in S1 and S3.
+  EXPECT_EQ(r.rows.size(), (14 * 3 + 8 * 3 - 1 + 8 * 3 + 3 + 2) * n_methods);
   // The rw-R rows ran on RW9 with the RW-level resistances (its own part), at the scenario's own conditions.
   const ExperimentPart* rw_r = nullptr;
   for (const auto& part : r.parts)

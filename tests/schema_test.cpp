@@ -98,7 +98,7 @@ T mutated(int only = -1) {
 // The schema replaces the sizeof guards that identical() had: a new member
 // must be described in schema.hpp, and this is the one place that says so.
 #if defined(__x86_64__) && defined(__GLIBCXX__)
-static_assert(sizeof(Scenario) == 256, "Scenario changed: describe the new field in include/krbms/sim/schema.hpp");
+static_assert(sizeof(Scenario) == 288, "Scenario changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(MethodParams<double>) == 480,
               "a method's parameters changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(CellParams) == 344, "CellParams changed: describe the new field in include/krbms/sim/schema.hpp");
@@ -107,7 +107,7 @@ static_assert(sizeof(SupervisorConfig<double>) == 216,
 #endif
 
 TEST(Schema, NamesAreUniqueAndEveryMemberIsDescribed) {
-  EXPECT_EQ(schema::fields<Scenario>().size(), 25u);
+  EXPECT_EQ(schema::fields<Scenario>().size(), 29u);
   // 1 CC-CV + 2 MPC + 18 K-R (gate included) + 1 frozen weights + 5 K-OF + 11 K-DO + 10 EKF.
   EXPECT_EQ(schema::fields<MethodParams<double>>().size(), 59u);
   std::vector<std::string> names;

@@ -195,5 +195,52 @@ TEST(Simulate, ANoiseTapeOfTheChargesSeedGivesTheSameChargeAnyOtherIsIgnored) {
   EXPECT_EQ(charge_steps(fixed.scenario), 600u);
 }
 
+// Issue 27, A47: the sensor and actuator errors, checked against their
+// definitions written out here (no sensor noise, so every reading is exact).
+TEST(Simulate, SensorAndActuatorErrorsActAsDefined) {
+  SimRequest base = request("cccv", "S1", 600);  // CC-CV's CC phase: its command does not depend on the readings
+  base.scenario.noise_scale = 0.0;
+  std::vector<Measurement<double>> clean_readings, readings;
+  base.readings_sink = &clean_readings;
+  const SimResult clean = simulate(base);
+  SimRequest e = base;
+  e.readings_sink = &readings;
+  e.scenario.v_sensor_bias_v = -0.02;
+  e.scenario.i_sensor_bias_a = 0.05;
+  e.scenario.i_sensor_gain_frac = 0.04;
+  e.scenario.actuator_gain_frac = -0.03;
+  const SimResult err = simulate(e);
+  ASSERT_EQ(err.trace.size(), 600u);
+  ASSERT_EQ(clean.trace.size(), 600u);
+  const double q_ah = base.cell.q_fresh_ah * base.scenario.soh, dt = base.scenario.dt_s;
+  double drift = 0.0, i_prev = 0.0;
+  for (std::size_t k = 0; k < err.trace.size(); ++k) {
+    const double cmd = clean.trace[k].current_a;  // no errors: the applied current is the command
+    const double applied = ((1.0 - 0.03) * cmd - 0.05) / 1.04;  // the reading (1.04 I + 0.05) regulated onto 0.97 cmd
+    EXPECT_NEAR(err.trace[k].current_a, applied, 1e-12) << k;
+    EXPECT_NEAR(readings[k].v_volt - err.trace[k].v_true_volt, -0.02, 1e-12) << k;
+    EXPECT_NEAR(readings[k].i_amp, 1.04 * i_prev + 0.05, 1e-12) << k;  // the last applied current, as read
+    EXPECT_NEAR(readings[k].soc - err.trace[k].soc_true, drift, 1e-12) << k;  // the BMS counted the sensor's error
+    drift += (0.04 * applied + 0.05) * dt / (3600.0 * q_ah);
+    i_prev = applied;
+  }
+  EXPECT_GT(drift, 0.002);  // 600 s of ~0.13 A counted too much: the SOC estimate runs high
+  // The charger's cut is what the cell sees: less charge in, so less SOC.
+  EXPECT_LT(err.trace.back().soc_true, clean.trace.back().soc_true);
+  // An actuator error alone: the sensor reads the true (more) current, the SOC estimate does not drift.
+  SimRequest a = base;
+  std::vector<Measurement<double>> ra;
+  a.readings_sink = &ra;
+  a.scenario.actuator_gain_frac = 0.03;
+  const SimResult act = simulate(a);
+  EXPECT_NEAR(act.trace[10].current_a, 1.03 * clean.trace[10].current_a, 1e-12);
+  EXPECT_NEAR(ra[11].i_amp, act.trace[10].current_a, 1e-12);
+  EXPECT_NEAR(ra[11].soc, act.trace[11].soc_true, 1e-15);
+  // The fields are checked like every scenario field.
+  SimRequest bad = base;
+  bad.scenario.i_sensor_gain_frac = -0.9;
+  EXPECT_THROW(simulate(bad), InputError);
+}
+
 }  // namespace
 }  // namespace krbms

@@ -57,7 +57,7 @@ std::vector<StepResult<S>> checked_outputs(const Replay& r) {
     // simulate()'s charger clamp: float(I_max) may round above the double I_max.
     double i = static_cast<double>(out.back().current_a);
     if (!std::isfinite(i) || i < 0.0 || i > i_max) i = std::isfinite(i) ? std::clamp(i, 0.0, i_max) : 0.0;
-    if (i != r.sim.trace[n].current_a)
+    if (applied_current(i, r.req.scenario) != r.sim.trace[n].current_a)  // the trace holds what the cell got (A47)
       throw std::logic_error("replayed sensor readings do not reproduce the simulated charge at step " +
                              std::to_string(n));
   }

@@ -103,13 +103,20 @@ nlohmann::json results_json(const RobustnessResult& r) {
   nlohmann::json out;
   out["trials"] = r.trials;
   out["reduced"] = r.reduced;
-  out["goal"] = {{"p95_ov_mV_max", kGoalP95OvMv}, {"t80_over_oracle_max", kGoalT80Ratio}};
+  nlohmann::json allowance = nlohmann::json::object();
+  for (const auto& c : mismatch_classes())
+    if (c.ov_allowance_mv != 0.0) allowance[c.id] = c.ov_allowance_mv;
+  out["goal"] = {{"p95_ov_mV_max", kGoalP95OvMv},
+                 {"p95_ov_mV_allowance", allowance},
+                 {"t80_over_oracle_max", kGoalT80Ratio},
+                 {"t80_reference", "oracle_causal"}};
   out["rows"] = nlohmann::json::array();
   for (const auto& row : r.rows)
     out["rows"].push_back({{"cell", row.cell}, {"scenario", row.scenario}, {"mismatch", row.mismatch},
                            {"method", row.method}, {"trials", row.trials}, {"mean_ov_mV", json_number(row.mean_ov_mV)},
                            {"p95_ov_mV", json_number(row.p95_ov_mV)}, {"t80_s", json_number(row.t80_s)},
-                           {"t80_over_oracle", json_number(row.t80_over_oracle)}, {"goal_met", row.goal_met},
+                           {"t80_over_oracle", json_number(row.t80_over_oracle)},
+                           {"t80_over_causal_oracle", json_number(row.t80_over_causal_oracle)}, {"goal_met", row.goal_met},
                            {"ov_diff_vs_kdo_mV", json_number(row.ov_diff_vs_kdo_mV)},
                            {"ov_p_vs_kdo", json_number(row.ov_p_vs_kdo)},
                            {"t80_diff_vs_kdo_s", json_number(row.t80_diff_vs_kdo_s)},

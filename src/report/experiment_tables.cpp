@@ -126,7 +126,8 @@ std::string recommended_summary_md(const RobustnessResult& r) {
   }
   return fmt::format(
       "**Recommended controller: K-DO** (`--method recommended`; docs/near-oracle.md). It meets the near-oracle goal "
-      "(p95 OV <= {:.0f} mV on the true voltage, t80 <= {:.2f} x the oracle's) in {} of {} (cell, scenario, mismatch) "
+      "(p95 OV <= {:.0f} mV on the true voltage, 10 mV more under a voltage sensor reading 10 mV low; t80 <= {:.2f} x "
+      "the causal oracle's) in {} of {} (cell, scenario, mismatch) "
       "rows of the robustness experiment ({} trials per row{}); worst row p95 OV {:.1f} mV, worst t80/oracle {:.4f}. {}\n",
       kGoalP95OvMv, kGoalT80Ratio, met, rows, r.trials, r.reduced ? ", reduced: `krbms robustness` runs 20" : "", worst_ov,
       worst_t80, misses.empty() ? std::string("It misses none.") : "It misses: " + misses + ".");
@@ -134,7 +135,10 @@ std::string recommended_summary_md(const RobustnessResult& r) {
 
 std::string table_md(const RobustnessResult& r) {
   std::string s = fmt::format(
-      "{} trials per row{}. Goal: p95 OV <= {:.0f} mV on the true voltage and t80 <= {:.2f} x the oracle's.\n\n",
+      "{} trials per row{}. Goal: p95 OV <= {:.0f} mV on the true voltage (plus a class's stated allowance: 10 mV "
+      "in vbias-10mV, where no controller that regulates on the voltage sensor can see the bias) and t80 <= {:.2f} x "
+      "the causal oracle's (the oracle held to the voltage sensor: the oracle itself in every class without a "
+      "voltage sensor bias; A47).\n\n",
       r.trials, r.reduced ? " (reduced: `krbms robustness --out DIR` runs the full table)" : "", kGoalP95OvMv,
       kGoalT80Ratio);
   s += recommended_summary_md(r) + "\n";

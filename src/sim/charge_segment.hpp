@@ -41,14 +41,22 @@ class ProtocolNoise {
   bool held_ = false;
 };
 
-/// The sensors of simulate() (spec §3) with the scenario's biases (issue 17).
+/// The sensors of simulate() (spec §3) with the scenario's biases (issue 17)
+/// and sensor errors (issue 27, A47): the voltage offset, the current
+/// sensor's (1 + gain) I + bias, and `soc_drift`, what the BMS's SOC estimate
+/// has counted of the current sensor's error so far.
 inline Measurement<double> read_sensors(const TrueReading& truth, const SensorNoise& noise, const double* z,
-                                        const Scenario& sc) {
+                                        const Scenario& sc, double soc_drift = 0.0) {
   Measurement<double> m = measure(truth, noise, z);
   m.soc += sc.soc_bias;  // +0.0 leaves a reading bit-identical
   m.temp_c += sc.temp_bias_c;
+  m.v_volt += sc.v_sensor_bias_v;
+  if (sc.i_sensor_gain_frac != 0.0 || sc.i_sensor_bias_a != 0.0)  // (a -0.0 reading stays -0.0 without them)
+    m.i_amp += sc.i_sensor_gain_frac * truth.i_amp + sc.i_sensor_bias_a;
+  if (soc_drift != 0.0) m.soc += soc_drift;
   return m;
 }
+
 
 /// How a controller step ran (what simulate()'s loop reads and writes
 /// besides its request).

@@ -31,8 +31,10 @@ constexpr double kSafetyMarginV = sup::kRecommendedVolt - sup::kOperatingVolt;
 /// so bisection on an exact copy of the plant step finds it.
 class OracleController final : public Controller<double> {
  public:
-  OracleController(const TheveninPlant& plant, const PlantState* x, const ChargeContext<double>& ctx, double a_th)
-      : plant_(plant), x_(x), ctx_(ctx), a_th_(a_th) {}
+  /// `ceiling_a`: the most the charger delivers (A47: its command is capped at I_max).
+  OracleController(const TheveninPlant& plant, const PlantState* x, const ChargeContext<double>& ctx, double a_th,
+                   double ceiling_a)
+      : plant_(plant), x_(x), ctx_(ctx), a_th_(a_th), ceiling_a_(ceiling_a) {}
   void reset() noexcept override { counters_ = {}; }
   StepResult<double> step(const Measurement<double>&) noexcept override {
     ++counters_.steps;
@@ -45,7 +47,7 @@ class OracleController final : public Controller<double> {
       plant_.step(y, i, ctx_.dt_s, r, a_th_, decays);
       return plant_.terminal_voltage(y, i);
     };
-    double hi = std::clamp((vt - plant_.open_circuit(x) - x.v1_volt - x.v2_volt) / r.r0_ohm, 0.0, ctx_.i_max_amp);
+    double hi = std::clamp((vt - plant_.open_circuit(x) - x.v1_volt - x.v2_volt) / r.r0_ohm, 0.0, ceiling_a_);
     double f_hi = v_end(hi) - vt, i = hi;
     if (f_hi > 0.0) {
       // Illinois regula falsi on the bracket [0, hi]: V_end is nearly linear
@@ -85,6 +87,7 @@ class OracleController final : public Controller<double> {
   const PlantState* x_;
   ChargeContext<double> ctx_;
   double a_th_;
+  double ceiling_a_;
   ControllerCounters counters_{};
 };
 
@@ -153,7 +156,12 @@ SimResult run(const SimRequest& req, ChargeSegment* seg = nullptr) {
       ctrl = req.controller;
       ctrl->reset();
     } else if (method_info(req.method).needs_plant) {
-      owned = std::make_unique<OracleController>(plant, &x, ctx_d, a_th);
+      // A47: the oracle gets exactly what it commands, up to what the charger
+      // delivers at I_max; the causal oracle regulates the voltage its sensor reads.
+      ChargeContext<double> ctx_o = ctx_d;
+      if (req.method == "oracle_causal") ctx_o.v_target_volt -= sc.v_sensor_bias_v;
+      const double ceiling = std::min(ctx_d.i_max_amp, applied_current(ctx_d.i_max_amp, sc));
+      owned = std::make_unique<OracleController>(plant, &x, ctx_o, a_th, ceiling);
     }
   }
   if (!ctrl && !owned) owned = make_controller<S>(req.method, convert_model<S>(believed_model(req.cell, sc)), ctx, params);
@@ -199,6 +207,9 @@ SimResult run(const SimRequest& req, ChargeSegment* seg = nullptr) {
   Resistances res_x = plant.resistances(x);  // of the current state x
   double ocv_x = plant.ocv(x.soc);                              // of the current state x
   double i_prev = seg ? seg->i_prev : 0.0, peak_v = -1e300, peak_s = 0.0, sq_err = 0.0, sum_abs_r = 0.0;
+  double soc_drift = 0.0;  // A47: the SOC the BMS has counted of its current sensor's error
+  // The oracle knows the true plant, the charger's error included: its command is what the cell gets (A47).
+  const bool exact_charger = !req.controller && method_info(req.method).needs_plant;
   double v_end_last = -1e300, v_end_before = -1e300;  // the true V at the ends of the last two steps
   rec.peak_temp_c = x.temp_k - phys::kCelsiusToKelvin;
   rec.t80_s = sc.horizon_s;
@@ -215,7 +226,8 @@ SimResult run(const SimRequest& req, ChargeSegment* seg = nullptr) {
     const TrueReading truth{t, v_now, i_prev, x.temp_k - phys::kCelsiusToKelvin, x.soc};
     // issue 17: biased sensors (read_sensors)
     Measurement<double> md =
-        read_sensors(truth, noise, seg ? seg->noise->next() : tape ? tape + kNormalsPerReading * n : normals.next(), sc);
+        read_sensors(truth, noise, seg ? seg->noise->next() : tape ? tape + kNormalsPerReading * n : normals.next(), sc,
+                     soc_drift);
     if (injector.apply(md, dt)) ++safety.fault_active_steps;
     if (seg && n > 0 && seg->until && (seg->until_met = seg->until(md)) >= 0) {
       seg->noise->give_back();  // the next step's first reading
@@ -231,6 +243,9 @@ SimResult run(const SimRequest& req, ChargeSegment* seg = nullptr) {
       ++rec.invalid_current_steps;  // an interface violation; the charger clamps it
       i = std::isfinite(i) ? std::clamp(i, 0.0, i_max) : 0.0;
     }
+    if (!exact_charger) i = applied_current(i, sc);  // A47: what the charger delivers for the command
+    if (sc.i_sensor_gain_frac != 0.0 || sc.i_sensor_bias_a != 0.0)
+      soc_drift += (sc.i_sensor_gain_frac * i + sc.i_sensor_bias_a) * dt / (phys::kSecondsPerHour * plant.capacity_ah());
     const double v_start = TheveninPlant::terminal_voltage_at(ocv_x, x, i, res_x);
     const double soc_before = x.soc;
     plant.step(x, i, dt, res_x, a_th);

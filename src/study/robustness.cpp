@@ -48,7 +48,9 @@ struct Samples {
   std::map<std::string, std::size_t> runaway;
 };
 
-bool meets(double p95_ov, double ratio) { return p95_ov <= kGoalP95OvMv && ratio <= kGoalT80Ratio; }
+bool meets(double p95_ov, double ratio, double allowance_mv) {
+  return p95_ov <= kGoalP95OvMv + allowance_mv && ratio <= kGoalT80Ratio;
+}
 
 std::string fmt1(double v) { return printf_number("%.1f", v); }
 
@@ -137,6 +139,21 @@ const std::vector<MismatchClass>& mismatch_classes() {
       {"rw-R", "plant resistances at the level real RW cells show (R0 0.095, R1 0.12, R2 0.06 Ohm at 25 degC, "
                "each cell's time constants kept); belief the scenario's mismatch below them",
        [](Scenario&) {}, false, with_rw_level_resistances},
+      // issue 27 item 2: sensor and actuator errors (A47). The charger
+      // regulates on its current sensor and the SOC estimate counts it.
+      {"vbias-10mV", "voltage sensor reads 10 mV low (goal: p95 OV <= 5 + 10 mV)",
+       [](Scenario& x) { x.v_sensor_bias_v = -0.010; }, false, nullptr, 10.0},
+      {"vbias+10mV", "voltage sensor reads 10 mV high", [](Scenario& x) { x.v_sensor_bias_v = 0.010; }},
+      {"ibias-50mA", "current sensor reads 50 mA low: the charger delivers 50 mA more, the SOC estimate runs low",
+       [](Scenario& x) { x.i_sensor_bias_a = -0.050; }},
+      {"ibias+50mA", "current sensor reads 50 mA high: 50 mA less delivered, the SOC estimate runs high",
+       [](Scenario& x) { x.i_sensor_bias_a = 0.050; }},
+      {"igain-2%", "current sensor gain -2 %: 2 % more delivered, the SOC estimate runs low",
+       [](Scenario& x) { x.i_sensor_gain_frac = -0.02; }},
+      {"igain+2%", "current sensor gain +2 %", [](Scenario& x) { x.i_sensor_gain_frac = 0.02; }},
+      {"act+3%", "the charger delivers 3 % more than commanded (an exact current sensor reads it)",
+       [](Scenario& x) { x.actuator_gain_frac = 0.03; }},
+      {"act-3%", "the charger delivers 3 % less than commanded", [](Scenario& x) { x.actuator_gain_frac = -0.03; }},
       {"rw26-lit", "plant: the real cell RW26 (calibrated from NASA data); belief: the literature RW9",
        [](Scenario& x) {
          x.belief_cell = kRealCellBelief;
@@ -148,7 +165,8 @@ const std::vector<MismatchClass>& mismatch_classes() {
 }
 
 const std::vector<std::string>& robustness_methods() {
-  static const std::vector<std::string> m = {"oracle", "konly", "kr", "kr_linear", "mpc", "kof", "ekf", "kdo", "kad"};
+  static const std::vector<std::string> m = {"oracle", "oracle_causal", "konly", "kr", "kr_linear", "mpc",
+                                             "kof", "ekf", "kdo", "kad"};
   return m;
 }
 
@@ -158,9 +176,9 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
   if (trials > 0) s.trials = trials;
   RobustnessResult out;
   out.name = "robustness";
-  out.title = "Beyond the paper: 24 mismatch and operating classes (OCV, capacity, SOC and temperature bias, noise, "
-              "drift; cold, aged and cold, lower SOH, a half-charged start, a 5 s control period; real-RW resistances; a real cell), "
-              "K-DO and K-AD against the oracle";
+  out.title = "Beyond the paper: 32 mismatch and operating classes (OCV, capacity, SOC and temperature bias, noise, "
+              "drift; cold, aged and cold, lower SOH, a half-charged start, a 5 s control period; real-RW resistances; "
+              "voltage and current sensor errors, a charger's gain error; a real cell), K-DO and K-AD against the oracle";
   out.trials = s.trials;
   out.reduced = s.trials < settings.trials;
   // Scenario variant id -> (base scenario id, class id).
@@ -211,12 +229,17 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
       it->second.t80[r.method].push_back(r.t80_s);
       if (r.ended_rising) ++it->second.runaway[r.method];
     }
+  std::map<std::string, double> allowance;
+  for (const auto& c : mismatch_classes()) allowance[c.id] = c.ov_allowance_mv;
   // Class pools: per (class, method) the concatenated trials, in one fixed order.
   std::map<std::string, Samples> pools;
   std::map<std::string, std::vector<std::size_t>> rows_of_class;
   for (const CaseKey& k : order) {
     const Samples& sm = samples.at(k);
     const double oracle_t80 = summarize(sm.t80.at("oracle")).mean;
+    // The goal's t80 reference: the causal oracle (A47), the oracle itself
+    // wherever no voltage sensor bias separates the two (bit for bit).
+    const double causal_t80 = summarize(sm.t80.at("oracle_causal")).mean;
     const std::vector<double>& kdo_ov = sm.ov.at("kdo");
     const std::vector<double>& kdo_t80 = sm.t80.at("kdo");
     for (const auto& m : robustness_methods()) {
@@ -232,7 +255,8 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
       row.p95_ov_mV = p95(ov);
       row.t80_s = summarize(t80).mean;
       row.t80_over_oracle = row.t80_s / oracle_t80;
-      row.goal_met = meets(row.p95_ov_mV, row.t80_over_oracle);
+      row.t80_over_causal_oracle = row.t80_s / causal_t80;
+      row.goal_met = meets(row.p95_ov_mV, row.t80_over_causal_oracle, allowance.at(k.mismatch));
       if (m == "kdo") {
         row.ov_diff_vs_kdo_mV = row.t80_diff_vs_kdo_s = std::nan("");
         row.ov_p_vs_kdo = row.t80_p_vs_kdo = std::nan("");

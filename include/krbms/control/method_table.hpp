@@ -110,6 +110,10 @@ inline constexpr MethodSpec kMethodTable[] = {
      ControllerKind::kEkf, kMaskAll, false, false, kNoCMethod, nullptr},
     {"oracle", "Oracle", "knows the true plant and state, no noise: the physical bound", ControllerKind::kOracle,
      kMaskAll, false, false, kNoCMethod, nullptr},
+    {"oracle_causal", "Causal oracle",
+     "the oracle held to the sensors a charger regulates on: keeps the *measured* voltage at 4.20 V (a voltage "
+     "sensor bias b lets the true voltage reach 4.20 V - b): what is attainable without knowing the truth (A47)",
+     ControllerKind::kOracle, kMaskAll, false, false, kNoCMethod, nullptr},
     {"recommended", "K-DO (recommended)", "alias of the controller krbms recommends (kdo; see the README)",
      ControllerKind::kKdo, kMaskAll, false, false, 10, "kdo"},
 };

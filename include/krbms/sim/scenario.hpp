@@ -56,6 +56,14 @@ struct Scenario {
   double capacity_belief_frac = 0.0;  ///< believed capacity = reference x (1 + x)
   double soc_bias = 0.0;            ///< added to every SOC reading (a biased SOC estimate)
   double temp_bias_c = 0.0;         ///< added to every temperature reading [degC]
+  // Sensor and actuator errors (issue 27; A47): every one 0 leaves a charge bit-identical.
+  double v_sensor_bias_v = 0.0;     ///< added to every voltage reading [V]
+  /// The current sensor reads (1 + gain) I + bias; the charger regulates on
+  /// it (the true current is what makes the reading equal the command) and
+  /// the BMS's SOC estimate counts it (its reading drifts by the counted error).
+  double i_sensor_bias_a = 0.0;     ///< [A]
+  double i_sensor_gain_frac = 0.0;
+  double actuator_gain_frac = 0.0;  ///< the charger delivers (1 + this) x the command (read by an exact sensor)
   /// The BMS is configured with the actual sensor noise level (the sensor
   /// sigmas of ekf and kdo scale with noise_scale); false: with the nominal one.
   bool noise_known = true;
@@ -84,6 +92,16 @@ const std::vector<std::string>& scenario_set_names();
 const std::vector<Scenario>& builtin_scenarios(const std::string& set = kPaperScenarioSet);
 /// Throws UsageError listing the known ids (or sets) when unknown.
 Scenario builtin_scenario(const std::string& id, const std::string& set = kPaperScenarioSet);
+
+/// The current the cell gets for a command (A47): the charger regulates its
+/// current sensor's reading (1 + g) I + b onto (1 + a) x the command, so
+/// I = ((1 + a) I_cmd - b) / (1 + g), never below 0 A (a charger does not
+/// discharge). All three 0: the command itself, bit for bit.
+inline double applied_current(double command_a, const Scenario& sc) {
+  if (sc.actuator_gain_frac == 0.0 && sc.i_sensor_bias_a == 0.0 && sc.i_sensor_gain_frac == 0.0) return command_a;
+  const double i = ((1.0 + sc.actuator_gain_frac) * command_a - sc.i_sensor_bias_a) / (1.0 + sc.i_sensor_gain_frac);
+  return i > 0.0 ? i : 0.0;
+}
 
 /// Every field equal (exact floating-point equality; NaN is never equal).
 bool identical(const Scenario& a, const Scenario& b);

@@ -113,6 +113,14 @@ void describe_scenario(Sc& s, V& v) {
            "believed capacity = reference x (1 + x) (A41)");
   v.number("soc_bias", s.soc_bias, "", closed(-0.5, 0.5), "added to every SOC reading (A41)");
   v.number("temp_bias_c", s.temp_bias_c, "degC", closed(-50.0, 50.0), "added to every temperature reading (A41)");
+  v.number("v_sensor_bias_v", s.v_sensor_bias_v, "V", closed(-0.5, 0.5), "added to every voltage reading (A47)");
+  v.number("i_sensor_bias_a", s.i_sensor_bias_a, "A", closed(-5.0, 5.0),
+           "current sensor offset: it reads (1 + i_sensor_gain_frac) I + this; the charger regulates on it and the SOC "
+           "estimate counts it (A47)");
+  v.number("i_sensor_gain_frac", s.i_sensor_gain_frac, "", closed(-0.5, 0.5),
+           "current sensor gain error (see i_sensor_bias_a) (A47)");
+  v.number("actuator_gain_frac", s.actuator_gain_frac, "", closed(-0.5, 0.5),
+           "the charger delivers (1 + this) x the commanded current (A47)");
   v.flag("noise_known", s.noise_known,
          "the BMS is configured with the actual sensor noise (ekf, kdo and kad sensor sigmas x noise_scale) (A41)");
   v.text("belief_cell", s.belief_cell,

@@ -26,6 +26,11 @@ struct MismatchClass {
   /// (the part named after the class id); the belief follows the plant as in
   /// every class (the scenario's mismatch below its resistances).
   std::function<CellParams(const CellParams&)> plant_cell = nullptr;
+  /// What the goal allows above kGoalP95OvMv in this class (issue 27 item 3):
+  /// a voltage sensor reading b low lets every controller that regulates on
+  /// it take the true voltage |b| above 4.20 V, so the attainable goal is
+  /// p95 OV <= 5 mV + |b| there. 0 elsewhere.
+  double ov_allowance_mv = 0.0;
 };
 
 /// The resistances real RW cells show at 25 degC (docs/nasa.md; issue 27:
@@ -50,6 +55,7 @@ struct RobustnessRow {
   std::string cell, scenario, mismatch, method;
   std::size_t trials = 0;
   double mean_ov_mV = 0, p95_ov_mV = 0, t80_s = 0, t80_over_oracle = 0;
+  double t80_over_causal_oracle = 0;  ///< the goal's t80 reference (A47; = t80_over_oracle without a voltage sensor bias)
   bool goal_met = false;
   /// This method − kdo, paired on trials (NaN for kdo itself).
   double ov_diff_vs_kdo_mV = 0, ov_p_vs_kdo = 1, t80_diff_vs_kdo_s = 0, t80_p_vs_kdo = 1;
