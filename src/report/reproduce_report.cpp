@@ -88,8 +88,9 @@ std::string experiments_md(const ReportInputs& in) {
       {"robustness",
        {"robustness", "p95 overshoot per mismatch class and method",
         "p95 overshoot over every cell, scenario and trial of each mismatch class, per method, on a log axis with the "
-        "5 mV goal dashed; a zero (the oracle, in every class) is drawn as a short bar at the 0.1 mV floor. Bars "
-        "under the dashed line meet the overshoot half of the goal. The tick codes: " + robustness_codes_text() + "."}}};
+        "5 mV goal dashed (15 mV in vbias-10mV, where the voltage sensor hides 10 mV: A47); a zero (the oracle, in "
+        "every class, and the causal oracle but there) is drawn as a short bar at the 0.1 mV floor. Bars under the "
+        "dashed line meet the overshoot half of the goal. The tick codes: " + robustness_codes_text() + "."}}};
   std::string r;
   for (const auto& x : *in.experiments) {
     const ExperimentOutput& e = output_of(x);
