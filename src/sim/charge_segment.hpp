@@ -57,7 +57,6 @@ inline Measurement<double> read_sensors(const TrueReading& truth, const SensorNo
   return m;
 }
 
-
 /// How a controller step ran (what simulate()'s loop reads and writes
 /// besides its request).
 struct ChargeSegment {
