@@ -219,6 +219,18 @@ TEST(Oracles, TheCausalOracleRegulatesTheSensorAndBothRespectTheCharger) {
   const double i_max = charge_context(r.cell, r.scenario).i_max_amp;
   EXPECT_NEAR(peak, 0.97 * i_max, 1e-9);
   EXPECT_GT(o3.record.t80_s, o.record.t80_s);
+  // A current sensor reading 0.2 A low: a 0 A command still gets 0.2 A, the oracle too.
+  r.scenario.actuator_gain_frac = 0.0;
+  r.scenario.stop = StopRule::kHorizon;  // on into the taper
+  r.scenario.horizon_s = 7200;
+  auto lowest = [](const SimResult& s) {
+    double low = 1e9;
+    for (const auto& row : s.trace) low = std::min(low, row.current_a);
+    return low;
+  };
+  EXPECT_LT(lowest(simulate(r)), 0.2);  // without the bias the taper goes below 0.2 A
+  r.scenario.i_sensor_bias_a = -0.2;
+  EXPECT_GE(lowest(simulate(r)), 0.2 - 1e-12);
 }
 
 // ------------------------------------------------------------------- K-DO

@@ -210,6 +210,7 @@ SimResult run(const SimRequest& req, ChargeSegment* seg = nullptr) {
   double soc_drift = 0.0;  // A47: the SOC the BMS has counted of its current sensor's error
   // The oracle knows the true plant, the charger's error included: its command is what the cell gets (A47).
   const bool exact_charger = !req.controller && method_info(req.method).needs_plant;
+  const double charger_floor = applied_current(0.0, sc);  // > 0 only for a current sensor reading low
   double v_end_last = -1e300, v_end_before = -1e300;  // the true V at the ends of the last two steps
   rec.peak_temp_c = x.temp_k - phys::kCelsiusToKelvin;
   rec.t80_s = sc.horizon_s;
@@ -244,6 +245,7 @@ SimResult run(const SimRequest& req, ChargeSegment* seg = nullptr) {
       i = std::isfinite(i) ? std::clamp(i, 0.0, i_max) : 0.0;
     }
     if (!exact_charger) i = applied_current(i, sc);  // A47: what the charger delivers for the command
+    else if (charger_floor > 0.0) i = std::max(i, charger_floor);  // the oracles: not below what a 0 A command gives
     if (sc.i_sensor_gain_frac != 0.0 || sc.i_sensor_bias_a != 0.0)
       soc_drift += (sc.i_sensor_gain_frac * i + sc.i_sensor_bias_a) * dt / (phys::kSecondsPerHour * plant.capacity_ah());
     const double v_start = TheveninPlant::terminal_voltage_at(ocv_x, x, i, res_x);
