@@ -200,6 +200,34 @@ TEST(Protocol, PaperFitRecoversKnownValuesFromItsOwnRows) {
   }
 }
 
+// Issue 31 item 4: C1-C3's effect sizes, K-R minus K-only, means over the cells, on rows made up here.
+TEST(Protocol, PaperEffectsAreKrMinusKonlyMeansOverTheCells) {
+  auto row = [](const char* cell, const char* scen, const char* method, double p_ov, double t_ov, double p_t, double t_t) {
+    PaperComparison c;
+    c.paper.scenario = scen, c.paper.method = method, c.paper.cell = cell;
+    c.paper.ov_mv.mean = p_ov, c.ov_mv.mean = t_ov, c.paper.t80_s.mean = p_t, c.t80_s.mean = t_t;
+    c.trials = 20;
+    return c;
+  };
+  const std::vector<PaperComparison> rows = {
+      row("RW9", "S3", "konly", 200, 190, 1680, 1680), row("RW9", "S3", "kr", 180, 185, 2000, 1990),
+      row("RW3", "S3", "konly", 220, 210, 1680, 1681), row("RW3", "S3", "kr", 190, 200, 2020, 2001),
+      row("RW9", "S3", "mpc", 60, 3, 1990, 1960),  // not part of any effect
+  };
+  const std::vector<PaperEffect> e = paper_effects(rows);
+  ASSERT_EQ(e.size(), 2u);  // C1 S3 (OV) and C2 S3 (t80): the only scenario with rows
+  EXPECT_EQ(e[0].claim, "C1");
+  EXPECT_EQ(e[0].cells, 2u);
+  EXPECT_DOUBLE_EQ(e[0].paper_diff, ((180 - 200) + (190 - 220)) / 2.0);  // -25
+  EXPECT_DOUBLE_EQ(e[0].twin_diff, ((185 - 190) + (200 - 210)) / 2.0);   // -7.5
+  EXPECT_DOUBLE_EQ(e[0].paper_base, 210.0);
+  EXPECT_EQ(e[1].claim, "C2");
+  EXPECT_DOUBLE_EQ(e[1].paper_diff, 330.0);
+  EXPECT_DOUBLE_EQ(e[1].twin_diff, 315.0);
+  const std::string md = paper_effects_md(e);
+  EXPECT_NE(md.find("| C1 | S3 | ΔOV [mV] | -25.0 (-11.9 %) | -7.5 (-3.8 %) | 0.30 |"), std::string::npos) << md;
+}
+
 TEST(Protocol, LambdaFitRecoversAKnownLambdaFromItsOwnRows) {
   // Round trip with known truth: K-R rows made by the twin itself at
   // lambda = 10^1.5 (a grid value), then the search over 10^0 .. 10^3.

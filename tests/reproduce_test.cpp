@@ -423,6 +423,7 @@ TEST(Reproduce, WritesEveryFigureAndTraceableVerdicts) {
   }
   // Issue 31: the count of Table 3's 144 numbers within tolerance (Protocol.PaperAgreement... checks the rule).
   EXPECT_NE(report.find(" of 144** Table 3 numbers are within tolerance"), std::string::npos);
+  EXPECT_NE(report.find("How large each effect behind C1–C3 is, in the paper's Table 3 and in the twin"), std::string::npos);
   fs::remove_all(o.out_dir);
 }
 

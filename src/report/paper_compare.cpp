@@ -66,6 +66,25 @@ std::string miss_reason(const PaperNumber& n) {
 
 }  // namespace
 
+std::string paper_effects_md(const std::vector<PaperEffect>& effects) {
+  if (effects.empty()) return {};
+  std::string o =
+      "How large each effect behind C1–C3 is, in the paper's Table 3 and in the twin (K-R − K-only, means over the "
+      "cells; in parentheses relative to K-only):\n\n"
+      "| claim | scenario | effect | paper | twin | twin ÷ paper |\n|---|---|---|---:|---:|---:|\n";
+  for (const PaperEffect& e : effects) {
+    const bool ov = e.metric == "ov_mV";
+    const int d = ov ? 1 : 0;
+    auto cell = [&](double diff, double base) {
+      return base != 0.0 ? fmt::format("{:+.{}f} ({:+.1f} %)", diff, d, 100.0 * diff / base) : fmt::format("{:+.{}f}", diff, d);
+    };
+    const std::string ratio = e.paper_diff != 0.0 ? fmt::format("{:.2f}", e.twin_diff / e.paper_diff) : std::string("—");
+    o += fmt::format("| {} | {} | {} | {} | {} | {} |\n", e.claim, e.scenario, ov ? "ΔOV [mV]" : "Δt80 [s]",
+                     cell(e.paper_diff, e.paper_base), cell(e.twin_diff, e.twin_base), ratio);
+  }
+  return o;
+}
+
 std::string paper_agreement_md(const PaperAgreement& a) {
   const PaperTolerance tol;
   std::string o = fmt::format(

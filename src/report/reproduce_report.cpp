@@ -236,6 +236,7 @@ std::string report_md(const ReportInputs& in) {
     if (const RobustnessResult* rob = find_result<RobustnessResult>(*in.experiments))
       r += recommended_summary_md(*rob) + "\n";
   r += "## Claims of the paper, tested\n\n" + claims_md(*in.claims) + "\n";
+  if (!in.paper.empty()) r += paper_effects_md(paper_effects(in.paper)) + "\n";
   if (in.other_claims) {
     r += "## Claim verdicts on the two cell sets\n\nThe same claims, decided the same way, with the built-in cells of the "
          "set '" + in.other_cell_set + "', " + std::to_string(in.other_trials) + " trials per (cell, scenario, method) "

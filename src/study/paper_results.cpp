@@ -94,6 +94,39 @@ std::vector<PaperComparison> compare_with_paper(const std::vector<RunRecord>& ru
 
 bool paper_row_is_model_only(const std::string& method) { return method == "cccv" || method == "konly"; }
 
+std::vector<PaperEffect> paper_effects(const std::vector<PaperComparison>& rows) {
+  struct Want {
+    const char *claim, *scenario, *metric;
+  };
+  static const Want kWant[] = {{"C1", "S3", "ov_mV"}, {"C1", "S5", "ov_mV"}, {"C2", "S3", "t80_s"},
+                               {"C2", "S5", "t80_s"}, {"C3", "S1", "t80_s"}, {"C3", "S1", "ov_mV"}};
+  auto value = [](const PaperComparison& r, bool paper, const std::string& metric) {
+    const PaperStat& s = metric == "ov_mV" ? (paper ? r.paper.ov_mv : r.ov_mv) : (paper ? r.paper.t80_s : r.t80_s);
+    return s.mean;
+  };
+  std::vector<PaperEffect> out;
+  for (const Want& w : kWant) {
+    PaperEffect e{w.claim, w.scenario, w.metric};
+    for (const PaperComparison& kr : rows) {
+      if (kr.trials == 0 || kr.paper.method != "kr" || kr.paper.scenario != w.scenario) continue;
+      const PaperComparison* ko = nullptr;
+      for (const PaperComparison& r : rows)
+        if (r.trials > 0 && r.paper.method == "konly" && r.paper.scenario == w.scenario && r.paper.cell == kr.paper.cell) ko = &r;
+      if (!ko) continue;
+      e.paper_diff += value(kr, true, w.metric) - value(*ko, true, w.metric);
+      e.paper_base += value(*ko, true, w.metric);
+      e.twin_diff += value(kr, false, w.metric) - value(*ko, false, w.metric);
+      e.twin_base += value(*ko, false, w.metric);
+      ++e.cells;
+    }
+    if (e.cells == 0) continue;
+    const double n = static_cast<double>(e.cells);
+    e.paper_diff /= n, e.paper_base /= n, e.twin_diff /= n, e.twin_base /= n;
+    out.push_back(e);
+  }
+  return out;
+}
+
 PaperAgreement paper_agreement(const std::vector<PaperComparison>& rows, const PaperTolerance& tol) {
   PaperAgreement a;
   for (const PaperComparison& r : rows) {

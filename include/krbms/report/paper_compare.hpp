@@ -16,6 +16,8 @@ std::string paper_compare_short_md(const std::vector<PaperComparison>& rows);
 /// The count of Table 3 numbers within tolerance (paper_agreement), then
 /// every miss, grouped by scenario, method and metric, with its known reason.
 std::string paper_agreement_md(const PaperAgreement& a);
+/// C1-C3's effect sizes, paper vs twin (paper_effects), as a table.
+std::string paper_effects_md(const std::vector<PaperEffect>& effects);
 /// paper_vs_twin_ov and paper_vs_twin_t80: one marker per cell x scenario x
 /// method, by method, with the identity line.
 std::vector<Figure> paper_compare_figures(const std::vector<PaperComparison>& rows);

@@ -55,6 +55,17 @@ struct PaperAgreement {
 };
 PaperAgreement paper_agreement(const std::vector<PaperComparison>& rows, const PaperTolerance& tol = {});
 
+/// The effect sizes behind claims C1-C3 (K-R minus K-only, means over the
+/// cells the twin ran), in the paper's Table 3 and in the twin (issue 31 item
+/// 4: how each effect size compares with the paper's).
+struct PaperEffect {
+  std::string claim, scenario, metric;  ///< metric: "ov_mV" or "t80_s"
+  double paper_diff = 0, paper_base = 0;  ///< mean K-R - K-only, mean K-only
+  double twin_diff = 0, twin_base = 0;
+  std::size_t cells = 0;
+};
+std::vector<PaperEffect> paper_effects(const std::vector<PaperComparison>& rows);
+
 /// Rows fixed by plant and belief alone (no learning, no tuning): CC-CV and
 /// K-only. The others (MPC, K-R) are predictions of a twin fitted to these.
 bool paper_row_is_model_only(const std::string& method);
