@@ -1,6 +1,7 @@
 // krbms list: every built-in cell of every cell set, every built-in scenario
 // of every scenario set, and the methods -- each with the set it belongs to
 // and the name to give it on the command line.
+#include <algorithm>
 #include <cstdio>
 #include <string>
 
@@ -41,8 +42,14 @@ int run_list() {
   // kr_frozen is not listed: it needs offline weights, which only the
   // crosscell experiment trains (issue 19; README "Commands"); every other
   // method runs everywhere.
+  int wn = 0, wl = 0;  // the columns as wide as their longest entry
+  for (const auto& m : methods()) {
+    wn = std::max(wn, static_cast<int>(m.name.size()));
+    wl = std::max(wl, static_cast<int>(m.label.size()));
+  }
   for (const auto& m : methods())
-    if (m.name != "kr_frozen") std::printf("  %-12s %-12s %s\n", m.name.c_str(), m.label.c_str(), m.description.c_str());
+    if (m.name != "kr_frozen")
+      std::printf("  %-*s %-*s %s\n", wn, m.name.c_str(), wl, m.label.c_str(), m.description.c_str());
   return 0;
 }
 
