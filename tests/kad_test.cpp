@@ -62,6 +62,45 @@ TEST(Kad, IdentifiesTheExtraResistancesOfAPlantWrittenOutHere) {
   EXPECT_DOUBLE_EQ(currents.front(), cfg.soft_start_frac * ctx.i_max_amp);
 }
 
+// A44: with a control period long against the fast pair (its per-step decay
+// below 0.75), dR1 is not separable from dR0 and is lumped into it: on the
+// same written-out plant at dt = 10 s, theta's dR1 stays exactly 0 and dR0
+// takes the extra resistance the current sees once the fast pair has settled
+// within a step, (R0 - R0,m) + (1 - a1) (R1 - R1,m) as the steady part of it.
+TEST(Kad, LumpsAFastPairIntoDr0WhenAStepIsLongAgainstIt) {
+  const EcmModel<double> md = test::model();
+  ChargeContext<double> ctx = test::context();
+  ctx.dt_s = 10.0;
+  const double a1 = std::exp(-ctx.dt_s / (md.r1_ohm * md.c1_farad)), a2 = std::exp(-ctx.dt_s / (md.r2_ohm * md.c2_farad));
+  ASSERT_LT(a1, 0.75) << "the test model's fast pair must settle within a 10 s step";
+  ASSERT_GE(a2, 0.75);
+  KadConfig<double> cfg;
+  cfg.sigma_v_volt = 1e-4;
+  KadController<double> k(md, ctx, cfg);
+  const double r0 = 1.8 * md.r0_ohm, r1 = 2.0 * md.r1_ohm;
+  double soc = 0.3, v1 = 0, v2 = 0, i_prev = 0;
+  for (int n = 0; n < 400; ++n) {
+    Measurement<double> m;
+    m.time_s = n * ctx.dt_s;
+    m.soc = soc;
+    m.temp_c = 25;
+    m.v_volt = md.ocv(soc) + i_prev * r0 + v1 + v2;
+    m.i_amp = i_prev;
+    const double i = k.step(m).current_a;
+    v1 = a1 * v1 + (1 - a1) * r1 * i;
+    v2 = a2 * v2 + (1 - a2) * md.r2_ohm * i;
+    soc += i * ctx.dt_s / (3600.0 * md.q_ah);
+    i_prev = i;
+  }
+  EXPECT_EQ(k.theta()[1], 0.0);
+  // The extra resistance is found in dR0, within the unlumped pair's share.
+  EXPECT_GT(k.theta()[0], 0.8 * (r0 - md.r0_ohm));
+  EXPECT_LT(k.theta()[0], (r0 - md.r0_ohm) + (r1 - md.r1_ohm) + 0.01);
+  // At the paper's 1 s the same pair is identified on its own (the test above).
+  ChargeContext<double> ctx1 = test::context();
+  EXPECT_GE(std::exp(-ctx1.dt_s / (md.r1_ohm * md.c1_farad)), 0.75);
+}
+
 struct Stats {
   double p95_ov_mv, mean_t80_s;
 };
@@ -107,6 +146,16 @@ TEST(Kad, StaysNearTheOracleWhereTheLimitComesEarly) {
     EXPECT_LE(kad.mean_t80_s, kGoalT80Ratio * oracle.mean_t80_s) << c.cell << " " << c.scen << " " << c.t_amb_c;
     EXPECT_LT(kad.p95_ov_mv, kdo.p95_ov_mv) << c.cell << " " << c.scen << " " << c.t_amb_c;
   }
+}
+
+TEST(Kad, StaysNearTheOracleAtATenSecondControlPeriod) {
+  // Before the lumping (A44) the current switched between 0 and I_max here and t80 was 1.76 x the oracle's.
+  Scenario sc = builtin_scenario("S3");
+  sc.dt_s = 10.0;
+  sc.id = "S3-dt10";
+  const Stats kad = run("kad", "RW13", sc, 5), oracle = run("oracle", "RW13", sc, 1);
+  EXPECT_LE(kad.p95_ov_mv, kGoalP95OvMv);
+  EXPECT_LE(kad.mean_t80_s, kGoalT80Ratio * oracle.mean_t80_s);
 }
 
 TEST(Kad, StaysNearTheOracleOnACellWithTheResistancesRealRwCellsShow) {

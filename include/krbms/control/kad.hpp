@@ -134,6 +134,12 @@ class KadController final : public Controller<S> {
 
  private:
   static constexpr int kMaxStepsAhead = 3600;
+  /// Below this per-step decay exp(-dt / (R_j C_j)) an RC pair's extra
+  /// resistance is lumped into dR0 (see learn(); A44): a pair then reaches more
+  /// than 25 % of its steady state within one step. At the paper's 1 s every
+  /// built-in cell's believed pairs are above it in every scenario (the
+  /// fastest, RW13's 4.2 s in S5, has 0.79): there nothing changes.
+  static constexpr double kLumpDecay = 0.75;
 
   void restart_filter() noexcept {
     for (int i = 0; i < kP; ++i) {
@@ -147,7 +153,13 @@ class KadController final : public Controller<S> {
   /// The Kalman update of theta on this residual (features: the current of
   /// the last interval, the two filtered currents, 1).
   void learn(S ek) noexcept {
-    const S h[kP] = {i_prev_, u1_, u2_, S(1)};
+    // An RC pair whose per-step decay a_j is below kLumpDecay charges mostly
+    // within one control period: its filtered current u_j is then nearly the
+    // current itself, so dR_j and dR0 are not separable from the data and a
+    // filter that tries swings between them (at dt 10 s RW13's dR0 went to
+    // -0.078 Ohm, dR1 to +0.096, and the current to bang-bang between 0 and
+    // I_max). Such a pair's extra resistance is lumped into dR0 (A44).
+    const S h[kP] = {i_prev_, obs_.a1() < S(kLumpDecay) ? S(0) : u1_, obs_.a2() < S(kLumpDecay) ? S(0) : u2_, S(1)};
     for (int i = 0; i < kP; ++i) p_[i][i] += q_[i];
     S ph[kP];
     S s = r_var_, pred = S(0);
