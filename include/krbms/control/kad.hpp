@@ -63,6 +63,8 @@ class KadController final : public Controller<S> {
     // The aim moves below V_target with the square root of the configured
     // voltage noise, as K-DO's (a noisier reading moves the current more).
     margin_ = cfg.margin_v * std::sqrt(std::max(S(1), cfg.sigma_v_volt / S(paper::kSigmaV_v)));
+    lump1_ = obs_.a1() < S(kLumpDecay);  // the decays are fixed for a controller (learn(); A44)
+    lump2_ = obs_.a2() < S(kLumpDecay);
     steps_ahead_ = static_cast<int>(std::ceil(static_cast<double>(cfg.horizon_s / dt) - 1e-9));
     if (steps_ahead_ < 1) steps_ahead_ = 1;
     if (steps_ahead_ > kMaxStepsAhead) steps_ahead_ = kMaxStepsAhead;
@@ -159,7 +161,8 @@ class KadController final : public Controller<S> {
     // filter that tries swings between them (at dt 10 s RW13's dR0 went to
     // -0.078 Ohm, dR1 to +0.096, and the current to bang-bang between 0 and
     // I_max). Such a pair's extra resistance is lumped into dR0 (A44).
-    const S h[kP] = {i_prev_, obs_.a1() < S(kLumpDecay) ? S(0) : u1_, obs_.a2() < S(kLumpDecay) ? S(0) : u2_, S(1)};
+    // (A lumped pair's u_j is held at 0 by advance_features.)
+    const S h[kP] = {i_prev_, u1_, u2_, S(1)};
     for (int i = 0; i < kP; ++i) p_[i][i] += q_[i];
     S ph[kP];
     S s = r_var_, pred = S(0);
@@ -244,8 +247,8 @@ class KadController final : public Controller<S> {
 
   void advance_features(S i) noexcept {
     const S a1 = obs_.a1(), a2 = obs_.a2();
-    u1_ = a1 * u1_ + (S(1) - a1) * i;
-    u2_ = a2 * u2_ + (S(1) - a2) * i;
+    u1_ = lump1_ ? S(0) : a1 * u1_ + (S(1) - a1) * i;  // a lumped pair has no feature of its own (learn())
+    u2_ = lump2_ ? S(0) : a2 * u2_ + (S(1) - a2) * i;
     i_prev_ = i;
   }
 
@@ -256,6 +259,7 @@ class KadController final : public Controller<S> {
   S r_var_ = 0, margin_ = 0, u1_ = 0, u2_ = 0, i_prev_ = 0;
   int steps_ahead_ = 1;
   bool started_ = false;
+  bool lump1_ = false, lump2_ = false;  ///< the pair's extra resistance lumped into dR0 (learn())
   ControllerCounters counters_{};
 };
 
