@@ -67,6 +67,31 @@ struct Lanes2<float> {
   typedef float type __attribute__((vector_size(2 * sizeof(float))));
 };
 
+/// Both LDL^T solves below refuse a pivot that is not positive and finite.
+template <class S>
+inline bool ldlt_pivot_ok(S d) noexcept {
+  return d > S(0) && d <= std::numeric_limits<S>::max();
+}
+
+/// The end both LDL^T solves below share: x = L^-T D^-1 z in place
+/// (L(i, j) = A(i, j) / d_j with col(j)[i] = A(i, j), rd[j] = 1 / d_j; the
+/// newest x_{j+1} enters last), then w = x unless an entry is not finite.
+template <class S, int N, class Col>
+inline bool ldlt_back_substitute(const Col& col, S* z, const S* rd, S* w) noexcept {
+#pragma GCC unroll 16
+  for (int j = N - 1; j >= 0; --j) {
+    const S* cj = col(j);
+    S s = S(0);
+#pragma GCC unroll 16
+    for (int i = N - 1; i > j; --i) s += cj[i] * z[i];
+    z[j] = (z[j] - s) * rd[j];
+  }
+  for (int i = 0; i < N; ++i)
+    if (!std::isfinite(static_cast<double>(z[i]))) return false;
+  for (int i = 0; i < N; ++i) w[i] = z[i];
+  return true;
+}
+
 /// The right-looking form of ridge_solve_packed below (column k updates every
 /// later column in turn): the same arithmetic entry by entry, so the same
 /// result bit for bit (tested). The scalar build (EIGEN_DONT_VECTORIZE) uses
@@ -82,8 +107,7 @@ bool ridge_solve_packed_reference(const S* g_packed, S lambda, const S* b, S* w)
   S z[N];
   for (int i = 0; i < N; ++i) z[i] = b[i];
   S rd[N];  // 1 / d_k
-  const auto pivot_ok = [](S d) { return d > S(0) && d <= std::numeric_limits<S>::max(); };
-  if (!pivot_ok(col[0][0])) return false;
+  if (!ldlt_pivot_ok(col[0][0])) return false;
   S r_next = S(1) / col[0][0];
   for (int k = 0; k < N; ++k) {
     const S r = r_next;
@@ -98,24 +122,14 @@ bool ridge_solve_packed_reference(const S* g_packed, S lambda, const S* b, S* w)
         cj[i + 1] = a1;
       }
       if (j == k + 1) {  // column k+1 is final: start its pivot's division now
-        if (!pivot_ok(cj[j])) return false;
+        if (!ldlt_pivot_ok(cj[j])) return false;
         r_next = S(1) / cj[j];
       }
     }
     const S zk = z[k] * r;
     for (int i = k + 1; i < N; ++i) z[i] -= ck[i] * zk;  // z <- L^-1 b, as an extra column
   }
-  // x = L^-T D^-1 z, L(i, j) = A(i, j) / d_j; the newest x_{j+1} enters last.
-  for (int j = N - 1; j >= 0; --j) {
-    const S* cj = col[j];
-    S s = S(0);
-    for (int i = N - 1; i > j; --i) s += cj[i] * z[i];
-    z[j] = (z[j] - s) * rd[j];
-  }
-  for (int i = 0; i < N; ++i)
-    if (!std::isfinite(static_cast<double>(z[i]))) return false;
-  for (int i = 0; i < N; ++i) w[i] = z[i];
-  return true;
+  return ldlt_back_substitute<S, N>([&col](int j) -> const S* { return col[j]; }, z, rd, w);
 }
 
 /// col(k) - data() of each column of PairPacked<N>: col(k)[i] = entry (i, k).
@@ -183,7 +197,6 @@ bool ridge_solve_packed(const S* g_packed, S lambda, const S* b, S* w) noexcept 
   alignas(16) S z[N];
   std::memcpy(z, b, sizeof z);
   S rd[N] = {};  // 1 / d_k
-  const auto pivot_ok = [](S d) { return d > S(0) && d <= std::numeric_limits<S>::max(); };
   V prev[kPairs] = {};  // column j - 1
   S r_prev = S(0);      // 1 / d_{j-1}
 #pragma GCC unroll 16
@@ -217,7 +230,7 @@ bool ridge_solve_packed(const S* g_packed, S lambda, const S* b, S* w) noexcept 
 #pragma GCC unroll 8
     for (int p = p0; p < kPairs; ++p) std::memcpy(cj + 2 * p, &acc[p], sizeof(V));
     const S d = acc[j / 2][j & 1];
-    if (!pivot_ok(d)) return false;
+    if (!ldlt_pivot_ok(d)) return false;
     const S r = S(1) / d;
     rd[j] = r;
     r_prev = r;
@@ -234,19 +247,7 @@ bool ridge_solve_packed(const S* g_packed, S lambda, const S* b, S* w) noexcept 
       std::memcpy(z + 2 * p, &x, sizeof x);
     }
   }
-  // x = L^-T D^-1 z, L(i, j) = A(i, j) / d_j; the newest x_{j+1} enters last.
-#pragma GCC unroll 16
-  for (int j = N - 1; j >= 0; --j) {
-    const S* cj = col(j);
-    S s = S(0);
-#pragma GCC unroll 16
-    for (int i = N - 1; i > j; --i) s += cj[i] * z[i];
-    z[j] = (z[j] - s) * rd[j];
-  }
-  for (int i = 0; i < N; ++i)
-    if (!std::isfinite(static_cast<double>(z[i]))) return false;
-  for (int i = 0; i < N; ++i) w[i] = z[i];
-  return true;
+  return ldlt_back_substitute<S, N>(col, z, rd, w);
 #endif
 }
 
