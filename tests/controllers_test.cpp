@@ -457,7 +457,7 @@ TEST(MethodTable, NamesAreUniqueAndEveryAliasNamesAMethodOfItsOwnKind) {
   EXPECT_EQ(find_method_spec("nope"), nullptr);
   EXPECT_EQ(find_method_spec(nullptr), nullptr);
   ASSERT_NE(find_method_spec("recommended"), nullptr);
-  EXPECT_STREQ(find_method_spec("recommended")->alias_of, "kdo");
+  EXPECT_STREQ(find_method_spec("recommended")->alias_of, "kad");
 }
 
 TEST(MethodTable, KrVariantsChangeOnlyTheirOwnSwitch) {

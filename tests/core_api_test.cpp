@@ -150,7 +150,7 @@ TEST(CoreApi, EveryRegistryMethodHasACApiCounterpart) {
     EXPECT_TRUE(names.count(krbms_method_name(static_cast<krbms_method>(k)))) << k;
   krbms_method m;
   ASSERT_EQ(krbms_method_from_name("recommended", &m), KRBMS_OK);
-  EXPECT_EQ(m, KRBMS_METHOD_KDO);
+  EXPECT_EQ(m, KRBMS_METHOD_KAD);
   EXPECT_STREQ(krbms_method_name(KRBMS_METHOD_KR), "kr");
   EXPECT_EQ(krbms_method_from_name("kr_full", &m), KRBMS_ERR_METHOD);
   EXPECT_EQ(krbms_method_from_name("oracle", &m), KRBMS_ERR_METHOD);

@@ -176,10 +176,10 @@ TEST(Kad, StaysNearTheOracleOnACellWithTheResistancesRealRwCellsShow) {
 }
 
 TEST(Kad, TheUncertaintyMarginKeepsTheFirstSecondsWithinTheGoalOnRealRwResistances) {
-  // RW3 with real-RW resistances at S3 (the robustness class rw-R): in trials 11, 13 and 14 the default
-  // K-AD overshoots by 17-20 mV at t = 3 s, before two seconds of data pin the missed polarization
-  // (measured). Lowering the aim by 2 sd of the predicted voltage (kad_uncertainty_k = 2) keeps them
-  // within the goal at a t80 within it too.
+  // RW3 with real-RW resistances at S3 (the robustness class rw-R): in trials 11, 13 and 14 K-AD
+  // without the margin (kad_uncertainty_k = 0) overshoots by 17-20 mV at t = 3 s, before two seconds
+  // of data pin the missed polarization (measured). Lowering the aim by 2 sd of the predicted voltage
+  // (the default, A48) keeps them within the goal at a t80 within it too.
   const CellParams cell = with_rw_level_resistances(builtin_cell("RW3"));
   const Scenario sc = builtin_scenario("S3");
   SimRequest o;
@@ -187,20 +187,47 @@ TEST(Kad, TheUncertaintyMarginKeepsTheFirstSecondsWithinTheGoalOnRealRwResistanc
   o.scenario = sc;
   o.method = "oracle";
   const double oracle_t80 = simulate(o).record.t80_s;
-  double worst_default = 0;
+  double worst_without = 0;
   for (std::uint64_t trial : {11u, 13u, 14u}) {
     SimRequest r;
     r.cell = cell;
     r.scenario = sc;
     r.method = "kad";
     r.trial = trial;
-    worst_default = std::max(worst_default, simulate(r).record.ov_mv);
-    r.params.kad.uncertainty_k = 2.0;
+    ASSERT_EQ(r.params.kad.uncertainty_k, 2.0);  // the default
     const SimResult k2 = simulate(r);
     EXPECT_LE(k2.record.ov_mv, kGoalP95OvMv) << trial;
     EXPECT_LE(k2.record.t80_s, kGoalT80Ratio * oracle_t80) << trial;
+    r.params.kad.uncertainty_k = 0.0;
+    worst_without = std::max(worst_without, simulate(r).record.ov_mv);
   }
-  EXPECT_GT(worst_default, 10.0);  // what the margin is for
+  EXPECT_GT(worst_without, 10.0);  // what the margin is for
+}
+
+TEST(Kad, ExtraModesKeepTheCvPhaseAtTheLimitWhenTheColdCellIsSlowerThanItsBelief) {
+  // RW9 at S3 (5 degC) from SOC 0.5 (the robustness class soc0=0.5): with only the believed RC modes
+  // the filter puts the missed cold polarization into the 330 s pair and predicts a rise that never
+  // comes, holding the true voltage 5-25 mV under the limit through CV (t80 1.034 x the oracle's,
+  // measured, trial 0); the extra modes at 3 and 10 x tau_1 (A48) bring it to 1.007. Without the
+  // margin too (k = 0), so that this tests the modes alone.
+  Scenario sc = builtin_scenario("S3");
+  sc.soc0 = 0.5;
+  SimRequest o;
+  o.cell = builtin_cell("RW9");
+  o.scenario = sc;
+  o.method = "oracle";
+  const double oracle_t80 = simulate(o).record.t80_s;
+  for (std::uint64_t trial : {0u, 1u, 2u}) {
+    SimRequest r = o;
+    r.method = "kad";
+    r.trial = trial;
+    r.params.kad.uncertainty_k = 0.0;
+    const SimResult with = simulate(r);
+    EXPECT_LE(with.record.t80_s, 1.015 * oracle_t80) << trial;
+    EXPECT_LE(with.record.ov_mv, kGoalP95OvMv) << trial;
+    r.params.kad.tau_extra1_mult = r.params.kad.tau_extra2_mult = 0.0;
+    EXPECT_GT(simulate(r).record.t80_s, kGoalT80Ratio * oracle_t80) << trial;  // what they are for
+  }
 }
 
 TEST(Kad, MeetsTheGoalAtThePapersOperatingPoint) {

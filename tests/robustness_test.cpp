@@ -1,4 +1,4 @@
-// Issue 17: the mismatch classes, K-DO (recommended) and the robustness experiment.
+// Issue 17: the mismatch classes, K-DO, K-AD (recommended) and the robustness experiment.
 #include <gtest/gtest.h>
 
 #include <algorithm>

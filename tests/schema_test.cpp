@@ -99,7 +99,7 @@ T mutated(int only = -1) {
 // must be described in schema.hpp, and this is the one place that says so.
 #if defined(__x86_64__) && defined(__GLIBCXX__)
 static_assert(sizeof(Scenario) == 288, "Scenario changed: describe the new field in include/krbms/sim/schema.hpp");
-static_assert(sizeof(MethodParams<double>) == 480,
+static_assert(sizeof(MethodParams<double>) == 496,
               "a method's parameters changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(CellParams) == 344, "CellParams changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(SupervisorConfig<double>) == 216,
@@ -108,8 +108,8 @@ static_assert(sizeof(SupervisorConfig<double>) == 216,
 
 TEST(Schema, NamesAreUniqueAndEveryMemberIsDescribed) {
   EXPECT_EQ(schema::fields<Scenario>().size(), 29u);
-  // 1 CC-CV + 2 MPC + 18 K-R (gate included) + 1 frozen weights + 5 K-OF + 11 K-DO + 10 EKF.
-  EXPECT_EQ(schema::fields<MethodParams<double>>().size(), 59u);
+  // 1 CC-CV + 2 MPC + 18 K-R (gate included) + 1 frozen weights + 5 K-OF + 11 K-DO + 13 K-AD + 10 EKF.
+  EXPECT_EQ(schema::fields<MethodParams<double>>().size(), 61u);
   std::vector<std::string> names;
   for (const auto& f : schema::fields<Scenario>()) names.push_back(f.name);
   for (const auto& f : schema::fields<MethodParams<double>>()) names.push_back(f.name);
@@ -337,6 +337,8 @@ const CField kCFields[] = {
     {"kad_r_floor_frac", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_r_floor_frac = v; return true; }},
     {"kad_soc_gain", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_soc_gain = v; return true; }},
     {"kad_uncertainty_k", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_uncertainty_k = v; return true; }},
+    {"kad_tau_extra1_mult", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_tau_extra1_mult = v; return true; }},
+    {"kad_tau_extra2_mult", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_tau_extra2_mult = v; return true; }},
     {"kad_sigma_v_volt", KRBMS_METHOD_KAD, [](krbms_params& p, double v) { p.kad_sigma_v_volt = v; return true; }},
 };
 

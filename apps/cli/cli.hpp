@@ -89,7 +89,7 @@ CLI::Validator between(T lo, T hi) {
 
 /// The methods a command takes, from the method registry (sim/methods.hpp),
 /// for its help: every method but kr_frozen (only crosscell trains its
-/// weights), an alias shown with what it names ("recommended (= kdo)");
+/// weights), an alias shown with what it names ("recommended (= kad)");
 /// `c_api_only`: the firmware core's (firmware-trace), kr_frozen included.
 std::string method_names_help(bool c_api_only = false);
 

@@ -117,10 +117,10 @@ nlohmann::json results_json(const RobustnessResult& r) {
                            {"p95_ov_mV", json_number(row.p95_ov_mV)}, {"t80_s", json_number(row.t80_s)},
                            {"t80_over_oracle", json_number(row.t80_over_oracle)},
                            {"t80_over_causal_oracle", json_number(row.t80_over_causal_oracle)}, {"goal_met", row.goal_met},
-                           {"ov_diff_vs_kdo_mV", json_number(row.ov_diff_vs_kdo_mV)},
-                           {"ov_p_vs_kdo", json_number(row.ov_p_vs_kdo)},
-                           {"t80_diff_vs_kdo_s", json_number(row.t80_diff_vs_kdo_s)},
-                           {"t80_p_vs_kdo", json_number(row.t80_p_vs_kdo)}});
+                           {"ov_diff_vs_recommended_mV", json_number(row.ov_diff_vs_recommended_mV)},
+                           {"ov_p_vs_recommended", json_number(row.ov_p_vs_recommended)},
+                           {"t80_diff_vs_recommended_s", json_number(row.t80_diff_vs_recommended_s)},
+                           {"t80_p_vs_recommended", json_number(row.t80_p_vs_recommended)}});
   out["classes"] = nlohmann::json::array();
   for (const auto& c : r.classes)
     out["classes"].push_back({{"mismatch", c.mismatch}, {"method", c.method}, {"rows", c.rows},
@@ -128,15 +128,15 @@ nlohmann::json results_json(const RobustnessResult& r) {
                               {"p95_ov_mV", json_number(c.p95_ov_mV)}, {"worst_p95_ov_mV", json_number(c.worst_p95_ov_mV)},
                               {"mean_t80_over_oracle", json_number(c.mean_t80_over_oracle)},
                               {"worst_t80_over_oracle", json_number(c.worst_t80_over_oracle)},
-                              {"ov_diff_vs_kdo_mV", json_number(c.ov_vs_kdo.mean_diff)},
-                              {"ov_p_vs_kdo", json_number(c.ov_vs_kdo.p)},
-                              {"t80_ratio_diff_vs_kdo", json_number(c.t80_vs_kdo.mean_diff)},
-                              {"t80_p_vs_kdo", json_number(c.t80_vs_kdo.p)}});
+                              {"ov_diff_vs_recommended_mV", json_number(c.ov_vs_recommended.mean_diff)},
+                              {"ov_p_vs_recommended", json_number(c.ov_vs_recommended.p)},
+                              {"t80_ratio_diff_vs_recommended", json_number(c.t80_vs_recommended.mean_diff)},
+                              {"t80_p_vs_recommended", json_number(c.t80_vs_recommended.p)}});
   out["verdicts"] = nlohmann::json::array();
   for (const auto& v : r.verdicts)
     out["verdicts"].push_back({{"mismatch", v.mismatch}, {"learner", v.learner}, {"winner", v.winner},
                                {"learner_meets_goal", v.learner_meets_goal}, {"ekf_meets_goal", v.ekf_meets_goal},
-                               {"kdo_meets_goal", v.kdo_meets_goal}, {"text", v.text}});
+                               {"recommended_meets_goal", v.recommended_meets_goal}, {"text", v.text}});
   return out;
 }
 

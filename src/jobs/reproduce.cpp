@@ -66,7 +66,7 @@ void remove_stale_experiments(const ReproduceOptions& opt, ResultsFolder& folder
   }
 }
 
-/// The main grid with the oracle, EKF, K-OF and K-DO rows, and the paper's MPC
+/// The main grid with the oracle, EKF, K-OF, K-DO and K-AD rows, and the paper's MPC
 /// tuning on held-out seeds.
 struct MainGrid {
   GridConfig grid;
@@ -87,7 +87,8 @@ MainGrid run_main_grid(const ReproduceOptions& opt, std::uint64_t trials) {
   grid.methods.insert(grid.methods.begin(), "oracle");  // the bound: a row in every table
   grid.methods.push_back("ekf");                         // the classical re-identification baseline
   grid.methods.push_back("kof");                         // krbms's offset-free K step (issue 5)
-  grid.methods.push_back("kdo");                         // krbms's recommended controller (issue 17)
+  grid.methods.push_back("kdo");                         // krbms's disturbance observer (issue 17; recommended before K-AD)
+  grid.methods.push_back("kad");                         // krbms's recommended controller (issue 27)
   grid.trials = trials;
   grid.base_seed = opt.base_seed;
   grid.threads = opt.threads;

@@ -34,8 +34,8 @@ std::string robustness_csv(const RobustnessResult& r) {
     s += csv_text(row.cell) + "," + csv_text(row.scenario) + "," + csv_text(row.mismatch) + "," + csv_text(row.method) +
          "," + std::to_string(row.trials) + "," + csv_number(row.mean_ov_mV) + "," + csv_number(row.p95_ov_mV) + "," +
          csv_number(row.t80_s) + "," + csv_number(row.t80_over_oracle) + "," + (row.goal_met ? "1" : "0") + "," +
-         csv_number(row.ov_diff_vs_kdo_mV) + "," + csv_number(row.ov_p_vs_kdo) + "," + csv_number(row.t80_diff_vs_kdo_s) +
-         "," + csv_number(row.t80_p_vs_kdo) + "\n";
+         csv_number(row.ov_diff_vs_recommended_mV) + "," + csv_number(row.ov_p_vs_recommended) + "," + csv_number(row.t80_diff_vs_recommended_s) +
+         "," + csv_number(row.t80_p_vs_recommended) + "\n";
   return s;
 }
 

@@ -60,17 +60,19 @@ std::string table_md(const AblationResult& r) {
 }
 
 std::string robustness_class_table_md(const RobustnessResult& r) {
+  const std::string rec = method_info(kRecommendedMethod).label;
   std::string s = "| mismatch | method | mean OV [mV] | p95 OV [mV] | worst row p95 OV [mV] | t80 / oracle | "
-                  "worst row t80 / oracle | rows meeting the goal | runaway charges | − K-DO OV [mV] (p) | − K-DO t80/oracle (p) |\n"
+                  "worst row t80 / oracle | rows meeting the goal | runaway charges | − " + rec + " OV [mV] (p) | − " + rec +
+                  " t80/oracle (p) |\n"
                   "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   for (const auto& c : r.classes) {
-    const bool self = c.method == "kdo";
+    const bool self = c.method == kRecommendedMethod;
     s += fmt::format("| {} | {} | {:.1f} | {:.1f} | {:.1f} | {:.4f} | {:.4f} | {} / {} | {} | {} | {} |\n", md_text(c.mismatch),
                      md_text(method_info(c.method).label), c.mean_ov_mV, c.p95_ov_mV, c.worst_p95_ov_mV,
                      c.mean_t80_over_oracle, c.worst_t80_over_oracle, c.rows_goal_met, c.rows, c.runaway_charges,
-                     self ? std::string("—") : fmt::format("{:+.1f} ({})", c.ov_vs_kdo.mean_diff, format_p(c.ov_vs_kdo.p)),
+                     self ? std::string("—") : fmt::format("{:+.1f} ({})", c.ov_vs_recommended.mean_diff, format_p(c.ov_vs_recommended.p)),
                      self ? std::string("—")
-                          : fmt::format("{:+.4f} ({})", c.t80_vs_kdo.mean_diff, format_p(c.t80_vs_kdo.p)));
+                          : fmt::format("{:+.4f} ({})", c.t80_vs_recommended.mean_diff, format_p(c.t80_vs_recommended.p)));
   }
   return s;
 }
@@ -83,10 +85,13 @@ std::string robustness_verdicts_md(const RobustnessResult& r) {
 
 std::string robustness_goal_table_md(const RobustnessResult& r, bool misses_only) {
   // One line per (cell, scenario, class): the near-oracle methods side by side.
-  const char* cols[] = {"kdo", "ekf", "kof"};
-  std::string s = "| cell | scenario | mismatch | p95 OV K-DO | p95 OV EKF | p95 OV K-OF [mV] | t80/oracle K-DO | "
-                  "t80/oracle EKF | t80/oracle K-OF | goal K-DO | goal EKF | goal K-OF |\n"
-                  "|---|---|---|---:|---:|---:|---:|---:|---:|---|---|---|\n";
+  // The recommended controller first, then K-DO (recommended before it) and the EKF.
+  const char* cols[] = {kRecommendedMethod, "kdo", "ekf"};
+  std::string s = "| cell | scenario | mismatch |";
+  for (const char* c : cols) s += " p95 OV " + method_info(c).label + " [mV] |";
+  for (const char* c : cols) s += " t80/oracle " + method_info(c).label + " |";
+  for (const char* c : cols) s += " goal " + method_info(c).label + " |";
+  s += "\n|---|---|---|---:|---:|---:|---:|---:|---:|---|---|---|\n";
   std::map<std::tuple<std::string, std::string, std::string>, std::map<std::string, const RobustnessRow*>> by;
   std::vector<std::tuple<std::string, std::string, std::string>> order;
   for (const auto& row : r.rows) {
@@ -97,8 +102,8 @@ std::string robustness_goal_table_md(const RobustnessResult& r, bool misses_only
   std::size_t shown = 0;
   for (const auto& k : order) {
     const auto& m = by.at(k);
-    if (!m.count("kdo") || !m.count("ekf") || !m.count("kof")) continue;
-    if (misses_only && m.at("kdo")->goal_met) continue;
+    if (!std::all_of(std::begin(cols), std::end(cols), [&](const char* c) { return m.count(c) > 0; })) continue;
+    if (misses_only && m.at(kRecommendedMethod)->goal_met) continue;
     ++shown;
     s += "| " + md_text(std::get<0>(k)) + " | " + md_text(std::get<1>(k)) + " | " + md_text(std::get<2>(k)) + " |";
     for (const char* c : cols) s += fmt::format(" {:.1f} |", m.at(c)->p95_ov_mV);
@@ -106,7 +111,7 @@ std::string robustness_goal_table_md(const RobustnessResult& r, bool misses_only
     for (const char* c : cols) s += m.at(c)->goal_met ? " yes |" : " **no** |";
     s += "\n";
   }
-  if (misses_only && shown == 0) return "K-DO meets the goal in every row.\n";
+  if (misses_only && shown == 0) return method_info(kRecommendedMethod).label + " meets the goal in every row.\n";
   return s;
 }
 
@@ -115,7 +120,7 @@ std::string recommended_summary_md(const RobustnessResult& r) {
   double worst_ov = 0, worst_t80 = 0;
   std::string misses;
   for (const auto& row : r.rows) {
-    if (row.method != "kdo") continue;
+    if (row.method != kRecommendedMethod) continue;
     ++rows;
     worst_ov = std::max(worst_ov, row.p95_ov_mV);
     worst_t80 = std::max(worst_t80, row.t80_over_oracle);
@@ -125,11 +130,11 @@ std::string recommended_summary_md(const RobustnessResult& r) {
                             md_text(row.scenario), md_text(row.mismatch), row.p95_ov_mV, row.t80_over_oracle);
   }
   return fmt::format(
-      "**Recommended controller: K-DO** (`--method recommended`; docs/near-oracle.md). It meets the near-oracle goal "
+      "**Recommended controller: {}** (`--method recommended`; docs/near-oracle.md). It meets the near-oracle goal "
       "(p95 OV <= {:.0f} mV on the true voltage, 10 mV more under a voltage sensor reading 10 mV low; t80 <= {:.2f} x "
       "the causal oracle's) in {} of {} (cell, scenario, mismatch) "
       "rows of the robustness experiment ({} trials per row{}); worst row p95 OV {:.1f} mV, worst t80/oracle {:.4f}. {}\n",
-      kGoalP95OvMv, kGoalT80Ratio, met, rows, r.trials, r.reduced ? ", reduced: `krbms robustness` runs 20" : "", worst_ov,
+      method_info(kRecommendedMethod).label, kGoalP95OvMv, kGoalT80Ratio, met, rows, r.trials, r.reduced ? ", reduced: `krbms robustness` runs 20" : "", worst_ov,
       worst_t80, misses.empty() ? std::string("It misses none.") : "It misses: " + misses + ".");
 }
 

@@ -60,15 +60,15 @@ RobustnessVerdict class_verdict(const std::string& cls, const std::map<std::stri
   const RobustnessClassRow* kr = by.count("kr") ? by.at("kr") : nullptr;
   const RobustnessClassRow* lin = by.count("kr_linear") ? by.at("kr_linear") : nullptr;
   const RobustnessClassRow* ekf = by.count("ekf") ? by.at("ekf") : nullptr;
-  const RobustnessClassRow* kdo = by.count("kdo") ? by.at("kdo") : nullptr;
-  if (!kr || !lin || !ekf || !kdo) return v;
+  const RobustnessClassRow* rec = by.count(kRecommendedMethod) ? by.at(kRecommendedMethod) : nullptr;
+  if (!kr || !lin || !ekf || !rec) return v;
   const RobustnessClassRow* learner = lin->mean_ov_mV < kr->mean_ov_mV ? lin : kr;
   v.learner = learner->method;
   auto all_met = [](const RobustnessClassRow* r) { return r->rows > 0 && r->rows_goal_met == r->rows; };
   v.learner_meets_goal = all_met(learner);
   v.ekf_meets_goal = all_met(ekf);
-  v.kdo_meets_goal = all_met(kdo);
-  // Learner vs EKF on the class's charges: the paired tests against kdo
+  v.recommended_meets_goal = all_met(rec);
+  // Learner vs EKF on the class's charges: the paired tests against the recommended controller
   // share the pairs, so the difference learner - ekf is their difference.
   const double d_ov = learner->mean_ov_mV - ekf->mean_ov_mV;
   const double d_t80 = learner->mean_t80_over_oracle - ekf->mean_t80_over_oracle;
@@ -83,9 +83,10 @@ RobustnessVerdict class_verdict(const std::string& cls, const std::map<std::stri
   else if (ekf_better) t += "re-identification wins";
   else t += "neither wins on both axes";
   if (!v.learner_meets_goal && !v.ekf_meets_goal) t += "; both miss the goal";
-  t += v.kdo_meets_goal ? "; K-DO meets it in every row"
-                        : "; K-DO meets it in " + std::to_string(kdo->rows_goal_met) + " of " +
-                              std::to_string(kdo->rows) + " rows";
+  const std::string rec_label = method_info(kRecommendedMethod).label;
+  t += v.recommended_meets_goal ? "; " + rec_label + " meets it in every row"
+                                : "; " + rec_label + " meets it in " + std::to_string(rec->rows_goal_met) + " of " +
+                                      std::to_string(rec->rows) + " rows";
   v.text = t;
   return v;
 }
@@ -240,8 +241,8 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
     // The goal's t80 reference: the causal oracle (A47), the oracle itself
     // wherever no voltage sensor bias separates the two (bit for bit).
     const double causal_t80 = summarize(sm.t80.at("oracle_causal")).mean;
-    const std::vector<double>& kdo_ov = sm.ov.at("kdo");
-    const std::vector<double>& kdo_t80 = sm.t80.at("kdo");
+    const std::vector<double>& rec_ov = sm.ov.at(kRecommendedMethod);
+    const std::vector<double>& rec_t80 = sm.t80.at(kRecommendedMethod);
     for (const auto& m : robustness_methods()) {
       const std::vector<double>& ov = sm.ov.at(m);
       const std::vector<double>& t80 = sm.t80.at(m);
@@ -257,15 +258,15 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
       row.t80_over_oracle = row.t80_s / oracle_t80;
       row.t80_over_causal_oracle = row.t80_s / causal_t80;
       row.goal_met = meets(row.p95_ov_mV, row.t80_over_causal_oracle, allowance.at(k.mismatch));
-      if (m == "kdo") {
-        row.ov_diff_vs_kdo_mV = row.t80_diff_vs_kdo_s = std::nan("");
-        row.ov_p_vs_kdo = row.t80_p_vs_kdo = std::nan("");
+      if (m == kRecommendedMethod) {
+        row.ov_diff_vs_recommended_mV = row.t80_diff_vs_recommended_s = std::nan("");
+        row.ov_p_vs_recommended = row.t80_p_vs_recommended = std::nan("");
       } else {
-        const PairedTest a = paired_t_test(ov, kdo_ov), b = paired_t_test(t80, kdo_t80);
-        row.ov_diff_vs_kdo_mV = a.mean_diff;
-        row.ov_p_vs_kdo = a.p;
-        row.t80_diff_vs_kdo_s = b.mean_diff;
-        row.t80_p_vs_kdo = b.p;
+        const PairedTest a = paired_t_test(ov, rec_ov), b = paired_t_test(t80, rec_t80);
+        row.ov_diff_vs_recommended_mV = a.mean_diff;
+        row.ov_p_vs_recommended = a.p;
+        row.t80_diff_vs_recommended_s = b.mean_diff;
+        row.t80_p_vs_recommended = b.p;
       }
       rows_of_class[k.mismatch].push_back(out.rows.size());
       out.rows.push_back(row);
@@ -297,8 +298,8 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
       cr.mean_ov_mV = summarize(pool.ov.at(m)).mean;
       cr.p95_ov_mV = p95(pool.ov.at(m));
       cr.mean_t80_over_oracle = summarize(pool.t80.at(m)).mean;
-      cr.ov_vs_kdo = paired_t_test(pool.ov.at(m), pool.ov.at("kdo"));
-      cr.t80_vs_kdo = paired_t_test(pool.t80.at(m), pool.t80.at("kdo"));
+      cr.ov_vs_recommended = paired_t_test(pool.ov.at(m), pool.ov.at(kRecommendedMethod));
+      cr.t80_vs_recommended = paired_t_test(pool.t80.at(m), pool.t80.at(kRecommendedMethod));
       out.classes.push_back(cr);
     }
     for (std::size_t k = first; k < out.classes.size(); ++k) by[out.classes[k].method] = &out.classes[k];

@@ -29,7 +29,7 @@ def test_listings_equal_krbms_list():
     assert s["scenarios"] == krbms.scenarios() * 2
     assert krbms.methods() == s["methods"]
     info = krbms.method_info("recommended")
-    assert info["label"] == "K-DO (recommended)" and info["needs_plant"] is False
+    assert info["label"] == "K-AD (recommended)" and info["needs_plant"] is False
     assert krbms.method_info("oracle")["needs_plant"] is True
 
 

@@ -42,7 +42,7 @@
 extern "C" {
 #endif
 
-#define KRBMS_CORE_API_VERSION 3 /* 3: KRBMS_METHOD_KAD and its kad_* fields (issue 27); 2: krbms_params fields in schema order (issue 26) */
+#define KRBMS_CORE_API_VERSION 4 /* 4: K-AD's kad_tau_extra1_mult, kad_tau_extra2_mult (A48); 3: KRBMS_METHOD_KAD and its kad_* fields (issue 27); 2: krbms_params fields in schema order (issue 26) */
 
 /** Capacity of the believed OCV(SOC) table. */
 #define KRBMS_OCV_MAX_POINTS 64
@@ -92,8 +92,8 @@ typedef enum krbms_method {
   KRBMS_METHOD_KR_GATED = 7,    /**< "kr_gated": K-R with the gate on |eK|_RMS and SOH */
   KRBMS_METHOD_KR_FROZEN = 8,   /**< "kr_frozen": KR_full with fixed read-out weights kr_frozen_w2 */
   KRBMS_METHOD_KOF = 9,         /**< "kof": offset-free K step, eK as an extra resistance */
-  KRBMS_METHOD_KDO = 10,        /**< "kdo" (alias "recommended"): K step with a disturbance observer */
-  KRBMS_METHOD_KAD = 11,        /**< "kad": K step with an augmented disturbance model (issue 27) */
+  KRBMS_METHOD_KDO = 10,        /**< "kdo": K step with a disturbance observer (recommended before K-AD) */
+  KRBMS_METHOD_KAD = 11,        /**< "kad" (alias "recommended"): K step with an augmented disturbance model (issue 27) */
   KRBMS_METHOD_COUNT = 12
 } krbms_method;
 
@@ -288,7 +288,7 @@ krbms_status krbms_get_diagnosticsf(const krbms_controllerf* c, krbms_diagnostic
 /** Static strings; never NULL ("unknown ..." for out-of-range values). */
 const char* krbms_status_string(krbms_status s);
 const char* krbms_method_name(krbms_method m);
-/** `name` as `krbms list` prints it ("kr", "kr_linear", ...; "recommended" gives kdo). */
+/** `name` as `krbms list` prints it ("kr", "kr_linear", ...; "recommended" gives kad). */
 krbms_status krbms_method_from_name(const char* name, krbms_method* m);
 
 /** sizeof of a method's C++ controller state (0 for an unknown method). */

@@ -8,9 +8,11 @@
  * 10 trials (docs/near-oracle.md "K-AD": the search and what it gave):
  * horizon 5 s, random-walk variance 3e-9 Ohm^2/s on each resistance. The
  * voltage sigma is the BMS's configured sensor noise (spec 3: 2 mV), scaled
- * like K-DO's by the scenario's noise_known (A41). uncertainty_k 0 (off): with
- * 2 the 20-trial robustness run keeps every real-RW-resistance row within 5 mV
- * but moves other rows' t80 over 1.03 x the oracle's (docs/near-oracle.md). */
+ * like K-DO's by the scenario's noise_known (A41). The two extra RC modes at
+ * 3 and 10 x the believed fast pair's time constant and uncertainty_k 2 (A48)
+ * were chosen on the 20-trial robustness run at base seed 0 (2/6, 4/15 and
+ * k 0.5, 1 met the goal in every row too) and at a 10 s control period
+ * (k 1 missed one row there), and confirmed on seed 7. */
 #define KRBMS_KAD_FIELDS(REAL, INT, FLAG, HOST_FLAG)                                                                  \
   REAL(kad_margin_v, margin_v, 0.002, "V", (closed(0.0, kInf)), "K-AD: aim this far below V_target")                  \
   REAL(kad_horizon_s, horizon_s, 5.0, "s", (closed(0.0, 3600.0)),                                                     \
@@ -26,8 +28,12 @@
   REAL(kad_r_floor_frac, r_floor_frac, 0.5, "", (lo_open(0.0, 1.0)),                                                  \
        "K-AD: the voltage per ampere it predicts is at least this x R_int,m")                                          \
   REAL(kad_soc_gain, soc_gain, 0.05, "", (lo_open(0.0, 1.0)), "K-AD: SOC filter gain (as K-DO's)")                    \
-  REAL(kad_uncertainty_k, uncertainty_k, 0.0, "", (closed(0.0, 10.0)),                                                \
-       "K-AD: lower the aim by this many sd of the predicted voltage (0: off; 2 keeps real-RW resistances in bounds)") \
+  REAL(kad_uncertainty_k, uncertainty_k, 2.0, "", (closed(0.0, 10.0)),                                                \
+       "K-AD: lower the aim by this many sd of the predicted voltage (0: off)")                                        \
+  REAL(kad_tau_extra1_mult, tau_extra1_mult, 3.0, "", (closed(0.0, 1000.0)),                                          \
+       "K-AD: an extra RC mode of the disturbance model at this x the believed fast pair's time constant (0: none)")   \
+  REAL(kad_tau_extra2_mult, tau_extra2_mult, 10.0, "", (closed(0.0, 1000.0)),                                         \
+       "K-AD: a second extra RC mode at this x the believed fast pair's time constant (0: none)")                      \
   REAL(kad_sigma_v_volt, sigma_v_volt, paper::kSigmaV_v, "V", (positive()),                                           \
        "K-AD: the voltage noise sigma the BMS is configured with (x noise_scale when the scenario's noise_known)")
 

@@ -80,6 +80,10 @@ struct MethodSpec {
   const char* alias_of;
 };
 
+/// The controller `recommended` aliases (issue 27: K-AD meets the near-oracle
+/// goal in every row of `krbms robustness`; before it K-DO, issue 17).
+inline constexpr const char* kRecommendedMethod = "kad";
+
 inline constexpr MethodSpec kMethodTable[] = {
     {"cccv", "CC-CV", "constant current, then proportional taper on the measured voltage", ControllerKind::kCccv,
      kMaskAll, false, false, 0, nullptr},
@@ -114,8 +118,8 @@ inline constexpr MethodSpec kMethodTable[] = {
      "the oracle held to the sensors a charger regulates on: keeps the *measured* voltage at 4.20 V (a voltage "
      "sensor bias b lets the true voltage reach 4.20 V - b): what is attainable without knowing the truth (A47)",
      ControllerKind::kOracle, kMaskAll, false, false, kNoCMethod, nullptr},
-    {"recommended", "K-DO (recommended)", "alias of the controller krbms recommends (kdo; see the README)",
-     ControllerKind::kKdo, kMaskAll, false, false, 10, "kdo"},
+    {"recommended", "K-AD (recommended)", "alias of the controller krbms recommends (kad; see the README)",
+     ControllerKind::kKad, kMaskAll, false, false, 11, kRecommendedMethod},
 };
 
 inline constexpr std::size_t kMethodCount = sizeof(kMethodTable) / sizeof(kMethodTable[0]);

@@ -14,7 +14,7 @@ void write_experiment(const std::string& dir, const ExperimentResult& result, co
 
 /// One line per (cell, scenario, mismatch class, method): the trials' mean
 /// and p95 OV, mean t80 and its ratio to the oracle's, the goal, and the
-/// paired differences against the recommended controller (kdo).
+/// paired differences against the recommended controller (kad, kRecommendedMethod).
 std::string robustness_csv(const RobustnessResult& r);
 
 }  // namespace krbms

@@ -3,7 +3,7 @@
 // temperature sensor, 4x sensor noise (its level known to the BMS), a +30 %
 // R_int drift, a real cell (RW26) believed to be a literature cell, and all of
 // them at once -- on the paper's S1, S3, S5, for K-only, K-R, KR_linear, the tuned MPC,
-// K-OF, the EKF, K-DO (recommended) and the oracle (docs/near-oracle.md).
+// K-OF, the EKF, K-DO, K-AD (recommended) and the oracle (docs/near-oracle.md).
 #pragma once
 #include <cstdint>
 #include <functional>
@@ -42,7 +42,7 @@ CellParams with_rw_level_resistances(const CellParams& cell);
 /// real cell last.
 const std::vector<MismatchClass>& mismatch_classes();
 
-/// The methods of the experiment, in table order; kdo is `recommended`.
+/// The methods of the experiment, in table order; kad is `recommended` (kRecommendedMethod).
 const std::vector<std::string>& robustness_methods();
 
 /// The goal of issue 17: p95 OV <= 5 mV on the true voltage and mean t80 <=
@@ -57,8 +57,8 @@ struct RobustnessRow {
   double mean_ov_mV = 0, p95_ov_mV = 0, t80_s = 0, t80_over_oracle = 0;
   double t80_over_causal_oracle = 0;  ///< the goal's t80 reference (A47; = t80_over_oracle without a voltage sensor bias)
   bool goal_met = false;
-  /// This method − kdo, paired on trials (NaN for kdo itself).
-  double ov_diff_vs_kdo_mV = 0, ov_p_vs_kdo = 1, t80_diff_vs_kdo_s = 0, t80_p_vs_kdo = 1;
+  /// This method − the recommended one (kad), paired on trials (NaN for it itself).
+  double ov_diff_vs_recommended_mV = 0, ov_p_vs_recommended = 1, t80_diff_vs_recommended_s = 0, t80_p_vs_recommended = 1;
 };
 
 /// One (mismatch class, method) over every cell, scenario and trial of the class.
@@ -73,16 +73,16 @@ struct RobustnessClassRow {
   double p95_ov_mV = 0;        ///< p95 over every charge of the class
   double worst_p95_ov_mV = 0;  ///< the largest per-row p95
   double mean_t80_over_oracle = 0, worst_t80_over_oracle = 0;
-  PairedTest ov_vs_kdo, t80_vs_kdo;  ///< paired over every (cell, scenario, trial); a = this method
+  PairedTest ov_vs_recommended, t80_vs_recommended;  ///< paired over every (cell, scenario, trial); a = this method
 };
 
 /// The paper's argument, per class: residual learning (the better of K-R and
-/// KR_linear) against re-identification (the EKF), and K-DO.
+/// KR_linear) against re-identification (the EKF), and the recommended controller.
 struct RobustnessVerdict {
   std::string mismatch;
   std::string learner;  ///< "kr" or "kr_linear": the one with the lower mean OV
   std::string winner;   ///< "residual learning", "re-identification", "neither (tie)"
-  bool learner_meets_goal = false, ekf_meets_goal = false, kdo_meets_goal = false;
+  bool learner_meets_goal = false, ekf_meets_goal = false, recommended_meets_goal = false;
   std::string text;     ///< one sentence, computed from the rows
 };
 
