@@ -9,6 +9,7 @@
 #include "krbms/control/kdo.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/error.hpp"
+#include "krbms/sim/limits.hpp"
 #include "krbms/sim/schema.hpp"
 #include "krbms/sim/simulate.hpp"
 #include "krbms/study/robustness.hpp"
@@ -70,8 +71,9 @@ TEST(MismatchClasses, EachChangesExactlyTheFieldItNames) {
     } else if (c.id.rfind("soc0=", 0) == 0) {
       EXPECT_EQ(s.soc0, std::stod(c.id.substr(5))) << c.id;
       back.soc0 = base.soc0;
-    } else if (c.id == "dt5s") {
-      EXPECT_EQ(s.dt_s, 5.0);
+    } else if (c.id.rfind("dt", 0) == 0) {
+      EXPECT_EQ(c.id.substr(c.id.size() - 1), "s") << c.id;
+      EXPECT_EQ(s.dt_s, std::stod(c.id.substr(2))) << c.id;
       back.dt_s = base.dt_s;
     } else {
       operating = false;
@@ -129,6 +131,30 @@ class Recorder final : public Controller<double> {
   }
   ControllerCounters counters() const noexcept override { return {}; }
 };
+
+TEST(Robustness, AChargeThatLeavesThePlantsPhysicalRangeEndsThereAsARunawayWhenAsked) {
+  // A charger holding 1 A whatever the voltage, over a fixed window (stop rule horizon) longer than it
+  // takes to pass 250 % SOC, t = (2.5 - 0.1) Q / 1 A. simulate() refuses it
+  // by default (issue 25); with end_at_plant_limit (krbms robustness: the EKF at 10 s) the charge ends
+  // at its last physical state, flagged as a runaway.
+  Recorder fixed;
+  SimRequest r;
+  r.cell = builtin_cell("RW9");
+  r.scenario = builtin_scenario("S1");
+  r.scenario.horizon_s = 40000.0;
+  r.scenario.stop = StopRule::kHorizon;
+  r.method = "cccv";  // labels the record
+  r.controller = &fixed;
+  EXPECT_THROW(simulate(r), InputError);
+  r.end_at_plant_limit = true;
+  const RunRecord rec = simulate(r).record;
+  EXPECT_TRUE(rec.ended_rising);
+  EXPECT_LE(rec.final_soc, limits::kMaxPlantSoc);
+  EXPECT_GT(rec.final_soc, limits::kMaxPlantSoc - 0.01);  // 1 A for 1 s is 1.3e-4 of SOC
+  const double t_expected = (limits::kMaxPlantSoc - r.scenario.soc0) * r.cell.q_fresh_ah * 3600.0;
+  EXPECT_NEAR(rec.end_s, t_expected, 0.02 * t_expected);  // the capacity at SOH 1 is the fresh one
+  EXPECT_GT(rec.ov_mv, 100.0);
+}
 
 TEST(MismatchClasses, SensorBiasesShiftTheReadingsTheControllerSeesAndNothingElse) {
   // Noise-free: each reading is the truth plus exactly the named bias; the
@@ -322,9 +348,10 @@ TEST(Robustness, RowsClassesAndVerdictsFollowFromTheRuns) {
   s.threads = 2;
   const RobustnessResult r = run_robustness(s);
   const std::size_t n_methods = robustness_methods().size();
-  // 14 belief classes, 8 operating and 8 sensor/actuator classes x 3 scenarios on RW9, but amb5C in S3 (S3 is
-  // at 5 degC: its clean row), RW9 with real-RW resistances in S1, S3, S5, plus the real cell in S1 and S3.
-  EXPECT_EQ(r.rows.size(), (14 * 3 + 8 * 3 - 1 + 8 * 3 + 3 + 2) * n_methods);
+  // 14 belief classes, 10 operating (dt2s and dt10s with them) and 8 sensor/actuator classes x 3 scenarios
+  // on RW9, but amb5C in S3 (S3 is at 5 degC: its clean row), RW9 with real-RW resistances in S1, S3, S5,
+  // plus the real cell in S1 and S3.
+  EXPECT_EQ(r.rows.size(), (14 * 3 + 10 * 3 - 1 + 8 * 3 + 3 + 2) * n_methods);
   // The rw-R rows ran on RW9 with the RW-level resistances (its own part), at the scenario's own conditions.
   const ExperimentPart* rw_r = nullptr;
   for (const auto& part : r.parts)

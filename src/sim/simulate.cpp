@@ -219,6 +219,7 @@ SimResult run(const SimRequest& req, ChargeSegment* seg = nullptr) {
     rec.reached_80 = true;
   }
   std::uint32_t n = 0;
+  bool left_physical_range = false;
   for (; n < steps; ++n) {
     if (req.interrupted && (n & 4095u) == 4095u && req.interrupted())  // issue 19: Ctrl-C in Python
       throw InputError("simulate: interrupted after " + std::to_string(n) + " steps");
@@ -250,8 +251,14 @@ SimResult run(const SimRequest& req, ChargeSegment* seg = nullptr) {
       soc_drift += (sc.i_sensor_gain_frac * i + sc.i_sensor_bias_a) * dt / (phys::kSecondsPerHour * plant.capacity_ah());
     const double v_start = TheveninPlant::terminal_voltage_at(ocv_x, x, i, res_x);
     const double soc_before = x.soc;
+    const PlantState x_before = x;
     plant.step(x, i, dt, res_x, a_th);
-    if (!TheveninPlant::physical(x)) TheveninPlant::fail_unphysical(x, charge_name(req, seg));  // issue 25
+    if (!TheveninPlant::physical(x)) {
+      if (!req.end_at_plant_limit) TheveninPlant::fail_unphysical(x, charge_name(req, seg));  // issue 25
+      x = x_before;  // the charge ends at its last physical state, a runaway (ended_rising)
+      left_physical_range = true;
+      break;
+    }
     res_x = plant.resistances(x);
     ocv_x = plant.ocv(x.soc);
     const double v_end = TheveninPlant::terminal_voltage_at(ocv_x, x, i, res_x);
@@ -312,7 +319,7 @@ SimResult run(const SimRequest& req, ChargeSegment* seg = nullptr) {
   rec.steps = done;
   rec.end_s = x.time_s - t0;
   rec.peak_to_end_s = x.time_s - peak_s;
-  rec.ended_rising = v_end_last > v_target && v_end_last > v_end_before;
+  rec.ended_rising = left_physical_range || (v_end_last > v_target && v_end_last > v_end_before);
   rec.final_soc = x.soc;
   rec.ov_mv = std::max(0.0, peak_v - v_target) * kMilli;
   safety.peak_v_volt = peak_v;

@@ -36,7 +36,7 @@ std::vector<CellParams> pick_cells(const ExperimentSettings& s, const std::vecto
 
 ExperimentPart run_part(const std::string& part, const ExperimentSettings& s, std::vector<CellParams> cells,
                         std::vector<Scenario> scenarios, std::vector<std::string> methods,
-                        const MethodParams<double>& params, const std::string& label) {
+                        const MethodParams<double>& params, const std::string& label, bool end_at_plant_limit) {
   ExperimentPart p;
   p.name = part;
   p.grid.cells = std::move(cells);
@@ -48,6 +48,7 @@ ExperimentPart run_part(const std::string& part, const ExperimentSettings& s, st
   p.grid.base_seed = s.base_seed;
   p.grid.threads = s.threads;
   p.grid.params = params;
+  p.grid.end_at_plant_limit = end_at_plant_limit;
   p.runs = run_grid(p.grid, s.reuse, s.progress ? s.progress(label) : Progress{});
   return p;
 }

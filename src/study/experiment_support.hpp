@@ -22,7 +22,7 @@ std::vector<CellParams> pick_cells(const ExperimentSettings& s, const std::vecto
 /// with the settings' trials, seed, threads and reuse.
 ExperimentPart run_part(const std::string& part, const ExperimentSettings& s, std::vector<CellParams> cells,
                         std::vector<Scenario> scenarios, std::vector<std::string> methods,
-                        const MethodParams<double>& params, const std::string& label);
+                        const MethodParams<double>& params, const std::string& label, bool end_at_plant_limit = false);
 
 /// Mean of `metric` (metric_value) over the trials of (cell, scenario, method); NaN when none.
 double mean_metric(const std::vector<RunRecord>& runs, const std::string& cell, const std::string& scen,

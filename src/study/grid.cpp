@@ -220,6 +220,7 @@ std::vector<RunRecord> run_grid(const GridConfig& cfg, const RunReuse& reuse, co
     req.params = cfg.params;
     req.record_trace = trace_of[j] != nullptr;
     req.protocol = cfg.protocol.get();
+    req.end_at_plant_limit = cfg.end_at_plant_limit;
     return req;
   };
   run_charges(

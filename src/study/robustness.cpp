@@ -136,7 +136,11 @@ const std::vector<MismatchClass>& mismatch_classes() {
       {"soh-0.1", "SOH 0.1 below the scenario's (S1 and S3 0.9, S5 0.7)", [](Scenario& x) { x.soh -= 0.1; }},
       {"soc0=0.3", "the charge starts at SOC 0.3", [](Scenario& x) { x.soc0 = 0.3; }},
       {"soc0=0.5", "the charge starts at SOC 0.5", [](Scenario& x) { x.soc0 = 0.5; }},
+      {"dt2s", "control period 2 s (the plant and sensors too)", [](Scenario& x) { x.dt_s = 2.0; }},
       {"dt5s", "control period 5 s (the plant and sensors too)", [](Scenario& x) { x.dt_s = 5.0; }},
+      // A charge a controller drives out of the plant's physical range (the EKF at 10 s, RW20 S3: past 250 % SOC)
+      // ends there as a runaway (SimRequest::end_at_plant_limit) instead of stopping the experiment.
+      {"dt10s", "control period 10 s (the plant and sensors too)", [](Scenario& x) { x.dt_s = 10.0; }},
       {"rw-R", "plant resistances at the level real RW cells show (R0 0.095, R1 0.12, R2 0.06 Ohm at 25 degC, "
                "each cell's time constants kept); belief the scenario's mismatch below them",
        [](Scenario&) {}, false, with_rw_level_resistances},
@@ -177,9 +181,10 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
   if (trials > 0) s.trials = trials;
   RobustnessResult out;
   out.name = "robustness";
-  out.title = "Beyond the paper: 32 mismatch and operating classes (OCV, capacity, SOC and temperature bias, noise, "
-              "drift; cold, aged and cold, lower SOH, a half-charged start, a 5 s control period; real-RW resistances; "
-              "voltage and current sensor errors, a charger's gain error; a real cell), K-DO and K-AD against the oracle";
+  out.title = "Beyond the paper: 34 mismatch and operating classes (OCV, capacity, SOC and temperature bias, noise, "
+              "drift; cold, aged and cold, lower SOH, a half-charged start, 2, 5 and 10 s control periods; real-RW "
+              "resistances; voltage and current sensor errors, a charger's gain error; a real cell), K-AD "
+              "(recommended) and K-DO against the oracle";
   out.trials = s.trials;
   out.reduced = s.trials < settings.trials;
   // Scenario variant id -> (base scenario id, class id).
@@ -205,17 +210,17 @@ RobustnessResult run_robustness(const ExperimentSettings& settings, std::uint64_
       origin[v.id] = {base.id, c.id};
       (c.real_cell ? real : synthetic).push_back(v);
     }
-  out.parts.push_back(detail::run_part("", s, s.cells, synthetic, robustness_methods(), s.params, "robustness"));
+  out.parts.push_back(detail::run_part("", s, s.cells, synthetic, robustness_methods(), s.params, "robustness", true));
   for (const auto& c : mismatch_classes()) {
     if (!c.plant_cell || !on_other_plant.count(c.id)) continue;
     std::vector<CellParams> plants;
     for (const auto& cell : s.cells) plants.push_back(c.plant_cell(cell));
     out.parts.push_back(
-        detail::run_part(c.id, s, plants, on_other_plant.at(c.id), robustness_methods(), s.params, "robustness " + c.id));
+        detail::run_part(c.id, s, plants, on_other_plant.at(c.id), robustness_methods(), s.params, "robustness " + c.id, true));
   }
   if (!real.empty())
     out.parts.push_back(
-        detail::run_part("rw26", s, {rw26}, real, robustness_methods(), s.params, "robustness rw26"));
+        detail::run_part("rw26", s, {rw26}, real, robustness_methods(), s.params, "robustness rw26", true));
 
   // Collect the trials of every (cell, scenario, class) per method, in trial order.
   std::map<CaseKey, Samples> samples;

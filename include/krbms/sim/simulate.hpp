@@ -110,6 +110,13 @@ struct SimRequest {
   MethodParams<double> params{};
   Scalar scalar = Scalar::kDouble;  ///< controller arithmetic (the plant is always double)
   bool record_trace = false;
+  /// When set, a charge that drives the plant out of its physical range
+  /// (TheveninPlant::physical: SOC past 250 %, 150 degC, ...) ends at its last
+  /// physical state with ended_rising set -- a runaway the record shows --
+  /// instead of throwing InputError: how a study records a diverging
+  /// controller without stopping (krbms robustness; the EKF at a 10 s control
+  /// period). Every other charge is unchanged.
+  bool end_at_plant_limit = false;
   /// When set, every reading the loop feeds the controller -- after the
   /// scenario's biases, the noise, the sensor faults -- is appended here, in
   /// double (the controller gets it converted to its scalar): what a firmware

@@ -56,6 +56,8 @@ struct GridConfig {
   std::size_t shard_index = 0, shard_count = 1;
   MethodParams<double> params{};
   std::vector<std::pair<std::string, std::string>> compare;  ///< extra A:B pairs for tests.csv
+  /// SimRequest::end_at_plant_limit for every charge (krbms robustness).
+  bool end_at_plant_limit = false;
   /// When set, every charge runs this protocol with the grid's method in its
   /// one controller step, whose record is the grid's (docs/protocols.md).
   std::shared_ptr<const Protocol> protocol;
