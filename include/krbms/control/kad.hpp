@@ -167,6 +167,8 @@ class KadController final : public Controller<S> {
 
  private:
   static constexpr int kMaxStepsAhead = 3600;
+  /// Bounds kept between the uncertainty passes (a horizon below this many steps).
+  static constexpr int kCachedBounds = 16;
   /// Below this per-step decay exp(-dt / (R_j C_j)) an RC pair's extra
   /// resistance is lumped into dR0 (see learn(); A44): a pair then reaches more
   /// than 25 % of its steady state within one step. At the paper's 1 s every
@@ -252,19 +254,18 @@ class KadController final : public Controller<S> {
     const S docv_per_step = soc_up > soc ? (md.ocv(soc_up) - ocv) / (soc_up - soc) * ctx_.dt_s /
                                                (S(phys::kSecondsPerHour) * md.q_ah)
                                          : S(0);
-    S sd_start = S(0), sd_end = S(0), best = ctx_.i_max_amp;
-    S an[kM];
-    for (int pass = 0; pass < (cfg_.uncertainty_k > S(0) ? 3 : 1); ++pass) {
-      best = ctx_.i_max_amp;
-      auto bound = [&](S a, S b, S sd) {
-        b = std::max(b, b_floor);
-        best = std::min(best, (margin_aim() - cfg_.uncertainty_k * sd - a) / b);
-      };
+    // The bounds' (a, b) do not depend on the pass: made once and kept for a
+    // horizon of up to kCachedBounds - 1 steps (every 1 s horizon), made again
+    // in each pass beyond it. The same values in the same order either way.
+    S cache_a[kCachedBounds], cache_b[kCachedBounds];
+    const bool cached = steps_ahead_ < kCachedBounds;
+    S an[kM] = {};
+    auto make_bounds = [&](auto&& use) {
       // The start of the interval: the ohmic jump on the present polarization.
       {
         S a = ocv + v1 + v2;
         for (int j = 0; j < kM; ++j) a += th[1 + j] * u_[j];
-        bound(a + th[kP - 1], md.r0_ohm + th[0], sd_start);
+        use(0, a + th[kP - 1], md.r0_ohm + th[0]);
       }
       // Constant current over the horizon (SOC moves by I dt / Q per step).
       for (int j = 0; j < kM; ++j) an[j] = S(1);
@@ -276,11 +277,29 @@ class KadController final : public Controller<S> {
         S b = md.r0_ohm + th[0];
         for (int j = 0; j < kM; ++j) b += (S(1) - an[j]) * (rm_[j] + th[1 + j]);
         b += docv_per_step * static_cast<S>(n);
-        bound(a, b, n == steps_ahead_ ? sd_end : sd_start);
+        use(n, a, b);
       }
+    };
+    S sd_start = S(0), sd_end = S(0), best = ctx_.i_max_amp;
+    const int passes = cfg_.uncertainty_k > S(0) ? 3 : 1;
+    for (int pass = 0; pass < passes; ++pass) {
+      best = ctx_.i_max_amp;
+      auto bound = [&](int n, S a, S b) {
+        if (cached && pass == 0) {
+          cache_a[n] = a;
+          cache_b[n] = b;
+        }
+        b = std::max(b, b_floor);
+        const S sd = n == steps_ahead_ ? sd_end : sd_start;
+        best = std::min(best, (margin_aim() - cfg_.uncertainty_k * sd - a) / b);
+      };
+      if (cached && pass > 0)
+        for (int n = 0; n <= steps_ahead_; ++n) bound(n, cache_a[n], cache_b[n]);
+      else
+        make_bounds(bound);
       if (!started_) best = std::min(best, cfg_.soft_start_frac * ctx_.i_max_amp);
       best = clamp_safe(best, S(0), ctx_.i_max_amp);
-      if (cfg_.uncertainty_k > S(0)) {
+      if (pass + 1 < passes) {  // the aim of the next pass: k sd at the current found
         S cs[kP], ce[kP];
         cs[0] = ce[0] = best;
         for (int j = 0; j < kM; ++j) {
