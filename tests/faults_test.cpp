@@ -831,7 +831,7 @@ TEST(FaultsClosedLoop, DetectionAndReactionTimesInSteps) {
 TEST(FaultsClosedLoop, SupervisorHoldsTheVoltageOfEveryControllerOnACleanCharge) {
   // The safety goal's 10 mV on fault-free charges, for a controller that
   // overshoots by ~130 mV on its own (K-only, aged cell), and no false trip.
-  for (const char* m : {"cccv", "mpc", "konly", "kr", "kof", "kdo", "oracle"}) {
+  for (const char* m : {"cccv", "mpc", "konly", "kr", "kof", "kdo", "kad", "oracle"}) {
     const SimResult r = simulate(closed_loop(m, {}, true, 7200));
     EXPECT_LE(r.record.ov_mv, 10.0) << m;
     EXPECT_FALSE(r.safety.latched) << m;

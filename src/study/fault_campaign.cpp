@@ -119,8 +119,8 @@ FaultsConfig default_faults_config(bool quick) {
   FaultsConfig c;
   for (const auto& n : builtin_cell_names()) c.cells.push_back(builtin_cell(n));
   c.scenarios = builtin_scenarios();
-  // K-DO, the recommended controller, with the others (issue 30 item 7).
-  c.methods = {"cccv", "mpc", "konly", "kr", "kof", "kdo", "oracle"};
+  // K-AD, the recommended controller (issue 27), and K-DO, recommended before it (issue 30 item 7), with the others.
+  c.methods = {"cccv", "mpc", "konly", "kr", "kof", "kdo", "kad", "oracle"};
   c.faults = fault_class_names();
   for (const auto& m : methods())
     if (!m.needs_plant && m.name != "recommended") c.fuzz_methods.push_back(m.name);
