@@ -203,6 +203,47 @@ TEST(Ridge, PackedLdltSolveIsBitIdenticalToTheRightLookingReference) {
   expect_packed_solve_equals_reference<float, 8>();
 }
 
+// The Gram update of the K-R window (KrController::add_outer) in vectors --
+// aligned pairs for double, four entries per vector for float -- performs per
+// entry the arithmetic of the plain loop, G(i, j) += h_i h_j - o_i o_j: the
+// same statistics bit for bit after every step of a sliding window (the
+// controllers' outputs depend on this). ReLU-like samples with units that
+// never fire, units that fire now and then, -0 and subnormal activations.
+template <class S, int N>
+void expect_rank2_update_equals_plain_loop() {
+  std::mt19937_64 gen(31);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  std::uniform_int_distribution<int> pick(0, 19);
+  constexpr int kWin = 60;
+  std::vector<std::vector<S>> win(kWin, std::vector<S>(N, S(0)));
+  alignas(16) S g_ref[PairPacked<N>::kSize] = {}, g_vec[PairPacked<N>::kSize] = {};
+  alignas(16) S h[N], o[N];
+  for (int t = 0; t < 600; ++t) {
+    for (int i = 0; i < N; ++i) {
+      double v = std::max(0.0, nd(gen)) * std::pow(10.0, i % 5 - 2);
+      if (i % 4 == 3) v = 0.0;                                        // never fires
+      if (i % 4 == 1 && (t / 37) % 2) v = 0.0;                       // fires in stretches
+      const int r = pick(gen);
+      if (r == 0) v = -0.0;
+      if (r == 1) v = static_cast<double>(std::numeric_limits<S>::denorm_min()) * 3;
+      h[i] = static_cast<S>(v);
+      o[i] = win[static_cast<size_t>(t % kWin)][static_cast<size_t>(i)];
+      win[static_cast<size_t>(t % kWin)][static_cast<size_t>(i)] = h[i];
+    }
+    packed_rank2_update_reference<S, N>(g_ref, h, o);
+    packed_rank2_update<S, N>(g_vec, h, o);
+    ASSERT_EQ(0, std::memcmp(g_ref, g_vec, sizeof g_ref)) << "step " << t;
+  }
+  EXPECT_GT(std::count_if(std::begin(g_ref), std::end(g_ref), [](S v) { return v != S(0); }), PairPacked<N>::kSize / 2);  // a live update
+}
+
+TEST(Ridge, PackedRank2UpdateIsBitIdenticalToThePlainLoop) {
+  expect_rank2_update_equals_plain_loop<double, 16>();
+  expect_rank2_update_equals_plain_loop<float, 16>();
+  expect_rank2_update_equals_plain_loop<double, 8>();
+  expect_rank2_update_equals_plain_loop<float, 8>();
+}
+
 TEST(Ridge, PackedLdltSolveRejectsWhatIsNotPositiveDefinite) {
   Eigen::MatrixXd g = Eigen::MatrixXd::Identity(8, 8);
   std::vector<double> b(8, 1.0), w(8, 0.25);
@@ -430,6 +471,40 @@ void expect_refit_equals_window_ridge(double tol) {
   ASSERT_TRUE((ridge_solve<double, 60, C::kN>(phi, y, KrConfig<double>{}.lambda, ref)));
   EXPECT_LT((kr.weights() - ref).cwiseAbs().maxCoeff(), tol);
   EXPECT_GT(ref.cwiseAbs().maxCoeff(), 1e-3);  // a non-trivial fit
+}
+
+// The residual eK of a step is exactly V_meas - predict_voltage() of the
+// state step() starts from (peek_residual: a copy of the observer), bit for
+// bit, through the first step, rejected readings (the observer propagated
+// under 0 A) and restarts: a guard for any reordering of the step.
+template <class S, KrHead H>
+void expect_residual_is_the_fresh_prediction() {
+  const EcmModel<S> md = convert_model<S>(test::model());
+  const ChargeContext<S> ctx = convert_context<S>(test::context());
+  KrController<S, H> kr(md, ctx, KrConfig<S>{});
+  std::mt19937_64 gen(7);
+  std::uniform_real_distribution<double> u(-0.01, 0.01);
+  int checked = 0;
+  for (int n = 0; n < 700; ++n) {
+    if (n == 350) kr.reset();
+    Measurement<S> m = convert_measurement<S>(meas(0.0, 0.3 + 0.0004 * n, 25.0 + 0.01 * n, n));
+    const S peek = kr.peek_residual(m);
+    m.v_volt = -peek + S(0.02 + u(gen));
+    const bool bad = n % 97 == 5 || n == 351;
+    if (bad) m.v_volt = std::numeric_limits<S>::quiet_NaN();
+    const S expect = kr.peek_residual(m);
+    const StepResult<S> r = kr.step(m);
+    if (bad) continue;
+    ASSERT_EQ(0, std::memcmp(&expect, &r.ek_v, sizeof(S))) << "step " << n;
+    ++checked;
+  }
+  EXPECT_GT(checked, 680);
+}
+
+TEST(KR, ResidualIsTheObserversFreshPredictionEveryStep) {
+  expect_residual_is_the_fresh_prediction<double, KrHead::kReservoir>();
+  expect_residual_is_the_fresh_prediction<float, KrHead::kReservoir>();
+  expect_residual_is_the_fresh_prediction<double, KrHead::kLinear>();
 }
 
 TEST(KR, SlidingStatisticsRefitEqualsRidgeOnTheWindowReservoir) { expect_refit_equals_window_ridge<Kr>(1e-9); }

@@ -279,39 +279,13 @@ class KrController final : public Controller<S> {
   }
   static S logistic(S x) noexcept { return S(1) / (S(1) + std::exp(-x)); }
 
-  /// G += h h^T - o o^T on the stored (lower, pair-packed) part, in aligned
-  /// pairs of rows: each pair is one two-lane vector (GCC/Clang vector
-  /// extension; plain scalar code on a target without SIMD), with the same
-  /// arithmetic per entry as G(i, j) += h_i h_j - o_i o_j. Fully unrolled:
-  /// every offset is a constant.
+  /// G += h h^T - o o^T on the stored (lower, pair-packed) part:
+  /// packed_rank2_update, the arithmetic of G(i, j) += h_i h_j - o_i o_j per
+  /// entry in vectors, fully unrolled (pairs of rows for double, four rows a
+  /// vector for float).
   void add_outer(const Hidden& h, const Hidden& o) noexcept {
-#if defined(EIGEN_DONT_VECTORIZE)  // a scalar build (the Cortex-M4F proxy of docs/firmware.md): no SIMD pairs
-    S* col = gram_.data();
-    for (int j = 0; j < kN; col += kN - Packed::start(j), ++j)
-      for (int i = Packed::start(j); i < kN; ++i) col[i - Packed::start(j)] += h[i] * h[j] - o[i] * o[j];
-#else
-    using V = typename Lanes2<S>::type;
-    V hv[kN / 2], ov[kN / 2];
-    std::memcpy(hv, h.data(), sizeof hv);
-    std::memcpy(ov, o.data(), sizeof ov);
-    // Every pair starts at an even entry of the (Eigen-aligned) storage: an
-    // aligned vector, whose load the compiler can fold into the addition.
-    static_assert(Packed::offset(1) % 2 == 0 && alignof(decltype(gram_)) % sizeof(V) == 0, "aligned pairs");
-    S* const g = static_cast<S*>(__builtin_assume_aligned(gram_.data(), sizeof(V)));
-#pragma GCC unroll 16
-    for (int j = 0; j < kN; ++j) {
-      const V hj = {h[j], h[j]}, oj = {o[j], o[j]};
-      S* const cj = g + Packed::offset(j) - Packed::start(j);  // cj[i] = G(i, j)
-#pragma GCC unroll 8
-      for (int p = Packed::start(j) / 2; p < kN / 2; ++p) {
-        V* const pair = static_cast<V*>(__builtin_assume_aligned(cj + 2 * p, sizeof(V)));
-        V c;
-        std::memcpy(&c, pair, sizeof c);
-        c = c + (hv[p] * hj - ov[p] * oj);
-        std::memcpy(pair, &c, sizeof c);
-      }
-    }
-#endif
+    static_assert(alignof(decltype(gram_)) >= 16, "aligned storage");
+    packed_rank2_update<S, kN>(gram_.data(), h.data(), o.data());
   }
 
   void push(const Base& b, const Hidden& h, S y) noexcept {

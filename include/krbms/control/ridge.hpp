@@ -67,6 +67,84 @@ struct Lanes2<float> {
   typedef float type __attribute__((vector_size(2 * sizeof(float))));
 };
 
+/// G += h h^T - o o^T on PairPacked<N> storage, entry by entry
+/// G(i, j) = G(i, j) + (h_i h_j - o_i o_j): the plain loop, the reference
+/// packed_rank2_update is tested against (and the scalar build's).
+template <class S, int N>
+inline void packed_rank2_update_reference(S* g, const S* h, const S* o) noexcept {
+  using P = PairPacked<N>;
+  S* col = g;
+  for (int j = 0; j < N; col += N - P::start(j), ++j)
+    for (int i = P::start(j); i < N; ++i) col[i - P::start(j)] += h[i] * h[j] - o[i] * o[j];
+}
+
+/// The same update, the arithmetic of the reference per entry, in vectors,
+/// fully unrolled (every offset a constant). double: aligned pairs of rows,
+/// one two-lane vector each (Lanes2). float: four adjacent rows of a column,
+/// one 16-byte vector (unaligned: a column starts at an even, not a fourth,
+/// entry), and a last pair where a column's length is not a multiple of four:
+/// half the vector operations of pairs, the same products and sums (GCC's own
+/// vectorization of the loop fell back to scalar code). `g` must be 16-byte
+/// aligned.
+template <class S, int N>
+inline void packed_rank2_update(S* g_aligned, const S* h, const S* o) noexcept {
+#if defined(EIGEN_DONT_VECTORIZE)  // a scalar build (the Cortex-M4F proxy of docs/firmware.md): no SIMD
+  packed_rank2_update_reference<S, N>(g_aligned, h, o);
+#else
+  using P = PairPacked<N>;
+  using V = typename Lanes2<S>::type;
+  S* const g = static_cast<S*>(__builtin_assume_aligned(g_aligned, 16));
+  if constexpr (sizeof(S) == 4) {
+    typedef S V4 __attribute__((vector_size(4 * sizeof(S))));
+#pragma GCC unroll 16
+    for (int j = 0; j < N; ++j) {
+      S* const cj = g + P::offset(j) - P::start(j);  // cj[i] = G(i, j)
+      const V4 hj = {h[j], h[j], h[j], h[j]}, oj = {o[j], o[j], o[j], o[j]};
+      int i = P::start(j);
+#pragma GCC unroll 8
+      for (; i + 4 <= N; i += 4) {
+        V4 c, hi, oi;
+        std::memcpy(&c, cj + i, sizeof c);
+        std::memcpy(&hi, h + i, sizeof hi);
+        std::memcpy(&oi, o + i, sizeof oi);
+        c = c + (hi * hj - oi * oj);
+        std::memcpy(cj + i, &c, sizeof c);
+      }
+      if (i < N) {  // one pair left
+        const V hj2 = {h[j], h[j]}, oj2 = {o[j], o[j]};
+        V c, hi, oi;
+        std::memcpy(&c, cj + i, sizeof c);
+        std::memcpy(&hi, h + i, sizeof hi);
+        std::memcpy(&oi, o + i, sizeof oi);
+        c = c + (hi * hj2 - oi * oj2);
+        std::memcpy(cj + i, &c, sizeof c);
+      }
+    }
+  } else {
+    constexpr int kPairs = N / 2;
+    V hv[kPairs], ov[kPairs];
+    std::memcpy(hv, h, sizeof hv);
+    std::memcpy(ov, o, sizeof ov);
+    // Every pair starts at an even entry of the aligned storage: an aligned
+    // vector, whose load the compiler can fold into the addition.
+    static_assert(P::offset(1) % 2 == 0, "aligned pairs");
+#pragma GCC unroll 16
+    for (int j = 0; j < N; ++j) {
+      const V hj = {h[j], h[j]}, oj = {o[j], o[j]};
+      S* const cj = g + P::offset(j) - P::start(j);  // cj[i] = G(i, j)
+#pragma GCC unroll 8
+      for (int p = P::start(j) / 2; p < kPairs; ++p) {
+        V* const pair = static_cast<V*>(__builtin_assume_aligned(cj + 2 * p, sizeof(V)));
+        V c;
+        std::memcpy(&c, pair, sizeof c);
+        c = c + (hv[p] * hj - ov[p] * oj);
+        std::memcpy(pair, &c, sizeof c);
+      }
+    }
+  }
+#endif
+}
+
 /// Both LDL^T solves below refuse a pivot that is not positive and finite.
 template <class S>
 inline bool ldlt_pivot_ok(S d) noexcept {
