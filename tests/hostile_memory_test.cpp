@@ -460,12 +460,12 @@ TEST(HostileMemoryMat, FieldNamesAreBoundedBeforeTheyAreAllocated) {
 }
 
 TEST_F(HostileMemoryTest, RunsOverTheChargeLimitAreRefusedWithTheMemoryTheyWouldNeed) {
-  // robustness at 10^4 trials: 4 cells x 89 scenario variants x 10 methods x 10^4 = 3.56 * 10^7 charges
-  // (30 classes x 3 scenarios, amb5C not in S3), refused before any work
+  // robustness at 10^4 trials: 4 cells x 95 scenario variants x 10 methods x 10^4 = 3.8 * 10^7 charges
+  // (32 classes x 3 scenarios, amb5C not in S3), refused before any work
   // with the flag, the value, the memory and the limit.
   const test::MemoryProbe o = run("robustness --trials 10000 --no-tune --out " + quote(f("r")));
   EXPECT_EQ(o.code, 2) << o.err;
-  EXPECT_NE(o.err.find("= 35600000 is more than the limit of 2000000 (--trials 10000; about 18.2 GB of memory"), std::string::npos)
+  EXPECT_NE(o.err.find("= 38000000 is more than the limit of 2000000 (--trials 10000; about 19.5 GB of memory"), std::string::npos)
       << o.err;
   EXPECT_LT(o.seconds, 5.0);
   EXPECT_FALSE(fs::exists(f("r")));

@@ -50,7 +50,7 @@ ExperimentSettings tiny() {
   return s;
 }
 
-using krbms::test::first_line;
+using krbms::test::first_line_of;
 
 TEST(ParallelFor, RunsEveryJobExactlyOnceOnAnyThreadCount) {
   for (unsigned threads : {1u, 2u, 7u}) {
@@ -141,9 +141,9 @@ TEST(Experiments, EachWritesWellFormedOutputs) {
     write_experiment(d, res, MpcTuning{});
     for (const auto& p : out.parts) {
       const std::string pd = p.name.empty() ? d : d + "/" + p.name;
-      EXPECT_EQ(first_line(read_text_file(pd + "/runs.csv")).substr(0, 37), "cell,scenario,method,trial,seed,t80_s") << name;
-      EXPECT_EQ(first_line(read_text_file(pd + "/summary.csv")), "cell,scenario,method,metric,n,mean,std,ci95_lo,ci95_hi,min,max") << name;
-      EXPECT_EQ(first_line(read_text_file(pd + "/tests.csv")).substr(0, 40), "cell,scenario,method_a,method_b,metric,n") << name;
+      EXPECT_EQ(first_line_of(pd + "/runs.csv").substr(0, 37), "cell,scenario,method,trial,seed,t80_s") << name;
+      EXPECT_EQ(first_line_of(pd + "/summary.csv"), "cell,scenario,method,metric,n,mean,std,ci95_lo,ci95_hi,min,max") << name;
+      EXPECT_EQ(first_line_of(pd + "/tests.csv").substr(0, 40), "cell,scenario,method_a,method_b,metric,n") << name;
       const auto g = nlohmann::json::parse(read_text_file(pd + "/grid.json", limits::kMaxJsonBytes));
       EXPECT_EQ(g["runs"].size(), p.runs.size()) << name;
       // Every run finished with a bounded current at every step.
@@ -152,7 +152,7 @@ TEST(Experiments, EachWritesWellFormedOutputs) {
     const auto j = nlohmann::json::parse(read_text_file(d + "/" + name + ".json", limits::kMaxJsonBytes));
     EXPECT_EQ(j["experiment"], name);
     if (name == "robustness") {  // the columns issue 17 names, in its order
-      EXPECT_EQ(first_line(read_text_file(d + "/robustness.csv")).substr(0, 84),
+      EXPECT_EQ(first_line_of(d + "/robustness.csv").substr(0, 84),
                 "cell,scenario,mismatch,method,trials,mean_ov_mV,p95_ov_mV,t80_s,t80_over_oracle,goal");
     }
     EXPECT_TRUE(j["results"].is_object()) << name;

@@ -33,6 +33,15 @@ inline bool contains(const std::string& s, const std::string& sub) { return s.fi
 /// The text up to its first newline.
 inline std::string first_line(const std::string& text) { return text.substr(0, text.find('\n')); }
 
+/// The first line of a file, read without the rest ("" when it cannot be read): a header
+/// check of a results file of any size.
+inline std::string first_line_of(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::string l;
+  std::getline(in, l);
+  return l;
+}
+
 /// The lines of `s` without their '\n' (a final newline ends the last line; it does not start an empty one).
 inline std::vector<std::string> lines_of(const std::string& s) {
   std::vector<std::string> out;
