@@ -78,6 +78,18 @@ inline void packed_rank2_update_reference(S* g, const S* h, const S* o) noexcept
     for (int i = P::start(j); i < N; ++i) col[i - P::start(j)] += h[i] * h[j] - o[i] * o[j];
 }
 
+/// c[k] += h[k] hj - o[k] oj for the lanes of one vector (unaligned loads
+/// and store): packed_rank2_update's step.
+template <class Vec, class S>
+inline void rank2_lanes(S* c, const S* h, const S* o, Vec hj, Vec oj) noexcept {
+  Vec cv, hv, ov;
+  std::memcpy(&cv, c, sizeof cv);
+  std::memcpy(&hv, h, sizeof hv);
+  std::memcpy(&ov, o, sizeof ov);
+  cv = cv + (hv * hj - ov * oj);
+  std::memcpy(c, &cv, sizeof cv);
+}
+
 /// The same update, the arithmetic of the reference per entry, in vectors,
 /// fully unrolled (every offset a constant). double: aligned pairs of rows,
 /// one two-lane vector each (Lanes2). float: four adjacent rows of a column,
@@ -102,23 +114,8 @@ inline void packed_rank2_update(S* g_aligned, const S* h, const S* o) noexcept {
       const V4 hj = {h[j], h[j], h[j], h[j]}, oj = {o[j], o[j], o[j], o[j]};
       int i = P::start(j);
 #pragma GCC unroll 8
-      for (; i + 4 <= N; i += 4) {
-        V4 c, hi, oi;
-        std::memcpy(&c, cj + i, sizeof c);
-        std::memcpy(&hi, h + i, sizeof hi);
-        std::memcpy(&oi, o + i, sizeof oi);
-        c = c + (hi * hj - oi * oj);
-        std::memcpy(cj + i, &c, sizeof c);
-      }
-      if (i < N) {  // one pair left
-        const V hj2 = {h[j], h[j]}, oj2 = {o[j], o[j]};
-        V c, hi, oi;
-        std::memcpy(&c, cj + i, sizeof c);
-        std::memcpy(&hi, h + i, sizeof hi);
-        std::memcpy(&oi, o + i, sizeof oi);
-        c = c + (hi * hj2 - oi * oj2);
-        std::memcpy(cj + i, &c, sizeof c);
-      }
+      for (; i + 4 <= N; i += 4) rank2_lanes(cj + i, h + i, o + i, hj, oj);
+      if (i < N) rank2_lanes(cj + i, h + i, o + i, V{h[j], h[j]}, V{o[j], o[j]});  // one pair left
     }
   } else {
     constexpr int kPairs = N / 2;
