@@ -237,12 +237,85 @@ void expect_rank2_update_equals_plain_loop() {
   EXPECT_GT(std::count_if(std::begin(g_ref), std::end(g_ref), [](S v) { return v != S(0); }), PairPacked<N>::kSize / 2);  // a live update
 }
 
-TEST(Ridge, PackedRank2UpdateIsBitIdenticalToThePlainLoop) {
-  expect_rank2_update_equals_plain_loop<double, 16>();
-  expect_rank2_update_equals_plain_loop<float, 16>();
-  expect_rank2_update_equals_plain_loop<double, 8>();
-  expect_rank2_update_equals_plain_loop<float, 8>();
+/// Runs `body` with the AVX kernels off (the baseline SSE2 forms) and, where
+/// the CPU has AVX, on (krbms/base/simd.hpp); restores the default after.
+template <class F>
+void in_every_simd_mode(F body) {
+  const bool was = simd::avx();
+  for (const bool avx : {false, true}) {
+    if (avx && !simd::avx_supported()) continue;
+    simd::set_avx(avx);
+    SCOPED_TRACE(avx ? "AVX kernels" : "baseline kernels");
+    body();
+  }
+  simd::set_avx(was);
 }
+
+TEST(Ridge, PackedRank2UpdateIsBitIdenticalToThePlainLoop) {
+  in_every_simd_mode([] {
+    expect_rank2_update_equals_plain_loop<double, 16>();
+    expect_rank2_update_equals_plain_loop<float, 16>();
+    expect_rank2_update_equals_plain_loop<double, 8>();
+    expect_rank2_update_equals_plain_loop<float, 8>();
+  });
+}
+
+TEST(Ridge, SimdSwitchTurnsTheAvxKernelsOffAndOnOnlyWhereTheCpuHasThem) {
+  const bool was = simd::avx();
+  simd::set_avx(false);
+  EXPECT_FALSE(simd::avx());
+  simd::set_avx(true);
+  EXPECT_EQ(simd::avx(), simd::avx_supported());
+  simd::set_avx(was);
+}
+
+#if KRBMS_AVX_DISPATCH
+// The reservoir's AVX form performs Eigen's W.lazyProduct(f).cwiseMax(0)
+// operation for operation: the same h bit for bit, over features of every
+// sign and size, exact zeros of both signs (a unit at -0 stays -0, as
+// Eigen's max keeps it) and subnormal products.
+template <class S>
+void expect_reservoir_avx_equals_eigen() {
+  if (!simd::avx_supported()) GTEST_SKIP() << "no AVX on this CPU";
+  std::mt19937_64 gen(77);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  std::uniform_int_distribution<int> pick(0, 9);
+  Eigen::Matrix<S, 16, 8> w;
+  for (int r = 0; r < 16; ++r)
+    for (int c = 0; c < 8; ++c) w(r, c) = static_cast<S>(nd(gen) * 0.6);
+  w(3, 0) = S(0);
+  int neg_zero = 0, positive = 0;
+  for (int t = 0; t < 20000; ++t) {
+    Eigen::Matrix<S, 8, 1> f;
+    for (int c = 0; c < 8; ++c) {
+      double v = nd(gen) * std::pow(10.0, pick(gen) - 4);
+      if (pick(gen) == 0) v = 0.0;
+      if (pick(gen) == 1) v = -0.0;
+      if (pick(gen) == 2) v = static_cast<double>(std::numeric_limits<S>::denorm_min()) * (1 + pick(gen));
+      f[c] = static_cast<S>(v);
+    }
+    if (t % 50 == 0) f.setZero();
+    if (t % 50 == 1) f = -f.cwiseAbs();
+    if (t % 50 == 2)  // every product of row 5 is -0: h_5 = -0
+      for (int c = 0; c < 8; ++c) f[c] = w(5, c) > S(0) ? S(-0.0) : S(0.0);
+    const Eigen::Matrix<S, 16, 1> ref = w.lazyProduct(f).cwiseMax(S(0));
+    alignas(32) S h[16];
+    reservoir_relu_avx<S, 16, 8>(w.data(), f.data(), h);
+    ASSERT_EQ(0, std::memcmp(ref.data(), h, sizeof h)) << "sample " << t;
+    for (const S v : h) {
+      neg_zero += (v == S(0) && std::signbit(v)) ? 1 : 0;
+      positive += v > S(0) ? 1 : 0;
+    }
+  }
+  EXPECT_GT(neg_zero, 0);  // the sign of zero was exercised
+  EXPECT_GT(positive, 20000);
+}
+
+TEST(Ridge, AvxReservoirIsBitIdenticalToEigensProduct) {
+  expect_reservoir_avx_equals_eigen<double>();
+  expect_reservoir_avx_equals_eigen<float>();
+}
+#endif
 
 TEST(Ridge, PackedLdltSolveRejectsWhatIsNotPositiveDefinite) {
   Eigen::MatrixXd g = Eigen::MatrixXd::Identity(8, 8);

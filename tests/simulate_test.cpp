@@ -5,6 +5,7 @@
 #include <cstring>
 #include <vector>
 
+#include "krbms/base/simd.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/simulate.hpp"
 #include "test_support.hpp"
@@ -115,6 +116,44 @@ TEST(Simulate, FloatControllerTracksDouble) {
   const RunRecord a = simulate(d).record, b = simulate(f).record;
   EXPECT_NEAR(a.ov_mv, b.ov_mv, 1.0);
   EXPECT_NEAR(a.t80_s, b.t80_s, 1.0);
+}
+
+// The AVX kernels of the K-R step (krbms/base/simd.hpp) give the charges of
+// the baseline SSE2 kernels bit for bit: every trace field of every step, for
+// each K-R variant, double and float, mild and strong mismatch.
+TEST(Simulate, KrChargesAreBitIdenticalWithTheAvxKernelsOnAndOff) {
+  if (!simd::avx_supported()) GTEST_SKIP() << "no AVX on this CPU";
+  const auto bits = [](double v) {
+    std::uint64_t u;
+    std::memcpy(&u, &v, sizeof u);
+    return u;
+  };
+  const auto fields = [&bits](const TraceRow& r) {
+    return std::vector<std::uint64_t>{bits(r.time_s),  bits(r.v_true_volt), bits(r.v_meas_volt), bits(r.current_a),
+                                      bits(r.i_k_a),   bits(r.r_a),         bits(r.ek_v),        bits(r.soc_true),
+                                      bits(r.soc_obs), bits(r.temp_c),      r.flags,             bits(r.est_gate)};
+  };
+  const bool was = simd::avx();
+  int compared = 0;
+  for (const char* method : {"kr", "kr_linear", "kr_gated", "kr_no_cross"})
+    for (const char* scen : {"S1", "S5"})
+      for (const Scalar sc : {Scalar::kDouble, Scalar::kFloat}) {
+        SimRequest r = request(method, scen, 7200);
+        r.scalar = sc;
+        r.record_trace = true;
+        simd::set_avx(false);
+        const SimResult base = simulate(r);
+        simd::set_avx(true);
+        const SimResult avx = simulate(r);
+        ASSERT_EQ(base.trace.size(), avx.trace.size()) << method << " " << scen;
+        ASSERT_GT(base.trace.size(), 500u);
+        for (std::size_t k = 0; k < base.trace.size(); ++k)
+          ASSERT_EQ(fields(base.trace[k]), fields(avx.trace[k])) << method << " " << scen << " step " << k;
+        EXPECT_GT(base.record.refits, 10u);
+        ++compared;
+      }
+  simd::set_avx(was);
+  EXPECT_EQ(compared, 16);
 }
 
 TEST(Simulate, RejectsBadRequests) {

@@ -120,7 +120,7 @@ class KrController final : public Controller<S> {
     // within +-kMaxFeatureAbs (with the default scales: |eK| <= 1.58 V, far
     // beyond any model mismatch): a sensor glitch of 1e30 V would otherwise
     // swamp the sliding Gram statistics for good.
-    const bool usable = f.allFinite() && f.cwiseAbs().maxCoeff() <= S(kMaxFeatureAbs);
+    const bool usable = within_feature_bound(f);
     const Hidden h = usable ? phi(f) : Hidden::Zero();
     S r = usable ? h.dot(w2_) : S(0);                                // (iv)
     if (!std::isfinite(static_cast<double>(r))) r = S(0);
@@ -183,6 +183,12 @@ class KrController final : public Controller<S> {
     }
   }
 
+  /// Every |f_k| <= kMaxFeatureAbs (so every f_k finite: NaN and infinity
+  /// fail the comparison): one vector comparison.
+  static bool within_feature_bound(const Features& f) noexcept {
+    return (f.array().abs() <= S(kMaxFeatureAbs)).all();
+  }
+
   /// The feature vector f(t) (scaled, masked) for a measurement and residual.
   Features features(const Measurement<S>& m, S ek) const noexcept { return assemble(base(m, ek)); }
 
@@ -207,6 +213,13 @@ class KrController final : public Controller<S> {
 
   Hidden phi(const Features& f) const noexcept {
     if constexpr (kHead == KrHead::kReservoir) {
+#if KRBMS_AVX_DISPATCH
+      if (simd::avx()) {
+        Hidden h;
+        reservoir_relu_avx<S, kN, kF>(w_res_.data(), f.data(), h.data());
+        return h;
+      }
+#endif
       return w_res_.lazyProduct(f).cwiseMax(S(0));  // coefficient-wise: inlined, no GEMV call
     } else {
       return f;

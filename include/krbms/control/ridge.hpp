@@ -11,6 +11,8 @@
 #include <cstring>
 #include <limits>
 
+#include "krbms/base/simd.hpp"
+
 namespace krbms {
 
 template <class S, int kRows, int kCols>
@@ -79,9 +81,9 @@ inline void packed_rank2_update_reference(S* g, const S* h, const S* o) noexcept
 }
 
 /// c[k] += h[k] hj - o[k] oj for the lanes of one vector (unaligned loads
-/// and store): packed_rank2_update's step.
+/// and store): packed_rank2_update's step (hj, oj broadcast to every lane).
 template <class Vec, class S>
-inline void rank2_lanes(S* c, const S* h, const S* o, Vec hj, Vec oj) noexcept {
+__attribute__((always_inline)) inline void rank2_lanes(S* c, const S* h, const S* o, S hj, S oj) noexcept {
   Vec cv, hv, ov;
   std::memcpy(&cv, c, sizeof cv);
   std::memcpy(&hv, h, sizeof hv);
@@ -89,6 +91,83 @@ inline void rank2_lanes(S* c, const S* h, const S* o, Vec hj, Vec oj) noexcept {
   cv = cv + (hv * hj - ov * oj);
   std::memcpy(c, &cv, sizeof cv);
 }
+
+#if KRBMS_AVX_DISPATCH
+/// kBytes bytes of S as one vector.
+template <class S, int kBytes>
+struct VecOf;
+template <>
+struct VecOf<double, 32> {
+  typedef double type __attribute__((vector_size(32)));
+};
+template <>
+struct VecOf<double, 16> {
+  typedef double type __attribute__((vector_size(16)));
+};
+template <>
+struct VecOf<float, 32> {
+  typedef float type __attribute__((vector_size(32)));
+};
+template <>
+struct VecOf<float, 16> {
+  typedef float type __attribute__((vector_size(16)));
+};
+template <>
+struct VecOf<float, 8> {
+  typedef float type __attribute__((vector_size(8)));
+};
+
+/// packed_rank2_update in 256-bit vectors (simd.hpp): each column in runs of
+/// four doubles or eight floats from its first stored row, then the rest
+/// (a pair of doubles; four and/or two floats). The same products and sums
+/// per entry as the reference. (An AVX-512 form measured no faster on the
+/// project's VM, whose CPU has AVX-512: 124 against 125 ns a K-R step.)
+template <class S, int N>
+KRBMS_TARGET_AVX void packed_rank2_update_avx(S* g, const S* h, const S* o) noexcept {
+  using P = PairPacked<N>;
+  constexpr int kL = 32 / static_cast<int>(sizeof(S));
+#pragma GCC unroll 16
+  for (int j = 0; j < N; ++j) {
+    S* const cj = g + P::offset(j) - P::start(j);  // cj[i] = G(i, j)
+    const S hj = h[j], oj = o[j];
+    int i = P::start(j);
+#pragma GCC unroll 8
+    for (; i + kL <= N; i += kL) rank2_lanes<typename VecOf<S, 32>::type>(cj + i, h + i, o + i, hj, oj);
+    if constexpr (sizeof(S) == 4) {
+      if (i + 4 <= N) {
+        rank2_lanes<typename VecOf<S, 16>::type>(cj + i, h + i, o + i, hj, oj);
+        i += 4;
+      }
+    }
+    if (i < N) rank2_lanes<typename VecOf<S, 2 * static_cast<int>(sizeof(S))>::type>(cj + i, h + i, o + i, hj, oj);  // a pair
+  }
+}
+
+/// h = max(W f, 0) for a column-major kR x kC matrix W in 256-bit vectors:
+/// per row ((W(r,0) f_0 + W(r,1) f_1) + ...) + W(r,kC-1) f_{kC-1}, then
+/// (0 > h) ? 0 : h -- the operations, in the order, of Eigen's
+/// W.lazyProduct(f).cwiseMax(0) (tested bit for bit).
+template <class S, int kR, int kC>
+KRBMS_TARGET_AVX void reservoir_relu_avx(const S* w, const S* f, S* h) noexcept {
+  using V = typename VecOf<S, 32>::type;
+  constexpr int kL = 32 / static_cast<int>(sizeof(S));
+  static_assert(kR % kL == 0, "whole vectors of rows");
+#pragma GCC unroll 8
+  for (int r = 0; r < kR; r += kL) {
+    V acc, x;
+    std::memcpy(&acc, w + r, sizeof acc);
+    acc = acc * f[0];
+#pragma GCC unroll 16
+    for (int c = 1; c < kC; ++c) {
+      std::memcpy(&x, w + c * kR + r, sizeof x);
+      acc = x * f[c] + acc;
+    }
+    const V zero = {};
+    acc = (zero > acc) ? zero : acc;
+    std::memcpy(h + r, &acc, sizeof acc);
+  }
+}
+#endif
 
 /// The same update, the arithmetic of the reference per entry, in vectors,
 /// fully unrolled (every offset a constant). double: aligned pairs of rows,
@@ -103,6 +182,12 @@ inline void packed_rank2_update(S* g_aligned, const S* h, const S* o) noexcept {
 #if defined(EIGEN_DONT_VECTORIZE)  // a scalar build (the Cortex-M4F proxy of docs/firmware.md): no SIMD
   packed_rank2_update_reference<S, N>(g_aligned, h, o);
 #else
+#if KRBMS_AVX_DISPATCH
+  if (simd::avx()) {
+    packed_rank2_update_avx<S, N>(g_aligned, h, o);
+    return;
+  }
+#endif
   using P = PairPacked<N>;
   using V = typename Lanes2<S>::type;
   S* const g = static_cast<S*>(__builtin_assume_aligned(g_aligned, 16));
@@ -111,11 +196,11 @@ inline void packed_rank2_update(S* g_aligned, const S* h, const S* o) noexcept {
 #pragma GCC unroll 16
     for (int j = 0; j < N; ++j) {
       S* const cj = g + P::offset(j) - P::start(j);  // cj[i] = G(i, j)
-      const V4 hj = {h[j], h[j], h[j], h[j]}, oj = {o[j], o[j], o[j], o[j]};
+      const S hj = h[j], oj = o[j];
       int i = P::start(j);
 #pragma GCC unroll 8
-      for (; i + 4 <= N; i += 4) rank2_lanes(cj + i, h + i, o + i, hj, oj);
-      if (i < N) rank2_lanes(cj + i, h + i, o + i, V{h[j], h[j]}, V{o[j], o[j]});  // one pair left
+      for (; i + 4 <= N; i += 4) rank2_lanes<V4>(cj + i, h + i, o + i, hj, oj);
+      if (i < N) rank2_lanes<V>(cj + i, h + i, o + i, hj, oj);  // one pair left
     }
   } else {
     constexpr int kPairs = N / 2;
