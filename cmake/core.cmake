@@ -12,6 +12,11 @@ function(krbms_add_core_library name)
                                             $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   target_link_libraries(${name} PRIVATE Eigen3::Eigen $<BUILD_INTERFACE:krbms_warnings> m)
   target_compile_options(${name} PRIVATE -fno-exceptions -fno-rtti ${ARGN})
+  # No run-time choice of AVX kernels in the core (krbms/base/simd.hpp): it
+  # would need getenv and libgcc's CPU model, outside what the core may link
+  # (core.library_symbols), and a firmware target has no such choice. The
+  # baseline kernels give the same bits.
+  target_compile_definitions(${name} PRIVATE KRBMS_NO_AVX_DISPATCH)
 endfunction()
 
 krbms_add_core_library(krbms_core)
@@ -52,12 +57,13 @@ krbms_add_firmware_example(krbms_firmware_example krbms_core)
 
 # Without SIMD (Eigen and the auto-vectorizer off): the instruction counts of
 # `make callgrind` from this build are the closer proxy for a scalar FPU such
-# as the Cortex-M4F's. Built on demand only.
+# as the Cortex-M4F's. Part of the default build, so that `make test`
+# compiles it (a static_assert it could not meet once went unnoticed while it
+# was built on demand only), and run by a test (FirmwareScalar in
+# tests/CMakeLists.txt).
 krbms_add_core_library(krbms_core_scalar -fno-tree-vectorize -fno-tree-slp-vectorize)
 target_compile_definitions(krbms_core_scalar PRIVATE EIGEN_DONT_VECTORIZE)
-set_target_properties(krbms_core_scalar PROPERTIES EXCLUDE_FROM_ALL ON)
 krbms_add_firmware_example(krbms_firmware_example_scalar krbms_core_scalar)
-set_target_properties(krbms_firmware_example_scalar PROPERTIES EXCLUDE_FROM_ALL ON)
 
 # A C++ firmware build: the controller headers and the C API used from a
 # translation unit compiled -fno-exceptions -fno-rtti, linked with the core.
@@ -94,7 +100,8 @@ endif()
 if(KRBMS_BUILD_TESTS AND TARGET krbms_tests)
   # tests/core_*_test.cpp use the C API and run the C example.
   target_link_libraries(krbms_tests PRIVATE krbms_core)
-  target_compile_definitions(krbms_tests PRIVATE KRBMS_FIRMWARE_EXAMPLE="$<TARGET_FILE:krbms_firmware_example>")
+  target_compile_definitions(krbms_tests PRIVATE KRBMS_FIRMWARE_EXAMPLE="$<TARGET_FILE:krbms_firmware_example>"
+                                                KRBMS_FIRMWARE_EXAMPLE_SCALAR="$<TARGET_FILE:krbms_firmware_example_scalar>")
   # (Run, not waited for at compile time: `cmake --build` builds the example too.)
 
   # The no-exceptions/no-RTTI C++ build links and agrees with the C API.

@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -28,6 +29,9 @@
 #endif
 #ifndef KRBMS_FIRMWARE_EXAMPLE
 #error "KRBMS_FIRMWARE_EXAMPLE must be defined as the path of the built C example"
+#endif
+#ifndef KRBMS_FIRMWARE_EXAMPLE_SCALAR
+#error "KRBMS_FIRMWARE_EXAMPLE_SCALAR must be defined as the path of the C example on the scalar core"
 #endif
 
 namespace krbms {
@@ -81,7 +85,8 @@ class CoreExample : public ::testing::Test {
 
   /// firmware-trace + the example; returns the example's rows. `scenario_file`:
   /// a scenario TOML instead of the built-in S3.
-  std::vector<std::vector<double>> replay(const std::string& method, bool use_float, const std::string& scenario_file = "") {
+  std::vector<std::vector<double>> replay(const std::string& method, bool use_float, const std::string& scenario_file = "",
+                                          const std::string& example = KRBMS_FIRMWARE_EXAMPLE) {
     const std::string fl = use_float ? " --float" : "";
     const std::string sc = scenario_file.empty() ? " --scenario S3" : " --scenario-file '" + scenario_file + "'";
     const Proc t = run(std::string(KRBMS_CLI) + " firmware-trace --cell RW3" + sc + " --trial 2 --method " + method +
@@ -89,7 +94,7 @@ class CoreExample : public ::testing::Test {
                       dir_);
     EXPECT_EQ(t.code, 0) << t.err;
     const fs::path out = dir_ / "out.csv";
-    const Proc e = run(std::string(KRBMS_FIRMWARE_EXAMPLE) + fl + " '" + (dir_ / "params.txt").string() + "' '" +
+    const Proc e = run(example + fl + " '" + (dir_ / "params.txt").string() + "' '" +
                           (dir_ / "measurements.csv").string() + "' '" + out.string() + "'",
                       dir_);
     EXPECT_EQ(e.code, 0) << e.err;
@@ -164,6 +169,39 @@ TEST_F(CoreExample, BaselinesMatchToo) {
   expect_matches_simulate("mpc", false);
   expect_matches_simulate("konly", true);
   expect_matches_simulate("kof", false);
+}
+
+// The scalar core (krbms_core_scalar: Eigen's vectorization and the
+// compiler's off, the plain loops of ridge.hpp; the build `make callgrind`
+// counts as the Cortex-M4F proxy) replays the same readings to the same
+// charge up to rounding: its sums run in another order (Eigen's scalar
+// reductions pair terms where the vector code adds them in sequence), so the
+// bits differ, but the command, R and eK stay within a rounding-sized band
+// over the whole K-R charge, refit for refit.
+TEST_F(CoreExample, TheScalarCoreChargesLikeTheSimdCoreUpToRounding) {
+  for (const bool use_float : {false, true}) {
+    SCOPED_TRACE(use_float ? "float" : "double");
+    const auto simd = replay("kr", use_float);
+    const auto scalar = replay("kr", use_float, "", KRBMS_FIRMWARE_EXAMPLE_SCALAR);
+    ASSERT_EQ(simd.size(), scalar.size());
+    ASSERT_GT(simd.size(), 1000u);
+    const double tol = use_float ? 3e-5 : 1e-12;  // A, V (measured: 3.0e-6 and 9.1e-15)
+    double worst = 0;
+    int refits = 0, differ = 0;
+    for (std::size_t n = 0; n < simd.size(); ++n) {
+      for (const int col : {2, 4, 5}) {  // current_A, r_A, ek_V
+        const double d = std::fabs(simd[n][static_cast<std::size_t>(col)] - scalar[n][static_cast<std::size_t>(col)]);
+        worst = std::max(worst, d);
+        differ += d > 0 ? 1 : 0;
+      }
+      ASSERT_EQ(simd[n][7], scalar[n][7]) << "flags of step " << n;
+      refits += (static_cast<unsigned>(simd[n][7]) & 16u) ? 1 : 0;
+    }
+    EXPECT_LE(worst, tol);
+    EXPECT_GT(refits, 100);
+    std::printf("scalar vs SIMD core, %s: largest difference %.3g, %d values differ\n", use_float ? "float" : "double",
+                worst, differ);
+  }
 }
 
 /// S3 with one field of the scenario schema changed: a value inside the

@@ -297,7 +297,9 @@ class KrController final : public Controller<S> {
   /// entry in vectors, fully unrolled (pairs of rows for double, four rows a
   /// vector for float).
   void add_outer(const Hidden& h, const Hidden& o) noexcept {
+#if !defined(EIGEN_DONT_VECTORIZE)  // the scalar build's plain loop needs no alignment
     static_assert(alignof(decltype(gram_)) >= 16, "aligned storage");
+#endif
     packed_rank2_update<S, kN>(gram_.data(), h.data(), o.data());
   }
 
