@@ -297,7 +297,9 @@ Json machine_json(bool quick) {
 #endif
           {"date", utc_now()},
           {"loadavg_before", load_average()},
-          {"quick", quick}};
+          {"quick", quick},
+          // the K-R kernels the C++ controllers run (krbms/base/simd.hpp; KRBMS_NO_AVX=1 forces sse2)
+          {"simd", simd::avx() ? "avx" : "sse2"}};
 }
 
 /// Per-method timings, keyed by method name (the JSON objects of the same names).
@@ -462,9 +464,10 @@ Json bench_targets(const Json& j, const MethodTimings& m) {
 void print_bench(const Json& j, const MethodTimings& m, const BenchOptions& opt, double overhead) {
   const auto& mc = j["machine"];
   const auto grid_trials = j["grid_trials_measured"].get<std::uint64_t>();
-  std::printf("krbms bench%s: %s, %u logical CPUs, %s, %s; load %s -> %s\n", opt.quick ? " --quick" : "",
+  std::printf("krbms bench%s: %s, %u logical CPUs, %s, %s kernels, %s; load %s -> %s\n", opt.quick ? " --quick" : "",
               mc["cpu"].get<std::string>().c_str(), mc["logical_cpus"].get<unsigned>(),
               mc.contains("compiler") ? mc["compiler"].get<std::string>().c_str() : "unknown compiler",
+              mc["simd"].get<std::string>().c_str(),
               mc["date"].get<std::string>().c_str(), mc["loadavg_before"].get<std::string>().c_str(),
               j["loadavg_after"].get<std::string>().c_str());
   std::printf("stream: %s; clock overhead %.0f ns subtracted from single-step samples\n",
