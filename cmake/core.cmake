@@ -59,8 +59,8 @@ krbms_add_firmware_example(krbms_firmware_example krbms_core)
 # `make callgrind` from this build are the closer proxy for a scalar FPU such
 # as the Cortex-M4F's. Part of the default build, so that `make test`
 # compiles it (a static_assert it could not meet once went unnoticed while it
-# was built on demand only), and run by a test (FirmwareScalar in
-# tests/CMakeLists.txt).
+# was built on demand only), and run by a test
+# (CoreExample.TheScalarCoreChargesLikeTheSimdCoreUpToRounding).
 krbms_add_core_library(krbms_core_scalar -fno-tree-vectorize -fno-tree-slp-vectorize)
 target_compile_definitions(krbms_core_scalar PRIVATE EIGEN_DONT_VECTORIZE)
 krbms_add_firmware_example(krbms_firmware_example_scalar krbms_core_scalar)

@@ -6,8 +6,9 @@
 // the OS support AVX. Both forms do the same IEEE operations on every entry
 // in the same order -- only more lanes at a time; AVX alone has no fused
 // multiply-add (that is FMA, never enabled here), and reductions keep their
-// order -- so the results are bit-identical whichever runs (tested: every
-// K-R charge with AVX on and off). Set KRBMS_NO_AVX=1 in the environment to
+// order -- so the results are bit-identical whichever runs (tested: the
+// kernels against the plain loop and Eigen, and whole K-R charges traced with
+// AVX on and off). Set KRBMS_NO_AVX=1 in the environment to
 // force the baseline form (the check a user can run: the outputs must not
 // change).
 #pragma once
