@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "krbms/base/simd.hpp"
 #include "krbms/sim/methods.hpp"
 #include "krbms/sim/scenario.hpp"
 #include "krbms/sim/builtin_cells.hpp"
@@ -437,6 +438,28 @@ TEST_F(CliTest, BenchJsonTimesEveryMethodWithOrderedPercentiles) {
   EXPECT_GT(j["grid_peak_kb"]["trials_5"].get<double>(), 1000.0);
   EXPECT_GT(j["grid_peak_kb"]["trials_50"].get<double>(), 1000.0);
   EXPECT_GE(j["grid_peak_kb_per_1000_charges"].get<double>(), 0.0);
+  // Which K-R kernels ran (krbms/base/simd.hpp), and with AVX the K-R family timed again without it.
+  const std::string simd = j["machine"]["simd"].get<std::string>();
+  ASSERT_TRUE(simd == "avx" || simd == "sse2") << simd;
+  EXPECT_EQ(simd == "avx", krbms::simd::avx());
+  if (simd == "avx") {
+    for (const char* m : {"kr", "kr_linear", "kr_gated"}) {
+      EXPECT_GT(j["step_sse2_ns"][m].get<double>(), 0.0) << m;
+      EXPECT_GT(j["step_sse2_f32_ns"][m].get<double>(), 0.0) << m;
+    }
+    EXPECT_FALSE(j["step_sse2_ns"].contains("kad"));  // no AVX kernels there
+  } else {
+    EXPECT_TRUE(j["step_sse2_ns"].empty());
+  }
+}
+
+// KRBMS_NO_AVX=1 makes the run use the SSE2 kernels (and say so).
+TEST_F(CliTest, BenchSaysItRanTheSse2KernelsWhenAvxIsTurnedOff) {
+  const Run r = shell("KRBMS_NO_AVX=1 " + quote(KRBMS_CLI) + " bench --quick --json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const json j = json::parse(r.out);
+  EXPECT_EQ(j["machine"]["simd"].get<std::string>(), "sse2");
+  EXPECT_TRUE(j["step_sse2_ns"].empty());
 }
 #else
 // The sanitized build of `make test` leaves `krbms bench` out (cmake/core.cmake):

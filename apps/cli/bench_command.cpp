@@ -305,6 +305,9 @@ Json machine_json(bool quick) {
 /// Per-method timings, keyed by method name (the JSON objects of the same names).
 struct MethodTimings {
   Json step_ns, p50, p99, p999, pmax, f32_ns, f32_p99, f32_p999, capi, capi_f32, state, state_f32, charge, sim_step;
+  /// The K-R family's steps again with the AVX kernels off (simd.hpp), in the
+  /// same run: what the run-time choice is worth (empty without AVX).
+  Json sse2_ns, sse2_f32_ns;
   std::vector<std::string> skipped;
 };
 
@@ -327,6 +330,12 @@ MethodTimings time_methods(const SimRequest& base, const Replay& rp, const std::
       m.f32_ns[info.name] = f.mean_ns;
       m.f32_p99[info.name] = f.p99_ns;
       m.f32_p999[info.name] = f.p999_ns;
+      if (simd::avx() && info.name.rfind("kr", 0) == 0) {
+        simd::set_avx(false);
+        m.sse2_ns[info.name] = time_steps<double>(req, rp.readings, n.step, 0, overhead).mean_ns;
+        m.sse2_f32_ns[info.name] = time_steps<float>(req, rp.readings, n.step, 0, overhead).mean_ns;
+        simd::set_avx(true);
+      }
       std::vector<double> ch;
       double steps = 1;
       for (int r = 0; r < n.charge; ++r) {
@@ -482,6 +491,12 @@ void print_bench(const Json& j, const MethodTimings& m, const BenchOptions& opt,
                 get(m.f32_p99), get(m.capi), get(m.capi_f32), get(m.state), get(m.state_f32), get(m.charge),
                 get(m.sim_step));
   }
+  if (!m.sse2_ns.empty()) {
+    std::printf("\nthe same steps with the AVX kernels off (SSE2; mean ns, double / float):");
+    for (const auto& [k, v] : m.sse2_ns.items())
+      std::printf(" %s %.0f / %.0f", k.c_str(), v.get<double>(), m.sse2_f32_ns[k].get<double>());
+    std::printf("\n");
+  }
   std::printf("\nridge refit [us]        sliding stats (median, p99)   from-scratch window fit\n");
   for (const char* k : {"kr_full_f64", "kr_full_f32", "kr_linear_f64", "kr_linear_f32"})
     std::printf("  %-20s %10.3f %10.3f %18.3f\n", k, j["refit_us"][k].get<double>(), j["refit_p99_us"][k].get<double>(),
@@ -536,6 +551,8 @@ int run_bench(const BenchOptions& opt) {
   j["step_p999_ns"] = m.p999;
   j["step_max_ns"] = m.pmax;
   j["step_f32_ns"] = m.f32_ns;
+  j["step_sse2_ns"] = m.sse2_ns;
+  j["step_sse2_f32_ns"] = m.sse2_f32_ns;
   j["step_f32_p99_ns"] = m.f32_p99;
   j["step_f32_p999_ns"] = m.f32_p999;
   j["capi_step_ns"] = m.capi;
