@@ -56,17 +56,17 @@ struct PairPacked {
   static constexpr int index(int i, int j) noexcept { return offset(j) + i - start(j); }
 };
 
-/// Two lanes of S as one vector (GCC/Clang vector extension): one SIMD
-/// register on x86-64 and NEON targets, plain scalar pairs elsewhere.
-template <class S>
-struct Lanes2;
-template <>
-struct Lanes2<double> {
-  typedef double type __attribute__((vector_size(2 * sizeof(double))));
+/// kBytes bytes of S as one vector (GCC/Clang vector extension).
+template <class S, int kBytes>
+struct VecOf {
+  typedef S type __attribute__((vector_size(kBytes)));
 };
-template <>
-struct Lanes2<float> {
-  typedef float type __attribute__((vector_size(2 * sizeof(float))));
+
+/// Two lanes of S as one vector: one SIMD register on x86-64 and NEON
+/// targets, plain scalar pairs elsewhere.
+template <class S>
+struct Lanes2 {
+  using type = typename VecOf<S, 2 * static_cast<int>(sizeof(S))>::type;
 };
 
 /// G += h h^T - o o^T on PairPacked<N> storage, entry by entry
@@ -93,30 +93,6 @@ __attribute__((always_inline)) inline void rank2_lanes(S* c, const S* h, const S
 }
 
 #if KRBMS_AVX_DISPATCH
-/// kBytes bytes of S as one vector.
-template <class S, int kBytes>
-struct VecOf;
-template <>
-struct VecOf<double, 32> {
-  typedef double type __attribute__((vector_size(32)));
-};
-template <>
-struct VecOf<double, 16> {
-  typedef double type __attribute__((vector_size(16)));
-};
-template <>
-struct VecOf<float, 32> {
-  typedef float type __attribute__((vector_size(32)));
-};
-template <>
-struct VecOf<float, 16> {
-  typedef float type __attribute__((vector_size(16)));
-};
-template <>
-struct VecOf<float, 8> {
-  typedef float type __attribute__((vector_size(8)));
-};
-
 /// packed_rank2_update in 256-bit vectors (simd.hpp): each column in runs of
 /// four doubles or eight floats from its first stored row, then the rest
 /// (a pair of doubles; four and/or two floats). The same products and sums
@@ -139,7 +115,7 @@ KRBMS_TARGET_AVX void packed_rank2_update_avx(S* g, const S* h, const S* o) noex
         i += 4;
       }
     }
-    if (i < N) rank2_lanes<typename VecOf<S, 2 * static_cast<int>(sizeof(S))>::type>(cj + i, h + i, o + i, hj, oj);  // a pair
+    if (i < N) rank2_lanes<typename Lanes2<S>::type>(cj + i, h + i, o + i, hj, oj);  // a pair
   }
 }
 
@@ -192,7 +168,7 @@ inline void packed_rank2_update(S* g_aligned, const S* h, const S* o) noexcept {
   using V = typename Lanes2<S>::type;
   S* const g = static_cast<S*>(__builtin_assume_aligned(g_aligned, 16));
   if constexpr (sizeof(S) == 4) {
-    typedef S V4 __attribute__((vector_size(4 * sizeof(S))));
+    using V4 = typename VecOf<S, 4 * static_cast<int>(sizeof(S))>::type;
 #pragma GCC unroll 16
     for (int j = 0; j < N; ++j) {
       S* const cj = g + P::offset(j) - P::start(j);  // cj[i] = G(i, j)
