@@ -18,6 +18,7 @@
 #define KRBMS_AVX_DISPATCH 1
 #include <atomic>
 #include <cstdlib>
+#include <cstring>
 #define KRBMS_TARGET_AVX __attribute__((target("avx")))
 #else
 #define KRBMS_AVX_DISPATCH 0
@@ -40,7 +41,8 @@ inline bool avx() noexcept {
   if (s < 0) {
     __builtin_cpu_init();
     const char* off = std::getenv("KRBMS_NO_AVX");
-    s = (__builtin_cpu_supports("avx") && !(off != nullptr && off[0] != '\0' && !(off[0] == '0' && off[1] == '\0'))) ? 1 : 0;
+    const bool forced_off = off != nullptr && off[0] != '\0' && std::strcmp(off, "0") != 0;
+    s = __builtin_cpu_supports("avx") && !forced_off ? 1 : 0;
     avx_state().store(s, std::memory_order_relaxed);
   }
   return s == 1;
