@@ -67,6 +67,86 @@ TEST(Hysteresis, ACellWithoutItIsThePapersTwin) {
   EXPECT_EQ(p.terminal_voltage(x, 1.0), p.ocv(x.soc) + 1.0 * r.r0_ohm + x.v1_volt + x.v2_volt);
 }
 
+TEST(Diffusion, TheModesAreTheRootsOfTanBetaEqualsBeta) {
+  // beta_k in (k pi, (k + 1/2) pi) with tan(beta) = beta; the sum of 1/beta^2
+  // over all roots is 1/10 (the steady surface-minus-mean offset of a sphere
+  // under constant flux, j R / (5 D): Carslaw & Jaeger sec. 9.3), so the
+  // first eight carry a bit less: the tail, with the asymptotic roots
+  // beta_k ~ (k + 1/2) pi - 1 / ((k + 1/2) pi), is 0.01126.
+  double sum = 0.0;
+  for (int k = 0; k < diffusion::kModes; ++k) {
+    const double b = std::sqrt(diffusion::kBeta2[k]);
+    EXPECT_GT(b, (k + 1) * M_PI);
+    EXPECT_LT(b, (k + 1.5) * M_PI);
+    EXPECT_NEAR(std::tan(b), b, 1e-9 * b) << "root " << k + 1;
+    sum += 1.0 / diffusion::kBeta2[k];
+  }
+  double tail = 0.0;
+  for (int k = 9; k < 200000; ++k) {
+    const double b = (k + 0.5) * M_PI - 1.0 / ((k + 0.5) * M_PI);
+    tail += 1.0 / (b * b);
+  }
+  EXPECT_NEAR(sum, 0.1 - tail, 2e-6);
+}
+
+CellParams with_diffusion(double tau_d, double gain) {
+  CellParams c = builtin_cell("RW9");
+  c.diff_tau_s = tau_d;
+  c.diff_gain = gain;
+  c.ea_j_per_mol = 0.0;  // tau_d at every temperature the reference one
+  return c;
+}
+
+TEST(Diffusion, ConstantCurrentSettlesAtTheSteadyOffsetAndARestRelaxesIt) {
+  // Under a constant SOC rate q each mode settles at (2/3) g q tau_d / beta_k^2,
+  // so the surface offset at (2/3) g q tau_d sum_k 1/beta_k^2; at rest each
+  // decays as exp(-t beta_k^2 / tau_d), and the voltage returns to the OCV.
+  const double tau_d = 600.0, g = 0.5, i = 1.0;
+  const TheveninPlant p(with_diffusion(tau_d, g), PlantConditions{});
+  PlantState x = p.initial_state(0.3);
+  for (int n = 0; n < 1200; ++n) p.step(x, i, 1.0);  // 40 tau_1: every mode settled
+  const double q = i / (3600.0 * p.capacity_ah());
+  double sum_inv = 0.0;
+  for (double b2 : diffusion::kBeta2) sum_inv += 1.0 / b2;
+  const double offset = diffusion::surface_offset(x.diff_soc);
+  EXPECT_NEAR(offset, (2.0 / 3.0) * g * q * tau_d * sum_inv, 1e-9 * offset);
+  EXPECT_GT(offset, 0.0);  // charging: the surface is fuller than the mean
+  EXPECT_NEAR(x.diff_volt, p.ocv(x.soc + offset) - p.ocv(x.soc), 1e-12);
+  EXPECT_GT(x.diff_volt, 0.0);
+  const Resistances r = p.resistances(x);
+  EXPECT_NEAR(p.terminal_voltage(x, i), p.ocv(x.soc) + x.diff_volt + i * r.r0_ohm + x.v1_volt + x.v2_volt, 1e-14);
+  // A rest of 300 s: the slowest mode has decayed by exp(-300 beta_1^2 / tau_d).
+  const double d1 = x.diff_soc[0];
+  for (int n = 0; n < 300; ++n) p.step(x, 0.0, 1.0);
+  EXPECT_NEAR(x.diff_soc[0], d1 * std::exp(-300.0 * diffusion::kBeta2[0] / tau_d), 1e-12 * d1);
+  for (int n = 0; n < 3000; ++n) p.step(x, 0.0, 1.0);
+  EXPECT_LT(std::fabs(x.diff_volt), 1e-9);
+}
+
+TEST(Diffusion, ACellWithoutItIsThePapersTwin) {
+  const CellParams c = builtin_cell("RW9");
+  ASSERT_FALSE(c.has_diffusion());
+  const TheveninPlant p(c, PlantConditions{});
+  PlantState x = p.initial_state(0.2);
+  for (int n = 0; n < 500; ++n) p.step(x, n % 2 ? 2.0 : -1.0, 1.0);
+  EXPECT_EQ(x.diff_volt, 0.0);
+  for (double d : x.diff_soc) EXPECT_EQ(d, 0.0);
+}
+
+TEST(Diffusion, TheSurfaceMayLeaveTheTableAndTheOcvContinuesLinearly) {
+  // Near full the surface SOC passes 1: the OCV continues with its last
+  // segment's slope instead of being clamped (which would hide the
+  // overpotential exactly where a charge ends).
+  const CellParams c = with_diffusion(3000.0, 1.0);
+  const OcvTable& t = c.ocv;
+  const std::size_t n = t.soc.size();
+  const double slope = (t.v_volt[n - 1] - t.v_volt[n - 2]) / (t.soc[n - 1] - t.soc[n - 2]);
+  EXPECT_NEAR(diffusion::ocv_extended(t, 1.02), t.v_volt[n - 1] + 0.02 * slope, 1e-12);
+  const double slope0 = (t.v_volt[1] - t.v_volt[0]) / (t.soc[1] - t.soc[0]);
+  EXPECT_NEAR(diffusion::ocv_extended(t, -0.01), t.v_volt[0] - 0.01 * slope0, 1e-12);
+  EXPECT_EQ(diffusion::ocv_extended(t, 0.5), ocv_at(t, 0.5));
+}
+
 CellParams with_soc_tables() {
   CellParams c = builtin_cell("RW9");
   c.rsoc_soc = {0.0, 0.2, 1.0};
@@ -136,8 +216,15 @@ TEST(CellFile, TheNewStructureRoundTripsAndAPaperCellWritesNoneOfIt) {
   EXPECT_NE(text.find("hyst_m_volt"), std::string::npos);
   EXPECT_NE(text.find("rsoc_r2_factor"), std::string::npos);
   EXPECT_TRUE(identical(parse_cell_toml(text, "c.toml"), c));
+  CellParams d = c;
+  d.diff_tau_s = 1800.0;
+  d.diff_gain = 0.4;
+  const std::string with_diffusion = cell_to_toml(d);
+  EXPECT_NE(with_diffusion.find("diff_gain"), std::string::npos);
+  EXPECT_TRUE(identical(parse_cell_toml(with_diffusion, "c.toml"), d));
   const std::string paper = cell_to_toml(builtin_cell("RW9"));
   EXPECT_EQ(paper.find("hyst_"), std::string::npos);
+  EXPECT_EQ(paper.find("diff_"), std::string::npos);
   EXPECT_EQ(paper.find("rsoc_"), std::string::npos);
   // A file with a bad table names the key's line.
   std::string wrong = text;

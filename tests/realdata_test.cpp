@@ -257,15 +257,12 @@ TEST_F(RealDataTest, ValidateDrivesATwinsHysteresisAndSocTablesFromTheBranchItRe
 }
 
 // issue 28: calibrate --fit-steps (the declared-window fit).
-TEST_F(RealDataTest, DeclaredWindowFitRecoversATwinsHysteresis) {
-  // The fit alone (fit_thevenin on windows built here, the truth's OCV): each
-  // random-walk run of a twin whose truth has hysteresis, after a 2-h rest,
-  // simulated as krbms validate does; M, gamma and R0 come back.
-  const double sigma = 0.001;
+/// The fit's windows from a twin whose truth is `truth`: each random-walk run
+/// of three cycles (SOH 1, 0.99, 0.98) after a 6-h rest, 1 mV of voltage noise,
+/// built as krbms validate builds its window (SOC from the rest's last five
+/// voltages, the branch of the last step with current, the ageing factors).
+std::vector<krbms::FitSegment> twin_random_walk_windows(const krbms::CellParams& truth, double sigma) {
   krbms::TwinProtocol p;
-  krbms::CellParams truth = p.cell;
-  truth.hyst_m_volt = 0.015;
-  truth.hyst_gamma = 40.0;
   p.cell = truth;
   p.cycle_soh = {1.0, 0.99, 0.98};
   p.random_walk_steps = 24;
@@ -296,6 +293,17 @@ TEST_F(RealDataTest, DeclaredWindowFitRecoversATwinsHysteresis) {
     if (steps[k].type == 'C') branch = 1;
     else if (steps[k].type == 'D') branch = -1;
   }
+  return segs;
+}
+
+TEST_F(RealDataTest, DeclaredWindowFitRecoversATwinsHysteresis) {
+  // The fit alone (fit_thevenin on windows built here, the truth's OCV): a
+  // twin whose truth has hysteresis; M, gamma and R0 come back.
+  const double sigma = 0.001;
+  krbms::CellParams truth = krbms::TwinProtocol{}.cell;
+  truth.hyst_m_volt = 0.015;
+  truth.hyst_gamma = 40.0;
+  const std::vector<krbms::FitSegment> segs = twin_random_walk_windows(truth, sigma);
   ASSERT_EQ(segs.size(), 3u);
   krbms::FitStructure st;
   st.hysteresis = true;
@@ -314,6 +322,33 @@ TEST_F(RealDataTest, DeclaredWindowFitRecoversATwinsHysteresis) {
   // The same windows without the hysteresis in the model leave the band in the residual.
   const krbms::TheveninFit plain = krbms::fit_thevenin(segs, truth, truth.r0_ohm * 1.3);
   EXPECT_GT(plain.rmse_v, 3 * sigma);
+}
+
+TEST_F(RealDataTest, DeclaredWindowFitRecoversATwinsSolidDiffusion) {
+  // The same with solid diffusion in the truth (tau_d 2000 s, g 0.5: up to
+  // ~40 mV of surface-SOC overpotential in the OCV knee): tau_d, g and R0
+  // come back, and without the modes in the model the residual stays.
+  const double sigma = 0.001;
+  krbms::CellParams truth = krbms::TwinProtocol{}.cell;
+  truth.diff_tau_s = 2000.0;
+  truth.diff_gain = 0.5;
+  const std::vector<krbms::FitSegment> segs = twin_random_walk_windows(truth, sigma);
+  ASSERT_EQ(segs.size(), 3u);
+  krbms::FitStructure st;
+  st.diffusion = true;
+  const krbms::TheveninFit fit = krbms::fit_thevenin(segs, truth, truth.r0_ohm * 1.3, st);
+  ASSERT_TRUE(fit.fitted) << fit.note;
+  const krbms::TheveninFit plain = krbms::fit_thevenin(segs, truth, truth.r0_ohm * 1.3);
+  std::printf("[ declared fit ] RMSE %.3f mV (without diffusion %.3f); tau_d %.0f s (truth 2000), g %.3f (truth 0.5); "
+              "R0 %+.2f %%\n",
+              fit.rmse_v * 1e3, plain.rmse_v * 1e3, fit.diff_tau_s, fit.diff_gain, 100 * (fit.r0_ohm / truth.r0_ohm - 1));
+  EXPECT_LT(fit.rmse_v, 2.5 * sigma);
+  EXPECT_NEAR(std::log(fit.diff_tau_s), std::log(truth.diff_tau_s), std::log(1.3));
+  EXPECT_NEAR(fit.diff_gain, truth.diff_gain, 0.2 * truth.diff_gain);
+  // R0 +3.1 % (measured): the runs start in the OCV knee where validate's SOC
+  // is clamped (the hysteresis test above: the same 2.0 mV RMSE floor).
+  EXPECT_NEAR(fit.r0_ohm, truth.r0_ohm, 0.05 * truth.r0_ohm);
+  EXPECT_GT(plain.rmse_v, 1.5 * fit.rmse_v);
 }
 
 /// A declared window written by the plant itself: a relaxed rest at SOC 0.5,
@@ -447,6 +482,9 @@ TEST_F(RealDataTest, DeclaredStepsAreRefusedWhenTheyDoNotFollowARest) {
   EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-steps 4-").code, 2);
   EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-steps 9-3").code, 2);
   EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-hysteresis").code, 2);
+  const CliRun diffusion_alone = run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-diffusion");
+  EXPECT_EQ(diffusion_alone.code, 2);
+  EXPECT_NE(diffusion_alone.out.find("--fit-diffusion"), std::string::npos) << diffusion_alone.out;
   EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --fit-steps 4-6").code, 3);
   EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --from-step 4 --to-step 6").code, 3);  // the same window
   EXPECT_EQ(run_cli("calibrate " + path + " --out " + file("x.toml") + " --from-step 4").code, 2);

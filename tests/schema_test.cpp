@@ -101,7 +101,7 @@ T mutated(int only = -1) {
 static_assert(sizeof(Scenario) == 288, "Scenario changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(MethodParams<double>) == 496,
               "a method's parameters changed: describe the new field in include/krbms/sim/schema.hpp");
-static_assert(sizeof(CellParams) == 344, "CellParams changed: describe the new field in include/krbms/sim/schema.hpp");
+static_assert(sizeof(CellParams) == 360, "CellParams changed: describe the new field in include/krbms/sim/schema.hpp");
 static_assert(sizeof(SupervisorConfig<double>) == 216,
               "SupervisorConfig changed: describe the new field in include/krbms/sim/schema.hpp");
 #endif
@@ -500,9 +500,9 @@ CellParams mutated_cell(int only = -1) {
 }
 
 TEST(CellSchema, EveryMemberIsDescribedAndChangingAnyOneFieldMakesIdenticalFalse) {
-  // 2 texts + 17 numbers + the four SOC-table arrays + the two OCV arrays.
+  // 2 texts + 19 numbers + the four SOC-table arrays + the two OCV arrays.
   const auto& f = schema::fields<CellParams>();
-  ASSERT_EQ(f.size(), 25u);
+  ASSERT_EQ(f.size(), 27u);
   for (std::size_t a = 0; a < f.size(); ++a)
     for (std::size_t b = a + 1; b < f.size(); ++b) EXPECT_NE(f[a].name, f[b].name);
   const CellParams rw9 = builtin_cell("RW9");

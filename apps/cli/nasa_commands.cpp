@@ -51,6 +51,7 @@ struct NasaCli {
   std::string cal_fit_steps;
   std::size_t cal_from = 0, cal_to = 0;
   bool cal_fit_hyst = false;
+  bool cal_fit_diff = false;
   std::size_t cal_fit_soc_points = 0;
   std::string insp_file;
   bool insp_json = false;
@@ -103,10 +104,12 @@ int run_calibrate(NasaCli& c) {
                               ": needs 2 <= FIRST <= LAST (the step before FIRST is the rest the SOC is read from)");
     opt.fit_windows.emplace_back(c.cal_from, c.cal_to);
   }
-  if ((c.cal_fit_hyst || c.cal_fit_soc_points) && opt.fit_windows.empty() && !opt.fit_random_walk_days)
-    throw krbms::UsageError("--fit-hysteresis and --fit-soc-points need --fit-steps (the windows they are fitted on)");
+  if ((c.cal_fit_hyst || c.cal_fit_diff || c.cal_fit_soc_points) && opt.fit_windows.empty() && !opt.fit_random_walk_days)
+    throw krbms::UsageError(
+        "--fit-hysteresis, --fit-diffusion and --fit-soc-points need --fit-steps (the windows they are fitted on)");
   if (c.cal_fit_soc_points == 1) throw krbms::UsageError("--fit-soc-points: a table needs 2 to 64 points, not 1");
   opt.structure.hysteresis = c.cal_fit_hyst;
+  opt.structure.diffusion = c.cal_fit_diff;
   for (std::size_t k = 0; k < c.cal_fit_soc_points; ++k)
     opt.structure.soc_points.push_back(static_cast<double>(k) / static_cast<double>(c.cal_fit_soc_points - 1));
   opt.limits = c.cal_csv.limits();
@@ -125,6 +128,7 @@ int run_calibrate(NasaCli& c) {
     if (!c.cal_fit_steps.empty()) cmd += " --fit-steps " + c.cal_fit_steps;
     if (c.cal_from) cmd += " --from-step " + std::to_string(c.cal_from) + " --to-step " + std::to_string(c.cal_to);
     if (c.cal_fit_hyst) cmd += " --fit-hysteresis";
+    if (c.cal_fit_diff) cmd += " --fit-diffusion";
     if (c.cal_fit_soc_points) cmd += " --fit-soc-points " + std::to_string(c.cal_fit_soc_points);
     krbms::write_file_atomic(c.cal_cxx, krbms::cell_cxx(krbms::parse_cell_toml(toml, c.cal_out), cmd + " --cxx-out ..."));
   }
@@ -212,6 +216,9 @@ void add_nasa_commands(CLI::App& app) {
   c.calibrate->add_option("--to-step", c.cal_to, "with --from-step: the fit window's last step")->check(CLI::PositiveNumber);
   c.calibrate->add_flag("--fit-hysteresis", c.cal_fit_hyst,
                         "with --fit-steps: fit a one-state hysteresis too (hyst_m_volt, hyst_gamma; default: off)");
+  c.calibrate->add_flag("--fit-diffusion", c.cal_fit_diff,
+                        "with --fit-steps: fit solid diffusion too (diff_tau_s, diff_gain: the OCV read at a surface SOC "
+                        "that lags the mean; default: off)");
   c.calibrate->add_option("--fit-soc-points", c.cal_fit_soc_points,
                           "with --fit-steps: fit R0, R1, R2 as tables at N evenly spaced SOC points (2-64; default 0: none)")
       ->check(CLI::Range(0, 64));

@@ -51,7 +51,8 @@ nlohmann::json declared_json(const CalibrationResult& r) {
   return {{"fitted", d.fitted}, {"solver", d.solver}, {"samples", d.samples}, {"evaluations", d.evaluations},
           {"rmse_mv", d.rmse_v * 1e3}, {"windows", wins}, {"ea_j_per_mol", d.ea_j_per_mol},
           {"uncertainty", uncertainty_json(d)},
-          {"hyst_m_volt", d.hyst_m_volt}, {"hyst_gamma", d.hyst_gamma}, {"rsoc_soc", d.rsoc_soc},
+          {"hyst_m_volt", d.hyst_m_volt}, {"hyst_gamma", d.hyst_gamma},
+          {"diff_tau_s", d.diff_tau_s}, {"diff_gain", d.diff_gain}, {"rsoc_soc", d.rsoc_soc},
           {"rsoc_r0_factor", d.rsoc_r0_factor}, {"rsoc_r1_factor", d.rsoc_r1_factor}, {"rsoc_r2_factor", d.rsoc_r2_factor},
           {"at_t_ref_fresh", {{"r0_ohm", d.r0_ohm}, {"r1_ohm", d.r1_ohm}, {"c1_farad", d.c1_farad},
                               {"r2_ohm", d.r2_ohm}, {"c2_farad", d.c2_farad}}}};

@@ -196,6 +196,8 @@ struct CellWriter {
   void number(const char* n, const T& m, const char* u, schema::Range r, const char* d) {
     // A cell without hysteresis (every paper cell) writes no hyst_* keys: its file is as before.
     if (std::string(n).rfind("hyst_", 0) == 0 && m == 0) return;
+    // Nor a diff_* key at its default (no diffusion: tau 0; gain 1).
+    if ((std::string(n) == "diff_tau_s" && m == 0) || (std::string(n) == "diff_gain" && m == 1)) return;
     w.number(n, m, u, r, d);
   }
   template <class T>

@@ -215,6 +215,8 @@ std::string calibration_summary(const CalibrationResult& r) {
     o << uncertainty_line(d);
     if (d.hyst_m_volt > 0)
       o << "  hysteresis M " << printf_number("%.2f", d.hyst_m_volt * 1e3) << " mV, gamma " << printf_number("%.1f", d.hyst_gamma) << "\n";
+    if (d.diff_tau_s > 0)
+      o << "  diffusion tau_d " << printf_number("%.0f", d.diff_tau_s) << " s at 25 degC, gain " << printf_number("%.3f", d.diff_gain) << "\n";
     if (!d.rsoc_soc.empty()) {
       o << "  SOC tables (R0, R1, R2 factors):";
       for (std::size_t k = 0; k < d.rsoc_soc.size(); ++k)
@@ -329,6 +331,7 @@ std::string cell_cxx(const CellParams& c, const std::string& command) {
       {"soh_min", c.soh_min}, {"soh_max", c.soh_max}};
   for (const auto& [name, v] : fields) o << "c." << name << " = " << num(v) << ";\n";
   if (c.has_hysteresis()) o << "c.hyst_m_volt = " << num(c.hyst_m_volt) << ";\nc.hyst_gamma = " << num(c.hyst_gamma) << ";\n";
+  if (c.has_diffusion()) o << "c.diff_tau_s = " << num(c.diff_tau_s) << ";\nc.diff_gain = " << num(c.diff_gain) << ";\n";
   if (c.has_soc_resistances())
     o << "c.rsoc_soc = " << vec(c.rsoc_soc) << ";\nc.rsoc_r0_factor = " << vec(c.rsoc_r0_factor) << ";\nc.rsoc_r1_factor = "
       << vec(c.rsoc_r1_factor) << ";\nc.rsoc_r2_factor = " << vec(c.rsoc_r2_factor) << ";\n";

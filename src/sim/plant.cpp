@@ -54,6 +54,7 @@ TheveninPlant::TheveninPlant(const CellParams& cell, const PlantConditions& cond
   inv_t_ref_per_k_ = 1.0 / cell_.t_ref_k;
   has_rsoc_ = cell_.has_soc_resistances();
   has_hyst_ = cell_.has_hysteresis();
+  has_diff_ = cell_.has_diffusion();
 }
 
 void TheveninPlant::apply_soc_factors(Resistances& r, double soc) const {

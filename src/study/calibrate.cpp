@@ -1289,6 +1289,8 @@ CellParams Calibrator::State::build_cell(const CalibrationResult& r, double soh_
     c.hyst_m_volt = d.hyst_m_volt;
     ocv_shift_v = r.declared_ocv_shift_v;
     c.hyst_gamma = d.hyst_gamma;
+    c.diff_tau_s = d.diff_tau_s;
+    c.diff_gain = d.diff_gain;
     c.rsoc_soc = d.rsoc_soc;
     c.rsoc_r0_factor = d.rsoc_r0_factor, c.rsoc_r1_factor = d.rsoc_r1_factor, c.rsoc_r2_factor = d.rsoc_r2_factor;
     use_dynamic = true;
@@ -1347,6 +1349,7 @@ std::string Calibrator::State::provenance(const CalibrationResult& r, const File
   }
   if (r.declared.fitted) {
     src << "; R0, R1, C1, R2, C2, Ea" << (opt.structure.hysteresis ? ", hysteresis" : "")
+        << (opt.structure.diffusion ? ", solid diffusion" : "")
         << (opt.structure.soc_points.empty() ? "" : ", SOC tables of R0, R1, R2") << " fitted (" << r.declared.solver
         << ") to the measured voltage of " << r.declared_labels.size() << " declared window(s) (";
     for (std::size_t k = 0; k < r.declared_labels.size(); ++k) src << (k ? "; " : "") << r.declared_labels[k];

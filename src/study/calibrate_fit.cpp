@@ -7,6 +7,7 @@
 #include <Eigen/Dense>
 
 #include "krbms/base/constants.hpp"
+#include "krbms/sim/diffusion.hpp"
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/text.hpp"
 #include "krbms/study/calibrate.hpp"
@@ -326,11 +327,13 @@ struct Model {
   int evals = 0;
   const OcvTable* ocv = nullptr;
   bool hyst = false;
+  bool diff = false;
   double ocv_shift = 0.0;  // mean OCV = table + ocv_shift M (FitStructure::ocv_branch)
   std::vector<double> knots;
   std::size_t ref_knot = 0;
   std::size_t first_hyst() const { return fit_ea ? 6 : 5; }
-  std::size_t first_factor() const { return first_hyst() + (hyst ? 2 : 0); }
+  std::size_t first_diff() const { return first_hyst() + (hyst ? 2 : 0); }
+  std::size_t first_factor() const { return first_diff() + (diff ? 2 : 0); }
   std::size_t size() const { return first_factor() + (knots.empty() ? 0 : 3 * (knots.size() - 1)); }
   double factor(const double* x, std::size_t table, std::size_t k) const {
     if (k == ref_knot) return 1.0;
@@ -343,6 +346,8 @@ struct Model {
     const double r0 = std::exp(x[0]) * scale, r1 = std::exp(x[1]) * scale, r2 = std::exp(x[3]) * scale;
     const double c1 = std::exp(x[2]) / std::exp(x[1]), c2 = std::exp(x[4]) / std::exp(x[3]);
     const double m = hyst ? std::exp(x[first_hyst()]) : 0.0, gamma = hyst ? std::exp(x[first_hyst() + 1]) : 0.0;
+    const double tau_d = diff ? std::exp(x[first_diff()]) : 0.0, gain = diff ? std::exp(x[first_diff() + 1]) : 0.0;
+    double dm[diffusion::kModes] = {};
     const std::size_t nk = knots.size();
     double fac[3][64];
     for (std::size_t t = 0; t < 3 && nk; ++t)
@@ -354,6 +359,7 @@ struct Model {
       const Flat::Seg& sg = f->segs[si];
       if (k == start) {
         v1 = v2 = 0;
+        for (double& d : dm) d = 0;
         hs = sg.branch;
         if (sg.from_rest) soc = soc_from_ocv(*ocv, sg.v_rest - m * hs - m * ocv_shift);
       }
@@ -373,7 +379,8 @@ struct Model {
         f2 = fac[2][lo] + w * (fac[2][lo + 1] - fac[2][lo]);
       }
       const double a = fit_ea ? std::exp(ea_r * (f->d[k] - d_fit)) : f->arr[k], i = f->i[k];
-      const double r = f->v[k] - (ocv_k + m * hs + i * r0 * a * sg.r0_age * f0 + v1 + v2);
+      const double dv = diff ? diffusion::overpotential(*ocv, soc_k, dm) : 0.0;  // as TheveninPlant
+      const double r = f->v[k] - (ocv_k + m * hs + dv + i * r0 * a * sg.r0_age * f0 + v1 + v2);
       seg += f->w[k] * r * r;
       if (res) (*res)[k] = f->w[k] > 0 ? r : 0.0;
       const double h = f->dt[k];
@@ -382,6 +389,7 @@ struct Model {
         const double e1 = std::exp(-h / (R1 * c1)), e2 = std::exp(-h / (R2 * c2));
         v1 = e1 * v1 + (1 - e1) * R1 * f->i_hold[k];
         v2 = e2 * v2 + (1 - e2) * R2 * f->i_hold[k];
+        if (diff) diffusion::step(dm, tau_d * a, gain, f->dq[k] / h, h);
       }
       const double dq = f->dq[k];
       if (hyst && dq != 0.0) {  // as TheveninPlant: h <- e h + (1 - e) sgn(dSOC), e = exp(-gamma |dSOC|)
@@ -447,6 +455,8 @@ std::vector<TheveninFit::Uncertainty> parameter_uncertainty(Model& model, const 
     if (j < 6) return base[j];
     if (model.hyst && j == model.first_hyst()) return "hyst_m [V]";
     if (model.hyst && j == model.first_hyst() + 1) return "hyst_gamma";
+    if (model.diff && j == model.first_diff()) return "diff_tau [s]";
+    if (model.diff && j == model.first_diff() + 1) return "diff_gain";
     const std::size_t q = j - model.first_factor(), per = model.knots.size() - 1;
     std::size_t k = q % per;
     if (k >= model.ref_knot) ++k;
@@ -478,7 +488,7 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
   // its optimum (the structure at its neutral values: factors 1, M = 1 mV), so
   // that the richer model starts in the 2-RC's basin (from the generic start
   // BOBYQA found a 228 mOhm / 50 000 s slow pair on RW26's days instead).
-  const bool staged = structure.hysteresis || !structure.soc_points.empty();
+  const bool staged = structure.hysteresis || structure.diffusion || !structure.soc_points.empty();
   TheveninFit stage1;
   if (staged) {
     stage1 = fit_thevenin(segments, base, r0_guess);
@@ -512,6 +522,7 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
   model.fit_ea = true;
   model.ocv = &base.ocv;
   model.hyst = structure.hysteresis;
+  model.diff = structure.diffusion;
   model.ocv_shift = structure.ocv_branch < 0 ? 1.0 : structure.ocv_branch > 0 ? -1.0 : 0.0;
   if (structure.soc_points.size() == 1 || structure.soc_points.size() > 64)
     throw InputError("dynamic fit: SOC tables need 2 to 64 points, not " + std::to_string(structure.soc_points.size()));
@@ -535,6 +546,12 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
     x.push_back(std::log(0.01)), lbv.push_back(std::log(1e-4)), ubv.push_back(std::log(0.1));
     x.push_back(std::log(20.0)), lbv.push_back(std::log(0.5)), ubv.push_back(std::log(2000.0));
   }
+  if (model.diff) {
+    // tau_d 100 s-10^6 s (graphite and LCO particles: R_p 2-10 um, D 1e-14-1e-13 m^2/s give 40-10^4 s;
+    // Doyle & Newman 1996, Ramadass et al. 2004), g 0.01-100.
+    x.push_back(std::log(3000.0)), lbv.push_back(std::log(100.0)), ubv.push_back(std::log(1e6));
+    x.push_back(std::log(1.0)), lbv.push_back(std::log(0.01)), ubv.push_back(std::log(100.0));
+  }
   const std::size_t n_factors = model.knots.empty() ? 0 : 3 * (model.knots.size() - 1);
   for (std::size_t k = 0; k < n_factors; ++k)
     x.push_back(0.0), lbv.push_back(std::log(0.05)), ubv.push_back(std::log(20.0));  // the schema's factor range
@@ -543,6 +560,7 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
     x[3] = std::log(stage1.r2_ohm_at_temp), x[4] = std::log(stage1.tau2_s_at_temp);
     x[5] = std::log(stage1.ea_j_per_mol / phys::kGasConstant_j_per_mol_k);
     if (model.hyst) x[6] = std::log(1e-3);
+    if (model.diff) x[model.first_diff() + 1] = std::log(0.05);  // near neutral: a small surface lag
   }
   for (std::size_t k = 0; k < x.size(); ++k) x[k] = std::clamp(x[k], lbv[k] + 1e-6, ubv[k] - 1e-6);
   double best = 0.0;
@@ -591,6 +609,10 @@ TheveninFit fit_thevenin(const std::vector<FitSegment>& segments, const CellPara
   if (model.hyst) {
     fit.hyst_m_volt = std::exp(x[model.first_hyst()]);
     fit.hyst_gamma = std::exp(x[model.first_hyst() + 1]);
+  }
+  if (model.diff) {
+    fit.diff_tau_s = std::exp(x[model.first_diff()]) / model.arr_fit;  // at t_ref, as the resistances
+    fit.diff_gain = std::exp(x[model.first_diff() + 1]);
   }
   if (!model.knots.empty()) {
     fit.rsoc_soc = model.knots;

@@ -50,11 +50,16 @@ struct CellParams {
   std::vector<double> rsoc_r0_factor;
   std::vector<double> rsoc_r1_factor;
   std::vector<double> rsoc_r2_factor;
+  /// Solid diffusion (include/krbms/sim/diffusion.hpp): the OCV read at a
+  /// surface SOC that lags the mean through the modes of a spherical particle.
+  double diff_tau_s = 0.0;        ///< diffusion time R_p^2 / D at t_ref [s]; 0: none
+  double diff_gain = 1.0;         ///< g: the modes' gain in the cell's SOC scale (1: an ideal particle)
   OcvTable ocv;
   std::string source;             ///< provenance (citation or calibration file)
 
   bool has_hysteresis() const { return hyst_m_volt > 0.0; }
   bool has_soc_resistances() const { return !rsoc_soc.empty(); }
+  bool has_diffusion() const { return diff_tau_s > 0.0; }
   /// Heat capacity m*cp [J/K].
   double heat_capacity_j_per_k() const { return mass_kg * cp_j_per_kg_k; }
 };

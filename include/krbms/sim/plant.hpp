@@ -9,6 +9,7 @@
 //   R_j x factor_j(SOC)                        tables in SOC (CellParams::rsoc_*)
 //   V_term += V_h,  V_h <- e V_h + (1 - e) M sgn(I),  e = exp(-gamma |I| dt / (3600 Q))
 //                                              one-state hysteresis (Plett 2015, vol. 1, sec. 2.7)
+//   V_term += OCV(SOC + sum_k d_k) - OCV(SOC)   solid diffusion, 8 modes (include/krbms/sim/diffusion.hpp)
 //
 // Following Drake's System/Context split, a TheveninPlant is immutable after
 // construction; the state that changes lives in PlantState, owned by the caller.
@@ -18,6 +19,7 @@
 #include "krbms/base/fmath.hpp"
 #include "krbms/base/rc.hpp"
 #include "krbms/sim/cell.hpp"
+#include "krbms/sim/diffusion.hpp"
 #include "krbms/sim/limits.hpp"
 
 namespace krbms {
@@ -37,6 +39,8 @@ struct PlantState {
   double v2_volt = 0.0;
   double temp_k = paper::kTRef_k;
   double hyst_volt = 0.0;  ///< hysteresis voltage M h in [-M, M] (0 for a cell without hysteresis)
+  double diff_volt = 0.0;  ///< diffusion overpotential OCV(surface SOC) - OCV(SOC) (0 without diffusion)
+  double diff_soc[diffusion::kModes] = {};  ///< the diffusion modes d_k: surface SOC = SOC + sum d_k
 };
 
 /// The factor a resistance grows by at `soh` when it grows by the fraction
@@ -75,8 +79,8 @@ class TheveninPlant {
     return r;
   }
   Resistances resistances(const PlantState& x) const { return resistances(x.temp_k, x.time_s, x.soc); }
-  /// OCV(SOC) plus the hysteresis voltage: the cell's voltage at zero current with relaxed RC pairs.
-  double open_circuit(const PlantState& x) const { return ocv(x.soc) + x.hyst_volt; }
+  /// OCV(SOC) plus the hysteresis and diffusion voltages: the cell's voltage at zero current with relaxed RC pairs.
+  double open_circuit(const PlantState& x) const { return ocv(x.soc) + x.hyst_volt + x.diff_volt; }
 
   double terminal_voltage(const PlantState& x, double current_a) const;
   /// The same with the resistances of state x already computed (a simulator
@@ -87,7 +91,7 @@ class TheveninPlant {
   /// The same with OCV(x.soc) already computed (a simulator needs it three
   /// times per step at two states).
   static double terminal_voltage_at(double ocv_volt, const PlantState& x, double current_a, const Resistances& r) {
-    return ocv_volt + x.hyst_volt + current_a * r.r0_ohm + x.v1_volt + x.v2_volt;
+    return ocv_volt + x.hyst_volt + x.diff_volt + current_a * r.r0_ohm + x.v1_volt + x.v2_volt;
   }
 
   /// Advances the state by dt under constant current (zero-order hold).
@@ -107,6 +111,7 @@ class TheveninPlant {
     const double dsoc = i * dt_s / (phys::kSecondsPerHour * capacity_ah_);
     x.soc += dsoc;
     if (has_hyst_) step_hysteresis(x, dsoc);
+    if (has_diff_) step_diffusion(x, dsoc, dt_s);
     // m cp dT/dt = Q - hA (T - Ta): exact for constant Q over dt.
     const double t_inf = cond_.t_amb_c + phys::kCelsiusToKelvin + q_gen / cell_.ha_w_per_k;
     x.temp_k = t_inf + (x.temp_k - t_inf) * thermal_decay;
@@ -148,9 +153,15 @@ class TheveninPlant {
     const double e = fm::exp(-cell_.hyst_gamma * fm::fabs(dsoc));
     x.hyst_volt = e * x.hyst_volt + (1.0 - e) * (dsoc > 0.0 ? cell_.hyst_m_volt : -cell_.hyst_m_volt);
   }
+  /// The modes over dt (tau_d at the step's starting temperature), then the overpotential at the new SOC.
+  void step_diffusion(PlantState& x, double dsoc, double dt_s) const {
+    if (dt_s > 0.0) diffusion::step(x.diff_soc, cell_.diff_tau_s * arrhenius(x.temp_k), cell_.diff_gain, dsoc / dt_s, dt_s);
+    x.diff_volt = diffusion::overpotential(cell_.ocv, x.soc, x.diff_soc);
+  }
   CellParams cell_;
   bool has_rsoc_ = false;
   bool has_hyst_ = false;
+  bool has_diff_ = false;
   PlantConditions cond_;
   double capacity_ah_;
   double r0_age_;

@@ -209,6 +209,10 @@ void describe_cell(C& c, V& v) {
            "hysteresis: half-width of the band between the charge and discharge OCV (0: none; Plett 2015 vol. 1 sec. 2.7)");
   v.number("hyst_gamma", c.hyst_gamma, "", closed(0.0, 1e4),
            "hysteresis: rate of approach to a branch per unit of SOC moved (exp(-gamma dSOC))");
+  v.number("diff_tau_s", c.diff_tau_s, "s", closed(0.0, 1e6),
+           "solid diffusion: particle diffusion time R_p^2 / D at t_ref (0: none; include/krbms/sim/diffusion.hpp)");
+  v.number("diff_gain", c.diff_gain, "", closed(0.0, 100.0),
+           "solid diffusion: gain of the surface-SOC modes in the cell's SOC scale (1: an ideal particle)");
   v.numbers("rsoc_soc", c.rsoc_soc, "", "SOC-dependent resistances: SOC points, strictly increasing in [0, 1] (empty: none)");
   v.numbers("rsoc_r0_factor", c.rsoc_r0_factor, "", "R0 multiplier at each rsoc_soc point, in [0.05, 20]");
   v.numbers("rsoc_r1_factor", c.rsoc_r1_factor, "", "R1 multiplier at each rsoc_soc point, in [0.05, 20]");

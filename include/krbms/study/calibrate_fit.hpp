@@ -86,6 +86,7 @@ struct FitSegment {
 /// What the dynamic fit identifies beyond R0, R1, tau1, R2, tau2 and Ea (issue 28).
 struct FitStructure {
   bool hysteresis = false;         ///< M and gamma of the one-state hysteresis (CellParams::hyst_*)
+  bool diffusion = false;          ///< tau_d and g of the solid diffusion modes (CellParams::diff_*)
   /// The branch the OCV table was measured on: -1 when it comes from rests
   /// after discharge pulses (the pulse OCV), so that the model's mean OCV is
   /// the table + M (and the calibrated cell's table is shifted by M); 0 when
@@ -128,6 +129,7 @@ struct TheveninFit {
   double residual_rho = 0.0;   ///< lag-1 autocorrelation of the residuals
   // FitStructure's parameters (zero / empty when not fitted):
   double hyst_m_volt = 0.0, hyst_gamma = 0.0;
+  double diff_tau_s = 0.0, diff_gain = 1.0;  ///< tau_d at t_ref (with the fitted Ea), g
   std::vector<double> rsoc_soc, rsoc_r0_factor, rsoc_r1_factor, rsoc_r2_factor;
 };
 
