@@ -133,6 +133,28 @@ TEST(Diffusion, ACellWithoutItIsThePapersTwin) {
   for (double d : x.diff_soc) EXPECT_EQ(d, 0.0);
 }
 
+TEST(Diffusion, ASurfaceFarPastTheMeanStopsTheRunNamingIt) {
+  // tau_d 10^6 s and g 100 (the schema's ends): at 2 A the surface SOC runs
+  // ~0.07 ahead per second; once it passes 2.5 the plant is out of its
+  // physical range (A42) and the error names the surface SOC, not the mean.
+  const TheveninPlant p(with_diffusion(1e6, 100.0), PlantConditions{});
+  PlantState x = p.initial_state(0.2);
+  int n = 0;
+  while (TheveninPlant::physical(x) && n < 3600) p.step(x, 2.0, 1.0), ++n;
+  ASSERT_LT(n, 3600);
+  EXPECT_LT(x.soc, 1.0);  // the mean is still in range
+  try {
+    TheveninPlant::fail_unphysical(x, "test");
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("the surface SOC of the solid diffusion"), std::string::npos) << e.what();
+  }
+  // A paper cell's state has no offset: the check is the SOC's own.
+  PlantState y = TheveninPlant(builtin_cell("RW9"), PlantConditions{}).initial_state(0.5);
+  EXPECT_TRUE(TheveninPlant::physical(y));
+  y.diff_offset = 2.1;
+  EXPECT_FALSE(TheveninPlant::physical(y));
+}
+
 TEST(Diffusion, TheSurfaceMayLeaveTheTableAndTheOcvContinuesLinearly) {
   // Near full the surface SOC passes 1: the OCV continues with its last
   // segment's slope instead of being clamped (which would hide the

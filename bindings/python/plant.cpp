@@ -152,6 +152,10 @@ void bind_plant(py::module_& m) {
       .def_property_readonly("v2_volt", [](const PyPlant& p) { return p.state().v2_volt; }, "slow RC voltage [V]")
       .def_property_readonly("hyst_volt", [](const PyPlant& p) { return p.state().hyst_volt; },
                              "hysteresis voltage M h [V] (0 for a cell without hysteresis)")
+      .def_property_readonly("diff_volt", [](const PyPlant& p) { return p.state().diff_volt; },
+                             "solid-diffusion overpotential OCV(surface SOC) - OCV(SOC) [V] (0 for a cell without it)")
+      .def_property_readonly("surface_soc", [](const PyPlant& p) { return p.state().soc + p.state().diff_offset; },
+                             "the particle's surface SOC (equal to soc for a cell without solid diffusion)")
       .def_property_readonly("temp_k", [](const PyPlant& p) { return p.state().temp_k; }, "true cell temperature [K]")
       .def_property_readonly("temp_c", [](const PyPlant& p) { return p.state().temp_k - krbms::phys::kCelsiusToKelvin; },
                              "true cell temperature [degC]")
@@ -165,9 +169,10 @@ void bind_plant(py::module_& m) {
         d["v1_volt"] = p.state().v1_volt;
         d["v2_volt"] = p.state().v2_volt;
         d["hyst_volt"] = p.state().hyst_volt;
+        d["diff_volt"] = p.state().diff_volt;
         d["temp_k"] = p.state().temp_k;
         return d;
-      }, "The true state as a dict: time_s, soc, v1_volt, v2_volt, hyst_volt, temp_k.")
+      }, "The true state as a dict: time_s, soc, v1_volt, v2_volt, hyst_volt, diff_volt, temp_k.")
       .def_property_readonly("resistances", [](const PyPlant& p) {
         py::dict d;
         d["r0_ohm"] = p.resistances().r0_ohm;

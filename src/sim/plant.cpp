@@ -93,8 +93,14 @@ void TheveninPlant::fail_unphysical(const PlantState& x, const std::string& who)
                      "] degC (above 150 degC a Li-ion cell is in thermal runaway, which the lumped thermal model "
                      "does not have): the heat I^2 R of this current and resistance is more than the cell survives" +
                      why);
-  throw InputError(at + "the RC voltages are not finite (V1 = " + format_value(x.v1_volt) + " V, V2 = " +
-                   format_value(x.v2_volt) + " V)" + why);
+  if (!fm::isfinite(x.v1_volt + x.v2_volt))
+    throw InputError(at + "the RC voltages are not finite (V1 = " + format_value(x.v1_volt) + " V, V2 = " +
+                     format_value(x.v2_volt) + " V)" + why);
+  throw InputError(at + "the surface SOC of the solid diffusion = " + format_value(x.soc + x.diff_offset) +
+                   " (SOC " + format_value(x.soc) + " + the modes' " + format_value(x.diff_offset) + "), outside [" +
+                   format_value(limits::kMinPlantSoc) + ", " + format_value(limits::kMaxPlantSoc) +
+                   "]: the particle's surface would be emptied or filled far past its mean (diff_tau_s x diff_gain "
+                   "too large for this current)" + why);
 }
 
 PlantState TheveninPlant::initial_state(double soc) const {

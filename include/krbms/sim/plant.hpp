@@ -40,7 +40,8 @@ struct PlantState {
   double temp_k = paper::kTRef_k;
   double hyst_volt = 0.0;  ///< hysteresis voltage M h in [-M, M] (0 for a cell without hysteresis)
   double diff_volt = 0.0;  ///< diffusion overpotential OCV(surface SOC) - OCV(SOC) (0 without diffusion)
-  double diff_soc[diffusion::kModes] = {};  ///< the diffusion modes d_k: surface SOC = SOC + sum d_k
+  double diff_soc[diffusion::kModes] = {};  ///< the diffusion modes d_k
+  double diff_offset = 0.0;  ///< sum d_k: the surface SOC is soc + diff_offset (0 without diffusion)
 };
 
 /// The factor a resistance grows by at `soh` when it grows by the fraction
@@ -124,15 +125,17 @@ class TheveninPlant {
 
   /// True while x is within the plant's physical range (issue 25,
   /// include/krbms/sim/limits.hpp): SOC in [-1, 2.5], temperature in
-  /// [-60, 150] degC, V1 and V2 finite; NaN anywhere is outside. Every loop
+  /// [-60, 150] degC, V1 and V2 finite, and the surface SOC of a cell with
+  /// solid diffusion (soc + diff_offset) in the same SOC range; NaN anywhere is outside. Every loop
   /// that steps a plant under a current it was given (simulate, a protocol,
   /// Python's Plant.step) asks after each step and stops with
   /// fail_unphysical; nothing is clamped.
   static bool physical(const PlantState& x) {
     constexpr double kMinK = limits::kMinPlantTempC + phys::kCelsiusToKelvin;
     constexpr double kMaxK = limits::kMaxPlantTempC + phys::kCelsiusToKelvin;
+    const double surface = x.soc + x.diff_offset;
     return x.soc >= limits::kMinPlantSoc && x.soc <= limits::kMaxPlantSoc && x.temp_k >= kMinK && x.temp_k <= kMaxK &&
-           fm::isfinite(x.v1_volt + x.v2_volt);
+           fm::isfinite(x.v1_volt + x.v2_volt) && surface >= limits::kMinPlantSoc && surface <= limits::kMaxPlantSoc;
   }
   /// Throws InputError "<who>: the plant left its physical range at t = <time_s> s: <state> = <value> ...",
   /// naming the first state out of range and why the range ends there.
@@ -156,7 +159,8 @@ class TheveninPlant {
   /// The modes over dt (tau_d at the step's starting temperature), then the overpotential at the new SOC.
   void step_diffusion(PlantState& x, double dsoc, double dt_s) const {
     if (dt_s > 0.0) diffusion::step(x.diff_soc, cell_.diff_tau_s * arrhenius(x.temp_k), cell_.diff_gain, dsoc / dt_s, dt_s);
-    x.diff_volt = diffusion::overpotential(cell_.ocv, x.soc, x.diff_soc);
+    x.diff_offset = diffusion::surface_offset(x.diff_soc);
+    x.diff_volt = diffusion::ocv_extended(cell_.ocv, x.soc + x.diff_offset) - diffusion::ocv_extended(cell_.ocv, x.soc);
   }
   CellParams cell_;
   bool has_rsoc_ = false;
