@@ -116,3 +116,23 @@ def test_discharge_lowers_soc_by_the_coulomb_count():
     assert plant.invalid_current_steps == 0
     with pytest.raises(TypeError, match="allow_discharge must be a bool"):
         krbms.Plant("RW9", "S5", allow_discharge=1)
+
+
+def test_solid_diffusion_shows_in_the_plant_state_and_relaxes():
+    # A cell with solid diffusion (docs/assumptions.md A49): charging puts the
+    # surface ahead of the mean, discharging behind it, and the voltage the
+    # plant reports carries OCV(surface) - OCV(mean); a paper cell shows none.
+    cell = krbms.Cell("RW9", diff_tau_s=1200.0, diff_gain=0.5)
+    plant = krbms.Plant(cell, "S1", seed=0, allow_discharge=True)
+    for _ in range(300):
+        plant.step(1.5)
+    assert plant.surface_soc > plant.soc and plant.diff_volt > 0.0
+    assert plant.diff_volt == pytest.approx(cell.ocv(plant.surface_soc) - cell.ocv(plant.soc), rel=1e-9)
+    assert plant.state["diff_volt"] == plant.diff_volt
+    for _ in range(600):
+        plant.step(-1.5)
+    assert plant.surface_soc < plant.soc and plant.diff_volt < 0.0
+    plain = krbms.Plant("RW9", "S1", seed=0)
+    for _ in range(50):
+        plain.step(1.5)
+    assert plain.diff_volt == 0.0 and plain.surface_soc == plain.soc
