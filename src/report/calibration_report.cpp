@@ -216,7 +216,7 @@ std::string calibration_summary(const CalibrationResult& r) {
     if (d.hyst_m_volt > 0)
       o << "  hysteresis M " << printf_number("%.2f", d.hyst_m_volt * 1e3) << " mV, gamma " << printf_number("%.1f", d.hyst_gamma) << "\n";
     if (d.diff_tau_s > 0)
-      o << "  diffusion tau_d " << printf_number("%.0f", d.diff_tau_s) << " s at 25 degC, gain " << printf_number("%.3f", d.diff_gain) << "\n";
+      o << "  diffusion tau_d " << printf_number("%.0f", d.diff_tau_s) << " s at t_ref, gain " << printf_number("%.3f", d.diff_gain) << "\n";
     if (!d.rsoc_soc.empty()) {
       o << "  SOC tables (R0, R1, R2 factors):";
       for (std::size_t k = 0; k < d.rsoc_soc.size(); ++k)

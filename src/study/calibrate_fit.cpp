@@ -379,7 +379,7 @@ struct Model {
         f2 = fac[2][lo] + w * (fac[2][lo + 1] - fac[2][lo]);
       }
       const double a = fit_ea ? std::exp(ea_r * (f->d[k] - d_fit)) : f->arr[k], i = f->i[k];
-      const double dv = diff ? diffusion::overpotential(*ocv, soc_k, dm) : 0.0;  // as TheveninPlant
+      const double dv = diff ? diffusion::overpotential(*ocv, soc_k, diffusion::surface_offset(dm)) : 0.0;  // as TheveninPlant
       const double r = f->v[k] - (ocv_k + m * hs + dv + i * r0 * a * sg.r0_age * f0 + v1 + v2);
       seg += f->w[k] * r * r;
       if (res) (*res)[k] = f->w[k] > 0 ? r : 0.0;

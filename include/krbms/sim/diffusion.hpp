@@ -58,9 +58,9 @@ inline double ocv_extended(const OcvTable& t, double soc) {
   return ocv_at(t, soc);
 }
 
-/// The voltage the modes add: OCV(SOC + sum d_k) - OCV(SOC).
-inline double overpotential(const OcvTable& t, double soc, const double* d) {
-  return ocv_extended(t, soc + surface_offset(d)) - ocv_extended(t, soc);
+/// The voltage the modes add, OCV(SOC + offset) - OCV(SOC), offset = surface_offset(d).
+inline double overpotential(const OcvTable& t, double soc, double offset) {
+  return ocv_extended(t, soc + offset) - ocv_extended(t, soc);
 }
 
 }  // namespace krbms::diffusion

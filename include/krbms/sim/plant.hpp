@@ -160,7 +160,7 @@ class TheveninPlant {
   void step_diffusion(PlantState& x, double dsoc, double dt_s) const {
     if (dt_s > 0.0) diffusion::step(x.diff_soc, cell_.diff_tau_s * arrhenius(x.temp_k), cell_.diff_gain, dsoc / dt_s, dt_s);
     x.diff_offset = diffusion::surface_offset(x.diff_soc);
-    x.diff_volt = diffusion::ocv_extended(cell_.ocv, x.soc + x.diff_offset) - diffusion::ocv_extended(cell_.ocv, x.soc);
+    x.diff_volt = diffusion::overpotential(cell_.ocv, x.soc, x.diff_offset);
   }
   CellParams cell_;
   bool has_rsoc_ = false;
