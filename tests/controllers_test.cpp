@@ -216,8 +216,9 @@ void expect_rank2_update_equals_plain_loop() {
   std::uniform_int_distribution<int> pick(0, 19);
   constexpr int kWin = 60;
   std::vector<std::vector<S>> win(kWin, std::vector<S>(N, S(0)));
-  alignas(16) S g_ref[PairPacked<N>::kSize] = {}, g_vec[PairPacked<N>::kSize] = {};
+  alignas(16) S g_ref[PairPacked<N>::kSize] = {}, g_vec[PairPacked<N>::kSize] = {}, g_fused[PairPacked<N>::kSize] = {};
   alignas(16) S h[N], o[N];
+  Eigen::Matrix<S, N, 1> b_ref = Eigen::Matrix<S, N, 1>::Zero(), b_vec = Eigen::Matrix<S, N, 1>::Zero();
   for (int t = 0; t < 600; ++t) {
     for (int i = 0; i < N; ++i) {
       double v = std::max(0.0, nd(gen)) * std::pow(10.0, i % 5 - 2);
@@ -233,6 +234,14 @@ void expect_rank2_update_equals_plain_loop() {
     packed_rank2_update_reference<S, N>(g_ref, h, o);
     packed_rank2_update<S, N>(g_vec, h, o);
     ASSERT_EQ(0, std::memcmp(g_ref, g_vec, sizeof g_ref)) << "step " << t;
+    // The update with the right-hand side (KrController::push): the same G,
+    // and b as Eigen's b += h * y - o * y_o, the expression it replaced.
+    const S y = static_cast<S>(nd(gen)), yo = static_cast<S>(t % 7 ? nd(gen) : 0.0);
+    using M = Eigen::Matrix<S, N, 1>;
+    b_ref += Eigen::Map<const M>(h) * y - Eigen::Map<const M>(o) * yo;
+    packed_rank2_update_rhs<S, N>(g_fused, b_vec.data(), h, o, y, yo);
+    ASSERT_EQ(0, std::memcmp(g_ref, g_fused, sizeof g_ref)) << "step " << t;
+    ASSERT_EQ(0, std::memcmp(b_ref.data(), b_vec.data(), sizeof(S) * N)) << "step " << t;
   }
   EXPECT_GT(std::count_if(std::begin(g_ref), std::end(g_ref), [](S v) { return v != S(0); }), PairPacked<N>::kSize / 2);  // a live update
 }

@@ -121,7 +121,9 @@ class KrController final : public Controller<S> {
     // beyond any model mismatch): a sensor glitch of 1e30 V would otherwise
     // swamp the sliding Gram statistics for good.
     const bool usable = within_feature_bound(f);
-    const Hidden h = usable ? phi(f) : Hidden::Zero();
+    Hidden h;
+    if (usable) phi_to(f, h);
+    else h.setZero();
     S r = usable ? h.dot(w2_) : S(0);                                // (iv)
     if (!std::isfinite(static_cast<double>(r))) r = S(0);
     if (r > cfg_.r_max_a || r < -cfg_.r_max_a) {
@@ -212,17 +214,22 @@ class KrController final : public Controller<S> {
   }
 
   Hidden phi(const Features& f) const noexcept {
+    Hidden h;
+    phi_to(f, h);
+    return h;
+  }
+  /// phi(f) written into h (no copy of a returned vector on the step's path).
+  void phi_to(const Features& f, Hidden& h) const noexcept {
     if constexpr (kHead == KrHead::kReservoir) {
 #if KRBMS_AVX_DISPATCH
       if (simd::avx()) {
-        Hidden h;
         reservoir_relu_avx<S, kN, kF>(w_res_.data(), f.data(), h.data());
-        return h;
+        return;
       }
 #endif
-      return w_res_.lazyProduct(f).cwiseMax(S(0));  // coefficient-wise: inlined, no GEMV call
+      h = w_res_.lazyProduct(f).cwiseMax(S(0));  // coefficient-wise: inlined, no GEMV call
     } else {
-      return f;
+      h = f;
     }
   }
 
@@ -305,16 +312,16 @@ class KrController final : public Controller<S> {
 
   void push(const Base& b, const Hidden& h, S y) noexcept {
     const int win = cfg_.window;
+    Hidden h_old;
+    S y_old = S(0);
     if (filled_ == win) {  // the oldest sample leaves the window
-      const Hidden h_old = phi(assemble(base_buf_.row(head_).transpose()));
-      const S y_old = y_buf_[head_];
-      add_outer(h, h_old);
-      rhs_ += h * y - h_old * y_old;
+      phi_to(assemble(base_buf_.row(head_).transpose()), h_old);
+      y_old = y_buf_[head_];
     } else {  // filling: the same arithmetic with a zero sample leaving
-      const Hidden zero = Hidden::Zero();
-      add_outer(h, zero);
-      rhs_ += h * y - zero * S(0);
+      h_old.setZero();
     }
+    // G += h h^T - h_old h_old^T and b += h y - h_old y_old (add_outer's arithmetic).
+    packed_rank2_update_rhs<S, kN>(gram_.data(), rhs_.data(), h.data(), h_old.data(), y, y_old);
     base_buf_.row(head_) = b.transpose();
     y_buf_[head_] = y;
     head_ = (head_ + 1) % win;

@@ -119,6 +119,26 @@ KRBMS_TARGET_AVX void packed_rank2_update_avx(S* g, const S* h, const S* o) noex
   }
 }
 
+/// The same update and b_i = b_i + (h_i y - o_i y_o), the right-hand side's
+/// update with the same loads of h and o (256-bit vectors of b; N a multiple
+/// of the vector's lanes).
+template <class S, int N>
+KRBMS_TARGET_AVX void packed_rank2_update_rhs_avx(S* g, S* b, const S* h, const S* o, S y, S yo) noexcept {
+  using V = typename VecOf<S, 32>::type;
+  constexpr int kL = 32 / static_cast<int>(sizeof(S));
+  static_assert(N % kL == 0, "whole vectors of b");
+  packed_rank2_update_avx<S, N>(g, h, o);
+#pragma GCC unroll 8
+  for (int i = 0; i < N; i += kL) {
+    V bv, hv, ov;
+    std::memcpy(&bv, b + i, sizeof bv);
+    std::memcpy(&hv, h + i, sizeof hv);
+    std::memcpy(&ov, o + i, sizeof ov);
+    bv = bv + (hv * y - ov * yo);
+    std::memcpy(b + i, &bv, sizeof bv);
+  }
+}
+
 /// h = max(W f, 0) for a column-major kR x kC matrix W in 256-bit vectors:
 /// per row ((W(r,0) f_0 + W(r,1) f_1) + ...) + W(r,kC-1) f_{kC-1}, then
 /// (0 > h) ? 0 : h -- the operations, in the order, of Eigen's
@@ -201,6 +221,25 @@ inline void packed_rank2_update(S* g_aligned, const S* h, const S* o) noexcept {
     }
   }
 #endif
+}
+
+/// packed_rank2_update and b += h y - o y_o, entry by entry
+/// b_i = b_i + (h_i y - o_i y_o) (Eigen's b += h * y - o * y_o, tested bit for
+/// bit): with the AVX kernels in one pass over h and o.
+template <class S, int N>
+inline void packed_rank2_update_rhs(S* g_aligned, S* b, const S* h, const S* o, S y, S yo) noexcept {
+#if KRBMS_AVX_DISPATCH
+  if constexpr (N % (32 / static_cast<int>(sizeof(S))) == 0) {
+    if (simd::avx()) {
+      packed_rank2_update_rhs_avx<S, N>(g_aligned, b, h, o, y, yo);
+      return;
+    }
+  }
+#endif
+  packed_rank2_update<S, N>(g_aligned, h, o);
+  using M = Eigen::Matrix<S, N, 1>;
+  Eigen::Map<M> bm(b);
+  bm += Eigen::Map<const M>(h) * y - Eigen::Map<const M>(o) * yo;
 }
 
 /// Both LDL^T solves below refuse a pivot that is not positive and finite.
