@@ -148,19 +148,30 @@ KRBMS_TARGET_AVX void reservoir_relu_avx(const S* w, const S* f, S* h) noexcept 
   using V = typename VecOf<S, 32>::type;
   constexpr int kL = 32 / static_cast<int>(sizeof(S));
   static_assert(kR % kL == 0, "whole vectors of rows");
+  constexpr int kBlocks = kR / kL;
+  // Column by column over all row blocks at once: each f_c broadcast once,
+  // every row's sum still formed in increasing c.
+  V acc[kBlocks];
 #pragma GCC unroll 8
-  for (int r = 0; r < kR; r += kL) {
-    V acc, x;
-    std::memcpy(&acc, w + r, sizeof acc);
-    acc = acc * f[0];
+  for (int b = 0; b < kBlocks; ++b) {
+    std::memcpy(&acc[b], w + b * kL, sizeof(V));
+    acc[b] = acc[b] * f[0];
+  }
 #pragma GCC unroll 16
-    for (int c = 1; c < kC; ++c) {
-      std::memcpy(&x, w + c * kR + r, sizeof x);
-      acc = x * f[c] + acc;
+  for (int c = 1; c < kC; ++c) {
+    const S fc = f[c];
+#pragma GCC unroll 8
+    for (int b = 0; b < kBlocks; ++b) {
+      V x;
+      std::memcpy(&x, w + c * kR + b * kL, sizeof x);
+      acc[b] = x * fc + acc[b];
     }
-    const V zero = {};
-    acc = (zero > acc) ? zero : acc;
-    std::memcpy(h + r, &acc, sizeof acc);
+  }
+  const V zero = {};
+#pragma GCC unroll 8
+  for (int b = 0; b < kBlocks; ++b) {
+    acc[b] = (zero > acc[b]) ? zero : acc[b];
+    std::memcpy(h + b * kL, &acc[b], sizeof(V));
   }
 }
 #endif
