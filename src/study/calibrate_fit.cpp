@@ -364,7 +364,8 @@ struct Model {
         if (sg.from_rest) soc = soc_from_ocv(*ocv, sg.v_rest - m * hs - m * ocv_shift);
       }
       const double soc_k = sg.from_rest ? soc : f->soc[k];
-      const double ocv_k = (sg.from_rest ? ocv_at(*ocv, soc_k) : f->ocv[k]) + m * ocv_shift;
+      const double ocv_table = sg.from_rest ? ocv_at(*ocv, soc_k) : f->ocv[k];  // soc_k in [0, 1]
+      const double ocv_k = ocv_table + m * ocv_shift;
       double f0 = 1.0, f1 = 1.0, f2 = 1.0;
       if (nk) {
         std::size_t lo = 0;
@@ -379,7 +380,7 @@ struct Model {
         f2 = fac[2][lo] + w * (fac[2][lo + 1] - fac[2][lo]);
       }
       const double a = fit_ea ? std::exp(ea_r * (f->d[k] - d_fit)) : f->arr[k], i = f->i[k];
-      const double dv = diff ? diffusion::overpotential(*ocv, soc_k, diffusion::surface_offset(dm)) : 0.0;  // as TheveninPlant
+      const double dv = diff ? diffusion::overpotential(*ocv, soc_k, diffusion::surface_offset(dm), ocv_table) : 0.0;  // as TheveninPlant
       const double r = f->v[k] - (ocv_k + m * hs + dv + i * r0 * a * sg.r0_age * f0 + v1 + v2);
       seg += f->w[k] * r * r;
       if (res) (*res)[k] = f->w[k] > 0 ? r : 0.0;

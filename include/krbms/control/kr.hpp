@@ -276,10 +276,10 @@ class KrController final : public Controller<S> {
   void rebuild_statistics() noexcept {
     gram_.setZero();
     rhs_.setZero();
+    const Hidden zero = Hidden::Zero();
     for (int r = 0; r < filled_; ++r) {
       const Hidden h = phi(assemble(base_buf_.row(r).transpose()));
-      add_outer(h, Hidden::Zero());
-      rhs_ += h * y_buf_[r];
+      update_statistics(h, y_buf_[r], zero, S(0));
     }
   }
 
@@ -299,15 +299,15 @@ class KrController final : public Controller<S> {
   }
   static S logistic(S x) noexcept { return S(1) / (S(1) + std::exp(-x)); }
 
-  /// G += h h^T - o o^T on the stored (lower, pair-packed) part:
-  /// packed_rank2_update, the arithmetic of G(i, j) += h_i h_j - o_i o_j per
-  /// entry in vectors, fully unrolled (pairs of rows for double, four rows a
-  /// vector for float).
-  void add_outer(const Hidden& h, const Hidden& o) noexcept {
+  /// G += h h^T - o o^T on the stored (lower, pair-packed) part and
+  /// b += h y - o y_o: packed_rank2_update_rhs, the arithmetic of
+  /// G(i, j) += h_i h_j - o_i o_j and b_i += h_i y - o_i y_o per entry, in
+  /// vectors (o = 0, y_o = 0 adds h alone: h y - 0 is h y exactly).
+  void update_statistics(const Hidden& h, S y, const Hidden& o, S y_o) noexcept {
 #if !defined(EIGEN_DONT_VECTORIZE)  // the scalar build's plain loop needs no alignment
     static_assert(alignof(decltype(gram_)) >= 16, "aligned storage");
 #endif
-    packed_rank2_update<S, kN>(gram_.data(), h.data(), o.data());
+    packed_rank2_update_rhs<S, kN>(gram_.data(), rhs_.data(), h.data(), o.data(), y, y_o);
   }
 
   void push(const Base& b, const Hidden& h, S y) noexcept {
@@ -320,8 +320,7 @@ class KrController final : public Controller<S> {
     } else {  // filling: the same arithmetic with a zero sample leaving
       h_old.setZero();
     }
-    // G += h h^T - h_old h_old^T and b += h y - h_old y_old (add_outer's arithmetic).
-    packed_rank2_update_rhs<S, kN>(gram_.data(), rhs_.data(), h.data(), h_old.data(), y, y_old);
+    update_statistics(h, y, h_old, y_old);
     base_buf_.row(head_) = b.transpose();
     y_buf_[head_] = y;
     head_ = (head_ + 1) % win;

@@ -92,24 +92,22 @@ __attribute__((always_inline)) inline void rank2_lanes(S* c, const S* h, const S
   std::memcpy(c, &cv, sizeof cv);
 }
 
-#if KRBMS_AVX_DISPATCH
-/// packed_rank2_update in 256-bit vectors (simd.hpp): each column in runs of
-/// four doubles or eight floats from its first stored row, then the rest
-/// (a pair of doubles; four and/or two floats). The same products and sums
-/// per entry as the reference. (An AVX-512 form measured no faster on the
-/// project's VM, whose CPU has AVX-512: 124 against 125 ns a K-R step.)
-template <class S, int N>
-KRBMS_TARGET_AVX void packed_rank2_update_avx(S* g, const S* h, const S* o) noexcept {
+/// The update column by column in vectors of kBytes from each column's first
+/// stored row, then the rest: four floats when kBytes is 32, and a last
+/// pair (column lengths are even). The same products and sums per entry as
+/// the reference.
+template <class S, int N, int kBytes>
+__attribute__((always_inline)) inline void rank2_columns(S* g, const S* h, const S* o) noexcept {
   using P = PairPacked<N>;
-  constexpr int kL = 32 / static_cast<int>(sizeof(S));
+  constexpr int kL = kBytes / static_cast<int>(sizeof(S));
 #pragma GCC unroll 16
   for (int j = 0; j < N; ++j) {
     S* const cj = g + P::offset(j) - P::start(j);  // cj[i] = G(i, j)
     const S hj = h[j], oj = o[j];
     int i = P::start(j);
 #pragma GCC unroll 8
-    for (; i + kL <= N; i += kL) rank2_lanes<typename VecOf<S, 32>::type>(cj + i, h + i, o + i, hj, oj);
-    if constexpr (sizeof(S) == 4) {
+    for (; i + kL <= N; i += kL) rank2_lanes<typename VecOf<S, kBytes>::type>(cj + i, h + i, o + i, hj, oj);
+    if constexpr (kL > 4 && sizeof(S) == 4) {
       if (i + 4 <= N) {
         rank2_lanes<typename VecOf<S, 16>::type>(cj + i, h + i, o + i, hj, oj);
         i += 4;
@@ -117,6 +115,15 @@ KRBMS_TARGET_AVX void packed_rank2_update_avx(S* g, const S* h, const S* o) noex
     }
     if (i < N) rank2_lanes<typename Lanes2<S>::type>(cj + i, h + i, o + i, hj, oj);  // a pair
   }
+}
+
+#if KRBMS_AVX_DISPATCH
+/// packed_rank2_update in 256-bit vectors (simd.hpp): runs of four doubles
+/// or eight floats. (An AVX-512 form measured no faster on the project's VM,
+/// whose CPU has AVX-512: 124 against 125 ns a K-R step.)
+template <class S, int N>
+KRBMS_TARGET_AVX void packed_rank2_update_avx(S* g, const S* h, const S* o) noexcept {
+  rank2_columns<S, N, 32>(g, h, o);
 }
 
 /// The same update and b_i = b_i + (h_i y - o_i y_o), the right-hand side's
@@ -199,16 +206,7 @@ inline void packed_rank2_update(S* g_aligned, const S* h, const S* o) noexcept {
   using V = typename Lanes2<S>::type;
   S* const g = static_cast<S*>(__builtin_assume_aligned(g_aligned, 16));
   if constexpr (sizeof(S) == 4) {
-    using V4 = typename VecOf<S, 4 * static_cast<int>(sizeof(S))>::type;
-#pragma GCC unroll 16
-    for (int j = 0; j < N; ++j) {
-      S* const cj = g + P::offset(j) - P::start(j);  // cj[i] = G(i, j)
-      const S hj = h[j], oj = o[j];
-      int i = P::start(j);
-#pragma GCC unroll 8
-      for (; i + 4 <= N; i += 4) rank2_lanes<V4>(cj + i, h + i, o + i, hj, oj);
-      if (i < N) rank2_lanes<V>(cj + i, h + i, o + i, hj, oj);  // one pair left
-    }
+    rank2_columns<S, N, 16>(g, h, o);  // four floats a vector, then a pair
   } else {
     constexpr int kPairs = N / 2;
     V hv[kPairs], ov[kPairs];

@@ -58,9 +58,14 @@ inline double ocv_extended(const OcvTable& t, double soc) {
   return ocv_at(t, soc);
 }
 
-/// The voltage the modes add, OCV(SOC + offset) - OCV(SOC), offset = surface_offset(d).
+/// The voltage the modes add, OCV(SOC + offset) - OCV(SOC), offset =
+/// surface_offset(d); `ocv_at_soc` is OCV(SOC) when the caller has it
+/// (ocv_at(t, soc) for a SOC in the table, which ocv_extended equals there).
+inline double overpotential(const OcvTable& t, double soc, double offset, double ocv_at_soc) {
+  return ocv_extended(t, soc + offset) - ocv_at_soc;
+}
 inline double overpotential(const OcvTable& t, double soc, double offset) {
-  return ocv_extended(t, soc + offset) - ocv_extended(t, soc);
+  return overpotential(t, soc, offset, ocv_extended(t, soc));
 }
 
 }  // namespace krbms::diffusion
