@@ -105,6 +105,29 @@ class KrController final : public Controller<S> {
   }
 
   StepResult<S> step(const Measurement<S>& m) noexcept override {
+#if KRBMS_AVX_DISPATCH
+    if (simd::avx()) return step_avx(m);
+#endif
+    return step_body(m);
+  }
+
+#if KRBMS_AVX_DISPATCH
+  /// The whole step compiled for AVX (simd.hpp), every call in it inlined
+  /// (flatten) but the refit's: the AVX kernels of the reservoir and the
+  /// window update then sit inside the step instead of behind calls, and f
+  /// and h need not pass through memory to reach them. The same IEEE
+  /// operations in the same order as step_body in the baseline form (no FMA:
+  /// AVX has none; VEX encodings of the same SSE2 operations elsewhere), so
+  /// the same bits (tested: whole charges traced with AVX on and off).
+  /// krbms_bench step_f64/kr: about 5 % faster than the baseline step
+  /// calling the AVX kernels.
+  KRBMS_TARGET_AVX __attribute__((flatten)) StepResult<S> step_avx(const Measurement<S>& m) noexcept {
+    return step_body(m);
+  }
+#endif
+
+  /// The step of the file comment, (i)-(viii).
+  __attribute__((always_inline)) inline StepResult<S> step_body(const Measurement<S>& m) noexcept {
     StepResult<S> out;
     if (!admit_reading(m, counters_, out)) {
       obs_.propagate(S(0));
@@ -165,7 +188,9 @@ class KrController final : public Controller<S> {
   /// with G positive semi-definite (so the rounded statistics have drifted) --
   /// is retried once on statistics rebuilt from the window itself; if that
   /// fails too, the previous weights are kept and a failure is counted.
-  bool refit() noexcept {
+  // noinline: kept out of step_avx's flattening (a tenth of the steps; the
+  // solver is 13 KB of unrolled code, which would sit in the step twice).
+  __attribute__((noinline)) bool refit() noexcept {
     ++counters_.refits;
     if (solve_window()) return true;
     rebuild_statistics();
