@@ -7,7 +7,13 @@ file(GLOB KRBMS_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_tes
 # waited for it.
 list(REMOVE_ITEM KRBMS_TEST_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/controllers_test.cpp)
 list(APPEND KRBMS_TEST_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/controllers_test.cpp)
-add_executable(krbms_tests ${KRBMS_TEST_SOURCES})
+add_executable(krbms_tests ${KRBMS_TEST_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/core_layout.cpp)
+# core_layout.cpp compiles the controllers as the firmware core does (no AVX
+# dispatch, so without the host's cache-line alignment of the K-R state): the
+# sizes the C API reports (core_api_test.cpp). Outside the unity batches,
+# whose other files see the host configuration.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/core_layout.cpp PROPERTIES
+                            SKIP_UNITY_BUILD_INCLUSION ON COMPILE_DEFINITIONS KRBMS_NO_AVX_DISPATCH)
 # Batches of 4, not 6: the test files are the heaviest, and the build ends
 # with whichever batch finishes last (one core idle meanwhile).
 set_target_properties(krbms_tests PROPERTIES UNITY_BUILD ${KRBMS_UNITY} UNITY_BUILD_BATCH_SIZE 4)

@@ -196,11 +196,27 @@ void expect_packed_solve_equals_reference() {
   EXPECT_GT(refused, 10);
 }
 
+/// Runs `body` with the AVX kernels off (the baseline SSE2 forms) and, where
+/// the CPU has AVX, on (krbms/base/simd.hpp); restores the default after.
+template <class F>
+void in_every_simd_mode(F body) {
+  const bool was = simd::avx();
+  for (const bool avx : {false, true}) {
+    if (avx && !simd::avx_supported()) continue;
+    simd::set_avx(avx);
+    SCOPED_TRACE(avx ? "AVX kernels" : "baseline kernels");
+    body();
+  }
+  simd::set_avx(was);
+}
+
 TEST(Ridge, PackedLdltSolveIsBitIdenticalToTheRightLookingReference) {
-  expect_packed_solve_equals_reference<double, 16>();
-  expect_packed_solve_equals_reference<float, 16>();
-  expect_packed_solve_equals_reference<double, 8>();
-  expect_packed_solve_equals_reference<float, 8>();
+  in_every_simd_mode([] {  // the AVX form of double: quads of rows (ridge_solve_packed_avx)
+    expect_packed_solve_equals_reference<double, 16>();
+    expect_packed_solve_equals_reference<float, 16>();
+    expect_packed_solve_equals_reference<double, 8>();
+    expect_packed_solve_equals_reference<float, 8>();
+  });
 }
 
 // The Gram update of the K-R window (KrController::add_outer) in vectors --
@@ -244,20 +260,6 @@ void expect_rank2_update_equals_plain_loop() {
     ASSERT_EQ(0, std::memcmp(b_ref.data(), b_vec.data(), sizeof(S) * N)) << "step " << t;
   }
   EXPECT_GT(std::count_if(std::begin(g_ref), std::end(g_ref), [](S v) { return v != S(0); }), PairPacked<N>::kSize / 2);  // a live update
-}
-
-/// Runs `body` with the AVX kernels off (the baseline SSE2 forms) and, where
-/// the CPU has AVX, on (krbms/base/simd.hpp); restores the default after.
-template <class F>
-void in_every_simd_mode(F body) {
-  const bool was = simd::avx();
-  for (const bool avx : {false, true}) {
-    if (avx && !simd::avx_supported()) continue;
-    simd::set_avx(avx);
-    SCOPED_TRACE(avx ? "AVX kernels" : "baseline kernels");
-    body();
-  }
-  simd::set_avx(was);
 }
 
 TEST(Ridge, PackedRank2UpdateIsBitIdenticalToThePlainLoop) {

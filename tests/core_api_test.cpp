@@ -26,6 +26,7 @@
 #include "krbms/sim/simulate.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 #include "krbms/sim/sensors.hpp"
+#include "core_layout.hpp"
 #include "krbms_core.h"
 #include "test_support.hpp"
 
@@ -484,7 +485,7 @@ TEST(CoreApi, DiagnosticsShowTheLastStepTheWeightsAndTheSize) {
     norm += std::fabs(d.weights[k]);
   }
   EXPECT_GT(norm, 0.0);
-  EXPECT_EQ(d.state_bytes, sizeof(Kr));
+  EXPECT_EQ(d.state_bytes, core_layout::core_sizes().kr);  // the core's own layout (core_layout.hpp)
 
   const krbms_params pl = params<double>(KRBMS_METHOD_KR_LINEAR);
   ASSERT_EQ(krbms_init(&g_h, &pl), KRBMS_OK);
@@ -567,13 +568,24 @@ TEST(CoreApi, GarbageInputsGiveAFiniteCurrentInRangeAndNaNGivesZero) {
 TEST(CoreApi, StateSizesAreTheCppSizesAndFitTheHandles) {
   using KrF = KrController<double, KrHead::kReservoir>;
   using KrL = KrController<double, KrHead::kLinear>;
-  EXPECT_EQ(krbms_state_bytes(KRBMS_METHOD_KR), sizeof(KrF));
-  EXPECT_EQ(krbms_state_bytes(KRBMS_METHOD_KR_GATED), sizeof(KrF));
-  EXPECT_EQ(krbms_state_bytes(KRBMS_METHOD_KR_LINEAR), sizeof(KrL));
+  // K-R as the core compiles it: without the host library's cache-line
+  // alignment (KRBMS_HOT_ALIGN), which adds at most the padding of its
+  // aligned members and never shrinks it.
+  const core_layout::Sizes core = core_layout::core_sizes();
+  EXPECT_EQ(krbms_state_bytes(KRBMS_METHOD_KR), core.kr);
+  EXPECT_EQ(krbms_state_bytes(KRBMS_METHOD_KR_GATED), core.kr);
+  EXPECT_EQ(krbms_state_bytes(KRBMS_METHOD_KR_LINEAR), core.kr_linear);
+  EXPECT_EQ(krbms_state_bytesf(KRBMS_METHOD_KR), core.kr_f32);
+  EXPECT_LE(core.kr_align, alignof(krbms_controller));
+  EXPECT_GE(sizeof(KrF), core.kr);
+  EXPECT_LE(sizeof(KrF), core.kr + 4 * 64);  // four aligned members, each at most a line of padding
+  EXPECT_GE(sizeof(KrL), core.kr_linear);
+#if KRBMS_AVX_DISPATCH
+  EXPECT_EQ(alignof(KrF), 64u);  // the host's K-R state on cache lines
+#endif
   EXPECT_EQ(krbms_state_bytes(KRBMS_METHOD_MPC), sizeof(MpcController<double>));
   EXPECT_EQ(krbms_state_bytes(KRBMS_METHOD_KONLY), sizeof(KOnlyController<double>));
   EXPECT_EQ(krbms_state_bytes(KRBMS_METHOD_KOF), sizeof(KofController<double>));
-  EXPECT_EQ(krbms_state_bytesf(KRBMS_METHOD_KR), sizeof(KrController<float, KrHead::kReservoir>));
   EXPECT_EQ(krbms_state_bytes(static_cast<krbms_method>(KRBMS_METHOD_COUNT)), 0u);
   EXPECT_EQ(sizeof(krbms_controller), static_cast<std::size_t>(KRBMS_CONTROLLER_BYTES));
   EXPECT_EQ(sizeof(krbms_controllerf), static_cast<std::size_t>(KRBMS_CONTROLLERF_BYTES));

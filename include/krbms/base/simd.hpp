@@ -20,8 +20,16 @@
 #include <cstdlib>
 #include <cstring>
 #define KRBMS_TARGET_AVX __attribute__((target("avx")))
+/// The K-R state the AVX kernels stream through (the window's statistics,
+/// the reservoir, the weights) on cache-line boundaries: 32-byte accesses
+/// then split a line only where the packed layout puts them off a 32-byte
+/// boundary, the same few on every run. Without it the split count, and the
+/// step's time, depended on where the heap put the controller (98-131 ns a
+/// step over the four 16-byte offsets of a 64-byte line).
+#define KRBMS_HOT_ALIGN alignas(64)
 #else
 #define KRBMS_AVX_DISPATCH 0
+#define KRBMS_HOT_ALIGN
 #endif
 
 namespace krbms::simd {

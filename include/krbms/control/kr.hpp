@@ -144,7 +144,7 @@ class KrController final : public Controller<S> {
     // beyond any model mismatch): a sensor glitch of 1e30 V would otherwise
     // swamp the sliding Gram statistics for good.
     const bool usable = within_feature_bound(f);
-    Hidden h;
+    KRBMS_HOT_ALIGN Hidden h;
     if (usable) phi_to(f, h);
     else h.setZero();
     S r = usable ? h.dot(w2_) : S(0);                                // (iv)
@@ -239,7 +239,7 @@ class KrController final : public Controller<S> {
   }
 
   Hidden phi(const Features& f) const noexcept {
-    Hidden h;
+    KRBMS_HOT_ALIGN Hidden h;
     phi_to(f, h);
     return h;
   }
@@ -337,7 +337,7 @@ class KrController final : public Controller<S> {
 
   void push(const Base& b, const Hidden& h, S y) noexcept {
     const int win = cfg_.window;
-    Hidden h_old;
+    KRBMS_HOT_ALIGN Hidden h_old;
     S y_old = S(0);
     if (filled_ == win) {  // the oldest sample leaves the window
       phi_to(assemble(base_buf_.row(head_).transpose()), h_old);
@@ -355,11 +355,11 @@ class KrController final : public Controller<S> {
   EcmObserver<S> obs_;
   ChargeContext<S> ctx_;
   KrConfig<S> cfg_;
-  Eigen::Matrix<S, kN, kF> w_res_;
-  Hidden w2_;
+  KRBMS_HOT_ALIGN Eigen::Matrix<S, kN, kF> w_res_;
+  KRBMS_HOT_ALIGN Hidden w2_;
   using Packed = PairPacked<kN>;
-  Eigen::Matrix<S, Packed::kSize, 1> gram_;  // sum phi phi^T over the window, lower part, PairPacked
-  Hidden rhs_;                               // sum phi y over the window
+  KRBMS_HOT_ALIGN Eigen::Matrix<S, Packed::kSize, 1> gram_;  // sum phi phi^T over the window, lower part, PairPacked
+  KRBMS_HOT_ALIGN Hidden rhs_;                               // sum phi y over the window
   WindowMatrix<S, kMaxWindow, kBase> base_buf_;  // unused rows stay zero
   Eigen::Matrix<S, kMaxWindow, 1> y_buf_;
   int head_ = 0, filled_ = 0, since_refit_ = 0;

@@ -105,6 +105,16 @@ __attribute__((always_inline)) inline void rank2_columns(S* g, const S* h, const
     S* const cj = g + P::offset(j) - P::start(j);  // cj[i] = G(i, j)
     const S hj = h[j], oj = o[j];
     int i = P::start(j);
+    if constexpr (kL == 4 && sizeof(S) == 8) {
+      // Quads of doubles on the grid of ridge_solve_packed_avx (rows 4q..4q+3,
+      // a leading pair before the first): the refit that follows loads each
+      // quad and pair as it was stored here, so the loads are forwarded from
+      // the stores instead of waiting for them to reach the cache.
+      if (i % 4 == 2) {
+        rank2_lanes<typename Lanes2<S>::type>(cj + i, h + i, o + i, hj, oj);
+        i += 2;
+      }
+    }
 #pragma GCC unroll 8
     for (; i + kL <= N; i += kL) rank2_lanes<typename VecOf<S, kBytes>::type>(cj + i, h + i, o + i, hj, oj);
     if constexpr (kL > 4 && sizeof(S) == 4) {
@@ -362,11 +372,158 @@ inline void opaque(T& x) noexcept {
 /// j loop is unrolled (the pair count of each column a constant), the k loop
 /// not (a fully unrolled factorization is about 4000 instructions of
 /// straight-line code, front-end bound and slower).
+#if KRBMS_AVX_DISPATCH
+/// ridge_solve_packed below with 256-bit vectors (simd.hpp), for double: each
+/// column's rows in quads (rows 4q..4q+3) from its first stored row where
+/// that starts a quad, else a leading pair and then quads -- half the vector
+/// operations of the pairs. Every entry sees the operations of
+/// ridge_solve_packed, in its order (the k updates in increasing k, the
+/// column just finished last, from registers; z eliminated by column j right
+/// after it), so the result is the same bit for bit (tested against the
+/// right-looking reference in both SIMD modes).
+template <class S, int N>
+KRBMS_TARGET_AVX bool ridge_solve_packed_avx(const S* g_packed, S lambda, const S* b, S* w) noexcept {
+  static_assert(sizeof(S) == 8 && N % 4 == 0, "quads of doubles");
+  using P = PairPacked<N>;
+  using V2 = typename VecOf<S, 16>::type;
+  using V4 = typename VecOf<S, 32>::type;
+  constexpr int kQuads = N / 4;
+  alignas(64) S a_store[P::kSize];  // the finished columns, as in ridge_solve_packed
+  S* a = a_store;
+  opaque(a);
+  static constexpr PackedColumns<N> kCol{};
+  const auto col = [a](int k) noexcept { return a + kCol.at[k]; };
+  // L(i, k) = A(i, k) / d_k as the products A(i, k) (1 / d_k) of the k loop,
+  // each formed once, when column k is finished, instead of once per later
+  // column j: the k loop then broadcasts L(j, k) from memory.
+  alignas(64) S l_store[P::kSize];
+  S* l = l_store;
+  opaque(l);
+  const auto lcol = [l](int k) noexcept { return l + kCol.at[k]; };
+  alignas(64) S z[N];
+  std::memcpy(z, b, sizeof z);
+  S rd[N] = {};          // 1 / d_k
+  V4 prev_q[kQuads] = {};  // column j - 1: its quads
+  V2 prev_lead = {};       // and its leading pair, when it has one
+  S r_prev = S(0);         // 1 / d_{j-1}
+  S e_cur = S(0);          // A(j, j - 1), final
+#pragma GCC unroll 16
+  for (int j = 0; j < N; ++j) {
+    const int r0 = P::start(j);        // the column's first stored row
+    const bool lead = r0 % 4 == 2;     // rows r0, r0 + 1 as a pair, quads after them
+    const int q0 = lead ? (r0 + 2) / 4 : r0 / 4;
+    const S* gj = g_packed + P::offset(j) - r0;  // gj[i] = G(i, j)
+    V2 acc_lead = {};
+    V4 acc[kQuads] = {};
+    if (lead) std::memcpy(&acc_lead, gj + r0, sizeof acc_lead);
+#pragma GCC unroll 4
+    for (int q = q0; q < kQuads; ++q) std::memcpy(&acc[q], gj + 4 * q, sizeof(V4));
+    if (lead) acc_lead[j - r0] += lambda;
+    else acc[j / 4][j % 4] += lambda;
+    int k_end = j - 1;
+    opaque(k_end);  // the k loop stays a loop (ridge_solve_packed)
+#pragma GCC unroll 1
+    for (int k = 0; k < k_end; ++k) {
+      const S* ck = col(k);
+      const S c = lcol(k)[j];  // ck[j] * rd[k]
+      if (lead) {
+        const V2 cv = {c, c};
+        V2 y;
+        std::memcpy(&y, ck + r0, sizeof y);
+        acc_lead = acc_lead - y * cv;
+      }
+      const V4 cv = {c, c, c, c};
+#pragma GCC unroll 4
+      for (int q = q0; q < kQuads; ++q) {
+        V4 y;
+        std::memcpy(&y, ck + 4 * q, sizeof y);
+        acc[q] = acc[q] - y * cv;
+      }
+    }
+    // The pivot chain in scalars: d_j and A(j + 1, j) from the entries before
+    // the last update (the k loop finished them earlier) and e = A(j, j - 1),
+    // the scalar of the previous column -- the operations of the vector lanes
+    // below (a - p c), without a broadcast and a lane extraction on the
+    // chain from one pivot's division to the next.
+    const auto at = [&](int i) noexcept { return lead && i < r0 + 2 ? acc_lead[i - r0] : acc[i / 4][i % 4]; };
+    S d = at(j);
+    S e_next = j + 1 < N ? at(j + 1) : S(0);
+    if (j > 0) {  // k = j - 1 from registers. Column j - 1 starts at r0 (j odd) or
+                  // r0 - 2 (j even); its quads from q0 on are this column's rows.
+      V2 prev_pair = prev_lead;  // column j - 1's rows r0, r0 + 1 when this column has a lead
+      if (lead && !(j & 1)) prev_pair = V2{prev_q[(r0 - 2) / 4][2], prev_q[(r0 - 2) / 4][3]};
+      const S c = e_cur * r_prev;  // e_cur = A(j, j - 1)
+      d = d - e_cur * c;
+      if (j + 1 < N) e_next = e_next - prev_q[(j + 1) / 4][(j + 1) % 4] * c;  // A(j + 1, j - 1)
+      if (lead) {
+        const V2 cv = {c, c};
+        acc_lead = acc_lead - prev_pair * cv;
+      }
+      const V4 cv = {c, c, c, c};
+#pragma GCC unroll 4
+      for (int q = q0; q < kQuads; ++q) acc[q] = acc[q] - prev_q[q] * cv;
+    }
+    e_cur = e_next;
+    S* cj = col(j);
+    if (lead) std::memcpy(cj + r0, &acc_lead, sizeof acc_lead);
+#pragma GCC unroll 4
+    for (int q = q0; q < kQuads; ++q) std::memcpy(cj + 4 * q, &acc[q], sizeof(V4));
+    if (!ldlt_pivot_ok(d)) return false;
+    const S r = S(1) / d;
+    rd[j] = r;
+    r_prev = r;
+    {
+      S* lj = lcol(j);
+      if (lead) {
+        const V2 rv = {r, r};
+        const V2 x = acc_lead * rv;
+        std::memcpy(lj + r0, &x, sizeof x);
+      }
+      const V4 rv = {r, r, r, r};
+#pragma GCC unroll 4
+      for (int q = q0; q < kQuads; ++q) {
+        const V4 x = acc[q] * rv;
+        std::memcpy(lj + 4 * q, &x, sizeof x);
+      }
+    }
+    prev_lead = acc_lead;
+#pragma GCC unroll 4
+    for (int q = q0; q < kQuads; ++q) prev_q[q] = acc[q];
+    const S zj = z[j] * r;  // z[i] -= A(i, j) z[j] / d_j, i > j
+    if (!(j & 1) && j + 1 < N) z[j + 1] -= (lead ? acc_lead[1] : acc[j / 4][1]) * zj;
+    int qz = q0;  // the rows from r0 + 2 on
+    if (!lead && r0 + 2 < N) {  // rows r0 + 2, r0 + 3: the upper half of this column's first quad
+      const V2 zv = {zj, zj};
+      const V2 ah = {acc[q0][2], acc[q0][3]};
+      V2 x;
+      std::memcpy(&x, z + r0 + 2, sizeof x);
+      x = x - ah * zv;
+      std::memcpy(z + r0 + 2, &x, sizeof x);
+      qz = q0 + 1;
+    }
+    const V4 zv = {zj, zj, zj, zj};
+#pragma GCC unroll 4
+    for (int q = qz; q < kQuads; ++q) {
+      V4 x;
+      std::memcpy(&x, z + 4 * q, sizeof x);
+      x = x - acc[q] * zv;
+      std::memcpy(z + 4 * q, &x, sizeof x);
+    }
+  }
+  return ldlt_back_substitute<S, N>(col, z, rd, w);
+}
+#endif
+
 template <class S, int N>
 bool ridge_solve_packed(const S* g_packed, S lambda, const S* b, S* w) noexcept {
 #if defined(EIGEN_DONT_VECTORIZE)  // a scalar build (the Cortex-M4F proxy of docs/firmware.md)
   return ridge_solve_packed_reference<S, N>(g_packed, lambda, b, w);
 #else
+#if KRBMS_AVX_DISPATCH
+  if constexpr (sizeof(S) == 8 && N % 4 == 0) {
+    if (simd::avx()) return ridge_solve_packed_avx<S, N>(g_packed, lambda, b, w);
+  }
+#endif
   using P = PairPacked<N>;
   using V = typename Lanes2<S>::type;
   constexpr int kPairs = N / 2;
