@@ -578,7 +578,7 @@ TEST(CoreApi, StateSizesAreTheCppSizesAndFitTheHandles) {
   EXPECT_EQ(krbms_state_bytesf(KRBMS_METHOD_KR), core.kr_f32);
   EXPECT_LE(core.kr_align, alignof(krbms_controller));
   EXPECT_GE(sizeof(KrF), core.kr);
-  EXPECT_LE(sizeof(KrF), core.kr + 4 * 64);  // four aligned members, each at most a line of padding
+  EXPECT_LE(sizeof(KrF), core.kr + 5 * 64);  // four aligned members and the tail, each under a line of padding
   EXPECT_GE(sizeof(KrL), core.kr_linear);
 #if KRBMS_AVX_DISPATCH
   EXPECT_EQ(alignof(KrF), 64u);  // the host's K-R state on cache lines

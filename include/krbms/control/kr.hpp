@@ -119,8 +119,8 @@ class KrController final : public Controller<S> {
   /// operations in the same order as step_body in the baseline form (no FMA:
   /// AVX has none; VEX encodings of the same SSE2 operations elsewhere), so
   /// the same bits (tested: whole charges traced with AVX on and off).
-  /// krbms_bench step_f64/kr: about 5 % faster than the baseline step
-  /// calling the AVX kernels.
+  /// `krbms bench --quick --cpu 1`: 105-111 ns a K-R step against 117-118
+  /// for the baseline step calling the AVX kernels.
   KRBMS_TARGET_AVX __attribute__((flatten)) StepResult<S> step_avx(const Measurement<S>& m) noexcept {
     return step_body(m);
   }

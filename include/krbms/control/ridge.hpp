@@ -346,32 +346,6 @@ inline void opaque(T& x) noexcept {
 #endif
 }
 
-/// Solves (G + lambda I) w = b, G symmetric positive semi-definite stored as
-/// PairPacked<N>, by the square-root-free Cholesky factorization
-/// G + lambda I = L D L^T without pivoting (Golub & Van Loan, "Matrix
-/// Computations", 4th ed., §4.1-4.2: a symmetric positive definite matrix
-/// needs no pivoting and the factorization is as stable as Cholesky's).
-/// Returns false and leaves `w` untouched when a pivot is not positive and
-/// finite (the matrix is not positive definite to working precision) or the
-/// solution is not finite.
-///
-/// Why not Eigen's LLT here: for 16 x 16 Eigen's dynamic-size panel updates
-/// and blocked triangular solves cost about twice this (krbms bench: refit),
-/// and the refit is on the controller's step path.
-///
-/// Left-looking: column j is loaded once into registers (aligned pairs of
-/// rows, each pair one two-lane vector), receives the updates
-/// A(i, j) -= A(i, k) L(j, k) of every finished column k < j in increasing k,
-/// is stored once, and its pivot's reciprocal is taken; b is eliminated by
-/// column j right after (z <- L^-1 b). Every entry sees the same operations
-/// in the same order as in the right-looking ridge_solve_packed_reference, so
-/// the result is the same bit for bit; what changes is the work around them:
-/// no copy of G, no load or store of the column being updated inside the
-/// k loop, one vector operation per pair (the right-looking loops spent about
-/// half the refit's instructions on loads, stores and loop control). The
-/// j loop is unrolled (the pair count of each column a constant), the k loop
-/// not (a fully unrolled factorization is about 4000 instructions of
-/// straight-line code, front-end bound and slower).
 #if KRBMS_AVX_DISPATCH
 /// ridge_solve_packed below with 256-bit vectors (simd.hpp), for double: each
 /// column's rows in quads (rows 4q..4q+3) from its first stored row where
@@ -514,6 +488,32 @@ KRBMS_TARGET_AVX bool ridge_solve_packed_avx(const S* g_packed, S lambda, const 
 }
 #endif
 
+/// Solves (G + lambda I) w = b, G symmetric positive semi-definite stored as
+/// PairPacked<N>, by the square-root-free Cholesky factorization
+/// G + lambda I = L D L^T without pivoting (Golub & Van Loan, "Matrix
+/// Computations", 4th ed., §4.1-4.2: a symmetric positive definite matrix
+/// needs no pivoting and the factorization is as stable as Cholesky's).
+/// Returns false and leaves `w` untouched when a pivot is not positive and
+/// finite (the matrix is not positive definite to working precision) or the
+/// solution is not finite.
+///
+/// Why not Eigen's LLT here: for 16 x 16 Eigen's dynamic-size panel updates
+/// and blocked triangular solves cost about twice this (krbms bench: refit),
+/// and the refit is on the controller's step path.
+///
+/// Left-looking: column j is loaded once into registers (aligned pairs of
+/// rows, each pair one two-lane vector), receives the updates
+/// A(i, j) -= A(i, k) L(j, k) of every finished column k < j in increasing k,
+/// is stored once, and its pivot's reciprocal is taken; b is eliminated by
+/// column j right after (z <- L^-1 b). Every entry sees the same operations
+/// in the same order as in the right-looking ridge_solve_packed_reference, so
+/// the result is the same bit for bit; what changes is the work around them:
+/// no copy of G, no load or store of the column being updated inside the
+/// k loop, one vector operation per pair (the right-looking loops spent about
+/// half the refit's instructions on loads, stores and loop control). The
+/// j loop is unrolled (the pair count of each column a constant), the k loop
+/// not (a fully unrolled factorization is about 4000 instructions of
+/// straight-line code, front-end bound and slower).
 template <class S, int N>
 bool ridge_solve_packed(const S* g_packed, S lambda, const S* b, S* w) noexcept {
 #if defined(EIGEN_DONT_VECTORIZE)  // a scalar build (the Cortex-M4F proxy of docs/firmware.md)
