@@ -92,6 +92,16 @@ __attribute__((always_inline)) inline void rank2_lanes(S* c, const S* h, const S
   std::memcpy(c, &cv, sizeof cv);
 }
 
+/// p[k] = p[k] - a[k] s[k] for the lanes of one vector (unaligned load and
+/// store): the elimination step of z <- L^-1 b in the LDL^T solves below.
+template <class Vec, class S>
+__attribute__((always_inline)) inline void sub_product_lanes(S* p, const Vec& a, const Vec& s) noexcept {
+  Vec x;
+  std::memcpy(&x, p, sizeof x);
+  x = x - a * s;
+  std::memcpy(p, &x, sizeof x);
+}
+
 /// The update column by column in vectors of kBytes from each column's first
 /// stored row, then the rest: four floats when kBytes is 32, and a last
 /// pair (column lengths are even). The same products and sums per entry as
@@ -469,20 +479,12 @@ KRBMS_TARGET_AVX bool ridge_solve_packed_avx(const S* g_packed, S lambda, const 
     if (!lead && r0 + 2 < N) {  // rows r0 + 2, r0 + 3: the upper half of this column's first quad
       const V2 zv = {zj, zj};
       const V2 ah = {acc[q0][2], acc[q0][3]};
-      V2 x;
-      std::memcpy(&x, z + r0 + 2, sizeof x);
-      x = x - ah * zv;
-      std::memcpy(z + r0 + 2, &x, sizeof x);
+      sub_product_lanes(z + r0 + 2, ah, zv);
       qz = q0 + 1;
     }
     const V4 zv = {zj, zj, zj, zj};
 #pragma GCC unroll 4
-    for (int q = qz; q < kQuads; ++q) {
-      V4 x;
-      std::memcpy(&x, z + 4 * q, sizeof x);
-      x = x - acc[q] * zv;
-      std::memcpy(z + 4 * q, &x, sizeof x);
-    }
+    for (int q = qz; q < kQuads; ++q) sub_product_lanes(z + 4 * q, acc[q], zv);
   }
   return ldlt_back_substitute<S, N>(col, z, rd, w);
 }
@@ -581,12 +583,7 @@ bool ridge_solve_packed(const S* g_packed, S lambda, const S* b, S* w) noexcept 
     if (!(j & 1) && j + 1 < N) z[j + 1] -= acc[j / 2][1] * zj;
     const V zv = {zj, zj};
 #pragma GCC unroll 8
-    for (int p = j / 2 + 1; p < kPairs; ++p) {
-      V x;
-      std::memcpy(&x, z + 2 * p, sizeof x);
-      x = x - acc[p] * zv;
-      std::memcpy(z + 2 * p, &x, sizeof x);
-    }
+    for (int p = j / 2 + 1; p < kPairs; ++p) sub_product_lanes(z + 2 * p, acc[p], zv);
   }
   return ldlt_back_substitute<S, N>(col, z, rd, w);
 #endif
