@@ -296,6 +296,23 @@ std::vector<krbms::FitSegment> twin_random_walk_windows(const krbms::CellParams&
   return segs;
 }
 
+/// The declared-window fit of a structured twin, on twin_random_walk_windows
+/// of it: with the structure `st` in the model and without it (both started
+/// at R0 + 30 %).
+struct StructureFits {
+  std::size_t windows = 0;
+  krbms::TheveninFit fit, plain;
+};
+StructureFits fit_twin_structure(const krbms::CellParams& truth, const krbms::FitStructure& st, double sigma) {
+  const std::vector<krbms::FitSegment> segs = twin_random_walk_windows(truth, sigma);
+  StructureFits out;
+  out.windows = segs.size();
+  if (segs.empty()) return out;
+  out.fit = krbms::fit_thevenin(segs, truth, truth.r0_ohm * 1.3, st);
+  out.plain = krbms::fit_thevenin(segs, truth, truth.r0_ohm * 1.3);
+  return out;
+}
+
 TEST_F(RealDataTest, DeclaredWindowFitRecoversATwinsHysteresis) {
   // The fit alone (fit_thevenin on windows built here, the truth's OCV): a
   // twin whose truth has hysteresis; M, gamma and R0 come back.
@@ -303,11 +320,11 @@ TEST_F(RealDataTest, DeclaredWindowFitRecoversATwinsHysteresis) {
   krbms::CellParams truth = krbms::TwinProtocol{}.cell;
   truth.hyst_m_volt = 0.015;
   truth.hyst_gamma = 40.0;
-  const std::vector<krbms::FitSegment> segs = twin_random_walk_windows(truth, sigma);
-  ASSERT_EQ(segs.size(), 3u);
   krbms::FitStructure st;
   st.hysteresis = true;
-  const krbms::TheveninFit fit = krbms::fit_thevenin(segs, truth, truth.r0_ohm * 1.3, st);
+  const StructureFits fits = fit_twin_structure(truth, st, sigma);
+  ASSERT_EQ(fits.windows, 3u);
+  const krbms::TheveninFit& fit = fits.fit;
   ASSERT_TRUE(fit.fitted) << fit.note;
   std::printf("[ declared fit ] RMSE %.3f mV; M %.2f mV (truth 15), gamma %.1f (truth 40); R0 %+.2f %%, R1 %+.1f %%\n",
               fit.rmse_v * 1e3, fit.hyst_m_volt * 1e3, fit.hyst_gamma, 100 * (fit.r0_ohm / truth.r0_ohm - 1),
@@ -320,8 +337,7 @@ TEST_F(RealDataTest, DeclaredWindowFitRecoversATwinsHysteresis) {
   EXPECT_NEAR(std::log(fit.hyst_gamma), std::log(truth.hyst_gamma), std::log(1.3));
   EXPECT_NEAR(fit.r0_ohm, truth.r0_ohm, 0.03 * truth.r0_ohm);
   // The same windows without the hysteresis in the model leave the band in the residual.
-  const krbms::TheveninFit plain = krbms::fit_thevenin(segs, truth, truth.r0_ohm * 1.3);
-  EXPECT_GT(plain.rmse_v, 3 * sigma);
+  EXPECT_GT(fits.plain.rmse_v, 3 * sigma);
 }
 
 TEST_F(RealDataTest, DeclaredWindowFitRecoversATwinsSolidDiffusion) {
@@ -332,13 +348,13 @@ TEST_F(RealDataTest, DeclaredWindowFitRecoversATwinsSolidDiffusion) {
   krbms::CellParams truth = krbms::TwinProtocol{}.cell;
   truth.diff_tau_s = 2000.0;
   truth.diff_gain = 0.5;
-  const std::vector<krbms::FitSegment> segs = twin_random_walk_windows(truth, sigma);
-  ASSERT_EQ(segs.size(), 3u);
   krbms::FitStructure st;
   st.diffusion = true;
-  const krbms::TheveninFit fit = krbms::fit_thevenin(segs, truth, truth.r0_ohm * 1.3, st);
+  const StructureFits fits = fit_twin_structure(truth, st, sigma);
+  ASSERT_EQ(fits.windows, 3u);
+  const krbms::TheveninFit& fit = fits.fit;
   ASSERT_TRUE(fit.fitted) << fit.note;
-  const krbms::TheveninFit plain = krbms::fit_thevenin(segs, truth, truth.r0_ohm * 1.3);
+  const krbms::TheveninFit& plain = fits.plain;
   std::printf("[ declared fit ] RMSE %.3f mV (without diffusion %.3f); tau_d %.0f s (truth 2000), g %.3f (truth 0.5); "
               "R0 %+.2f %%\n",
               fit.rmse_v * 1e3, plain.rmse_v * 1e3, fit.diff_tau_s, fit.diff_gain, 100 * (fit.r0_ohm / truth.r0_ohm - 1));
