@@ -19,6 +19,7 @@
 // g absorbs it). tau_d follows the cell's Arrhenius law (D falls when cold).
 #pragma once
 #include "krbms/base/fmath.hpp"
+#include "krbms/base/rc.hpp"
 #include "krbms/sim/cell.hpp"
 
 namespace krbms::diffusion {
@@ -37,8 +38,7 @@ inline void step(double* d, double tau_d_s, double gain, double soc_rate_per_s, 
   const double drive = (2.0 / 3.0) * gain * soc_rate_per_s;
   for (int k = 0; k < kModes; ++k) {
     const double tau = tau_d_s / kBeta2[k];
-    const double a = fm::exp(-dt_s / tau);
-    d[k] = a * d[k] + (1.0 - a) * tau * drive;
+    d[k] = rc_step(d[k], fm::exp(-dt_s / tau), tau, drive);  // each mode a first-order lag, as an RC pair
   }
 }
 
