@@ -131,7 +131,8 @@ add_library(krbms_study STATIC
   src/study/calibrate_twin.cpp
   src/study/paper_results.cpp
   src/study/protocol_study.cpp
-  src/study/fit_paper.cpp)
+  src/study/fit_paper.cpp
+  src/study/paper_readings.cpp)
 include(cmake/paper_fit.cmake)
 # NLopt: BOBYQA for the RC fit on measured voltage (study/calibrate_fit) and for krbms fit-paper (study/fit_paper).
 target_link_libraries(krbms_study PUBLIC krbms_sim nlohmann_json::nlohmann_json Boost::headers PRIVATE NLopt::nlopt)

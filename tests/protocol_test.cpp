@@ -5,10 +5,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "krbms/io/toml_io.hpp"
@@ -18,6 +20,7 @@
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/simulate.hpp"
 #include "krbms/study/fit_paper.hpp"
+#include "krbms/study/paper_readings.hpp"
 #include "krbms/study/paper_results.hpp"
 
 #if defined(__SANITIZE_ADDRESS__)
@@ -371,6 +374,178 @@ TEST(Protocol, NoChargeOfTheReproductionEndsAboveTheLimitWhileRising) {
   EXPECT_GE(files, 6);
   EXPECT_GT(runs, 100);
   fs::remove_all(o.out_dir);
+}
+
+// Issue 31: a reading sets the belief of every scenario and, of S1, S3, S5,
+// a fixed window (the stop rule `horizon`); the family is the declared one.
+TEST(Protocol, AReadingSetsTheBeliefAndTheWindowsOfTheNamedScenarios) {
+  PaperReading r;
+  r.belief = BeliefReference::kAgedReference;
+  r.window_s = {3000.0, 0.0, 2100.0};
+  const Scenario s1 = apply_reading(builtin_scenario("S1"), r);
+  EXPECT_EQ(s1.belief, BeliefReference::kAgedReference);
+  EXPECT_EQ(s1.stop, StopRule::kHorizon);
+  EXPECT_EQ(s1.horizon_s, 3000.0);
+  const Scenario s3 = apply_reading(builtin_scenario("S3"), r);  // no window: its own rule
+  EXPECT_EQ(s3.stop, builtin_scenario("S3").stop);
+  EXPECT_EQ(s3.horizon_s, builtin_scenario("S3").horizon_s);
+  EXPECT_EQ(s3.belief, BeliefReference::kAgedReference);
+  EXPECT_EQ(apply_reading(builtin_scenario("S5"), r).horizon_s, 2100.0);
+  Scenario other = builtin_scenario("S5");
+  other.id = "S5-cold";  // not one of the three: the belief only
+  const Scenario o = apply_reading(other, r);
+  EXPECT_EQ(o.stop, other.stop);
+  EXPECT_EQ(o.belief, BeliefReference::kAgedReference);
+  EXPECT_EQ(describe_reading(r), "belief aged_reference; windows S1 3000 s, S3 stop rule, S5 2100 s");
+  const PaperReading p = parse_reading("aged/w3000-0-2100");
+  EXPECT_EQ(p.name, "aged/w3000-0-2100");
+  EXPECT_EQ(p.belief, r.belief);
+  EXPECT_EQ(p.window_s, r.window_s);
+  EXPECT_EQ(parse_reading("true/w0-3800-0").belief, BeliefReference::kTrueCondition);
+  for (const char* bad : {"aged/w3000-0", "aged/w3000-0-2100-5", "old/w1-2-3", "fresh/w10-3800-0", "fresh/w3800-3800-",
+                          "fresh/w3800-3800-99999999", "fresh/w3800--1-0", "aged3000-0-2100"})
+    EXPECT_TRUE(parse_reading(bad).name.empty()) << bad;
+  // The family: 3 beliefs x 6 window sets, unique names; S3 CC-CV's t80 is a
+  // training number exactly where S3 has a fixed window.
+  const std::vector<PaperReading> f = paper_reading_family();
+  ASSERT_EQ(f.size(), 57u);
+  EXPECT_EQ(f.front().name, "fresh/w0-0-0");
+  EXPECT_EQ(f.front().window_s, (std::array<double, 3>{0.0, 0.0, 0.0}));
+  for (std::size_t i = 0; i < f.size(); ++i)
+    for (std::size_t j = i + 1; j < f.size(); ++j) EXPECT_NE(f[i].name, f[j].name);
+  for (const PaperReading& x : f) {
+    std::size_t with_t80 = 0;
+    for (const PaperFitTarget& t : paper_fit_targets("RW9", x)) with_t80 += t.use_t80;
+    EXPECT_EQ(with_t80, x.window_s[1] > 0 ? 6u : 5u) << x.name;
+  }
+}
+
+// Under a fixed S3 window of 3 800 s CC-CV cannot reach 80 %: 0.7 SOC at
+// 0.5 C takes 0.7 x 3600 / 0.5 = 5 040 s, so its t80 is reported as the
+// window, the paper's 3 800 s (A11); the window ends every method's charge.
+TEST(Protocol, AFixedWindowEndsEveryChargeThereAndCapsCccvsT80) {
+  const CellParams cell = builtin_cell("RW9", kLiteratureCellSet);
+  PaperReading r;
+  r.window_s = {0.0, 3800.0, 0.0};
+  const Scenario s3 = apply_reading(builtin_scenario("S3"), r);
+  const RunRecord c = run(cell, s3, "cccv");
+  EXPECT_FALSE(c.reached_80);
+  EXPECT_EQ(c.t80_s, 3800.0);
+  EXPECT_EQ(c.end_s, 3800.0);
+  const RunRecord k = run(cell, s3, "konly");
+  EXPECT_NEAR(k.t80_s, 1680.0, 2.0);  // 0.7 x 3600 / 1.5: at I_max to 80 %
+  EXPECT_EQ(k.end_s, 3800.0);         // and measured to the end of the window
+  EXPECT_NEAR(run(cell, builtin_scenario("S3"), "cccv").t80_s, 5040.0, 5.0);
+}
+
+TEST(Protocol, PaperFitUnderAReadingRecoversKnownValuesAndItsGlobalStageIsDeterministic) {
+  // Round trip as PaperFitRecoversKnownValuesFromItsOwnRows, with the rows
+  // made and fitted under the aged-reference belief and fixed windows.
+  const CellParams base = builtin_cell("RW9", kLiteratureCellSet);
+  std::array<double, kPaperFitParams> truth = paper_fit_values(base);
+  truth[0] *= 0.6;
+  truth[3] *= 2.0;
+  PaperFitOptions opt;
+  opt.trials = 2;
+  opt.max_evaluations = 300;
+  for (const PaperReading& r : paper_reading_family())
+    if (r.name == "aged/w3800-3800-2100") opt.reading = r;
+  ASSERT_EQ(opt.reading.name, "aged/w3800-3800-2100");
+  const std::vector<PaperFitTarget> rows = twin_rows(apply_paper_fit(base, truth), paper_fit_targets("RW9", opt.reading), opt);
+  // The reading changes the rows: the same cell under krbms's reading gives other numbers.
+  PaperFitOptions plain = opt;
+  plain.reading = PaperReading{};
+  const std::vector<PaperFitTarget> other = twin_rows(apply_paper_fit(base, truth), paper_fit_targets("RW9"), plain);
+  EXPECT_GT(std::fabs(other[0].rmse_mv - rows[0].rmse_mv), 5.0);  // S1 CC-CV: to 80 % against a 3 800 s window
+  std::array<double, kPaperFitParams> start = truth;
+  for (int k = 0; k < kPaperFitParams; ++k) start[static_cast<std::size_t>(k)] *= (k % 2 ? 0.7 : 1.3);
+  const PaperFitCell f = fit_cell_to_rows(base, rows, opt, &start);
+  EXPECT_LT(f.cost, 1.0);
+  EXPECT_NEAR(f.value[0] / truth[0], 1.0, 0.15);
+  // A global stage (CRS2, seeded by base_seed) gives the same fit twice, no worse than its start's cost.
+  opt.global_evaluations = 60;
+  opt.max_evaluations = 20;
+  const PaperFitCell g1 = fit_cell_to_rows(base, rows, opt, &start);
+  const PaperFitCell g2 = fit_cell_to_rows(base, rows, opt, &start);
+  EXPECT_EQ(g1.value, g2.value);
+  EXPECT_EQ(g1.cost, g2.cost);
+  EXPECT_GE(g1.evaluations, 60);
+}
+
+TEST(Protocol, PaperReadingsIdentifyEachReadingAndCountItsNumbers) {
+  PaperReadingsOptions opt;
+  opt.cells = {"RW9"};
+  opt.trials = 2;
+  opt.mpc_heldout_trials = 1;
+  opt.fit.trials = 1;
+  opt.fit.max_evaluations = 12;
+  opt.lambda_grid = {1.0, 2.0, 1.0};
+  std::vector<PaperReading> readings = paper_reading_family();
+  readings.resize(2);  // fresh/w0-0-0 (the stop rule), fresh/w0-3800-0 (S3 capped)
+  const auto res = compare_paper_readings(readings, opt);
+  ASSERT_EQ(res.size(), 2u);
+  for (const PaperReadingResult& r : res) {
+    ASSERT_EQ(r.cells.size(), 1u);
+    EXPECT_EQ(r.fit_cost, r.cells[0].cost);
+    EXPECT_TRUE(r.lambda == 10.0 || r.lambda == 100.0) << r.lambda;
+    EXPECT_TRUE(r.mpc.tuned);
+    EXPECT_EQ(r.agreement.numbers.size(), 36u);  // RW9's 12 rows x 3 numbers
+    std::size_t sum = 0;
+    for (const char* m : {"cccv", "mpc", "konly", "kr"}) {
+      const auto c = agreement_of_method(r.agreement, m);
+      EXPECT_EQ(c.second, 9u) << m;
+      sum += c.first;
+    }
+    EXPECT_EQ(sum, r.agreement.within);
+  }
+  // The reading reached the grid: S3 CC-CV's t80 is 5 040 s under the stop rule, the 3 800 s window under w0-3800-0.
+  auto t80 = [](const PaperReadingResult& r) {
+    for (const PaperComparison& c : r.rows)
+      if (c.paper.scenario == "S3" && c.paper.method == "cccv" && c.trials) return c.t80_s.mean;
+    return std::nan("");
+  };
+  EXPECT_NEAR(t80(res[0]), 5040.0, 60.0);
+  EXPECT_EQ(t80(res[1]), 3800.0);
+  const std::string md = paper_readings_md(res, opt);
+  EXPECT_NE(md.find("| fresh/w0-3800-0 | fresh_reference | rule / 3800 / rule |"), std::string::npos) << md;
+  EXPECT_NE(md.find("Table 3 numbers are within tolerance"), std::string::npos) << md;
+  EXPECT_THROW(compare_paper_readings({}, opt), UsageError);
+  opt.cells.clear();
+  EXPECT_THROW(compare_paper_readings(readings, opt), UsageError);
+}
+
+TEST(Protocol, AnUnknownReadingIsRefusedNamingTheChoices) {
+  const std::string cmd = std::string(KRBMS_CLI) + " fit-paper --reading nonsense --out /dev/null 2>&1";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  std::string err;
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, p)) err += buf;
+  const int st = ::pclose(p);
+  EXPECT_NE(WEXITSTATUS(st), 0);
+  EXPECT_NE(err.find("--reading 'nonsense'"), std::string::npos) << err;
+  EXPECT_NE(err.find("aged/w3800-3800-2100"), std::string::npos) << err;
+}
+
+TEST(Protocol, PaperReadingsCommandReproducesARowOfTheCheckedInStudy) {
+#if defined(KRBMS_PROTOCOL_ASAN)
+  GTEST_SKIP() << "a reading's fits and grid take ~8 s in Release; the sanitized build checks the small study";
+#else
+  // docs/paper_readings.md is `krbms paper-readings --trials 20` (57
+  // readings, ~8 min): one reading of it, regenerated, gives its row verbatim.
+  const std::string out = (fs::temp_directory_path() / ("krbms_readings_" + std::to_string(::getpid()) + ".md")).string();
+  const std::string cmd = std::string(KRBMS_CLI) + " paper-readings --readings aged/w3800-3800-2100 --quiet --out " + out +
+                          " > /dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  const std::string got = read_text_file(out), doc = read_text_file(std::string(KRBMS_SOURCE_DIR) + "/docs/paper_readings.md");
+  const std::size_t at = got.find("| aged/w3800-3800-2100 |");
+  ASSERT_NE(at, std::string::npos) << got;
+  const std::string row = got.substr(at, got.find('\n', at) - at + 1);
+  EXPECT_NE(doc.find(row), std::string::npos) << "docs/paper_readings.md no longer has the row\n" << row
+                                              << "regenerate it with krbms paper-readings --out docs/paper_readings.md";
+  EXPECT_EQ(got.substr(0, got.find("\n\n")), doc.substr(0, doc.find("\n\n")));  // the same description
+  fs::remove(out);
+#endif
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <vector>
 
@@ -154,6 +155,41 @@ TEST(Simulate, KrChargesAreBitIdenticalWithTheAvxKernelsOnAndOff) {
       }
   simd::set_avx(was);
   EXPECT_EQ(compared, 16);
+}
+
+// A10: the three places the believed ECM copy can be taken, derived here from
+// the cell's own numbers (spec section 2: Arrhenius with Ea, T_ref; +80 % R0
+// and +50 % R1, R2 at SOH 0.8), then under-estimated by the mismatch.
+TEST(Simulate, TheBeliefIsTakenAtTheFreshTheAgedOrTheTrueCondition) {
+  const CellParams c = builtin_cell("RW9");
+  auto believed = [&](const char* scen, BeliefReference b) {
+    Scenario s = builtin_scenario(scen);
+    s.belief = b;
+    return believed_model(c, s);
+  };
+  const double cold = std::exp(c.ea_j_per_mol / 8.314462618 * (1.0 / (5.0 + 273.15) - 1.0 / c.t_ref_k));
+  for (const char* scen : {"S3", "S5"}) {
+    const Scenario s = builtin_scenario(scen);
+    const double under = 1.0 - s.mismatch;
+    const double age0 = s.soh == 1.0 ? 1.0 : 1.0 + c.r0_growth_at_soh80;
+    const double age_rc = s.soh == 1.0 ? 1.0 : 1.0 + c.rrc_growth_at_soh80;
+    const double temp = s.t_amb_c == 5.0 ? cold : 1.0;
+    ASSERT_TRUE(s.soh == 1.0 || s.soh == 0.8) << scen;
+    const EcmModel<double> f = believed(scen, BeliefReference::kFreshReference);
+    const EcmModel<double> a = believed(scen, BeliefReference::kAgedReference);
+    const EcmModel<double> t = believed(scen, BeliefReference::kTrueCondition);
+    EXPECT_NEAR(f.r0_ohm, c.r0_ohm * under, 1e-15) << scen;
+    EXPECT_NEAR(f.r1_ohm, c.r1_ohm * under, 1e-15) << scen;
+    EXPECT_NEAR(f.q_ah, c.q_fresh_ah, 1e-15) << scen;
+    EXPECT_NEAR(a.r0_ohm, c.r0_ohm * age0 * under, 1e-12) << scen;  // blind to the temperature
+    EXPECT_NEAR(a.r1_ohm, c.r1_ohm * age_rc * under, 1e-12) << scen;
+    EXPECT_NEAR(a.r2_ohm, c.r2_ohm * age_rc * under, 1e-12) << scen;
+    EXPECT_NEAR(a.q_ah, c.q_fresh_ah * s.soh, 1e-12) << scen;
+    EXPECT_NEAR(t.r0_ohm, c.r0_ohm * age0 * temp * under, 1e-9 * c.r0_ohm) << scen;
+    EXPECT_NEAR(t.r2_ohm, c.r2_ohm * age_rc * temp * under, 1e-9 * c.r2_ohm) << scen;
+    EXPECT_EQ(a.c1_farad, c.c1_farad);
+  }
+  EXPECT_GT(cold, 2.0);  // 5 degC: every resistance about doubles
 }
 
 TEST(Simulate, RejectsBadRequests) {

@@ -22,5 +22,6 @@ void add_cell_command(CLI::App& app, Commands& commands);         // cell.cpp
 void add_validate_command(CLI::App& app, Commands& commands);     // validate.cpp (cmake/nasa.cmake)
 void add_protocol_study_command(CLI::App& app, Commands& commands);  // protocol_study.cpp
 void add_fit_paper_command(CLI::App& app, Commands& commands);       // fit_paper.cpp
+void add_paper_readings_command(CLI::App& app, Commands& commands);  // fit_paper.cpp
 
 }  // namespace krbms::cli

@@ -9,6 +9,8 @@
 #include "krbms/io/atomic_file.hpp"
 #include "krbms/io/paper_fit_toml.hpp"
 #include "krbms/jobs/parse.hpp"
+#include "krbms/report/paper_compare.hpp"
+#include "krbms/sim/error.hpp"
 #include "krbms/sim/builtin_cells.hpp"
 
 namespace krbms::cli {
@@ -22,7 +24,23 @@ struct FitPaperOptions {
   unsigned threads = 0;
   bool lambda = false;
   CLI::Option* cell_set_option = nullptr;
+  std::string reading;  // empty: krbms's reading (the paper scenario set as it is)
+  int global_evaluations = 0;
 };
+
+/// A reading of paper_reading_family by name, or BELIEF/wS1-S3-S5 (fresh, aged
+/// or true; windows in s, 0 = the stop rule); UsageError naming the choices.
+PaperReading reading_by_name(const std::string& name) {
+  std::string names;
+  for (const PaperReading& r : paper_reading_family()) {
+    if (r.name == name) return r;
+    names += (names.empty() ? "" : ", ") + r.name;
+  }
+  const PaperReading custom = parse_reading(name);
+  if (!custom.name.empty()) return custom;
+  throw UsageError("--reading '" + name + "': not a reading of krbms paper-readings (" + names +
+                   ") nor BELIEF/wS1-S3-S5 (BELIEF fresh, aged or true; each window 0 (the stop rule) or 60..86400 s)");
+}
 
 /// --fit-lambda: K-R's ridge lambda from the K-R t80 column, on the fitted cells.
 int run_fit_lambda(const FitPaperOptions& o) {
@@ -60,8 +78,15 @@ int run_fit_paper(const FitPaperOptions& o) {
   opt.trials = o.trials;
   opt.threads = o.threads;
   opt.max_evaluations = o.max_evaluations;
+  opt.global_evaluations = o.global_evaluations;
+  if (!o.reading.empty()) opt.reading = reading_by_name(o.reading);
   const PaperFit f = fit_paper(cells, opt, stage_progress(progress_bars(), "paper fit"));
   std::string text = paper_fit_to_toml(f, cells);
+  if (!o.reading.empty()) {  // not krbms's reading: the file says which
+    const std::size_t at = text.find("\ntrials = ");
+    text.insert(at == std::string::npos ? 0 : at + 1, "# under the reading " + opt.reading.name + ": " +
+                                                           describe_reading(opt.reading) + " (krbms fit-paper --reading)\n");
+  }
   if (o.cell_set != kLiteratureCellSet) {  // the start is not the usual one: the file says so
     const std::size_t at = text.find("\ntrials = ");
     text.insert(at == std::string::npos ? 0 : at + 1,
@@ -102,9 +127,64 @@ void add_fit_paper_command(CLI::App& app, Commands& commands) {
       ->check(between(std::uint64_t{1}, std::uint64_t{200}));
   cmd->add_option("--max-evaluations", o->max_evaluations, "BOBYQA's evaluation budget per cell")
       ->check(between(10, 100000));
+  cmd->add_option("--reading", o->reading,
+                  "fit under this reading of the paper's protocol (a name of krbms paper-readings, e.g. aged/w3800-3800-2100; "
+                  "default: the paper scenario set as krbms reads it)");
+  cmd->add_option("--global-evaluations", o->global_evaluations,
+                  "a global stage first: NLopt CRS2 over the bounds with this budget per cell, then BOBYQA (default 0: none)")
+      ->check(between(0, 100000));
   cmd->add_option("--threads", o->threads, "worker threads (0: all cores)");
   add_quiet_flag(cmd);
   commands.push_back({cmd, [o] { return run_fit_paper(*o); }});
+}
+
+namespace {
+
+struct PaperReadingsCliOptions {
+  std::string out, readings;
+  PaperReadingsOptions study;
+};
+
+int run_paper_readings(const PaperReadingsCliOptions& o) {
+  std::vector<PaperReading> readings;
+  if (o.readings.empty()) readings = paper_reading_family();
+  else
+    for (const auto& n : split_list(o.readings)) readings.push_back(reading_by_name(n));
+  const auto results = compare_paper_readings(readings, o.study, stage_progress(progress_bars(), "readings"));
+  const std::string md = paper_readings_md(results, o.study);
+  if (!o.out.empty()) write_file_atomic(o.out, md);
+  std::cout << md;
+  return 0;
+}
+
+}  // namespace
+
+void add_paper_readings_command(CLI::App& app, Commands& commands) {
+  auto o = std::make_shared<PaperReadingsCliOptions>();
+  o->study.fit.trials = 8;
+  o->study.fit.max_evaluations = 300;
+  auto* cmd = app.add_subcommand(
+      "paper-readings",
+      "issue 31: identify the plant, lambda and MPC under each reading of the paper's protocol (belief convention x "
+      "metric windows) and count the Table 3 numbers each reproduces");
+  cmd->add_option("--readings", o->readings, "readings, comma-separated (default: the whole family, 57 readings)");
+  cmd->add_option("--cells", o->study.cells, "built-in cells")->delimiter(',');
+  add_cell_set_option(cmd, o->study.start_cell_set)
+      ->description("the built-in set whose values every plant fit starts from (literature, as data/paper_fit.toml was made)")
+      ->default_str(kLiteratureCellSet);
+  cmd->add_option("--trials", o->study.trials, "evaluation trials per (cell, scenario, method)")
+      ->check(between(std::uint64_t{1}, std::uint64_t{1000}));
+  cmd->add_option("--fit-trials", o->study.fit.trials, "trials per row at every evaluation of the fits (common random numbers)")
+      ->check(between(std::uint64_t{1}, std::uint64_t{200}));
+  cmd->add_option("--fit-evaluations", o->study.fit.max_evaluations, "BOBYQA's budget per cell")->check(between(10, 100000));
+  cmd->add_option("--global-evaluations", o->study.fit.global_evaluations,
+                  "a CRS2 stage before BOBYQA with this budget per cell (default 0: none)")
+      ->check(between(0, 100000));
+  cmd->add_option("--seed", o->study.base_seed, "the evaluation grid's base seed")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--threads", o->study.threads, "worker threads (0: all cores)");
+  cmd->add_option("--out", o->out, "also write the table to this Markdown file");
+  add_quiet_flag(cmd);
+  commands.push_back({cmd, [o] { return run_paper_readings(*o); }});
 }
 
 }  // namespace krbms::cli

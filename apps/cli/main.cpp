@@ -69,6 +69,7 @@ const std::vector<Group>& groups() {
       {add_validate_command, {"validate"}},
       {add_protocol_study_command, {"protocol-study"}},
       {add_fit_paper_command, {"fit-paper"}},
+      {add_paper_readings_command, {"paper-readings"}},
   };
   return g;
 }

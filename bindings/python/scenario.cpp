@@ -48,7 +48,7 @@ void bind_scenario(py::module_& m) {
            "capacity_belief_frac, soc_bias, temp_bias_c, v_sensor_bias_v, i_sensor_bias_a, i_sensor_gain_frac,\n"
            "actuator_gain_frac, noise_known, belief_cell (the mismatch classes of\n"
            "docs/near-oracle.md), belief ('fresh_reference' |\n"
-           "'true_condition'), c_rate_base ('fresh' | 'aged'), each also a read-only attribute (krbms.schema('scenario')).\n"
+           "'aged_reference' | 'true_condition'), c_rate_base ('fresh' | 'aged'), each also a read-only attribute (krbms.schema('scenario')).\n"
            "The older names ambient_c (t_amb_c) and drift (r0_drift_frac) are accepted as keywords.\n"
            "Validated: InputError 'scenario <id>: <field> = <value>: <problem>'.")
       .def_static("from_toml", &krbms::load_scenario_toml, py::arg("path"),

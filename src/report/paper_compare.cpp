@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include "krbms/sim/methods.hpp"
+#include "krbms/sim/schema.hpp"
 
 namespace krbms {
 
@@ -119,6 +120,42 @@ std::string paper_agreement_md(const PaperAgreement& a) {
                      n.fitted ? "fitted" : "predicted", cells, range(plo, phi), range(tlo, thi), miss_reason(n));
   }
   return o;
+}
+
+std::string paper_readings_md(const std::vector<PaperReadingResult>& results, const PaperReadingsOptions& opt) {
+  std::string o = fmt::format(
+      "Each reading identified from scratch (`krbms paper-readings`): the six plant values per cell fitted to the CC-CV "
+      "and K-only rows (BOBYQA{}, {} trials of common random numbers, at most {} evaluations per cell, from the "
+      "{} cells), lambda to the K-R t80 column (10^{:g} to 10^{:g} in {:g}-decade steps), the MPC tuned by the "
+      "paper's rule under the reading's S1; then the main grid, {} trials, base seed {}. Training numbers: CC-CV, "
+      "K-only and K-R's t80; predictions: K-R's OV and RMSE and every MPC number.\n\n"
+      "| reading | belief | windows S1 / S3 / S5 [s] | plant-fit cost | λ | MPC gain, rate [A/s] | CC-CV | K-only | K-R | "
+      "MPC | within, of 144 |\n|---|---|---|---:|---:|---|---:|---:|---:|---:|---:|\n",
+      opt.fit.global_evaluations > 0 ? fmt::format(" after {} evaluations of CRS2", opt.fit.global_evaluations) : "",
+      opt.fit.trials, opt.fit.max_evaluations, opt.start_cell_set, opt.lambda_grid.log10_lo, opt.lambda_grid.log10_hi,
+      opt.lambda_grid.log10_step, opt.trials, opt.base_seed);
+  std::size_t best = 0;
+  for (std::size_t k = 0; k < results.size(); ++k) {
+    const PaperReadingResult& r = results[k];
+    if (r.agreement.within > results[best].agreement.within) best = k;
+    std::string belief, windows;
+    for (const auto& c : schema::kBeliefChoices)
+      if (c.value == r.reading.belief) belief = c.text;
+    for (std::size_t s = 0; s < 3; ++s)
+      windows += (s ? " / " : "") + (r.reading.window_s[s] > 0 ? fmt::format("{:.0f}", r.reading.window_s[s]) : std::string("rule"));
+    auto count = [&](const char* m) {
+      const auto c = agreement_of_method(r.agreement, m);
+      return fmt::format("{} / {}", c.first, c.second);
+    };
+    o += fmt::format("| {} | {} | {} | {:.0f} | {:.4g} | {:.3g}, {:.3g} | {} | {} | {} | {} | **{}** |\n", r.reading.name, belief,
+                     windows, r.fit_cost, r.lambda, r.mpc.gain, r.mpc.rate_limit_a_per_s, count("cccv"), count("konly"),
+                     count("kr"), count("mpc"), r.agreement.within);
+  }
+  if (results.empty()) return o;
+  o += fmt::format("\n\"rule\": the scenario set's stop rule (`soc`, A11). The most numbers within tolerance: **{}**, {}. "
+                   "Its misses:\n\n",
+                   results[best].reading.name, describe_reading(results[best].reading));
+  return o + paper_agreement_md(results[best].agreement);
 }
 
 std::vector<Figure> paper_compare_figures(const std::vector<PaperComparison>& rows) {

@@ -128,9 +128,12 @@ EcmModel<double> believed_model(const CellParams& plant_cell, const Scenario& s)
   // issue 17: a BMS that knows only a literature cell believes its parameters.
   const CellParams cell = s.belief_cell.empty() ? plant_cell : builtin_cell(s.belief_cell, kLiteratureCellSet);
   double r0 = cell.r0_ohm, r1 = cell.r1_ohm, r2 = cell.r2_ohm, q = cell.q_fresh_ah;
-  if (s.belief == BeliefReference::kTrueCondition) {
+  if (s.belief != BeliefReference::kFreshReference) {
+    // kAgedReference: the BMS knows the cell's SOH (capacity and resistance
+    // growth) but not the temperature: its resistances are the aged ones at T_ref.
     const TheveninPlant plant(cell, plant_conditions(s));
-    const Resistances r = plant.resistances(s.t_amb_c + phys::kCelsiusToKelvin, 0.0, s.soc0);
+    const double t_k = s.belief == BeliefReference::kTrueCondition ? s.t_amb_c + phys::kCelsiusToKelvin : cell.t_ref_k;
+    const Resistances r = plant.resistances(t_k, 0.0, s.soc0);
     r0 = r.r0_ohm;
     r1 = r.r1_ohm;
     r2 = r.r2_ohm;

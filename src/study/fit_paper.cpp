@@ -6,6 +6,7 @@
 #include <nlopt.hpp>
 
 #include "krbms/sim/error.hpp"
+#include "krbms/sim/schema.hpp"
 #include "krbms/sim/simulate.hpp"
 #include "krbms/study/paper_results.hpp"
 #include "krbms/study/parallel.hpp"
@@ -68,7 +69,74 @@ double fit_cost(const std::vector<double>& x, std::vector<double>& /*grad: BOBYQ
 
 }  // namespace
 
-std::vector<PaperFitTarget> paper_fit_targets(const std::string& cell) {
+Scenario apply_reading(Scenario s, const PaperReading& r) {
+  s.belief = r.belief;
+  static const char* const kIds[3] = {"S1", "S3", "S5"};
+  for (int k = 0; k < 3; ++k)
+    if (s.id == kIds[k] && r.window_s[static_cast<std::size_t>(k)] > 0.0) {
+      s.stop = StopRule::kHorizon;
+      s.horizon_s = r.window_s[static_cast<std::size_t>(k)];
+    }
+  return s;
+}
+
+std::string describe_reading(const PaperReading& r) {
+  std::string out = "belief ";
+  for (const auto& c : schema::kBeliefChoices)
+    if (c.value == r.belief) out += c.text;
+  out += "; windows";
+  static const char* const kIds[3] = {"S1", "S3", "S5"};
+  for (int k = 0; k < 3; ++k) {
+    const double w = r.window_s[static_cast<std::size_t>(k)];
+    out += std::string(k ? ", " : " ") + kIds[k] + (w > 0.0 ? " " + std::to_string(static_cast<long long>(std::lround(w))) + " s"
+                                                             : std::string(" stop rule"));
+  }
+  return out;
+}
+
+PaperReading parse_reading(const std::string& text) {
+  PaperReading r;
+  const std::size_t slash = text.find("/w");
+  if (slash == std::string::npos) return PaperReading{""};
+  const std::string b = text.substr(0, slash);
+  if (b == "fresh") r.belief = BeliefReference::kFreshReference;
+  else if (b == "aged") r.belief = BeliefReference::kAgedReference;
+  else if (b == "true") r.belief = BeliefReference::kTrueCondition;
+  else return PaperReading{""};
+  std::size_t at = slash + 2;
+  for (std::size_t k = 0; k < 3; ++k) {
+    std::size_t end = at;
+    while (end < text.size() && end - at < 6 && text[end] >= '0' && text[end] <= '9') ++end;
+    if (end == at || (k < 2 ? end >= text.size() || text[end] != '-' : end != text.size())) return PaperReading{""};
+    const double w = std::stod(text.substr(at, end - at));
+    if (w != 0.0 && (w < 60.0 || w > 86400.0)) return PaperReading{""};
+    r.window_s[k] = w;
+    at = end + 1;
+  }
+  r.name = text;
+  return r;
+}
+
+std::vector<PaperReading> paper_reading_family() {
+  // Candidate windows (docs/assumptions.md, "Readings of the paper's
+  // protocol"): the stop rule; S3 alone capped at 3 800 s, the t80 Table 3
+  // prints for a CC-CV charge that cannot reach 80 % by then; and fixed
+  // windows with S3's 3 800 s, S1 and S5 on a grid around the model-only
+  // rows' ends (S1: K-only at 1 680 s, CC-CV at 2 520 s; S5: 1 344 / 2 016 s).
+  std::vector<std::array<double, 3>> windows = {{0, 0, 0}, {0, 3800, 0}, {3800, 3800, 3800}};
+  for (double s1 : {3400.0, 3800.0, 4400.0, 5000.0})
+    for (double s5 : {1700.0, 1900.0, 2100.0, 2400.0}) windows.push_back({s1, 3800.0, s5});
+  std::vector<PaperReading> out;
+  for (const char* b : {"fresh", "aged", "true"})
+    for (const auto& w : windows) {
+      std::string name = std::string(b) + "/w";
+      for (std::size_t k = 0; k < 3; ++k) name += (k ? "-" : "") + std::to_string(static_cast<long long>(w[k]));
+      out.push_back(parse_reading(name));
+    }
+  return out;
+}
+
+std::vector<PaperFitTarget> paper_fit_targets(const std::string& cell, const PaperReading& reading) {
   std::vector<PaperFitTarget> t;
   for (const PaperRow& p : paper_table3())
     if (p.cell == cell && paper_row_is_model_only(p.method)) {
@@ -76,7 +144,7 @@ std::vector<PaperFitTarget> paper_fit_targets(const std::string& cell) {
                        p.t80_s.std, p.ov_mv.std, p.rmse_mv.std, true};
       // A11: S3 CC-CV's 3 800 s is reproduced by no reading that lets every
       // charge reach its stop rule (0.7 SOC at 0.5 C takes 5 040 s).
-      x.use_t80 = !(p.scenario == "S3" && p.method == "cccv");
+      x.use_t80 = !(p.scenario == "S3" && p.method == "cccv") || reading.window_s[1] > 0.0;
       t.push_back(x);
     }
   return t;
@@ -103,7 +171,7 @@ std::vector<PaperFitTarget> twin_rows(const CellParams& cell, const std::vector<
   parallel_for(n, opt.threads, [&](std::size_t k) {
     SimRequest req;
     req.cell = cell;
-    req.scenario = builtin_scenario(rows[k / opt.trials].scenario);
+    req.scenario = apply_reading(builtin_scenario(rows[k / opt.trials].scenario), opt.reading);
     req.method = rows[k / opt.trials].method;
     req.trial = k % opt.trials;
     req.base_seed = opt.base_seed;
@@ -143,6 +211,26 @@ PaperFitCell fit_cell_to_rows(const CellParams& cell, const std::vector<PaperFit
     x[i] = std::clamp(std::log(out.start[i]), lb[i], ub[i]);
   }
   Objective obj{&cell, &targets, &opt, 0};
+  if (opt.global_evaluations > 0) {
+    // Global, then local (issue 31): CRS2-LM (Kaelo & Ali 2006) over the box;
+    // its random population is seeded so the fit is deterministic.
+    nlopt::srand(opt.base_seed);
+    nlopt::opt global(nlopt::GN_CRS2_LM, kPaperFitParams);
+    global.set_lower_bounds(lb);
+    global.set_upper_bounds(ub);
+    global.set_min_objective(fit_cost, &obj);
+    global.set_maxeval(opt.global_evaluations);
+    std::vector<double> g = x;
+    double gmin = 0;
+    try {
+      global.optimize(g, gmin);
+    } catch (const nlopt::roundoff_limited&) {
+    } catch (const std::exception& e) {
+      throw InputError("fit-paper: cell " + cell.name + ": NLopt CRS2 failed: " + e.what());
+    }
+    std::vector<double> unused;
+    if (fit_cost(g, unused, &obj) < fit_cost(x, unused, &obj)) x = g;
+  }
   nlopt::opt solver(nlopt::LN_BOBYQA, kPaperFitParams);
   solver.set_lower_bounds(lb);
   solver.set_upper_bounds(ub);
@@ -250,7 +338,7 @@ PaperFit fit_paper(const std::vector<CellParams>& cells, const PaperFitOptions& 
   PaperFit f;
   f.options = opt;
   for (std::size_t k = 0; k < cells.size(); ++k) {
-    f.cells.push_back(fit_cell_to_rows(cells[k], paper_fit_targets(cells[k].name), opt));
+    f.cells.push_back(fit_cell_to_rows(cells[k], paper_fit_targets(cells[k].name, opt.reading), opt));
     if (progress) progress(k + 1, cells.size());
   }
   return f;

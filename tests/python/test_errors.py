@@ -88,7 +88,7 @@ def test_scenario_keywords_name_the_field_and_value():
         krbms.Scenario("S5", soh=2)
     with pytest.raises(krbms.InputError, match=re.escape("scenario S1: horizon_s = 0.5: must be at least one step")):
         krbms.Scenario("S1").replace(horizon_s=0.5)
-    with pytest.raises(krbms.InputError, match=re.escape('scenario S5: belief = "x": must be "fresh_reference" or')):
+    with pytest.raises(krbms.InputError, match=re.escape('scenario S5: belief = "x": must be "fresh_reference", "aged_reference" or "true_condition"')):
         krbms.Scenario("S5", belief="x")
     with pytest.raises(krbms.InputError, match=re.escape("cell RW9: r0_ohm = -1: must be in [1e-05, 10]")):
         krbms.Cell("RW9", r0_ohm=-1)

@@ -14,6 +14,7 @@ namespace krbms {
 enum class BeliefReference {
   kFreshReference,  ///< fresh cell at T_ref: blind to Arrhenius and ageing (default)
   kTrueCondition,   ///< at the scenario's SOH and ambient temperature
+  kAgedReference,   ///< at the scenario's SOH but at T_ref: knows the ageing, blind to Arrhenius
 };
 
 /// When a charge ends (OPEN A11; the candidates are compared in docs/assumptions.md).

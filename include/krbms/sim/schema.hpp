@@ -66,6 +66,7 @@ struct Choice {
 
 inline constexpr Choice<BeliefReference> kBeliefChoices[] = {
     {"fresh_reference", BeliefReference::kFreshReference},
+    {"aged_reference", BeliefReference::kAgedReference},
     {"true_condition", BeliefReference::kTrueCondition},
 };
 inline constexpr Choice<bool> kCRateBaseChoices[] = {{"fresh", true}, {"aged", false}};

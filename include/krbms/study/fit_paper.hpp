@@ -15,6 +15,7 @@
 
 #include "krbms/sim/cell.hpp"
 #include "krbms/sim/methods.hpp"
+#include "krbms/sim/scenario.hpp"
 #include "krbms/study/grid.hpp"
 
 namespace krbms {
@@ -30,12 +31,41 @@ struct PaperFitTarget {
   bool use_t80 = true;           ///< false: no reading reproduces it (S3 CC-CV, A11)
 };
 
+/// Issue 31: one reading of the paper's open protocol choices, applied to the
+/// built-in paper scenarios S1, S3, S5: where the believed ECM is taken (A10)
+/// and, per scenario, a fixed metric window (stop rule `horizon`, every
+/// method simulated and measured over the same window; 0: the scenario's own
+/// stop rule, A11). The default is krbms's reading.
+struct PaperReading {
+  std::string name = "soc";
+  BeliefReference belief = BeliefReference::kFreshReference;
+  std::array<double, 3> window_s{0.0, 0.0, 0.0};  ///< S1, S3, S5 [s]; 0: the stop rule of the scenario set
+};
+/// `s` under reading `r` (a scenario other than S1, S3, S5 only gets the belief).
+Scenario apply_reading(Scenario s, const PaperReading& r);
+/// "belief fresh_reference; windows S1 to 80 % SOC, S3 3800 s, ..." (for tables).
+std::string describe_reading(const PaperReading& r);
+/// The declared family of readings `krbms paper-readings` compares (57):
+/// every belief convention (fresh, aged, true) under each of 19 window sets:
+/// the stop rule (w0-0-0); S3 alone capped at 3 800 s (w0-3800-0); 3 800 s
+/// everywhere; and S1 in {3400, 3800, 4400, 5000} x S5 in {1700, 1900, 2100,
+/// 2400} s with S3 at 3 800 s. Named as parse_reading reads them.
+std::vector<PaperReading> paper_reading_family();
+/// "aged/w3800-3800-2100": BELIEF (fresh, aged, true) / w + the S1, S3, S5
+/// windows in whole seconds (0: the stop rule; else 60 to 86 400 s). A reading
+/// named `text`, or one with an empty name when `text` is not of that form.
+PaperReading parse_reading(const std::string& text);
+
 struct PaperFitOptions {
   std::uint64_t trials = 20;   ///< trials per row at every evaluation (common random numbers)
   std::uint64_t base_seed = 0x464954;  ///< "FIT": the fit's own seeds, not the evaluation grid's
   unsigned threads = 0;
   int max_evaluations = 400;
   double xtol_rel = 1e-4;      ///< on the log-parameters
+  /// > 0: a global stage first, NLopt's CRS2 with local mutation (seeded by
+  /// base_seed, so deterministic) over the whole box, then BOBYQA from its best.
+  int global_evaluations = 0;
+  PaperReading reading{};      ///< the protocol reading the rows are simulated under
 };
 
 struct PaperFitCell {
@@ -56,7 +86,9 @@ struct PaperFit {
 };
 
 /// The model-only rows of Table 3 for one cell.
-std::vector<PaperFitTarget> paper_fit_targets(const std::string& cell);
+/// S3 CC-CV's t80 is used only under a reading with a fixed S3 window (the
+/// 3 800 s is that window, A11).
+std::vector<PaperFitTarget> paper_fit_targets(const std::string& cell, const PaperReading& reading = {});
 
 /// `cell` with the fitted values put in (C = tau / R, cp = m*cp / mass).
 CellParams apply_paper_fit(CellParams cell, const std::array<double, kPaperFitParams>& v);
