@@ -28,18 +28,26 @@ struct FitPaperOptions {
   int global_evaluations = 0;
 };
 
-/// A reading of paper_reading_family by name, or BELIEF/wS1-S3-S5 (fresh, aged
-/// or true; windows in s, 0 = the stop rule); UsageError naming the choices.
-PaperReading reading_by_name(const std::string& name) {
-  std::string names;
-  for (const PaperReading& r : paper_reading_family()) {
-    if (r.name == name) return r;
-    names += (names.empty() ? "" : ", ") + r.name;
-  }
-  const PaperReading custom = parse_reading(name);
-  if (!custom.name.empty()) return custom;
-  throw UsageError("--reading '" + name + "': not a reading of krbms paper-readings (" + names +
-                   ") nor BELIEF/wS1-S3-S5 (BELIEF fresh, aged or true; each window 0 (the stop rule) or 60..86400 s)");
+/// A reading named BELIEF/wS1-S3-S5 (study/fit_paper parse_reading; every
+/// reading of paper_reading_family is named so); UsageError otherwise.
+PaperReading reading_by_name(const std::string& name, const char* flag = "--reading") {
+  const PaperReading r = parse_reading(name);
+  if (r.name.empty())
+    throw UsageError(std::string(flag) + " '" + name + "': not BELIEF/wS1-S3-S5 (BELIEF fresh, aged or true; each window in s, 0 for the "
+                     "stop rule or 60 to 86400; e.g. aged/w3800-3800-2100; krbms paper-readings compares " +
+                     std::to_string(paper_reading_family().size()) + " such readings)");
+  return r;
+}
+
+/// A comment line before the file's first "trials = " key: what the fit started from or ran under.
+std::string with_header_line(std::string text, const std::string& line) {
+  const std::size_t at = text.find("\ntrials = ");
+  text.insert(at == std::string::npos ? 0 : at + 1, "# " + line + "\n");
+  return text;
+}
+
+std::string reading_line(const PaperReading& r) {
+  return "under the reading " + r.name + ": " + describe_reading(r) + " (krbms fit-paper --reading)";
 }
 
 /// --fit-lambda: K-R's ridge lambda from the K-R t80 column, on the fitted cells.
@@ -54,8 +62,10 @@ int run_fit_lambda(const FitPaperOptions& o) {
   PaperFitOptions opt;
   opt.trials = o.trials;
   opt.threads = o.threads;
+  if (!o.reading.empty()) opt.reading = reading_by_name(o.reading);
   const PaperLambdaFit f = fit_lambda_to_rows(cells, rows, opt);
-  write_file_atomic(o.out, paper_lambda_to_toml(f, set));
+  write_file_atomic(o.out, o.reading.empty() ? paper_lambda_to_toml(f, set)
+                                             : with_header_line(paper_lambda_to_toml(f, set), reading_line(opt.reading)));
   std::printf("K-R ridge lambda from the t80 of %zu K-R rows of Table 3 (cells of the %s set, %llu trials each):\n",
               f.rows.size(), set.c_str(), static_cast<unsigned long long>(o.trials));
   for (std::size_t k = 0; k < f.lambdas.size(); ++k)
@@ -82,16 +92,9 @@ int run_fit_paper(const FitPaperOptions& o) {
   if (!o.reading.empty()) opt.reading = reading_by_name(o.reading);
   const PaperFit f = fit_paper(cells, opt, stage_progress(progress_bars(), "paper fit"));
   std::string text = paper_fit_to_toml(f, cells);
-  if (!o.reading.empty()) {  // not krbms's reading: the file says which
-    const std::size_t at = text.find("\ntrials = ");
-    text.insert(at == std::string::npos ? 0 : at + 1, "# under the reading " + opt.reading.name + ": " +
-                                                           describe_reading(opt.reading) + " (krbms fit-paper --reading)\n");
-  }
-  if (o.cell_set != kLiteratureCellSet) {  // the start is not the usual one: the file says so
-    const std::size_t at = text.find("\ntrials = ");
-    text.insert(at == std::string::npos ? 0 : at + 1,
-                "# started from the " + o.cell_set + " cell set (krbms fit-paper --cell-set " + o.cell_set + ")\n");
-  }
+  if (!o.reading.empty()) text = with_header_line(text, reading_line(opt.reading));  // not krbms's reading: the file says which
+  if (o.cell_set != kLiteratureCellSet)  // the start is not the usual one: the file says so
+    text = with_header_line(text, "started from the " + o.cell_set + " cell set (krbms fit-paper --cell-set " + o.cell_set + ")");
   write_file_atomic(o.out, text);
   for (const auto& c : f.cells) {
     std::printf("%-5s cost %.2f over %zu residuals, %d evaluations%s\n", c.cell.c_str(), c.cost, c.residuals,
@@ -128,8 +131,9 @@ void add_fit_paper_command(CLI::App& app, Commands& commands) {
   cmd->add_option("--max-evaluations", o->max_evaluations, "BOBYQA's evaluation budget per cell")
       ->check(between(10, 100000));
   cmd->add_option("--reading", o->reading,
-                  "fit under this reading of the paper's protocol (a name of krbms paper-readings, e.g. aged/w3800-3800-2100; "
-                  "default: the paper scenario set as krbms reads it)");
+                  "fit under this reading of the paper's protocol: BELIEF/wS1-S3-S5, BELIEF fresh, aged or true (A10), the "
+                  "fixed window of S1, S3, S5 in s, 0 for the stop rule; e.g. aged/w3800-3800-2100 (default: the paper "
+                  "scenario set as krbms reads it)");
   cmd->add_option("--global-evaluations", o->global_evaluations,
                   "a global stage first: NLopt CRS2 over the bounds with this budget per cell, then BOBYQA (default 0: none)")
       ->check(between(0, 100000));
@@ -149,7 +153,7 @@ int run_paper_readings(const PaperReadingsCliOptions& o) {
   std::vector<PaperReading> readings;
   if (o.readings.empty()) readings = paper_reading_family();
   else
-    for (const auto& n : split_list(o.readings)) readings.push_back(reading_by_name(n));
+    for (const auto& n : split_list(o.readings)) readings.push_back(reading_by_name(n, "--readings"));
   const auto results = compare_paper_readings(readings, o.study, stage_progress(progress_bars(), "readings"));
   const std::string md = paper_readings_md(results, o.study);
   if (!o.out.empty()) write_file_atomic(o.out, md);
@@ -167,7 +171,8 @@ void add_paper_readings_command(CLI::App& app, Commands& commands) {
       "paper-readings",
       "issue 31: identify the plant, lambda and MPC under each reading of the paper's protocol (belief convention x "
       "metric windows) and count the Table 3 numbers each reproduces");
-  cmd->add_option("--readings", o->readings, "readings, comma-separated (default: the whole family, 57 readings)");
+  cmd->add_option("--readings", o->readings,
+                  "readings, comma-separated, each BELIEF/wS1-S3-S5 as fit-paper --reading (default: the whole family, 57 readings)");
   cmd->add_option("--cells", o->study.cells, "built-in cells")->delimiter(',');
   add_cell_set_option(cmd, o->study.start_cell_set)
       ->description("the built-in set whose values every plant fit starts from (literature, as data/paper_fit.toml was made)")

@@ -59,10 +59,10 @@ namespace {
 /// Why a group of numbers misses, where a measurement says so.
 std::string miss_reason(const PaperNumber& n) {
   if (n.scenario == "S3" && n.method == "cccv" && n.metric == "t80")
-    return "0.7 SOC at 0.5 C takes 5 040 s; no stop rule reproduces 3 800 s (A11)";
+    return "0.7 SOC at 0.5 C takes 5 040 s; only a fixed 3 800 s window reproduces 3 800 s (A11, docs/paper_readings.md)";
   if (n.method == "kr" && n.metric == "t80") return "the ridge's lambda (A5) sets how much R acts in the fresh cell";
   if (n.method == "mpc") return "the paper's MPC is another controller than the twin's (issue 31: its reading is not identified)";
-  return "not identified (issue 31: the metric window and definitions, the plant above SOC 0.5)";
+  return "not identified: no reading of docs/paper_readings.md reproduces the model-only rows (issue 31)";
 }
 
 }  // namespace

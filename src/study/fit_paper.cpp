@@ -143,7 +143,8 @@ std::vector<PaperFitTarget> paper_fit_targets(const std::string& cell, const Pap
       PaperFitTarget x{p.scenario, p.method, p.t80_s.mean, p.ov_mv.mean, p.rmse_mv.mean,
                        p.t80_s.std, p.ov_mv.std, p.rmse_mv.std, true};
       // A11: S3 CC-CV's 3 800 s is reproduced by no reading that lets every
-      // charge reach its stop rule (0.7 SOC at 0.5 C takes 5 040 s).
+      // charge reach its stop rule (0.7 SOC at 0.5 C takes 5 040 s); under a
+      // reading with a fixed S3 window its t80 is that window, a training number.
       x.use_t80 = !(p.scenario == "S3" && p.method == "cccv") || reading.window_s[1] > 0.0;
       t.push_back(x);
     }
@@ -197,7 +198,8 @@ std::vector<PaperFitTarget> twin_rows(const CellParams& cell, const std::vector<
 
 PaperFitCell fit_cell_to_rows(const CellParams& cell, const std::vector<PaperFitTarget>& targets,
                               const PaperFitOptions& opt, const std::array<double, kPaperFitParams>* start) {
-  if (targets.empty()) throw UsageError("fit-paper: cell " + cell.name + " has no rows to fit");
+  if (targets.empty())
+    throw UsageError("fit-paper: cell " + cell.name + " has no rows to fit (Table 3 has rows of RW9, RW3, RW20 and RW13)");
   PaperFitCell out;
   out.cell = cell.name;
   out.start = start ? *start : paper_fit_values(cell);
@@ -213,7 +215,8 @@ PaperFitCell fit_cell_to_rows(const CellParams& cell, const std::vector<PaperFit
   Objective obj{&cell, &targets, &opt, 0};
   if (opt.global_evaluations > 0) {
     // Global, then local (issue 31): CRS2-LM (Kaelo & Ali 2006) over the box;
-    // its random population is seeded so the fit is deterministic.
+    // its random population is seeded so the fit is deterministic (NLopt's
+    // generator is global: cells are fitted one after another, never at once).
     nlopt::srand(opt.base_seed);
     nlopt::opt global(nlopt::GN_CRS2_LM, kPaperFitParams);
     global.set_lower_bounds(lb);
