@@ -548,5 +548,32 @@ TEST(Protocol, PaperReadingsCommandReproducesARowOfTheCheckedInStudy) {
 #endif
 }
 
+TEST(Protocol, AChargeThatFailsInsideThePaperFitIsReportedWithTheValuesItRanAt) {
+  // A cell whose OCV ends at 4.14 V: no SOC reaches 4.20 V at rest, so K-only
+  // under the stop rule charges on past full until the plant leaves its
+  // physical range (SOC 250 %), and the simulator refuses it. The fit says
+  // which charge and at which values, not NLopt's bare "nlopt failure".
+  CellParams cell = builtin_cell("RW9", kLiteratureCellSet);
+  for (std::size_t k = 0; k < cell.ocv.soc.size(); ++k)
+    if (cell.ocv.soc[k] > 0.5) cell.ocv.v_volt[k] -= 0.06 * std::min(1.0, (cell.ocv.soc[k] - 0.5) / 0.3);
+  ASSERT_LT(cell.ocv.v_volt.back(), 4.2);
+  PaperFitOptions opt;
+  opt.trials = 1;
+  opt.max_evaluations = 10;
+  for (int global : {0, 20}) {
+    opt.global_evaluations = global;
+    try {
+      fit_cell_to_rows(cell, paper_fit_targets("RW9"), opt);
+      FAIL() << "no exception";
+    } catch (const InputError& e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find("fit-paper: cell RW9: a charge failed at r0_ohm = "), std::string::npos) << m;
+      EXPECT_NE(m.find("heat_capacity_j_per_k = "), std::string::npos) << m;
+      EXPECT_NE(m.find("physical range"), std::string::npos) << m;
+      EXPECT_EQ(m.find("nlopt failure"), std::string::npos) << m;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace krbms

@@ -8,6 +8,7 @@
 #include "krbms/sim/error.hpp"
 #include "krbms/sim/schema.hpp"
 #include "krbms/sim/simulate.hpp"
+#include "krbms/sim/text.hpp"
 #include "krbms/study/paper_results.hpp"
 #include "krbms/study/parallel.hpp"
 
@@ -34,6 +35,8 @@ struct Objective {
   const std::vector<PaperFitTarget>* targets;
   const PaperFitOptions* opt;
   int evaluations = 0;
+  nlopt::opt* solver = nullptr;  ///< the optimizer running, stopped when a charge fails
+  std::string failure;           ///< the first charge that failed, and where
 };
 
 std::vector<double> residuals(const CellParams& cell, const std::vector<PaperFitTarget>& targets,
@@ -64,7 +67,22 @@ double cost_of(const std::vector<double>& r) {
 double fit_cost(const std::vector<double>& x, std::vector<double>& /*grad: BOBYQA is derivative-free*/, void* data) {
   auto* o = static_cast<Objective*>(data);
   ++o->evaluations;
-  return cost_of(residuals(apply_paper_fit(*o->cell, from_log(x)), *o->targets, *o->opt));
+  try {
+    return cost_of(residuals(apply_paper_fit(*o->cell, from_log(x)), *o->targets, *o->opt));
+  } catch (const std::exception& e) {
+    // NLopt would report an exception from here only as "nlopt failure":
+    // keep what failed and at which values, stop, and say so afterwards.
+    if (o->failure.empty()) {
+      const auto v = from_log(x);
+      o->failure = "a charge failed at";
+      for (int k = 0; k < kPaperFitParams; ++k)
+        o->failure += std::string(k ? ", " : " ") + kPaperFitNames[static_cast<std::size_t>(k)] + " = " +
+                      format_value(v[static_cast<std::size_t>(k)]);
+      o->failure += std::string(": ") + e.what();
+    }
+    if (o->solver) o->solver->force_stop();
+    return HUGE_VAL;
+  }
 }
 
 }  // namespace
@@ -212,7 +230,7 @@ PaperFitCell fit_cell_to_rows(const CellParams& cell, const std::vector<PaperFit
     ub[i] = std::log(kUpper[i]);
     x[i] = std::clamp(std::log(out.start[i]), lb[i], ub[i]);
   }
-  Objective obj{&cell, &targets, &opt, 0};
+  Objective obj{&cell, &targets, &opt, 0, nullptr, {}};
   if (opt.global_evaluations > 0) {
     // Global, then local (issue 31): CRS2-LM (Kaelo & Ali 2006) over the box;
     // its random population is seeded so the fit is deterministic (NLopt's
@@ -225,12 +243,15 @@ PaperFitCell fit_cell_to_rows(const CellParams& cell, const std::vector<PaperFit
     global.set_maxeval(opt.global_evaluations);
     std::vector<double> g = x;
     double gmin = 0;
+    obj.solver = &global;
     try {
       global.optimize(g, gmin);
     } catch (const nlopt::roundoff_limited&) {
+    } catch (const nlopt::forced_stop&) {
     } catch (const std::exception& e) {
-      throw InputError("fit-paper: cell " + cell.name + ": NLopt CRS2 failed: " + e.what());
+      if (obj.failure.empty()) throw InputError("fit-paper: cell " + cell.name + ": NLopt CRS2 failed: " + e.what());
     }
+    if (!obj.failure.empty()) throw InputError("fit-paper: cell " + cell.name + ": " + obj.failure);
     std::vector<double> unused;
     if (fit_cost(g, unused, &obj) < fit_cost(x, unused, &obj)) x = g;
   }
@@ -242,13 +263,16 @@ PaperFitCell fit_cell_to_rows(const CellParams& cell, const std::vector<PaperFit
   solver.set_maxeval(opt.max_evaluations);
   solver.set_initial_step(std::vector<double>(kPaperFitParams, 0.3));  // ~35 % moves at first
   double minf = 0;
+  obj.solver = &solver;
   try {
     solver.optimize(x, minf);
   } catch (const nlopt::roundoff_limited&) {
     // the best point so far is in x
+  } catch (const nlopt::forced_stop&) {
   } catch (const std::exception& e) {
-    throw InputError("fit-paper: cell " + cell.name + ": NLopt BOBYQA failed: " + e.what());
+    if (obj.failure.empty()) throw InputError("fit-paper: cell " + cell.name + ": NLopt BOBYQA failed: " + e.what());
   }
+  if (!obj.failure.empty()) throw InputError("fit-paper: cell " + cell.name + ": " + obj.failure);
   out.value = from_log(x);
   out.evaluations = obj.evaluations;
   const CellParams best = apply_paper_fit(cell, out.value);
