@@ -138,9 +138,8 @@ std::string paper_readings_md(const std::vector<PaperReadingResult>& results, co
   for (std::size_t k = 0; k < results.size(); ++k) {
     const PaperReadingResult& r = results[k];
     if (r.agreement.within > results[best].agreement.within) best = k;
-    std::string belief, windows;
-    for (const auto& c : schema::kBeliefChoices)
-      if (c.value == r.reading.belief) belief = c.text;
+    const char* belief = schema::choice_text(schema::kBeliefChoices, r.reading.belief);
+    std::string windows;
     for (std::size_t s = 0; s < 3; ++s)
       windows += (s ? " / " : "") + (r.reading.window_s[s] > 0 ? fmt::format("{:.0f}", r.reading.window_s[s]) : std::string("rule"));
     auto count = [&](const char* m) {

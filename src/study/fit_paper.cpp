@@ -85,29 +85,46 @@ double fit_cost(const std::vector<double>& x, std::vector<double>& /*grad: BOBYQ
   }
 }
 
+/// Runs one NLopt stage on `obj` from x (its best point is left in x, its cost
+/// in minf). A charge that failed inside the objective stopped the stage; it
+/// is reported as the InputError it is, with the values it ran at.
+void run_stage(nlopt::opt& solver, Objective& obj, const std::vector<double>& lb, const std::vector<double>& ub,
+               std::vector<double>& x, double& minf, const char* stage) {
+  solver.set_lower_bounds(lb);
+  solver.set_upper_bounds(ub);
+  solver.set_min_objective(fit_cost, &obj);
+  obj.solver = &solver;
+  try {
+    solver.optimize(x, minf);
+  } catch (const nlopt::roundoff_limited&) {
+    // the best point so far is in x
+  } catch (const nlopt::forced_stop&) {
+  } catch (const std::exception& e) {
+    if (obj.failure.empty())
+      throw InputError("fit-paper: cell " + obj.cell->name + ": NLopt " + stage + " failed: " + e.what());
+  }
+  obj.solver = nullptr;
+  if (!obj.failure.empty()) throw InputError("fit-paper: cell " + obj.cell->name + ": " + obj.failure);
+}
+
 }  // namespace
 
 Scenario apply_reading(Scenario s, const PaperReading& r) {
   s.belief = r.belief;
-  static const char* const kIds[3] = {"S1", "S3", "S5"};
-  for (int k = 0; k < 3; ++k)
-    if (s.id == kIds[k] && r.window_s[static_cast<std::size_t>(k)] > 0.0) {
+  for (std::size_t k = 0; k < 3; ++k)
+    if (s.id == kReadingScenarios[k] && r.window_s[k] > 0.0) {
       s.stop = StopRule::kHorizon;
-      s.horizon_s = r.window_s[static_cast<std::size_t>(k)];
+      s.horizon_s = r.window_s[k];
     }
   return s;
 }
 
 std::string describe_reading(const PaperReading& r) {
-  std::string out = "belief ";
-  for (const auto& c : schema::kBeliefChoices)
-    if (c.value == r.belief) out += c.text;
-  out += "; windows";
-  static const char* const kIds[3] = {"S1", "S3", "S5"};
-  for (int k = 0; k < 3; ++k) {
-    const double w = r.window_s[static_cast<std::size_t>(k)];
-    out += std::string(k ? ", " : " ") + kIds[k] + (w > 0.0 ? " " + std::to_string(static_cast<long long>(std::lround(w))) + " s"
-                                                             : std::string(" stop rule"));
+  std::string out = std::string("belief ") + schema::choice_text(schema::kBeliefChoices, r.belief) + "; windows";
+  for (std::size_t k = 0; k < 3; ++k) {
+    const double w = r.window_s[k];
+    out += std::string(k ? ", " : " ") + kReadingScenarios[k] +
+           (w > 0.0 ? " " + std::to_string(static_cast<long long>(std::lround(w))) + " s" : std::string(" stop rule"));
   }
   return out;
 }
@@ -237,42 +254,19 @@ PaperFitCell fit_cell_to_rows(const CellParams& cell, const std::vector<PaperFit
     // generator is global: cells are fitted one after another, never at once).
     nlopt::srand(opt.base_seed);
     nlopt::opt global(nlopt::GN_CRS2_LM, kPaperFitParams);
-    global.set_lower_bounds(lb);
-    global.set_upper_bounds(ub);
-    global.set_min_objective(fit_cost, &obj);
     global.set_maxeval(opt.global_evaluations);
     std::vector<double> g = x;
     double gmin = 0;
-    obj.solver = &global;
-    try {
-      global.optimize(g, gmin);
-    } catch (const nlopt::roundoff_limited&) {
-    } catch (const nlopt::forced_stop&) {
-    } catch (const std::exception& e) {
-      if (obj.failure.empty()) throw InputError("fit-paper: cell " + cell.name + ": NLopt CRS2 failed: " + e.what());
-    }
-    if (!obj.failure.empty()) throw InputError("fit-paper: cell " + cell.name + ": " + obj.failure);
+    run_stage(global, obj, lb, ub, g, gmin, "CRS2");
     std::vector<double> unused;
-    if (fit_cost(g, unused, &obj) < fit_cost(x, unused, &obj)) x = g;
+    if (gmin < fit_cost(x, unused, &obj)) x = g;  // the start, when the population found nothing better
   }
   nlopt::opt solver(nlopt::LN_BOBYQA, kPaperFitParams);
-  solver.set_lower_bounds(lb);
-  solver.set_upper_bounds(ub);
-  solver.set_min_objective(fit_cost, &obj);
   solver.set_xtol_rel(opt.xtol_rel);
   solver.set_maxeval(opt.max_evaluations);
   solver.set_initial_step(std::vector<double>(kPaperFitParams, 0.3));  // ~35 % moves at first
   double minf = 0;
-  obj.solver = &solver;
-  try {
-    solver.optimize(x, minf);
-  } catch (const nlopt::roundoff_limited&) {
-    // the best point so far is in x
-  } catch (const nlopt::forced_stop&) {
-  } catch (const std::exception& e) {
-    if (obj.failure.empty()) throw InputError("fit-paper: cell " + cell.name + ": NLopt BOBYQA failed: " + e.what());
-  }
-  if (!obj.failure.empty()) throw InputError("fit-paper: cell " + cell.name + ": " + obj.failure);
+  run_stage(solver, obj, lb, ub, x, minf, "BOBYQA");
   out.value = from_log(x);
   out.evaluations = obj.evaluations;
   const CellParams best = apply_paper_fit(cell, out.value);

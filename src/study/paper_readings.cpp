@@ -32,7 +32,7 @@ std::vector<PaperReadingResult> compare_paper_readings(const std::vector<PaperRe
     // Tuning: the MPC by the paper's rule under this reading's S1.
     GridConfig g;
     g.cells = cells;
-    for (const char* id : {"S1", "S3", "S5"}) g.scenarios.push_back(apply_reading(builtin_scenario(id), r.reading));
+    for (const char* id : kReadingScenarios) g.scenarios.push_back(apply_reading(builtin_scenario(id), r.reading));
     g.methods = {"cccv", "mpc", "konly", "kr"};
     g.trials = opt.trials;
     g.base_seed = opt.base_seed;

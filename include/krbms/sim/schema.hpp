@@ -64,6 +64,14 @@ struct Choice {
   T value;
 };
 
+/// The text of `value` among `choices` ("?" for a value none has).
+template <class T, std::size_t N>
+const char* choice_text(const Choice<T> (&choices)[N], T value) {
+  for (const auto& c : choices)
+    if (c.value == value) return c.text;
+  return "?";
+}
+
 inline constexpr Choice<BeliefReference> kBeliefChoices[] = {
     {"fresh_reference", BeliefReference::kFreshReference},
     {"aged_reference", BeliefReference::kAgedReference},
@@ -409,10 +417,7 @@ struct ValuesVisitor {
   void flag(const char*, const bool& m, const char*) { out.emplace_back(m); }
   template <class T, std::size_t N>
   void choice(const char*, const T& m, const Choice<T> (&c)[N], const char*) {
-    std::string t = "?";
-    for (const auto& x : c)
-      if (x.value == m) t = x.text;
-    out.emplace_back(std::move(t));
+    out.emplace_back(std::string(choice_text(c, m)));
   }
   void text(const char*, const std::string& m, const char*) { out.emplace_back(m); }
   void numbers(const char*, const std::vector<double>& m, const char*, const char*) { out.emplace_back(m); }

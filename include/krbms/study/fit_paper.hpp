@@ -36,6 +36,9 @@ struct PaperFitTarget {
 /// and, per scenario, a fixed metric window (stop rule `horizon`, every
 /// method simulated and measured over the same window; 0: the scenario's own
 /// stop rule, A11). The default is krbms's reading.
+/// The scenarios a reading's windows belong to, in PaperReading::window_s order.
+inline constexpr const char* kReadingScenarios[3] = {"S1", "S3", "S5"};
+
 struct PaperReading {
   std::string name = "soc";
   BeliefReference belief = BeliefReference::kFreshReference;
